@@ -1,0 +1,1 @@
+"""Analysis and report scripts: they import flatctl and write only under reports/."""

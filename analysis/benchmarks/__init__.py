@@ -1,0 +1,1 @@
+"""Benchmarks (run as scripts or ``python -m analysis.benchmarks.<name>``); results in reports/benchmarks/."""

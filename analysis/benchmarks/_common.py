@@ -1,0 +1,89 @@
+"""Timing helpers and the benchmark report writer (one markdown + JSON file per benchmark)."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+OUT = ROOT / "reports" / "benchmarks"
+
+
+def pin_blas() -> None:
+    """One BLAS thread (a threaded dense solve ran 5x slower on 2 cores)."""
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def best_of(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
+    """Best wall time of ``number`` calls [s per call], over ``repeat`` rounds (after one warm-up)."""
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def machine() -> dict:
+    import numba
+    import numpy as np
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "numba_threads": numba.config.NUMBA_NUM_THREADS,
+        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+    }
+
+
+def write(
+    name: str, title: str, command: str, table: list[list[str]], header: list[str], notes: list[str], data: dict
+) -> Path:
+    """Write reports/benchmarks/<name>.md and <name>.json atomically."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    info = machine()
+    lines = [
+        f"# {title}",
+        "",
+        f"Measured by `{command}` (all figures from one run).",
+        "",
+        f"Machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, numpy {info['numpy']}, "
+        f"numba {info['numba']} ({info['numba_threads']} threads); "
+        f"OPENBLAS_NUM_THREADS={info['OPENBLAS_NUM_THREADS']}.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    lines += ["| " + " | ".join(row) + " |" for row in table]
+    lines += [""] + [f"- {n}" for n in notes] + [""]
+    for suffix, text in (
+        (".md", "\n".join(lines)),
+        (".json", json.dumps({"machine": info, **data}, indent=2, sort_keys=True)),
+    ):
+        fd, tmp = tempfile.mkstemp(dir=OUT, prefix=".tmp-", suffix=suffix)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text + "\n")
+        os.replace(tmp, OUT / f"{name}{suffix}")
+    print("\n".join(lines))
+    return OUT / f"{name}.md"

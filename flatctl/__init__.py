@@ -1,0 +1,16 @@
+"""flatctl: Euler-angle-free, differential-flatness control of quadcopters.
+
+Rooms
+-----
+vehicle        parameters (Table I), state, rotor mixing and allocation, dynamics
+so3            rotation matrices, hat/vee, heading and yaw (no Euler angles)
+trajectories   flat outputs, the paper's helix, minimum-snap trajectories
+controllers    Snap and Mellinger controllers, gains from poles
+simulation     batched fixed-step simulator with divergence detection
+"""
+
+__version__ = "0.1.0"
+
+from .vehicle import QuadParams, VehicleState
+
+__all__ = ["QuadParams", "VehicleState", "__version__"]

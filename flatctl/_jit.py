@@ -1,0 +1,40 @@
+"""numba-compiled generated kernels for the batched hot paths.
+
+The kernels are the generated functions of ``flatctl/_generated`` bound to
+:data:`flatctl._backends.MATH` and compiled with numba (cached on disk).  Division by
+zero yields inf/nan (``error_model="numpy"``) so that the callers can turn singular
+points into statuses; no fast-math, so results are IEEE-reproducible.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from ._backends import MATH
+from ._generated import dynamics, flat_outputs, heading, snap_map, translational
+
+JIT_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": False, "nogil": True}
+
+
+def njit(fn=None, **extra):
+    """numba.njit with flatctl's options (cache, numpy error model, no fast-math)."""
+    options = {**JIT_OPTIONS, **extra}
+    if fn is None:
+        return lambda f: numba.njit(**options)(f)
+    return numba.njit(**options)(fn)
+
+
+def _compile(module, name: str):
+    return njit(module.build(MATH)[name])
+
+
+rigid_body_rhs = _compile(dynamics, "rigid_body_rhs")
+mixer = _compile(dynamics, "mixer")
+mixer_inverse = _compile(dynamics, "mixer_inverse")
+acceleration_jerk = _compile(translational, "acceleration_jerk")
+acceleration_jerk_as_printed = _compile(translational, "acceleration_jerk_as_printed")
+yaw_and_rate = _compile(heading, "yaw_and_rate")
+snap_map_kernel = _compile(snap_map, "snap_map")
+body_frame = _compile(flat_outputs, "body_frame")
+flat_output_rates = _compile(flat_outputs, "flat_output_rates")
+flat_output_map = _compile(flat_outputs, "flat_output_map")

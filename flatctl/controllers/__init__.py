@@ -1,0 +1,37 @@
+"""Controllers: the Snap and Mellinger controllers and gains from poles."""
+
+from .base import Command, Controller, ControllerStatus
+from .gains import (
+    PAPER_POLES,
+    GainConvention,
+    LoopDesign,
+    MellingerGains,
+    PoleSet,
+    SnapGains,
+    mellinger_gains,
+    snap_gains,
+    stack_gains,
+    validate_poles,
+)
+from .mellinger import MellingerController
+from .snap import SnapController, SnapLaw, SnapMemory
+
+__all__ = [
+    "PAPER_POLES",
+    "Command",
+    "Controller",
+    "ControllerStatus",
+    "GainConvention",
+    "LoopDesign",
+    "MellingerController",
+    "MellingerGains",
+    "PoleSet",
+    "SnapController",
+    "SnapGains",
+    "SnapLaw",
+    "SnapMemory",
+    "mellinger_gains",
+    "snap_gains",
+    "stack_gains",
+    "validate_poles",
+]

@@ -1,0 +1,294 @@
+"""Gains from poles (paper Table "Used poles"), placed with python-control.
+
+Each sub-controller is designed on the linear error dynamics it imposes:
+
+==========================  =======================================  =========
+sub-controller              design model (per axis)                  poles
+==========================  =======================================  =========
+Snap position               e'''' = v        (4 integrators)         4
+Snap yaw                    e_psi'' = v      (2 integrators)         2
+Mellinger position          m e'' = u        (force -> position)     2
+Mellinger attitude          J_i theta'' = tau_i  (torque -> angle)   2
+==========================  =======================================  =========
+
+The gains are placed with :func:`control.acker` (Ackermann's formula, which handles
+repeated poles such as -10 x 4 where :func:`control.place` cannot) and the realized
+closed-loop eigenvalues are computed from the resulting python-control ``StateSpace``.
+
+The paper does not say whether the Mellinger gains absorb m and J.  Two readings:
+
+* :attr:`GainConvention.PLANT` — gains scaled by m (position) and J_i (attitude), so the
+  linearized loop has exactly the requested poles;
+* :attr:`GainConvention.MONIC` — gains are the coefficients of the monic polynomial
+  prod(s - lambda_i), not scaled; the realized poles are then the roots of
+  m s^2 + K_p s + K_v (position) and J_i s^2 + K_omega s + K_R (attitude).
+
+For the Snap controller both readings coincide: its design model has no m or J.
+
+References
+----------
+.. [1] El Asslouj and Rastgoftar, Table "Used poles for the Snap and Mellinger controllers".
+.. [2] python-control, ``control.acker``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import Enum
+
+import control
+import numpy as np
+
+from ..vehicle.params import QuadParams
+
+__all__ = [
+    "GainConvention",
+    "LoopDesign",
+    "MellingerGains",
+    "PAPER_POLES",
+    "PoleSet",
+    "SnapGains",
+    "chain_design",
+    "mellinger_gains",
+    "snap_gains",
+    "stack_gains",
+    "validate_poles",
+]
+
+
+class GainConvention(Enum):
+    """How Mellinger gains relate to the requested poles (see module docstring)."""
+
+    PLANT = "plant"
+    MONIC = "monic"
+
+
+@dataclass(frozen=True)
+class PoleSet:
+    """Poles of the paper's Table "Used poles" (closed-loop eigenvalues [1/s])."""
+
+    snap_position: tuple[complex, ...] = (-10.0, -10.0, -10.0, -10.0)
+    snap_yaw: tuple[complex, ...] = (-10.0, -10.0)
+    mellinger_position: tuple[complex, ...] = (-5.0, -5.0)
+    mellinger_attitude_real: tuple[complex, ...] = (-1.0, -1.0)
+    mellinger_attitude_complex: tuple[complex, ...] = (-0.5 + 3j, -0.5 - 3j)
+
+
+PAPER_POLES = PoleSet()
+
+
+def validate_poles(poles: Sequence[complex] | np.ndarray, order: int, name: str) -> np.ndarray:
+    """Check a pole set: count, finite, strictly stable, complex poles in conjugate pairs.
+
+    Returns the poles as a complex array sorted for reproducibility.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name`` and what is wrong.
+    """
+    arr = np.atleast_1d(np.asarray(poles, dtype=complex))
+    if arr.ndim != 1 or arr.size != order:
+        raise ValueError(f"{name}: expected exactly {order} poles, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: poles must be finite, got {arr.tolist()}")
+    if np.any(arr.real >= 0):
+        bad = arr[arr.real >= 0]
+        raise ValueError(
+            f"{name}: poles must be stable, real part < 0 (allowed range Re(p) in (-inf, 0)); "
+            f"got {bad.tolist()}"
+        )
+    tol = 1e-9 * max(1.0, float(np.abs(arr).max()))
+    remaining = list(arr[np.abs(arr.imag) > tol])
+    while remaining:
+        z = remaining.pop(0)
+        match = [k for k, w in enumerate(remaining) if abs(w - np.conj(z)) <= tol]
+        if not match:
+            raise ValueError(
+                f"{name}: complex pole {z} has no conjugate partner; complex poles must come "
+                f"in conjugate pairs a +- bj"
+            )
+        remaining.pop(match[0])
+    cleaned = np.where(np.abs(arr.imag) <= tol, arr.real + 0j, arr)
+    return np.array(sorted(cleaned, key=lambda z: (z.real, z.imag)))
+
+
+@dataclass(frozen=True)
+class LoopDesign:
+    """Requested versus realized closed-loop eigenvalues of one designed loop.
+
+    Attributes
+    ----------
+    loop : str
+        Which loop and axis (e.g. ``"Mellinger attitude, x"``).
+    requested : tuple of complex
+        Poles asked for [1/s].
+    realized : tuple of complex
+        Eigenvalues of the closed linear loop with the gains applied [1/s].
+    gains : tuple of float
+        Gains on (e, e', e'', ...), lowest derivative first.
+    """
+
+    loop: str
+    requested: tuple[complex, ...]
+    realized: tuple[complex, ...]
+    gains: tuple[float, ...]
+
+
+def _chain(order: int, b: float) -> tuple[np.ndarray, np.ndarray]:
+    A = np.diag(np.ones(order - 1), 1)
+    B = np.zeros((order, 1))
+    B[-1, 0] = b
+    return A, B
+
+
+def chain_design(poles: np.ndarray, b: float, loop: str, monic: bool = False) -> LoopDesign:
+    """Gains for e^(n) = b u, u = -K [e, e', ..., e^(n-1)] with the requested poles.
+
+    With ``monic=True`` the gains are the monic coefficients (placed for b = 1) and the
+    realized eigenvalues are those of the true loop with input gain ``b``.
+    """
+    order = len(poles)
+    A, B = _chain(order, 1.0 if monic else b)
+    K = np.real_if_close(np.atleast_2d(control.acker(A, B, poles)), tol=1e6).astype(float)
+    A_true, B_true = _chain(order, b)
+    closed = control.ss(A_true - B_true @ K, B_true, np.eye(order), np.zeros((order, 1)))
+    realized = np.sort_complex(closed.poles())
+    return LoopDesign(loop, tuple(complex(z) for z in poles), tuple(complex(z) for z in realized),
+                      tuple(float(k) for k in K.ravel()))
+
+
+@dataclass(frozen=True, eq=False)
+class SnapGains:
+    """Gains of the Snap controller (diagonal gain matrices as vectors).
+
+    Attributes
+    ----------
+    K_1, K_2, K_3, K_4 : ndarray, shape (3,) or (N, 3)
+        Position gains on the jerk [1/s], acceleration [1/s^2], velocity [1/s^3] and
+        position [1/s^4] errors, per world axis.
+    K_5, K_6 : ndarray, shape () or (N,)
+        Yaw gains on the yaw-rate [1/s] and yaw [1/s^2] errors.
+    designs : tuple of LoopDesign
+        Requested and realized eigenvalues (empty for stacked batches).
+    """
+
+    K_1: np.ndarray
+    K_2: np.ndarray
+    K_3: np.ndarray
+    K_4: np.ndarray
+    K_5: np.ndarray
+    K_6: np.ndarray
+    designs: tuple[LoopDesign, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("K_1", "K_2", "K_3", "K_4", "K_5", "K_6"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise ValueError(f"SnapGains.{name} must be finite and > 0, got {arr}")
+            object.__setattr__(self, name, arr)
+
+
+@dataclass(frozen=True, eq=False)
+class MellingerGains:
+    """Gains of the Mellinger controller (diagonal gain matrices as vectors).
+
+    Attributes
+    ----------
+    K_p : ndarray, shape (3,) or (N, 3)
+        Gain on the **velocity** error [N s/m] (the paper's naming: K_p multiplies
+        r_dot - r_dot_T in F_des; flatctl keeps the paper's symbols).
+    K_v : ndarray, shape (3,) or (N, 3)
+        Gain on the **position** error [N/m].
+    K_R : ndarray, shape (3,) or (N, 3)
+        Gain on the attitude error e_R, body axes [N m].
+    K_omega : ndarray, shape (3,) or (N, 3)
+        Gain on the body-rate error e_omega [N m s].
+    designs : tuple of LoopDesign
+    """
+
+    K_p: np.ndarray
+    K_v: np.ndarray
+    K_R: np.ndarray
+    K_omega: np.ndarray
+    designs: tuple[LoopDesign, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("K_p", "K_v", "K_R", "K_omega"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape[-1:] != (3,):
+                raise ValueError(f"MellingerGains.{name} must have shape (..., 3), got {arr.shape}")
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise ValueError(f"MellingerGains.{name} must be finite and > 0, got {arr}")
+            object.__setattr__(self, name, arr)
+
+
+def snap_gains(
+    position_poles: Sequence[complex] = PAPER_POLES.snap_position,
+    yaw_poles: Sequence[complex] = PAPER_POLES.snap_yaw,
+) -> SnapGains:
+    """Snap gains placing the 4th-order position and 2nd-order yaw error poles.
+
+    The same poles are used on the three world axes.  Gain conventions coincide for
+    the Snap controller (its design model has no m or J).
+    """
+    pos = validate_poles(position_poles, 4, "Snap position poles")
+    yaw = validate_poles(yaw_poles, 2, "Snap yaw poles")
+    dp = chain_design(pos, 1.0, "Snap position (each world axis)")
+    dy = chain_design(yaw, 1.0, "Snap yaw")
+    K4, K3, K2, K1 = dp.gains
+    K6, K5 = dy.gains
+    return SnapGains(
+        K_1=np.full(3, K1), K_2=np.full(3, K2), K_3=np.full(3, K3), K_4=np.full(3, K4),
+        K_5=np.asarray(K5), K_6=np.asarray(K6), designs=(dp, dy),
+    )
+
+
+def mellinger_gains(
+    position_poles: Sequence[complex] = PAPER_POLES.mellinger_position,
+    attitude_poles: Sequence[complex] = PAPER_POLES.mellinger_attitude_complex,
+    params: QuadParams | None = None,
+    convention: GainConvention = GainConvention.PLANT,
+) -> MellingerGains:
+    """Mellinger gains for the position loop (m e'' = F) and attitude loop (J_i theta'' = tau_i).
+
+    Parameters
+    ----------
+    position_poles : 2 poles [1/s]
+    attitude_poles : 2 poles [1/s] (the same on the three body axes)
+    params : QuadParams
+        Vehicle model (m, J); default Table I.
+    convention : GainConvention
+        PLANT (scaled by m and J_i) or MONIC (unscaled monic coefficients).
+    """
+    if not isinstance(convention, GainConvention):
+        raise TypeError(f"convention must be a GainConvention (PLANT or MONIC), got {convention!r}")
+    params = QuadParams() if params is None else params
+    pos = validate_poles(position_poles, 2, "Mellinger position poles")
+    att = validate_poles(attitude_poles, 2, "Mellinger attitude poles")
+    monic = convention is GainConvention.MONIC
+    dp = chain_design(pos, 1.0 / params.m, "Mellinger position (each world axis)", monic)
+    K_v, K_p = dp.gains
+    designs = [dp]
+    K_R, K_w = [], []
+    for axis, J in zip("xyz", (params.J_x, params.J_y, params.J_z), strict=True):
+        da = chain_design(att, 1.0 / J, f"Mellinger attitude, body {axis}", monic)
+        designs.append(da)
+        K_R.append(da.gains[0])
+        K_w.append(da.gains[1])
+    return MellingerGains(
+        K_p=np.full(3, K_p), K_v=np.full(3, K_v), K_R=np.array(K_R), K_omega=np.array(K_w),
+        designs=tuple(designs),
+    )
+
+
+def stack_gains(gains: Sequence[SnapGains] | Sequence[MellingerGains]):
+    """Stack N gain sets into one with a leading batch axis (for pole studies)."""
+    if not gains:
+        raise ValueError("stack_gains: need at least one gain set")
+    kind = type(gains[0])
+    if not all(type(g) is kind for g in gains):
+        raise TypeError("stack_gains: all gain sets must be of the same type")
+    names = [n for n in kind.__dataclass_fields__ if n != "designs"]
+    return kind(**{n: np.stack([getattr(g, n) for g in gains]) for n in names})

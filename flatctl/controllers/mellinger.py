@@ -1,0 +1,157 @@
+"""The Mellinger controller (paper section "Mellinger controller").
+
+Cascaded position and attitude loops, stateless:
+
+    F_des   = -K_p (r_dot - r_dot_T) - K_v (r - r_T) + m g k + m r''_T
+    p_des   = F_des . k_B                                   (projection on the current k_B)
+    R_des   = [i_B,des j_B,des k_B,des],  k_B,des = F_des / |F_des|,
+              i_B,des = (k x h_T) x k_B,des / |.|,  j_B,des = k_B,des x i_B,des   (eq. i_b)
+    e_R     = 1/2 (R_des^T R - R^T R_des)^vee
+    omega_T = flat-output map of the reference (eqs. proj_1, om_k)
+    e_omega = omega - omega_T
+    tau_B   = -K_R e_R - K_omega e_omega
+
+Notes
+-----
+* The paper's gain names are kept: **K_p multiplies the velocity error and K_v the
+  position error** (the reverse of the usual naming).
+* e_omega subtracts body-axis components of omega_T (expressed in the reference body
+  frame B_T) from those of omega (frame B), as printed; the two frames coincide on the
+  reference.  No gyroscopic or feedforward torque is added, as printed.
+* R_des uses the reference's heading h_T (cos psi_T, sin psi_T).
+
+References
+----------
+.. [1] D. Mellinger and V. Kumar, "Minimum snap trajectory generation and control for
+   quadrotors", ICRA 2011.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .. import _jit
+from ..trajectories.flat_output import FlatOutput
+from ..vehicle.params import ParamArrays, QuadParams
+from ..vehicle.state import VehicleState
+from ._common import attitude_error, input_status
+from .base import Controller, ControllerStatus, broadcast_rows, model_arrays
+from .gains import GainConvention, MellingerGains, mellinger_gains
+
+__all__ = ["MellingerController"]
+
+_OK = int(ControllerStatus.OK)
+_ZERO_FORCE = int(ControllerStatus.ZERO_FORCE)
+_SING_FRAME = int(ControllerStatus.SINGULAR_BODY_FRAME)
+_SING_REF = int(ControllerStatus.SINGULAR_REFERENCE)
+FORCE_EPS = 1e-9
+FRAME_EPS = 1e-9
+
+
+@_jit.njit
+def mellinger_step_kernel(
+    r, v, R, w,
+    rT, vT, aT, jT, sT, psiT, psidT, psiddT,
+    Kp, Kv, KR, Kw,
+    m, g,
+    out_p, out_tau, out_status,
+):
+    """Batched Mellinger step over N vehicles (see module docstring)."""
+    Rd = np.empty((3, 3))
+    for n in range(r.shape[0]):
+        out_p[n] = 0.0
+        out_tau[n, 0] = 0.0
+        out_tau[n, 1] = 0.0
+        out_tau[n, 2] = 0.0
+        code = input_status(n, r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT)
+        if code != _OK:
+            out_status[n] = code
+            continue
+        mn = m[n]
+        F0 = -Kp[n, 0] * (v[n, 0] - vT[n, 0]) - Kv[n, 0] * (r[n, 0] - rT[n, 0]) + mn * aT[n, 0]
+        F1 = -Kp[n, 1] * (v[n, 1] - vT[n, 1]) - Kv[n, 1] * (r[n, 1] - rT[n, 1]) + mn * aT[n, 1]
+        F2 = -Kp[n, 2] * (v[n, 2] - vT[n, 2]) - Kv[n, 2] * (r[n, 2] - rT[n, 2]) + mn * g[n] + mn * aT[n, 2]
+        Rn = R[n]
+        p_des = F0 * Rn[0, 2] + F1 * Rn[1, 2] + F2 * Rn[2, 2]
+        c = math.cos(psiT[n])
+        s = math.sin(psiT[n])
+        bf = _jit.body_frame(F0, F1, F2, c, s)
+        if not (bf[9] > FORCE_EPS):
+            out_status[n] = _ZERO_FORCE
+            continue
+        if not (bf[10] > FRAME_EPS):
+            out_status[n] = _SING_FRAME
+            continue
+        for i in range(3):
+            for j in range(3):
+                Rd[i, j] = bf[3 * i + j]
+        eR0, eR1, eR2 = attitude_error(Rd, Rn)
+        fr = _jit.flat_output_rates(aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2],
+                                    psiT[n], psidT[n], mn, g[n])
+        # outputs: R_T (9), p, p_dot, omega (3), norm_f, norm_kxk
+        if not (fr[14] > FORCE_EPS and fr[15] > FRAME_EPS):
+            out_status[n] = _SING_REF
+            continue
+        out_p[n] = p_des
+        out_tau[n, 0] = -KR[n, 0] * eR0 - Kw[n, 0] * (w[n, 0] - fr[11])
+        out_tau[n, 1] = -KR[n, 1] * eR1 - Kw[n, 1] * (w[n, 1] - fr[12])
+        out_tau[n, 2] = -KR[n, 2] * eR2 - Kw[n, 2] * (w[n, 2] - fr[13])
+        out_status[n] = _OK
+
+
+class MellingerController(Controller):
+    """The Mellinger controller.
+
+    Parameters
+    ----------
+    gains : MellingerGains, optional
+        Default: the paper's poles with complex attitude poles (-0.5 +- 3j), position
+        poles (-5, -5), ``GainConvention.PLANT``.
+    params : QuadParams or sequence of QuadParams
+        Vehicle model (m, g); one set or one per vehicle.
+    dt : float
+        Control period [s] (default 0.01); the law itself is memoryless.
+    """
+
+    def __init__(
+        self,
+        gains: MellingerGains | None = None,
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
+        dt: float = 0.01,
+    ) -> None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
+        self.params = model_arrays(params)
+        if gains is None:
+            base = params if isinstance(params, QuadParams) else QuadParams()
+            gains = mellinger_gains(params=base, convention=GainConvention.PLANT)
+        if not isinstance(gains, MellingerGains):
+            raise TypeError(f"gains must be MellingerGains, got {type(gains).__name__}")
+        self.gains = gains
+        self.dt = float(dt)
+        self._K = [np.atleast_2d(k) for k in (gains.K_p, gains.K_v, gains.K_R, gains.K_omega)]
+
+    def __repr__(self) -> str:
+        return f"MellingerController(dt={self.dt})"
+
+    def initial_memory(self, n: int) -> None:
+        """The Mellinger controller has no memory."""
+        return None
+
+    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None,
+                    out_p, out_tau, out_status) -> None:
+        n = state.n
+        pa = self.params
+        Kp, Kv, KR, Kw = (broadcast_rows(k, n, "MellingerGains") for k in self._K)
+        mellinger_step_kernel(
+            state.r, state.r_dot, state.R, state.omega,
+            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
+            reference.psi, reference.psi_dot, reference.psi_ddot,
+            Kp, Kv, KR, Kw,
+            broadcast_rows(pa.m, n, "params"), broadcast_rows(pa.g, n, "params"),
+            out_p, out_tau, out_status,
+        )
+        return None

@@ -1,0 +1,282 @@
+"""The Snap controller (paper section "Snap controller"), rotation-matrix form.
+
+Per control step (period Delta t), for each vehicle:
+
+1. r'' and r''' from the stored thrust p and thrust rate p' with the measured R and
+   omega (eqs. after "Snap position controller"; generated kernel
+   ``acceleration_jerk``).
+2. Snap position law: r''''_des = [r''''_T] - K_1 (r''' - r'''_T) - K_2 (r'' - r''_T)
+   - K_3 (r' - r'_T) - K_4 (r - r_T).
+3. psi (eq. atan) and psi_dot (Snap yaw controller; kernel ``yaw_and_rate``);
+   yaw law psi''_des = [psi''_T] - K_5 (psi_dot - psi_dot_T) - K_6 wrap(psi - psi_T).
+4. Snap map, eq. (proj_2) with alpha_k of eq. (al_k): p''_des and alpha_des, and the
+   body torque tau_B = J alpha_des + omega x J omega (eq. rotational; kernel
+   ``snap_map``).
+5. p'' integrated twice over the step: p <- p + p' dt + p'' dt^2 / 2, p' <- p' + p'' dt.
+   The integrated p is commanded and held over the next step (zero-order hold); p and
+   p' are the controller's memory (start at hover: p = m g, p' = 0).
+
+Where flatctl differs from the paper (see ``reports/derivations/README.md``):
+
+* the paper's r''' has a sign error (``- p omega x k_B``; derived ``+``);
+* the paper's laws omit the reference's own snap r''''_T and yaw acceleration psi''_T,
+  so the placed poles would not govern the error;
+* the yaw error is wrapped to (-pi, pi] (the paper is silent).
+
+:class:`SnapLaw` selects each item; :data:`SnapLaw.PAPER` is the law exactly as
+printed, :data:`SnapLaw.CORRECTED` (default) the derived one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _jit
+from ..trajectories.flat_output import FlatOutput
+from ..vehicle.params import ParamArrays, QuadParams
+from ..vehicle.state import VehicleState
+from ._common import input_status, wrap
+from .base import NONFINITE_MEMORY, Controller, ControllerStatus, broadcast_rows, model_arrays
+from .gains import SnapGains, snap_gains
+
+__all__ = ["SnapController", "SnapLaw", "SnapMemory"]
+
+_OK = int(ControllerStatus.OK)
+_ZERO_THRUST = int(ControllerStatus.ZERO_THRUST)
+_SING_HEADING = int(ControllerStatus.SINGULAR_HEADING)
+_SING_YAW_MAP = int(ControllerStatus.SINGULAR_YAW_MAP)
+
+#: Thresholds of the singularity tests (relative to m g for the thrust).
+THRUST_EPS = 1e-6
+HEADING_EPS = 1e-9
+YAW_MAP_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class SnapLaw:
+    """Which form of the Snap law to run.
+
+    Attributes
+    ----------
+    snap_feedforward : bool
+        Add the reference's snap r''''_T to r''''_des (derived; the paper omits it).
+    yaw_feedforward : bool
+        Add the reference's psi''_T to psi''_des (derived; the paper omits it).
+    jerk_sign_as_printed : bool
+        Use the paper's printed r''' = (p' k_B - p omega x k_B)/m (a sign error) instead
+        of the derived ``+``.
+    """
+
+    snap_feedforward: bool = True
+    yaw_feedforward: bool = True
+    jerk_sign_as_printed: bool = False
+
+    @property
+    def label(self) -> str:
+        if self == SnapLaw.CORRECTED:
+            return "corrected"
+        if self == SnapLaw.PAPER:
+            return "paper"
+        parts = []
+        if not self.snap_feedforward:
+            parts.append("no snap feedforward")
+        if not self.yaw_feedforward:
+            parts.append("no yaw feedforward")
+        if self.jerk_sign_as_printed:
+            parts.append("printed jerk sign")
+        return ", ".join(parts) or "corrected"
+
+
+SnapLaw.CORRECTED = SnapLaw()  # type: ignore[attr-defined]
+SnapLaw.PAPER = SnapLaw(snap_feedforward=False, yaw_feedforward=False, jerk_sign_as_printed=True)  # type: ignore[attr-defined]
+#: The paper's laws (no feedforward) with the derived jerk sign: what an
+#: implementation that fixed only the sign error would run.
+SnapLaw.PAPER_FIXED_SIGN = SnapLaw(snap_feedforward=False, yaw_feedforward=False)  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True, eq=False)
+class SnapMemory:
+    """The Snap controller's memory.
+
+    Attributes
+    ----------
+    p : ndarray, shape (N,)
+        Stored collective thrust (the thrust being applied) [N].
+    p_dot : ndarray, shape (N,)
+        Stored thrust rate [N/s].
+    """
+
+    p: np.ndarray
+    p_dot: np.ndarray
+
+
+@_jit.njit
+def snap_step_kernel(
+    r, v, R, w,
+    rT, vT, aT, jT, sT, psiT, psidT, psiddT,
+    p_mem, pd_mem,
+    K1, K2, K3, K4, K5, K6,
+    m, g, Jx, Jy, Jz,
+    dt, ff_snap, ff_yaw, printed_jerk,
+    out_p, out_tau, out_status, new_p, new_pd,
+):
+    """Batched Snap step over N vehicles (see module docstring)."""
+    for n in range(r.shape[0]):
+        out_p[n] = 0.0
+        out_tau[n, 0] = 0.0
+        out_tau[n, 1] = 0.0
+        out_tau[n, 2] = 0.0
+        new_p[n] = p_mem[n]
+        new_pd[n] = pd_mem[n]
+        code = input_status(n, r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT)
+        if code != _OK:
+            out_status[n] = code
+            continue
+        p = p_mem[n]
+        pd = pd_mem[n]
+        if not (math.isfinite(p) and math.isfinite(pd)):
+            out_status[n] = NONFINITE_MEMORY
+            continue
+        if not (p > THRUST_EPS * m[n] * g[n]):
+            out_status[n] = _ZERO_THRUST
+            continue
+        Rn = R[n]
+        psi, psi_dot, c_psi, s_psi, n_h = _jit.yaw_and_rate(
+            Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
+            w[n, 0], w[n, 1], w[n, 2],
+        )
+        if not (n_h > HEADING_EPS):
+            out_status[n] = _SING_HEADING
+            continue
+        if printed_jerk:
+            aj = _jit.acceleration_jerk_as_printed(
+                p, pd, Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
+                w[n, 0], w[n, 1], w[n, 2], m[n], g[n],
+            )
+        else:
+            aj = _jit.acceleration_jerk(
+                p, pd, Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
+                w[n, 0], w[n, 1], w[n, 2], m[n], g[n],
+            )
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for i in range(3):
+            s = (
+                -K1[n, i] * (aj[3 + i] - jT[n, i])
+                - K2[n, i] * (aj[i] - aT[n, i])
+                - K3[n, i] * (v[n, i] - vT[n, i])
+                - K4[n, i] * (r[n, i] - rT[n, i])
+            )
+            if ff_snap:
+                s += sT[n, i]
+            if i == 0:
+                s0 = s
+            elif i == 1:
+                s1 = s
+            else:
+                s2 = s
+        e_psi = wrap(psi - psiT[n])
+        psi_ddot_des = -K5[n] * (psi_dot - psidT[n]) - K6[n] * e_psi
+        if ff_yaw:
+            psi_ddot_des += psiddT[n]
+        res = _jit.snap_map_kernel(
+            s0, s1, s2, psi_ddot_des, p, pd,
+            Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
+            w[n, 0], w[n, 1], w[n, 2], c_psi, s_psi, psi_dot, m[n], Jx[n], Jy[n], Jz[n],
+        )
+        p_ddot = res[0]
+        den = res[7]
+        if not (abs(den) > YAW_MAP_EPS):
+            out_status[n] = _SING_YAW_MAP
+            continue
+        p_next = p + pd * dt + 0.5 * p_ddot * dt * dt
+        out_p[n] = p_next
+        out_tau[n, 0] = res[4]
+        out_tau[n, 1] = res[5]
+        out_tau[n, 2] = res[6]
+        new_p[n] = p_next
+        new_pd[n] = pd + p_ddot * dt
+        out_status[n] = _OK
+
+
+class SnapController(Controller):
+    """The Snap controller.
+
+    Parameters
+    ----------
+    gains : SnapGains, optional
+        Default: the paper's poles (-10 x 4 position, -10 x 2 yaw).
+    params : QuadParams or sequence of QuadParams
+        Vehicle model used by the controller (m, g, J); one set or one per vehicle.
+    law : SnapLaw
+        :data:`SnapLaw.CORRECTED` (default) or :data:`SnapLaw.PAPER`, or any mix.
+    dt : float
+        Control period [s] over which p'' is integrated (default 0.01, the paper's).
+
+    Examples
+    --------
+    >>> ctrl = SnapController()
+    >>> memory = ctrl.initial_memory(1)
+    >>> command, memory = ctrl.step(state, reference, memory)   # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        gains: SnapGains | None = None,
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
+        law: SnapLaw = SnapLaw.CORRECTED,  # type: ignore[attr-defined]
+        dt: float = 0.01,
+    ) -> None:
+        if not isinstance(law, SnapLaw):
+            raise TypeError(f"law must be a SnapLaw, got {law!r}")
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
+        self.gains = snap_gains() if gains is None else gains
+        if not isinstance(self.gains, SnapGains):
+            raise TypeError(f"gains must be SnapGains, got {type(self.gains).__name__}")
+        self.params = model_arrays(params)
+        self.law = law
+        self.dt = float(dt)
+        g = self.gains
+        self._K = [np.atleast_2d(g.K_1), np.atleast_2d(g.K_2), np.atleast_2d(g.K_3), np.atleast_2d(g.K_4)]
+        self._K5 = np.atleast_1d(g.K_5)
+        self._K6 = np.atleast_1d(g.K_6)
+
+    def __repr__(self) -> str:
+        return f"SnapController(law={self.law.label!r}, dt={self.dt})"
+
+    def initial_memory(self, n: int) -> SnapMemory:
+        """Hover memory for N vehicles: p = m g, p' = 0."""
+        pa = self.params
+        return SnapMemory(np.broadcast_to(pa.m * pa.g, (n,)).copy(), np.zeros(n))
+
+    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: SnapMemory,
+                    out_p, out_tau, out_status) -> SnapMemory:
+        n = state.n
+        if not isinstance(memory, SnapMemory):
+            raise TypeError(f"memory must be SnapMemory (from initial_memory), got {type(memory).__name__}")
+        if memory.p.shape != (n,) or memory.p_dot.shape != (n,):
+            raise ValueError(f"memory is for {memory.p.shape} vehicles, the state has {n}")
+        pa = self.params
+        K1, K2, K3, K4 = (broadcast_rows(k, n, "SnapGains") for k in self._K)
+        new_p = np.empty(n)
+        new_pd = np.empty(n)
+        snap_step_kernel(
+            state.r, state.r_dot, state.R, state.omega,
+            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
+            reference.psi, reference.psi_dot, reference.psi_ddot,
+            memory.p, memory.p_dot,
+            K1, K2, K3, K4, broadcast_rows(self._K5, n, "SnapGains"), broadcast_rows(self._K6, n, "SnapGains"),
+            broadcast_rows(pa.m, n, "params"), broadcast_rows(pa.g, n, "params"),
+            broadcast_rows(pa.J_x, n, "params"), broadcast_rows(pa.J_y, n, "params"),
+            broadcast_rows(pa.J_z, n, "params"),
+            self.dt, self.law.snap_feedforward, self.law.yaw_feedforward, self.law.jerk_sign_as_printed,
+            out_p, out_tau, out_status, new_p, new_pd,
+        )
+        return SnapMemory(new_p, new_pd)
+

@@ -1,0 +1,114 @@
+"""Typed descriptions of controller configurations (what to build, not how).
+
+A spec names a controller, its poles, gain convention and law; ``build(params)``
+places the gains and returns the controller.  Experiments, studies and the CLI pass
+specs around so every configuration has one label and one construction path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ..vehicle.params import QuadParams
+from .base import Controller
+from .gains import (
+    PAPER_POLES,
+    GainConvention,
+    mellinger_gains,
+    snap_gains,
+    stack_gains,
+)
+from .mellinger import MellingerController
+from .snap import SnapController, SnapLaw
+
+__all__ = ["ControllerSpec", "MellingerSpec", "SnapSpec", "build_batch", "pole_label"]
+
+
+def pole_label(poles: Sequence[complex]) -> str:
+    """Compact text of a pole set, e.g. ``-0.5±3j`` or ``-10 x4``."""
+    poles = [complex(p) for p in poles]
+    if all(p == poles[0] for p in poles):
+        p = poles[0]
+        return f"{p.real:g} x{len(poles)}" if p.imag == 0 else f"{p:g} x{len(poles)}"
+    out, used = [], [False] * len(poles)
+    for i, p in enumerate(poles):
+        if used[i]:
+            continue
+        used[i] = True
+        if p.imag != 0:
+            for j in range(i + 1, len(poles)):
+                if not used[j] and abs(poles[j] - p.conjugate()) < 1e-12:
+                    used[j] = True
+                    out.append(f"{p.real:g}±{abs(p.imag):g}j")
+                    break
+            else:
+                out.append(f"{p:g}")
+        else:
+            out.append(f"{p.real:g}")
+    return ", ".join(out)
+
+
+@dataclass(frozen=True)
+class SnapSpec:
+    """A Snap controller configuration."""
+
+    law: SnapLaw = SnapLaw.CORRECTED  # type: ignore[attr-defined]
+    position_poles: tuple[complex, ...] = PAPER_POLES.snap_position
+    yaw_poles: tuple[complex, ...] = PAPER_POLES.snap_yaw
+
+    @property
+    def label(self) -> str:
+        return f"Snap ({self.law.label})"
+
+    def gains(self, params: QuadParams):
+        return snap_gains(self.position_poles, self.yaw_poles)
+
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> SnapController:  # noqa: B008
+        return SnapController(self.gains(params), params, self.law, dt)
+
+
+@dataclass(frozen=True)
+class MellingerSpec:
+    """A Mellinger controller configuration."""
+
+    attitude_poles: tuple[complex, ...] = PAPER_POLES.mellinger_attitude_complex
+    position_poles: tuple[complex, ...] = PAPER_POLES.mellinger_position
+    convention: GainConvention = GainConvention.PLANT
+
+    @property
+    def pole_kind(self) -> str:
+        return "complex" if any(complex(p).imag != 0 for p in self.attitude_poles) else "real"
+
+    @property
+    def label(self) -> str:
+        poles = pole_label(self.attitude_poles)
+        return f"Mellinger ({self.pole_kind} attitude poles {poles}, {self.convention.value} gains)"
+
+    def gains(self, params: QuadParams):
+        return mellinger_gains(self.position_poles, self.attitude_poles, params, self.convention)
+
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> MellingerController:  # noqa: B008
+        return MellingerController(self.gains(params), params, dt)
+
+
+ControllerSpec = SnapSpec | MellingerSpec
+
+
+def build_batch(specs: Sequence[ControllerSpec], params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
+    """One batched controller for N specs of the same kind (per-vehicle gains).
+
+    Snap specs must share the law; the gains (poles, convention) may differ.
+    """
+    if not specs:
+        raise ValueError("build_batch: need at least one spec")
+    kind = type(specs[0])
+    if not all(type(s) is kind for s in specs):
+        raise TypeError("build_batch: all specs must be of the same controller kind")
+    gains = stack_gains([s.gains(params) for s in specs])
+    if kind is SnapSpec:
+        laws = {s.law for s in specs}
+        if len(laws) != 1:
+            raise ValueError("build_batch: Snap specs in one batch must share the law")
+        return SnapController(gains, params, laws.pop(), dt)
+    return MellingerController(gains, params, dt)

@@ -1,0 +1,499 @@
+"""Batched fixed-step simulator: controller at Delta t with zero-order hold, RK4 physics.
+
+One call advances N vehicles together, each with its own reference and parameters.
+Per control step k (time t_k = k Delta t):
+
+1. divergence checks at t_k (position error, flip, non-finite); a vehicle that breaks
+   is frozen with its status and time of breaking, the others go on;
+2. the controller's step (batched) -> commanded thrust and body torque;
+3. the allocator -> rotor speeds within their bounds, realized thrust and torque;
+4. the realized wrench is held for ``n_sub = Delta t / dt_physics`` RK4 steps.
+
+The paper's Delta t = 10 ms; the physics step defaults to 1 ms.  The maximum tracking
+error delta is the largest |r(t_k) - r_T(t_k)| over the control instants (up to the
+break for a vehicle that breaks).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from pathlib import Path
+
+import numpy as np
+
+from .. import _jit, kernels
+from ..controllers.base import Controller, ControllerStatus
+from ..trajectories.flat_output import FlatOutput, Trajectory
+from ..vehicle import dynamics
+from ..vehicle.params import ParamArrays, QuadParams, stack_params
+from ..vehicle.rotors import Allocator, Clamp, rotor_speeds
+from ..vehicle.state import VehicleState
+
+__all__ = [
+    "DivergenceCriteria",
+    "Recording",
+    "SimConfig",
+    "SimResult",
+    "VehicleStatus",
+    "initial_state_on",
+    "simulate",
+]
+
+
+class VehicleStatus(IntEnum):
+    """How a simulated vehicle ended."""
+
+    OK = 0
+    #: |r - r_T| exceeded DivergenceCriteria.max_position_error.
+    POSITION_ERROR = 1
+    #: The state became non-finite (the last finite state is kept).
+    NON_FINITE = 2
+    #: k_B . k fell below DivergenceCriteria.min_k_B_z (upside down).
+    FLIPPED = 3
+    #: The controller met a singular point (see SimResult.controller_status).
+    CONTROLLER_SINGULAR = 4
+
+    @property
+    def label(self) -> str:
+        return {0: "ok", 1: "position error", 2: "non-finite state", 3: "flipped",
+                4: "controller singular"}[int(self)]
+
+
+@dataclass(frozen=True)
+class DivergenceCriteria:
+    """When a vehicle counts as broken (the paper: 'spiral out of control').
+
+    Attributes
+    ----------
+    max_position_error : float
+        Threshold on |r - r_T| [m] (default 2 m, twice the helix radius).
+    min_k_B_z : float
+        Threshold on k_B . k [-] (default 0: the thrust axis points below the horizon).
+    """
+
+    max_position_error: float = 2.0
+    min_k_B_z: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (self.max_position_error > 0):
+            raise ValueError(
+                f"max_position_error must be > 0 m (allowed range (0, inf]), got {self.max_position_error!r}"
+            )
+        if not (-1.0 <= self.min_k_B_z < 1.0):
+            raise ValueError(f"min_k_B_z must lie in [-1, 1), got {self.min_k_B_z!r}")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulation settings.
+
+    Attributes
+    ----------
+    duration : float or None
+        Simulated time [s]; None: the reference's duration.
+    dt_control : float
+        Controller period Delta t [s] (paper: 0.01).
+    dt_physics : float
+        RK4 step [s] (default 0.001); must divide dt_control.
+    allocator : Allocator
+        Rotor allocation (default :class:`~flatctl.vehicle.rotors.Clamp`, the paper's).
+    divergence : DivergenceCriteria
+    record : bool
+        Keep time series (:class:`Recording`); False keeps only the summaries.
+    """
+
+    duration: float | None = None
+    dt_control: float = 0.01
+    dt_physics: float = 0.001
+    allocator: Allocator = field(default_factory=Clamp)
+    divergence: DivergenceCriteria = field(default_factory=DivergenceCriteria)
+    record: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("dt_control", "dt_physics"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"SimConfig.{name} must be finite and > 0 s, got {v!r}")
+        ratio = self.dt_control / self.dt_physics
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(
+                f"SimConfig.dt_physics ({self.dt_physics}) must divide dt_control ({self.dt_control}) "
+                "into a whole number of RK4 steps"
+            )
+        if self.duration is not None and not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"SimConfig.duration must be finite and > 0 s, got {self.duration!r}")
+        if not isinstance(self.allocator, Allocator):
+            raise TypeError(f"SimConfig.allocator must be an Allocator, got {self.allocator!r}")
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.dt_control / self.dt_physics))
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """Time series of a simulation at the control instants (K steps, K+1 instants).
+
+    Attributes
+    ----------
+    r, r_dot : ndarray, shape (K+1, N, 3)
+        Position [m] and velocity [m/s], world axes.
+    R : ndarray, shape (K+1, N, 3, 3)
+        Attitude body -> world.
+    omega : ndarray, shape (K+1, N, 3)
+        Body rates [rad/s].
+    r_T : ndarray, shape (K+1, N, 3)
+        Reference position [m].
+    psi_T : ndarray, shape (K+1, N)
+        Reference yaw [rad].
+    p_cmd, tau_cmd : ndarray, shapes (K, N), (K, N, 3)
+        Commanded thrust [N] and body torque [N m], held over [t_k, t_k+1).
+    p, tau : ndarray, shapes (K, N), (K, N, 3)
+        Realized thrust and body torque after allocation.
+    s : ndarray, shape (K, N, 4)
+        Rotor speeds [rad/s].
+    saturated : ndarray of bool, shape (K, N, 4)
+        Rotor on a bound it was pushed against.
+    controller_status : ndarray of int8, shape (K, N)
+    """
+
+    r: np.ndarray
+    r_dot: np.ndarray
+    R: np.ndarray
+    omega: np.ndarray
+    r_T: np.ndarray
+    psi_T: np.ndarray
+    p_cmd: np.ndarray
+    tau_cmd: np.ndarray
+    p: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    saturated: np.ndarray
+    controller_status: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """Outcome of a batched simulation of N vehicles.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K+1,)
+        Control instants [s].
+    status : ndarray of int8, shape (N,)
+        :class:`VehicleStatus` per vehicle.
+    t_break : ndarray, shape (N,)
+        Time of breaking [s]; nan for vehicles that did not break.
+    controller_status : ndarray of int8, shape (N,)
+        The :class:`ControllerStatus` that broke a CONTROLLER_SINGULAR vehicle (else OK).
+    delta : ndarray, shape (N,)
+        Maximum tracking error max_k |r(t_k) - r_T(t_k)| [m], up to the break.
+    yaw_error_max : ndarray, shape (N,)
+        Maximum |wrap(psi - psi_T)| [rad] (nan where the heading was undefined).
+    saturation_fraction : ndarray, shape (N,)
+        Fraction of control steps with at least one rotor on a bound (up to the break).
+    first_saturation : ndarray, shape (N,)
+        First control instant with a saturated rotor [s]; nan if none.
+    final_state : VehicleState
+        State at the end (or, for a broken vehicle, when it broke).
+    recording : Recording or None
+    config : SimConfig
+    """
+
+    t: np.ndarray
+    status: np.ndarray
+    t_break: np.ndarray
+    controller_status: np.ndarray
+    delta: np.ndarray
+    yaw_error_max: np.ndarray
+    saturation_fraction: np.ndarray
+    first_saturation: np.ndarray
+    final_state: VehicleState
+    recording: Recording | None
+    config: SimConfig
+
+    @property
+    def n(self) -> int:
+        return self.status.shape[0]
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == VehicleStatus.OK
+
+    def reason(self, i: int) -> str:
+        """Readable status of vehicle i (with the time of breaking)."""
+        st = VehicleStatus(int(self.status[i]))
+        if st is VehicleStatus.OK:
+            return "ok"
+        text = st.label
+        if st is VehicleStatus.CONTROLLER_SINGULAR:
+            text += f" ({ControllerStatus(int(self.controller_status[i])).reason})"
+        return f"{text} at t = {self.t_break[i]:.2f} s"
+
+    def save(self, path: str | Path, metadata: dict | None = None) -> Path:
+        """Write the result to a compressed ``.npz`` file (whole or not at all).
+
+        Keys: ``t``, ``status``, ``t_break``, ``controller_status``, ``delta``,
+        ``yaw_error_max``, ``saturation_fraction``, ``first_saturation``, the final state
+        (``final_r``, ``final_r_dot``, ``final_R``, ``final_omega``), every
+        :class:`Recording` field prefixed ``rec_`` when recorded, and ``metadata`` (a
+        JSON string: configuration, status labels, units, and ``metadata``).
+        """
+        path = Path(path)
+        arrays = {
+            "t": self.t, "status": self.status, "t_break": self.t_break,
+            "controller_status": self.controller_status, "delta": self.delta,
+            "yaw_error_max": self.yaw_error_max, "saturation_fraction": self.saturation_fraction,
+            "first_saturation": self.first_saturation,
+            "final_r": self.final_state.r, "final_r_dot": self.final_state.r_dot,
+            "final_R": self.final_state.R, "final_omega": self.final_state.omega,
+        }
+        if self.recording is not None:
+            for name in Recording.__dataclass_fields__:
+                arrays[f"rec_{name}"] = getattr(self.recording, name)
+        meta = {
+            "format": "flatctl simulation result v1",
+            "units": {"t": "s", "delta": "m", "r": "m", "r_dot": "m/s", "omega": "rad/s (body)",
+                      "p": "N", "tau": "N m (body)", "s": "rad/s", "yaw_error_max": "rad"},
+            "status_codes": {int(s): s.label for s in VehicleStatus},
+            "config": {
+                "dt_control": self.config.dt_control, "dt_physics": self.config.dt_physics,
+                "duration": float(self.t[-1]), "allocator": self.config.allocator.name,
+                "max_position_error": self.config.divergence.max_position_error,
+                "min_k_B_z": self.config.divergence.min_k_B_z,
+            },
+            "reasons": [self.reason(i) for i in range(self.n)],
+            "user": metadata or {},
+        }
+        arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def initial_state_on(reference: FlatOutput, params: ParamArrays | None = None) -> VehicleState:
+    """The state that realizes a reference exactly at one instant (shape (N,)).
+
+    Position and velocity of the reference, attitude R_T and body rates omega_T of the
+    flat-output map (eqs. i_b, proj_1).  At rest this is hover with the reference yaw.
+    """
+    g = 9.81 if params is None else params.g
+    m = 1.0 if params is None else params.m  # omega_T does not depend on m
+    out = kernels.get("flat_output_rates")(
+        reference.r_ddot[..., 0], reference.r_ddot[..., 1], reference.r_ddot[..., 2],
+        reference.r_dddot[..., 0], reference.r_dddot[..., 1], reference.r_dddot[..., 2],
+        reference.psi, reference.psi_dot, m, g,
+    )
+    out = np.broadcast_arrays(*out)
+    R = np.stack(out[0:9], -1).reshape(*reference.shape, 3, 3)
+    omega = np.stack(out[11:14], -1)
+    return VehicleState(reference.r.copy(), reference.r_dot.copy(), R, omega)
+
+
+@_jit.njit
+def _check_kernel(x, rT, psiT, active, status, t_break, delta, yaw_err, t, max_err, min_kz):
+    for n in range(x.shape[0]):
+        if not active[n]:
+            continue
+        e0 = x[n, 0] - rT[n, 0]
+        e1 = x[n, 1] - rT[n, 1]
+        e2 = x[n, 2] - rT[n, 2]
+        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if err > delta[n]:
+            delta[n] = err
+        n_h = math.sqrt(x[n, 6] * x[n, 6] + x[n, 9] * x[n, 9])
+        if n_h > 0.0:
+            e = math.atan2(x[n, 9], x[n, 6]) - psiT[n]
+            e = abs(e - 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi)))
+            if e > yaw_err[n]:
+                yaw_err[n] = e
+        if err > max_err:
+            status[n] = 1
+        elif x[n, 14] < min_kz:  # R[2, 2] = k_B . k
+            status[n] = 3
+        if status[n] != 0:
+            active[n] = False
+            t_break[n] = t
+
+
+def _as_params(params: QuadParams | Sequence[QuadParams], n: int) -> ParamArrays:
+    return stack_params(params, n)
+
+
+def simulate(
+    controller: Controller,
+    reference: Trajectory,
+    params: QuadParams | Sequence[QuadParams] = QuadParams(),  # noqa: B008
+    initial_state: VehicleState | None = None,
+    config: SimConfig = SimConfig(),  # noqa: B008
+    n: int | None = None,
+) -> SimResult:
+    """Simulate N vehicles tracking their references.
+
+    Parameters
+    ----------
+    controller : Controller
+        Snap, Mellinger, ...; its gains may carry a batch axis (one set per vehicle).
+    reference : Trajectory
+        Batch shape () (shared by all vehicles) or (N,).
+    params : QuadParams or sequence of N QuadParams
+        The plant (may differ from the controller's model).
+    initial_state : VehicleState, optional
+        Default: the state that realizes the reference at t = 0 (hover at its start).
+    config : SimConfig
+    n : int, optional
+        Number of vehicles when neither the reference nor the parameters say it.
+
+    Returns
+    -------
+    SimResult
+    """
+    if not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a flatctl Controller, got {type(controller).__name__}")
+    if abs(controller.dt - config.dt_control) > 1e-12:
+        raise ValueError(
+            f"controller.dt ({controller.dt} s) must equal SimConfig.dt_control ({config.dt_control} s)"
+        )
+    sizes = {s for s in (
+        reference.batch_shape[0] if reference.batch_shape else None,
+        None if isinstance(params, QuadParams) else len(params),
+        n,
+        initial_state.n if (initial_state is not None and initial_state.batch_shape) else None,
+    ) if s is not None}
+    if len(sizes) > 1:
+        raise ValueError(f"inconsistent numbers of vehicles among reference, params, initial_state, n: {sorted(sizes)}")
+    N = sizes.pop() if sizes else 1
+    pa = _as_params(params, N)
+    duration = reference.duration if config.duration is None else config.duration
+    K = int(round(duration / config.dt_control))
+    if K < 1:
+        raise ValueError(f"duration {duration} s is shorter than one control period {config.dt_control} s")
+    t = np.arange(K + 1) * config.dt_control
+    ref_all = reference.flat_output(t)
+    if reference.batch_shape == ():
+        ref_all = ref_all[:, None].broadcast_to((K + 1, N))
+    ref_all.check_finite("reference")
+    if initial_state is None:
+        state0 = initial_state_on(ref_all[0], pa)
+    else:
+        state0 = initial_state.batched()
+        if state0.n == 1 and N > 1:
+            state0 = VehicleState(*(np.broadcast_to(a, (N, *a.shape[1:])) for a in
+                                    (state0.r, state0.r_dot, state0.R, state0.omega)))
+        state0.check_finite()
+    x = dynamics.pack(state0)
+    memory = controller.initial_memory(N)
+    active = np.ones(N, dtype=np.bool_)
+    status = np.zeros(N, dtype=np.int8)
+    ctrl_status_final = np.zeros(N, dtype=np.int8)
+    t_break = np.full(N, np.nan)
+    delta = np.zeros(N)
+    yaw_err = np.zeros(N)
+    sat_steps = np.zeros(N)
+    steps_run = np.zeros(N)
+    first_sat = np.full(N, np.nan)
+
+    rec = None
+    if config.record:
+        rec = {
+            "r": np.empty((K + 1, N, 3)), "r_dot": np.empty((K + 1, N, 3)),
+            "R": np.empty((K + 1, N, 3, 3)), "omega": np.empty((K + 1, N, 3)),
+            "p_cmd": np.zeros((K, N)), "tau_cmd": np.zeros((K, N, 3)),
+            "p": np.zeros((K, N)), "tau": np.zeros((K, N, 3)), "u": np.zeros((K, N, 4)),
+            "saturated": np.zeros((K, N, 4), dtype=np.bool_),
+            "controller_status": np.zeros((K, N), dtype=np.int8),
+        }
+
+    cmd_p = np.empty(N)
+    cmd_tau = np.empty((N, 3))
+    cmd_status = np.empty(N, dtype=np.int8)
+    u_req = np.empty((N, 4))
+    u = np.empty((N, 4))
+    p_real = np.empty(N)
+    tau_real = np.empty((N, 3))
+    sat = np.empty((N, 4), dtype=np.bool_)
+    x_prev = np.empty_like(x)
+    max_err = float(config.divergence.max_position_error)
+    min_kz = float(config.divergence.min_k_B_z)
+    n_sub = config.substeps
+    rT_all = ref_all.r
+    psiT_all = ref_all.psi
+
+    def record_state(k: int) -> None:
+        if rec is not None:
+            rec["r"][k] = x[:, 0:3]
+            rec["r_dot"][k] = x[:, 3:6]
+            rec["R"][k] = x[:, 6:15].reshape(N, 3, 3)
+            rec["omega"][k] = x[:, 15:18]
+
+    for k in range(K):
+        _check_kernel(x, rT_all[k], psiT_all[k], active, status, t_break, delta, yaw_err, t[k], max_err, min_kz)
+        record_state(k)
+        if not active.any():
+            if rec is not None:
+                for kk in range(k + 1, K + 1):
+                    record_state(kk)
+            break
+        state = dynamics.unpack(x)
+        memory = controller._step_batch(state, ref_all[k], memory, cmd_p, cmd_tau, cmd_status)
+        singular = active & (cmd_status != ControllerStatus.OK)
+        if singular.any():
+            status[singular] = VehicleStatus.CONTROLLER_SINGULAR
+            ctrl_status_final[singular] = cmd_status[singular]
+            t_break[singular] = t[k]
+            active &= ~singular
+        config.allocator.allocate_into(cmd_p, cmd_tau, pa, u_req, u, p_real, tau_real, sat)
+        any_sat = sat.any(axis=1) & active
+        sat_steps += any_sat
+        steps_run += active
+        new_sat = any_sat & np.isnan(first_sat)
+        if new_sat.any():
+            first_sat[new_sat] = t[k]
+        if rec is not None:
+            rec["p_cmd"][k] = cmd_p
+            rec["tau_cmd"][k] = cmd_tau
+            rec["p"][k] = p_real
+            rec["tau"][k] = tau_real
+            rec["u"][k] = u
+            rec["saturated"][k] = sat
+            rec["controller_status"][k] = cmd_status
+        np.copyto(x_prev, x)
+        dynamics.advance(x, p_real, tau_real, pa, config.dt_physics, n_sub, active)
+        bad = active & ~np.isfinite(x).all(axis=1)
+        if bad.any():
+            x[bad] = x_prev[bad]
+            status[bad] = VehicleStatus.NON_FINITE
+            t_break[bad] = t[k + 1]
+            active &= ~bad
+    else:
+        _check_kernel(x, rT_all[K], psiT_all[K], active, status, t_break, delta, yaw_err, t[K], max_err, min_kz)
+        record_state(K)
+
+    recording = None
+    if rec is not None:
+        recording = Recording(
+            r=rec["r"], r_dot=rec["r_dot"], R=rec["R"], omega=rec["omega"],
+            r_T=np.ascontiguousarray(rT_all), psi_T=np.ascontiguousarray(psiT_all),
+            p_cmd=rec["p_cmd"], tau_cmd=rec["tau_cmd"], p=rec["p"], tau=rec["tau"],
+            s=rotor_speeds(rec["u"]), saturated=rec["saturated"], controller_status=rec["controller_status"],
+        )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sat_frac = np.where(steps_run > 0, sat_steps / np.maximum(steps_run, 1), 0.0)
+    return SimResult(
+        t=t, status=status, t_break=t_break, controller_status=ctrl_status_final, delta=delta,
+        yaw_error_max=yaw_err, saturation_fraction=sat_frac, first_saturation=first_sat,
+        final_state=dynamics.unpack(x.copy()), recording=recording, config=config,
+    )

@@ -1,0 +1,196 @@
+"""Rigid-body dynamics (eqs. translation, rotational) and the fixed-step integrator.
+
+The state derivative is the generated kernel ``rigid_body_rhs`` (``derivations/model.py``):
+
+    m r''   = p k_B - m g k                   (translation)
+    R'      = R hat(omega_B)                  (R' = [w x i_B, w x j_B, w x k_B])
+    J alpha = tau_B - omega_B x (J omega_B)   (rotational, body axes)
+
+Integration is classical RK4 on the embedded state (r, r_dot, R, omega), followed by one
+Newton-Schulz step ``R <- R (3 I - R^T R) / 2`` towards the orthogonal polar factor.
+The RK4 defect of R^T R is O(h^5) per step, the projection removes it to O(h^10), so R
+stays in SO(3) to rounding while the method keeps order 4.
+
+Batched: N vehicles advance together in one compiled loop (state array (N, 18):
+r, r_dot, R row-major, omega), each with its own parameters; the arithmetic per vehicle
+is independent of N, so a batch equals N single runs bit for bit.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .. import _jit, kernels
+from .params import ParamArrays, QuadParams, stack_params
+from .state import VehicleState
+
+__all__ = ["STATE_SIZE", "integrate", "pack", "state_derivative", "unpack"]
+
+STATE_SIZE = 18
+
+
+def pack(state: VehicleState) -> np.ndarray:
+    """State array (N, 18) = [r, r_dot, R (row-major), omega] of a (batched) state."""
+    s = state.batched()
+    n = s.n
+    return np.concatenate([s.r, s.r_dot, s.R.reshape(n, 9), s.omega], axis=1)
+
+
+def unpack(x: np.ndarray) -> VehicleState:
+    """Views of a state array (N, 18) as a batched :class:`VehicleState`."""
+    n = x.shape[0]
+    return VehicleState(x[:, 0:3], x[:, 3:6], x[:, 6:15].reshape(n, 3, 3), x[:, 15:18])
+
+
+def state_derivative(
+    state: VehicleState, p: np.ndarray, tau: np.ndarray, params: QuadParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(r_dot, r_ddot, R_dot, omega_dot) of a state under thrust ``p`` [N] and body torque ``tau`` [N m].
+
+    Shapes follow the state (one vehicle or a batch); evaluated with numpy.
+    """
+    R = state.R
+    w = state.omega
+    tau = np.asarray(tau, dtype=float)
+    out = kernels.get("rigid_body_rhs")(
+        *(R[..., i, j] for i in range(3) for j in range(3)),
+        w[..., 0], w[..., 1], w[..., 2], np.asarray(p, dtype=float),
+        tau[..., 0], tau[..., 1], tau[..., 2],
+        params.m, params.g, params.J_x, params.J_y, params.J_z,
+    )
+    out = np.broadcast_arrays(*out)
+    r_ddot = np.stack(out[0:3], -1)
+    R_dot = np.stack(out[3:12], -1).reshape(*r_ddot.shape[:-1], 3, 3)
+    omega_dot = np.stack(out[12:15], -1)
+    return state.r_dot.copy(), r_ddot, R_dot, omega_dot
+
+
+@_jit.njit
+def _rhs(x, p, tx, ty, tz, m, g, Jx, Jy, Jz, out):
+    d = _jit.rigid_body_rhs(
+        x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14],
+        x[15], x[16], x[17], p, tx, ty, tz, m, g, Jx, Jy, Jz,
+    )
+    out[0] = x[3]
+    out[1] = x[4]
+    out[2] = x[5]
+    for k in range(3):
+        out[3 + k] = d[k]
+    for k in range(9):
+        out[6 + k] = d[3 + k]
+    for k in range(3):
+        out[15 + k] = d[12 + k]
+
+
+@_jit.njit
+def _project_rotation(x):
+    """One Newton-Schulz step R <- R (3I - R^T R)/2 on x[6:15] (row-major R)."""
+    R = x[6:15]
+    # M = R^T R
+    M = np.empty(9)
+    for i in range(3):
+        for j in range(3):
+            M[3 * i + j] = R[i] * R[j] + R[3 + i] * R[3 + j] + R[6 + i] * R[6 + j]
+    Rn = np.empty(9)
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                c = (3.0 if k == j else 0.0) - M[3 * k + j]
+                acc += R[3 * i + k] * c
+            Rn[3 * i + j] = 0.5 * acc
+    for k in range(9):
+        x[6 + k] = Rn[k]
+
+
+@_jit.njit
+def _rk4_vehicle(x, p, tx, ty, tz, m, g, Jx, Jy, Jz, dt, n_steps, k1, k2, k3, k4, xt):
+    for _ in range(n_steps):
+        _rhs(x, p, tx, ty, tz, m, g, Jx, Jy, Jz, k1)
+        for i in range(18):
+            xt[i] = x[i] + 0.5 * dt * k1[i]
+        _rhs(xt, p, tx, ty, tz, m, g, Jx, Jy, Jz, k2)
+        for i in range(18):
+            xt[i] = x[i] + 0.5 * dt * k2[i]
+        _rhs(xt, p, tx, ty, tz, m, g, Jx, Jy, Jz, k3)
+        for i in range(18):
+            xt[i] = x[i] + dt * k3[i]
+        _rhs(xt, p, tx, ty, tz, m, g, Jx, Jy, Jz, k4)
+        for i in range(18):
+            x[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        _project_rotation(x)
+
+
+@_jit.njit
+def advance_serial(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active):
+    """Advance every active vehicle of x (N, 18) by n_steps RK4 steps of dt under a held wrench."""
+    k1 = np.empty(18)
+    k2 = np.empty(18)
+    k3 = np.empty(18)
+    k4 = np.empty(18)
+    xt = np.empty(18)
+    for n in range(x.shape[0]):
+        if active[n]:
+            _rk4_vehicle(x[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], m[n], g[n], Jx[n], Jy[n], Jz[n],
+                         dt, n_steps, k1, k2, k3, k4, xt)
+
+
+@_jit.njit(parallel=True)
+def advance_parallel(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active):
+    """As :func:`advance_serial`, vehicles spread over threads (same arithmetic per vehicle)."""
+    for n in numba.prange(x.shape[0]):
+        if active[n]:
+            k1 = np.empty(18)
+            k2 = np.empty(18)
+            k3 = np.empty(18)
+            k4 = np.empty(18)
+            xt = np.empty(18)
+            _rk4_vehicle(x[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], m[n], g[n], Jx[n], Jy[n], Jz[n],
+                         dt, n_steps, k1, k2, k3, k4, xt)
+
+
+PARALLEL_THRESHOLD = 256  # vehicles; below this the serial loop is faster
+
+
+def advance(x: np.ndarray, p: np.ndarray, tau: np.ndarray, params: ParamArrays, dt: float,
+            n_steps: int, active: np.ndarray) -> None:
+    """In place: RK4-advance the state array x (N, 18) by ``n_steps`` steps of ``dt`` [s]."""
+    kernel = advance_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_serial
+    kernel(x, p, tau, params.m, params.g, params.J_x, params.J_y, params.J_z, float(dt), int(n_steps), active)
+
+
+def integrate(
+    state: VehicleState,
+    p: np.ndarray | float,
+    tau: np.ndarray,
+    params: QuadParams,
+    dt: float,
+    n_steps: int,
+) -> VehicleState:
+    """Integrate under a constant thrust ``p`` [N] and body torque ``tau`` [N m] (open loop).
+
+    Parameters
+    ----------
+    state : VehicleState
+        Initial state, one vehicle or a batch of N.
+    p : float or array, shape (N,)
+    tau : array, shape (3,) or (N, 3)
+    params : QuadParams
+    dt : float
+        RK4 step [s], > 0.
+    n_steps : int
+        Number of steps, >= 0.
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and > 0 (allowed range (0, inf)) s, got {dt!r}")
+    if int(n_steps) != n_steps or n_steps < 0:
+        raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+    state.check_finite()
+    x = pack(state)
+    n = x.shape[0]
+    pv = np.broadcast_to(np.asarray(p, dtype=float), (n,)).copy()
+    tv = np.broadcast_to(np.asarray(tau, dtype=float), (n, 3)).copy()
+    advance(x, pv, tv, stack_params(params, n), dt, int(n_steps), np.ones(n, dtype=np.bool_))
+    out = unpack(x)
+    return out if state.batch_shape else out.vehicle(0)

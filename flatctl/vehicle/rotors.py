@@ -1,0 +1,176 @@
+"""Rotor mixing (eq. rotors), rotor limits and control allocation.
+
+Rotor i produces thrust ``k_F u_i`` along k_B and drag torque ``-+k_M u_i`` about k_B,
+where ``u_i = s_i |s_i|`` is the *signed squared speed*.  A unidirectional rotor (the
+paper's) has ``u_i in [0, s_max^2]``; a bidirectional one (the paper's future-work
+vehicle) has ``u_i in [-s_max^2, s_max^2]``.  The bounds come from
+:class:`~flatctl.vehicle.params.QuadParams` (``s_max``, ``bidirectional``).
+
+An *allocator* maps a commanded thrust and body torque to realizable rotor speeds and
+reports what they deliver.  :class:`Clamp` is the paper's: clip each squared speed to
+its bounds.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _jit, kernels
+from .params import ParamArrays, QuadParams, stack_params
+
+__all__ = [
+    "AllocationResult",
+    "Allocator",
+    "Clamp",
+    "mix",
+    "rotor_speeds",
+    "unmix",
+]
+
+
+def mix(u: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (rotors): thrust [N] and body torque [N m] from signed squared speeds.
+
+    Parameters
+    ----------
+    u : array_like, shape (..., 4)
+        Signed squared rotor speeds ``s_i |s_i|`` [rad^2/s^2].
+    params : QuadParams
+
+    Returns
+    -------
+    p : ndarray, shape (...)
+    tau : ndarray, shape (..., 3)
+    """
+    u = np.asarray(u, dtype=float)
+    if u.shape[-1:] != (4,):
+        raise ValueError(f"mix: u must have shape (..., 4), got {u.shape}")
+    p, tx, ty, tz = kernels.get("mixer")(u[..., 0], u[..., 1], u[..., 2], u[..., 3], params.k_F, params.k_M, params.L)
+    return np.asarray(p, dtype=float), np.stack(np.broadcast_arrays(tx, ty, tz), -1)
+
+
+def unmix(p: np.ndarray, tau: np.ndarray, params: QuadParams) -> np.ndarray:
+    """Inverse of eq. (rotors): signed squared speeds ``(..., 4)`` for thrust and body torque."""
+    p = np.asarray(p, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if tau.shape[-1:] != (3,):
+        raise ValueError(f"unmix: tau must have shape (..., 3), got {tau.shape}")
+    u = kernels.get("mixer_inverse")(p, tau[..., 0], tau[..., 1], tau[..., 2], params.k_F, params.k_M, params.L)
+    return np.stack(np.broadcast_arrays(*u), -1)
+
+
+def rotor_speeds(u: np.ndarray) -> np.ndarray:
+    """Rotor speeds ``s = sign(u) sqrt(|u|)`` [rad/s] from signed squared speeds."""
+    u = np.asarray(u, dtype=float)
+    return np.sign(u) * np.sqrt(np.abs(u))
+
+
+@dataclass(frozen=True, eq=False)
+class AllocationResult:
+    """What an allocator decided for N vehicles.
+
+    Attributes
+    ----------
+    u_requested : ndarray, shape (N, 4)
+        Signed squared speeds that would realize the command exactly [rad^2/s^2].
+    u : ndarray, shape (N, 4)
+        Realized signed squared speeds, within the rotor bounds [rad^2/s^2].
+    s : ndarray, shape (N, 4)
+        Realized rotor speeds [rad/s].
+    p : ndarray, shape (N,)
+        Realized collective thrust [N].
+    tau : ndarray, shape (N, 3)
+        Realized body torque [N m].
+    saturated : ndarray of bool, shape (N, 4)
+        True where rotor i sits on a bound it was pushed against.
+    """
+
+    u_requested: np.ndarray
+    u: np.ndarray
+    s: np.ndarray
+    p: np.ndarray
+    tau: np.ndarray
+    saturated: np.ndarray
+
+
+class Allocator(ABC):
+    """Maps commanded (thrust, body torque) to rotor speeds within their bounds.
+
+    Subclasses implement :meth:`allocate_into`, a batched kernel writing into
+    preallocated arrays (the simulator's hot path).  :meth:`allocate` is the
+    convenient, allocating front end.
+    """
+
+    name: str = "allocator"
+
+    @abstractmethod
+    def allocate_into(
+        self,
+        p: np.ndarray,
+        tau: np.ndarray,
+        params: ParamArrays,
+        u_requested: np.ndarray,
+        u: np.ndarray,
+        p_out: np.ndarray,
+        tau_out: np.ndarray,
+        saturated: np.ndarray,
+    ) -> None:
+        """Allocate for N vehicles: inputs (N,), (N, 3); outputs (N, 4), (N, 4), (N,), (N, 3), (N, 4)."""
+
+    def allocate(self, p: np.ndarray, tau: np.ndarray, params: QuadParams | ParamArrays) -> AllocationResult:
+        """Allocate a commanded thrust ``p`` (N,) [N] and body torque ``tau`` (N, 3) [N m]."""
+        p = np.atleast_1d(np.asarray(p, dtype=float))
+        tau = np.atleast_2d(np.asarray(tau, dtype=float))
+        n = p.shape[0]
+        if tau.shape != (n, 3):
+            raise ValueError(f"allocate: tau must have shape ({n}, 3), got {tau.shape}")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(tau))):
+            raise ValueError("allocate: thrust p and torque tau must be finite")
+        pa = params if isinstance(params, ParamArrays) else stack_params(params, n)
+        u_req = np.empty((n, 4))
+        u = np.empty((n, 4))
+        p_out = np.empty(n)
+        tau_out = np.empty((n, 3))
+        sat = np.empty((n, 4), dtype=np.bool_)
+        self.allocate_into(p, tau, pa, u_req, u, p_out, tau_out, sat)
+        return AllocationResult(u_req, u, rotor_speeds(u), p_out, tau_out, sat)
+
+
+@_jit.njit
+def _clamp_kernel(p, tau, k_F, k_M, L, u_min, u_max, u_req, u, p_out, tau_out, sat):
+    for n in range(p.shape[0]):
+        r = _jit.mixer_inverse(p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
+        for i in range(4):
+            u_req[n, i] = r[i]
+            lo = u_min[n]
+            hi = u_max[n]
+            if r[i] < lo:
+                u[n, i] = lo
+                sat[n, i] = True
+            elif r[i] > hi:
+                u[n, i] = hi
+                sat[n, i] = True
+            else:
+                u[n, i] = r[i]
+                sat[n, i] = False
+        w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
+        p_out[n] = w[0]
+        tau_out[n, 0] = w[1]
+        tau_out[n, 1] = w[2]
+        tau_out[n, 2] = w[3]
+
+
+@dataclass(frozen=True)
+class Clamp(Allocator):
+    """The paper's allocation: solve eq. (rotors) exactly, then clip each signed squared
+    speed to ``[u_min, u_max]`` (``[0, s_max^2]``, or ``[-s_max^2, s_max^2]`` for
+    bidirectional rotors).  Thrust and torque are what the clipped speeds deliver."""
+
+    name: str = "clamp"
+
+    def allocate_into(self, p, tau, params, u_requested, u, p_out, tau_out, saturated) -> None:
+        _clamp_kernel(p, tau, params.k_F, params.k_M, params.L, params.u_min, params.u_max,
+                      u_requested, u, p_out, tau_out, saturated)
