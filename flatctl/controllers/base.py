@@ -99,6 +99,12 @@ class Controller(ABC):
     def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: Any, out_p, out_tau, out_status) -> Any:
         """Batched step on validated, batched inputs; writes the command, returns new memory."""
 
+    def observe_actuation(self, memory: Any, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray,
+                          tau: np.ndarray) -> Any:
+        """Memory update after allocation, from the commanded and the realized (N,) thrust [N] and
+        (N, 3) body torque [N m].  Default: unchanged (the controller ignores what the rotors did)."""
+        return memory
+
     def step(self, state: VehicleState, reference: FlatOutput, memory: Any) -> tuple[Command, Any]:
         """One control step.
 

@@ -1,5 +1,6 @@
 """The batched simulator."""
 
+from .plant import Plant, RK4Plant
 from .simulator import (
     DivergenceCriteria,
     Recording,
@@ -12,6 +13,8 @@ from .simulator import (
 
 __all__ = [
     "DivergenceCriteria",
+    "Plant",
+    "RK4Plant",
     "Recording",
     "SimConfig",
     "SimResult",

@@ -34,6 +34,7 @@ from ..vehicle import dynamics
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.rotors import Allocator, Clamp, rotor_speeds
 from ..vehicle.state import VehicleState
+from .plant import Plant, RK4Plant
 
 __all__ = [
     "DivergenceCriteria",
@@ -100,7 +101,9 @@ class SimConfig:
     dt_control : float
         Controller period Delta t [s] (paper: 0.01).
     dt_physics : float
-        RK4 step [s] (default 0.001); must divide dt_control.
+        RK4 step [s] of the built-in plant (default 0.001); must divide dt_control.
+    plant : Plant or None
+        What advances the vehicles; None: :class:`RK4Plant` at ``dt_physics``.
     allocator : Allocator
         Rotor allocation (default :class:`~flatctl.vehicle.rotors.Clamp`, the paper's).
     divergence : DivergenceCriteria
@@ -111,6 +114,7 @@ class SimConfig:
     duration: float | None = None
     dt_control: float = 0.01
     dt_physics: float = 0.001
+    plant: Plant | None = None
     allocator: Allocator = field(default_factory=Clamp)
     divergence: DivergenceCriteria = field(default_factory=DivergenceCriteria)
     record: bool = True
@@ -130,10 +134,13 @@ class SimConfig:
             raise ValueError(f"SimConfig.duration must be finite and > 0 s, got {self.duration!r}")
         if not isinstance(self.allocator, Allocator):
             raise TypeError(f"SimConfig.allocator must be an Allocator, got {self.allocator!r}")
+        if self.plant is not None and not isinstance(self.plant, Plant):
+            raise TypeError(f"SimConfig.plant must be a Plant, got {self.plant!r}")
 
     @property
-    def substeps(self) -> int:
-        return int(round(self.dt_control / self.dt_physics))
+    def physics(self) -> Plant:
+        """The plant in use (the built-in RK4 at dt_physics unless ``plant`` is set)."""
+        return RK4Plant(self.dt_physics) if self.plant is None else self.plant
 
 
 @dataclass(frozen=True, eq=False)
@@ -263,7 +270,7 @@ class SimResult:
                       "p": "N", "tau": "N m (body)", "s": "rad/s", "yaw_error_max": "rad"},
             "status_codes": {int(s): s.label for s in VehicleStatus},
             "config": {
-                "dt_control": self.config.dt_control, "dt_physics": self.config.dt_physics,
+                "dt_control": self.config.dt_control, "plant": self.config.physics.describe(),
                 "duration": float(self.t[-1]), "allocator": self.config.allocator.name,
                 "max_position_error": self.config.divergence.max_position_error,
                 "min_k_B_z": self.config.divergence.min_k_B_z,
@@ -428,7 +435,7 @@ def simulate(
     x_prev = np.empty_like(x)
     max_err = float(config.divergence.max_position_error)
     min_kz = float(config.divergence.min_k_B_z)
-    n_sub = config.substeps
+    plant = config.physics
     rT_all = ref_all.r
     psiT_all = ref_all.psi
 
@@ -470,8 +477,9 @@ def simulate(
             rec["u"][k] = u
             rec["saturated"][k] = sat
             rec["controller_status"][k] = cmd_status
+        memory = controller.observe_actuation(memory, cmd_p, cmd_tau, p_real, tau_real)
         np.copyto(x_prev, x)
-        dynamics.advance(x, p_real, tau_real, pa, config.dt_physics, n_sub, active)
+        plant.advance(x, p_real, tau_real, pa, config.dt_control, active)
         bad = active & ~np.isfinite(x).all(axis=1)
         if bad.any():
             x[bad] = x_prev[bad]
