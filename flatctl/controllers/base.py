@@ -126,7 +126,12 @@ class Controller(ABC):
         single = state.batch_shape == ()
         bstate = state.batched()
         n = bstate.n
-        ref = reference if reference.shape == (n,) else reference.broadcast_to((n,))
+        if reference.shape == (n,):
+            ref = reference
+        elif reference.shape == ():
+            ref = reference[None].broadcast_to((n,))
+        else:
+            raise ValueError(f"reference has leading shape {reference.shape}; expected () or ({n},)")
         out_p = np.empty(n)
         out_tau = np.empty((n, 3))
         out_status = np.empty(n, dtype=np.int8)
@@ -154,10 +159,12 @@ def model_arrays(params: QuadParams | ParamArrays | list[QuadParams] | tuple[Qua
     return stack_params(list(params), len(params))
 
 
-def broadcast_rows(arr: np.ndarray, n: int, name: str) -> np.ndarray:
-    """Broadcast an array with a leading axis of 1 or n to n rows (no copy)."""
-    if arr.shape[0] == n:
-        return arr
-    if arr.shape[0] == 1:
-        return np.broadcast_to(arr, (n, *arr.shape[1:]))
-    raise ValueError(f"{name} is set for {arr.shape[0]} vehicles but the state has {n}")
+def check_rows(arr: np.ndarray, n: int, name: str) -> None:
+    """A per-vehicle table (rows: 1 shared by all, or n) must fit a batch of n vehicles."""
+    if arr.shape[0] not in (1, n):
+        raise ValueError(f"{name} is set for {arr.shape[0]} vehicles but the state has {n}")
+
+
+def model_table(params: ParamArrays) -> np.ndarray:
+    """Contiguous (rows, 5) table [m, g, J_x, J_y, J_z] for the compiled kernels."""
+    return np.ascontiguousarray(np.stack([params.m, params.g, params.J_x, params.J_y, params.J_z], axis=1))

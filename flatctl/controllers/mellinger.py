@@ -38,7 +38,7 @@ from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
 from ..vehicle.state import VehicleState
 from ._common import attitude_error, input_status
-from .base import Controller, ControllerStatus, broadcast_rows, model_arrays
+from .base import Controller, ControllerStatus, check_rows, model_arrays, model_table
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
 __all__ = ["MellingerController"]
@@ -55,13 +55,18 @@ FRAME_EPS = 1e-9
 def mellinger_step_kernel(
     r, v, R, w,
     rT, vT, aT, jT, sT, psiT, psidT, psiddT,
-    Kp, Kv, KR, Kw,
-    m, g,
+    G, M,
     out_p, out_tau, out_status,
 ):
-    """Batched Mellinger step over N vehicles (see module docstring)."""
+    """Batched Mellinger step over N vehicles (see module docstring).
+
+    G : (1 or N, 12) gains [K_p (3), K_v (3), K_R (3), K_omega (3)]; M : (1 or N, 5) model
+    [m, g, J_x, J_y, J_z].  A table with one row is shared by every vehicle.
+    """
     Rd = np.empty((3, 3))
     for n in range(r.shape[0]):
+        gi = n if G.shape[0] > 1 else 0
+        mi = n if M.shape[0] > 1 else 0
         out_p[n] = 0.0
         out_tau[n, 0] = 0.0
         out_tau[n, 1] = 0.0
@@ -70,10 +75,12 @@ def mellinger_step_kernel(
         if code != _OK:
             out_status[n] = code
             continue
-        mn = m[n]
-        F0 = -Kp[n, 0] * (v[n, 0] - vT[n, 0]) - Kv[n, 0] * (r[n, 0] - rT[n, 0]) + mn * aT[n, 0]
-        F1 = -Kp[n, 1] * (v[n, 1] - vT[n, 1]) - Kv[n, 1] * (r[n, 1] - rT[n, 1]) + mn * aT[n, 1]
-        F2 = -Kp[n, 2] * (v[n, 2] - vT[n, 2]) - Kv[n, 2] * (r[n, 2] - rT[n, 2]) + mn * g[n] + mn * aT[n, 2]
+        mn = M[mi, 0]
+        gn = M[mi, 1]
+        # F_des: K_p multiplies the velocity error, K_v the position error (the paper's naming)
+        F0 = -G[gi, 0] * (v[n, 0] - vT[n, 0]) - G[gi, 3] * (r[n, 0] - rT[n, 0]) + mn * aT[n, 0]
+        F1 = -G[gi, 1] * (v[n, 1] - vT[n, 1]) - G[gi, 4] * (r[n, 1] - rT[n, 1]) + mn * aT[n, 1]
+        F2 = -G[gi, 2] * (v[n, 2] - vT[n, 2]) - G[gi, 5] * (r[n, 2] - rT[n, 2]) + mn * gn + mn * aT[n, 2]
         Rn = R[n]
         p_des = F0 * Rn[0, 2] + F1 * Rn[1, 2] + F2 * Rn[2, 2]
         c = math.cos(psiT[n])
@@ -90,15 +97,15 @@ def mellinger_step_kernel(
                 Rd[i, j] = bf[3 * i + j]
         eR0, eR1, eR2 = attitude_error(Rd, Rn)
         fr = _jit.flat_output_rates(aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2],
-                                    psiT[n], psidT[n], mn, g[n])
+                                    psiT[n], psidT[n], mn, gn)
         # outputs: R_T (9), p, p_dot, omega (3), norm_f, norm_kxk
         if not (fr[14] > FORCE_EPS and fr[15] > FRAME_EPS):
             out_status[n] = _SING_REF
             continue
         out_p[n] = p_des
-        out_tau[n, 0] = -KR[n, 0] * eR0 - Kw[n, 0] * (w[n, 0] - fr[11])
-        out_tau[n, 1] = -KR[n, 1] * eR1 - Kw[n, 1] * (w[n, 1] - fr[12])
-        out_tau[n, 2] = -KR[n, 2] * eR2 - Kw[n, 2] * (w[n, 2] - fr[13])
+        out_tau[n, 0] = -G[gi, 6] * eR0 - G[gi, 9] * (w[n, 0] - fr[11])
+        out_tau[n, 1] = -G[gi, 7] * eR1 - G[gi, 10] * (w[n, 1] - fr[12])
+        out_tau[n, 2] = -G[gi, 8] * eR2 - G[gi, 11] * (w[n, 2] - fr[13])
         out_status[n] = _OK
 
 
@@ -132,7 +139,9 @@ class MellingerController(Controller):
             raise TypeError(f"gains must be MellingerGains, got {type(gains).__name__}")
         self.gains = gains
         self.dt = float(dt)
-        self._K = [np.atleast_2d(k) for k in (gains.K_p, gains.K_v, gains.K_R, gains.K_omega)]
+        self._G = np.ascontiguousarray(np.concatenate(
+            [np.atleast_2d(k) for k in (gains.K_p, gains.K_v, gains.K_R, gains.K_omega)], axis=1))
+        self._M = model_table(self.params)
 
     def __repr__(self) -> str:
         return f"MellingerController(dt={self.dt})"
@@ -144,14 +153,13 @@ class MellingerController(Controller):
     def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None,
                     out_p, out_tau, out_status) -> None:
         n = state.n
-        pa = self.params
-        Kp, Kv, KR, Kw = (broadcast_rows(k, n, "MellingerGains") for k in self._K)
+        check_rows(self._G, n, "MellingerGains")
+        check_rows(self._M, n, "params")
         mellinger_step_kernel(
             state.r, state.r_dot, state.R, state.omega,
             reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
             reference.psi, reference.psi_dot, reference.psi_ddot,
-            Kp, Kv, KR, Kw,
-            broadcast_rows(pa.m, n, "params"), broadcast_rows(pa.g, n, "params"),
+            self._G, self._M,
             out_p, out_tau, out_status,
         )
         return None

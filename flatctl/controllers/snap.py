@@ -40,7 +40,7 @@ from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
 from ..vehicle.state import VehicleState
 from ._common import input_status, wrap
-from .base import NONFINITE_MEMORY, Controller, ControllerStatus, broadcast_rows, model_arrays
+from .base import NONFINITE_MEMORY, Controller, ControllerStatus, check_rows, model_arrays, model_table
 from .gains import SnapGains, snap_gains
 
 __all__ = ["SnapController", "SnapLaw", "SnapMemory"]
@@ -118,14 +118,20 @@ class SnapMemory:
 def snap_step_kernel(
     r, v, R, w,
     rT, vT, aT, jT, sT, psiT, psidT, psiddT,
-    p_mem, pd_mem,
-    K1, K2, K3, K4, K5, K6,
-    m, g, Jx, Jy, Jz,
+    p_mem, pd_mem, G, M,
     dt, ff_snap, ff_yaw, printed_jerk,
     out_p, out_tau, out_status, new_p, new_pd,
 ):
-    """Batched Snap step over N vehicles (see module docstring)."""
+    """Batched Snap step over N vehicles (see module docstring).
+
+    G : (1 or N, 14) gains [K_1 (3), K_2 (3), K_3 (3), K_4 (3), K_5, K_6]; M : (1 or N, 5)
+    model [m, g, J_x, J_y, J_z].  A table with one row is shared by every vehicle.
+    """
     for n in range(r.shape[0]):
+        gi = n if G.shape[0] > 1 else 0
+        mi = n if M.shape[0] > 1 else 0
+        m_n = M[mi, 0]
+        g_n = M[mi, 1]
         out_p[n] = 0.0
         out_tau[n, 0] = 0.0
         out_tau[n, 1] = 0.0
@@ -141,7 +147,7 @@ def snap_step_kernel(
         if not (math.isfinite(p) and math.isfinite(pd)):
             out_status[n] = NONFINITE_MEMORY
             continue
-        if not (p > THRUST_EPS * m[n] * g[n]):
+        if not (p > THRUST_EPS * m_n * g_n):
             out_status[n] = _ZERO_THRUST
             continue
         Rn = R[n]
@@ -155,22 +161,22 @@ def snap_step_kernel(
         if printed_jerk:
             aj = _jit.acceleration_jerk_as_printed(
                 p, pd, Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-                w[n, 0], w[n, 1], w[n, 2], m[n], g[n],
+                w[n, 0], w[n, 1], w[n, 2], m_n, g_n,
             )
         else:
             aj = _jit.acceleration_jerk(
                 p, pd, Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-                w[n, 0], w[n, 1], w[n, 2], m[n], g[n],
+                w[n, 0], w[n, 1], w[n, 2], m_n, g_n,
             )
         s0 = 0.0
         s1 = 0.0
         s2 = 0.0
         for i in range(3):
             s = (
-                -K1[n, i] * (aj[3 + i] - jT[n, i])
-                - K2[n, i] * (aj[i] - aT[n, i])
-                - K3[n, i] * (v[n, i] - vT[n, i])
-                - K4[n, i] * (r[n, i] - rT[n, i])
+                -G[gi, i] * (aj[3 + i] - jT[n, i])
+                - G[gi, 3 + i] * (aj[i] - aT[n, i])
+                - G[gi, 6 + i] * (v[n, i] - vT[n, i])
+                - G[gi, 9 + i] * (r[n, i] - rT[n, i])
             )
             if ff_snap:
                 s += sT[n, i]
@@ -181,13 +187,13 @@ def snap_step_kernel(
             else:
                 s2 = s
         e_psi = wrap(psi - psiT[n])
-        psi_ddot_des = -K5[n] * (psi_dot - psidT[n]) - K6[n] * e_psi
+        psi_ddot_des = -G[gi, 12] * (psi_dot - psidT[n]) - G[gi, 13] * e_psi
         if ff_yaw:
             psi_ddot_des += psiddT[n]
         res = _jit.snap_map_kernel(
             s0, s1, s2, psi_ddot_des, p, pd,
             Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-            w[n, 0], w[n, 1], w[n, 2], c_psi, s_psi, psi_dot, m[n], Jx[n], Jy[n], Jz[n],
+            w[n, 0], w[n, 1], w[n, 2], c_psi, s_psi, psi_dot, m_n, M[mi, 2], M[mi, 3], M[mi, 4],
         )
         p_ddot = res[0]
         den = res[7]
@@ -243,9 +249,10 @@ class SnapController(Controller):
         self.law = law
         self.dt = float(dt)
         g = self.gains
-        self._K = [np.atleast_2d(g.K_1), np.atleast_2d(g.K_2), np.atleast_2d(g.K_3), np.atleast_2d(g.K_4)]
-        self._K5 = np.atleast_1d(g.K_5)
-        self._K6 = np.atleast_1d(g.K_6)
+        self._G = np.ascontiguousarray(np.concatenate(
+            [np.atleast_2d(g.K_1), np.atleast_2d(g.K_2), np.atleast_2d(g.K_3), np.atleast_2d(g.K_4),
+             np.atleast_1d(g.K_5)[:, None], np.atleast_1d(g.K_6)[:, None]], axis=1))
+        self._M = model_table(self.params)
 
     def __repr__(self) -> str:
         return f"SnapController(law={self.law.label!r}, dt={self.dt})"
@@ -262,19 +269,15 @@ class SnapController(Controller):
             raise TypeError(f"memory must be SnapMemory (from initial_memory), got {type(memory).__name__}")
         if memory.p.shape != (n,) or memory.p_dot.shape != (n,):
             raise ValueError(f"memory is for {memory.p.shape} vehicles, the state has {n}")
-        pa = self.params
-        K1, K2, K3, K4 = (broadcast_rows(k, n, "SnapGains") for k in self._K)
+        check_rows(self._G, n, "SnapGains")
+        check_rows(self._M, n, "params")
         new_p = np.empty(n)
         new_pd = np.empty(n)
         snap_step_kernel(
             state.r, state.r_dot, state.R, state.omega,
             reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
             reference.psi, reference.psi_dot, reference.psi_ddot,
-            memory.p, memory.p_dot,
-            K1, K2, K3, K4, broadcast_rows(self._K5, n, "SnapGains"), broadcast_rows(self._K6, n, "SnapGains"),
-            broadcast_rows(pa.m, n, "params"), broadcast_rows(pa.g, n, "params"),
-            broadcast_rows(pa.J_x, n, "params"), broadcast_rows(pa.J_y, n, "params"),
-            broadcast_rows(pa.J_z, n, "params"),
+            memory.p, memory.p_dot, self._G, self._M,
             self.dt, self.law.snap_feedforward, self.law.yaw_feedforward, self.law.jerk_sign_as_printed,
             out_p, out_tau, out_status, new_p, new_pd,
         )

@@ -19,6 +19,7 @@ __all__ = ["FlatOutput", "StackedTrajectory", "Trajectory", "stack"]
 
 _VECTORS = ("r", "r_dot", "r_ddot", "r_dddot", "r_ddddot")
 _SCALARS = ("psi", "psi_dot", "psi_ddot")
+_FIELDS = _VECTORS + _SCALARS
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,14 +66,26 @@ class FlatOutput:
                 arr = np.broadcast_to(arr, shape).copy()
             object.__setattr__(self, name, arr)
 
+    @classmethod
+    def _unchecked(cls, *values: np.ndarray) -> FlatOutput:
+        """Wrap already-validated float arrays (internal fast path: views of a checked output)."""
+        obj = object.__new__(cls)
+        for name, value in zip(_FIELDS, values, strict=True):
+            object.__setattr__(obj, name, value)
+        return obj
+
     @property
     def shape(self) -> tuple[int, ...]:
         """Leading shape S shared by the fields."""
         return self.psi.shape
 
     def __getitem__(self, index) -> FlatOutput:
-        """Index the leading axes (e.g. one time of a (K, N) output)."""
-        return FlatOutput(*(getattr(self, f.name)[index] for f in fields(self)))
+        """Index the leading axes (e.g. one time of a (K, N) output); views, no copy."""
+        if not isinstance(index, tuple):
+            index = (index,)
+        vec = index + (slice(None),)
+        return FlatOutput._unchecked(*(getattr(self, n)[vec] for n in _VECTORS),
+                                     *(getattr(self, n)[index] for n in _SCALARS))
 
     def check_finite(self, name: str = "reference") -> None:
         """Raise ValueError naming the first non-finite field."""
@@ -82,7 +95,9 @@ class FlatOutput:
 
     def broadcast_to(self, shape: tuple[int, ...]) -> FlatOutput:
         """Broadcast the leading shape (e.g. one trajectory for N vehicles)."""
-        return FlatOutput(
+        if self.shape == shape:
+            return self
+        return FlatOutput._unchecked(
             *(np.broadcast_to(getattr(self, n), (*shape, 3)) for n in _VECTORS),
             *(np.broadcast_to(getattr(self, n), shape) for n in _SCALARS),
         )

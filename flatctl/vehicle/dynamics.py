@@ -40,7 +40,9 @@ def pack(state: VehicleState) -> np.ndarray:
 def unpack(x: np.ndarray) -> VehicleState:
     """Views of a state array (N, 18) as a batched :class:`VehicleState`."""
     n = x.shape[0]
-    return VehicleState(x[:, 0:3], x[:, 3:6], x[:, 6:15].reshape(n, 3, 3), x[:, 15:18])
+    if x.dtype != np.float64 or x.ndim != 2 or x.shape[1] != STATE_SIZE:
+        raise ValueError(f"unpack: x must be a float64 array of shape (N, {STATE_SIZE}), got {x.dtype} {x.shape}")
+    return VehicleState._unchecked(x[:, 0:3], x[:, 3:6], x[:, 6:15].reshape(n, 3, 3), x[:, 15:18])
 
 
 def state_derivative(

@@ -54,6 +54,16 @@ class VehicleState:
         for name, arr in (("r", r), ("r_dot", r_dot), ("R", R), ("omega", omega)):
             object.__setattr__(self, name, arr)
 
+    @classmethod
+    def _unchecked(cls, r: np.ndarray, r_dot: np.ndarray, R: np.ndarray, omega: np.ndarray) -> VehicleState:
+        """Wrap float64 arrays of consistent shapes without validation (internal fast path)."""
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "r", r)
+        object.__setattr__(obj, "r_dot", r_dot)
+        object.__setattr__(obj, "R", R)
+        object.__setattr__(obj, "omega", omega)
+        return obj
+
     @property
     def batch_shape(self) -> tuple[int, ...]:
         """``()`` for one vehicle, ``(N,)`` for a batch."""
@@ -68,7 +78,7 @@ class VehicleState:
         """The same state with a leading batch axis (N = 1 if it had none)."""
         if self.batch_shape:
             return self
-        return VehicleState(self.r[None], self.r_dot[None], self.R[None], self.omega[None])
+        return VehicleState._unchecked(self.r[None], self.r_dot[None], self.R[None], self.omega[None])
 
     def vehicle(self, i: int) -> VehicleState:
         """State of vehicle ``i`` of a batch (no batch axis)."""
