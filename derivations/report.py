@@ -69,5 +69,6 @@ def write_report(results: list[TopicResult], report_dir: Path) -> Path:
     fd, tmp = tempfile.mkstemp(dir=report_dir, prefix=".tmp-", suffix=".md")
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(render(results))
+    os.chmod(tmp, 0o644)
     os.replace(tmp, target)
     return target

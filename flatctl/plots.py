@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -12,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ._io import atomic_file  # noqa: E402
 from .simulation.simulator import SimResult  # noqa: E402
 
 __all__ = ["plot_components", "plot_rotor_speeds", "plot_run", "plot_trajectory_3d", "save_figure"]
@@ -27,11 +26,9 @@ def save_figure(fig, path: str | Path, formats: tuple[str, ...] = ("png", "svg")
     out = []
     for fmt in formats:
         target = path.with_suffix(f".{fmt}")
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".tmp-", suffix=f".{fmt}")
-        os.close(fd)
         meta = {"Software": "flatctl"} if fmt == "png" else {"Date": None}
-        fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight", metadata=meta)
-        os.replace(tmp, target)
+        with atomic_file(target) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight", metadata=meta)
         out.append(target)
     plt.close(fig)
     return out

@@ -84,6 +84,7 @@ def write(
         fd, tmp = tempfile.mkstemp(dir=OUT, prefix=".tmp-", suffix=suffix)
         with os.fdopen(fd, "w") as fh:
             fh.write(text + "\n")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, OUT / f"{name}{suffix}")
     print("\n".join(lines))
     return OUT / f"{name}.md"

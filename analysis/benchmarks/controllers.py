@@ -47,8 +47,8 @@ def main() -> None:
     sb = _states(N, rng)
     s1 = sb.vehicle(0)
     rows, data = [], {}
-    for name, ctrl in (("Snap (corrected)", SnapController()),
-                       ("Mellinger (monic, complex)", MellingerController(mellinger_gains(convention=GainConvention.MONIC)))):
+    mellinger = MellingerController(mellinger_gains(convention=GainConvention.MONIC))
+    for name, ctrl in (("Snap (corrected)", SnapController()), ("Mellinger (monic, complex)", mellinger)):
         m1 = ctrl.initial_memory(1)
         mb = ctrl.initial_memory(N)
         t1 = best_of(lambda ctrl=ctrl, m1=m1: ctrl.step(s1, ref_1, m1), repeat=7, number=2000)

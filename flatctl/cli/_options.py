@@ -52,3 +52,19 @@ def build_params(s_max: float | None, thrust_to_weight: float | None, bidirectio
     except (ValueError, TypeError) as exc:
         raise click.BadParameter(str(exc)) from exc
     return params
+
+
+def _builtin_plant():
+    from ..simulation.plant import RK4Plant
+
+    return RK4Plant()
+
+
+#: ``--plant`` choices: name -> factory of a :class:`~flatctl.simulation.plant.Plant`.
+PLANTS = {"builtin": _builtin_plant}
+
+
+def plant_option(f):
+    """``--plant``: which physics advances the vehicles (flatctl's RK4 by default)."""
+    return click.option("--plant", "plant_name", type=click.Choice(sorted(PLANTS)), default="builtin",
+                        show_default=True, help="Physics engine: flatctl's RK4 (builtin) or another plant.")(f)

@@ -11,15 +11,16 @@ from ._options import build_params, params_options, parse_poles
 VARIANTS = ("corrected", "paper", "paper-fixed-sign")
 
 
-def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention):
+def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention, midpoint_hold=False):
     """Typed controller spec from CLI strings."""
     from ..controllers import PAPER_POLES, GainConvention, SnapLaw
     from ..controllers.specs import MellingerSpec, SnapSpec
 
     if controller == "snap":
-        law = {"corrected": SnapLaw.CORRECTED, "paper": SnapLaw.PAPER, "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN}[
-            variant
-        ]
+        import dataclasses
+
+        laws = {"corrected": SnapLaw.CORRECTED, "paper": SnapLaw.PAPER, "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN}
+        law = dataclasses.replace(laws[variant], midpoint_hold=midpoint_hold)
         return SnapSpec(
             law=law,
             position_poles=parse_poles(position_poles, "--position-poles")
@@ -51,6 +52,12 @@ def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, co
     default="corrected",
     show_default=True,
     help="Snap law: corrected (derived), paper (as printed), paper-fixed-sign (printed, jerk sign fixed).",
+)
+@click.option(
+    "--midpoint-hold/--end-hold",
+    default=False,
+    show_default=True,
+    help="Snap: hold the thrust of the middle of the control step (default: of its end, the paper's reading).",
 )
 @click.option(
     "--position-poles", default=None, help="Position poles, e.g. -10,-10,-10,-10 (Snap) or -5,-5 (Mellinger)."
@@ -96,6 +103,7 @@ def command(
     controller,
     omega,
     variant,
+    midpoint_hold,
     position_poles,
     yaw_poles,
     attitude_poles,
@@ -116,7 +124,7 @@ def command(
 
     params = build_params(s_max, thrust_to_weight, bidirectional)
     try:
-        spec = make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention)
+        spec = make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention, midpoint_hold)
         ctrl = spec.build(params)
         reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
         config = SimConfig(

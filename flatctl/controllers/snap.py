@@ -14,7 +14,11 @@ Per control step (period Delta t), for each vehicle:
    ``snap_map``).
 5. p'' integrated twice over the step: p <- p + p' dt + p'' dt^2 / 2, p' <- p' + p'' dt.
    The integrated p is commanded and held over the next step (zero-order hold); p and
-   p' are the controller's memory (start at hover: p = m g, p' = 0).
+   p' are the controller's memory (start at hover: p = m g, p' = 0).  The held thrust is,
+   by default, the integrated p at the end of the step (the paper's "integrates p''_des
+   twice to get desired thrust p_des"); with ``SnapLaw(midpoint_hold=True)`` it is p at
+   the middle of the step, p + p' dt/2 + p'' dt^2/8 (the interval average to second
+   order), which removes the half-step lead of the held thrust.
 
 Where flatctl differs from the paper (see ``reports/derivations/README.md``):
 
@@ -69,11 +73,15 @@ class SnapLaw:
     jerk_sign_as_printed : bool
         Use the paper's printed r''' = (p' k_B - p omega x k_B)/m (a sign error) instead
         of the derived ``+``.
+    midpoint_hold : bool
+        Hold the thrust of the middle of the control step instead of its end (the paper is
+        silent; see the module docstring).
     """
 
     snap_feedforward: bool = True
     yaw_feedforward: bool = True
     jerk_sign_as_printed: bool = False
+    midpoint_hold: bool = False
 
     @property
     def label(self) -> str:
@@ -81,14 +89,20 @@ class SnapLaw:
             return "corrected"
         if self == SnapLaw.PAPER:
             return "paper"
+        if self == SnapLaw.PAPER_FIXED_SIGN:
+            return "paper, jerk sign fixed"
         parts = []
+        if self.snap_feedforward and self.yaw_feedforward and not self.jerk_sign_as_printed:
+            parts.append("corrected")
         if not self.snap_feedforward:
             parts.append("no snap feedforward")
         if not self.yaw_feedforward:
             parts.append("no yaw feedforward")
         if self.jerk_sign_as_printed:
             parts.append("printed jerk sign")
-        return ", ".join(parts) or "corrected"
+        if self.midpoint_hold:
+            parts.append("midpoint hold")
+        return ", ".join(parts)
 
 
 SnapLaw.CORRECTED = SnapLaw()  # type: ignore[attr-defined]
@@ -119,7 +133,7 @@ def snap_step_kernel(
     r, v, R, w,
     rT, vT, aT, jT, sT, psiT, psidT, psiddT,
     p_mem, pd_mem, G, M,
-    dt, ff_snap, ff_yaw, printed_jerk,
+    dt, ff_snap, ff_yaw, printed_jerk, midpoint,
     out_p, out_tau, out_status, new_p, new_pd,
 ):
     """Batched Snap step over N vehicles (see module docstring).
@@ -201,7 +215,10 @@ def snap_step_kernel(
             out_status[n] = _SING_YAW_MAP
             continue
         p_next = p + pd * dt + 0.5 * p_ddot * dt * dt
-        out_p[n] = p_next
+        if midpoint:
+            out_p[n] = p + 0.5 * pd * dt + 0.125 * p_ddot * dt * dt
+        else:
+            out_p[n] = p_next
         out_tau[n, 0] = res[4]
         out_tau[n, 1] = res[5]
         out_tau[n, 2] = res[6]
@@ -279,7 +296,7 @@ class SnapController(Controller):
             reference.psi, reference.psi_dot, reference.psi_ddot,
             memory.p, memory.p_dot, self._G, self._M,
             self.dt, self.law.snap_feedforward, self.law.yaw_feedforward, self.law.jerk_sign_as_printed,
-            out_p, out_tau, out_status, new_p, new_pd,
+            self.law.midpoint_hold, out_p, out_tau, out_status, new_p, new_pd,
         )
         return SnapMemory(new_p, new_pd)
 

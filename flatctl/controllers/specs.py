@@ -59,7 +59,10 @@ class SnapSpec:
 
     @property
     def label(self) -> str:
-        return f"Snap ({self.law.label})"
+        extra = ""
+        if (self.position_poles, self.yaw_poles) != (PAPER_POLES.snap_position, PAPER_POLES.snap_yaw):
+            extra = f", poles {pole_label(self.position_poles)} / {pole_label(self.yaw_poles)}"
+        return f"Snap ({self.law.label}{extra})"
 
     def gains(self, params: QuadParams):
         return snap_gains(self.position_poles, self.yaw_poles)
@@ -83,7 +86,10 @@ class MellingerSpec:
     @property
     def label(self) -> str:
         poles = pole_label(self.attitude_poles)
-        return f"Mellinger ({self.pole_kind} attitude poles {poles}, {self.convention.value} gains)"
+        pos = ""
+        if self.position_poles != PAPER_POLES.mellinger_position:
+            pos = f", position poles {pole_label(self.position_poles)}"
+        return f"Mellinger ({self.pole_kind} attitude poles {poles}{pos}, {self.convention.value} gains)"
 
     def gains(self, params: QuadParams):
         return mellinger_gains(self.position_poles, self.attitude_poles, params, self.convention)

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -28,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _jit, kernels
+from .._io import atomic_file
 from ..controllers.base import Controller, ControllerStatus
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle import dynamics
@@ -279,15 +278,8 @@ class SimResult:
             "user": metadata or {},
         }
         arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
-        os.close(fd)
-        try:
+        with atomic_file(path, ".npz") as tmp:
             np.savez_compressed(tmp, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         return path
 
 

@@ -1,0 +1,58 @@
+"""``flatctl reproduce``: the paper's experiment, every figure, the report (reports/paper/)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ._options import PLANTS, plant_option
+
+
+@click.command("reproduce")
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("reports/paper"),
+    show_default=True,
+    help="Report folder (replaced whole when the run completes).",
+)
+@click.option("--quick", is_flag=True, help="A few helix speeds (0, 0.5, 1, 1.5) instead of the paper's 21.")
+@plant_option
+def command(out: Path, quick: bool, plant_name: str) -> None:
+    """Reproduce the paper: helix sweep, breaking points, figures and the claims table."""
+    import dataclasses
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..experiments.paper import PaperExperiment, paper_configurations
+    from ..experiments.paper_report import reproduce
+    from ..simulation import SimConfig
+
+    base = PaperExperiment.quick() if quick else PaperExperiment()
+    experiment = dataclasses.replace(base, config=SimConfig(plant=PLANTS[plant_name](), record=True))
+    n_steps = 2 * len(paper_configurations()) + 1
+    cmd = (
+        "flatctl reproduce" + (" --quick" if quick else "") + (f" --out {out}" if out != Path("reports/paper") else "")
+    )
+    console = Console()
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+    ) as bar:
+        task = bar.add_task(
+            f"{len(experiment.omegas)} helix speeds x {len(paper_configurations())} configurations", total=n_steps
+        )
+
+        def step(what: str) -> None:
+            bar.update(task, advance=1, description=f"done: {what}")
+
+        summary = reproduce(out, experiment, command=cmd, progress=step)
+    for c in summary.claims:
+        console.print(f"claim {c.number}: [bold]{c.verdict}[/bold] — {c.claim}")
+    console.print(f"report: {summary.out_dir / 'README.md'} ({summary.seconds:.1f} s)")

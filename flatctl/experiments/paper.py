@@ -1,0 +1,230 @@
+"""Reproduction of the paper's experiment (section "Simulation Results").
+
+The helix of eq. (sigma) with T = 10 s is flown for w = 0, 0.1, ..., 2 rad/s by every
+configuration of Table "Used poles", under both readings of the Mellinger gains and for
+the Snap controller both as printed and corrected; the maximum tracking error delta and the
+breaking point of each configuration are recorded, every figure of the paper is redrawn
+and each claim of the paper is checked against the data (:mod:`flatctl.experiments.claims`).
+
+The same configurations are also flown by a vehicle without rotor bounds (s_max = inf,
+bidirectional rotors) to test the paper's explanation of the breaking points.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from ..controllers.gains import PAPER_POLES, GainConvention
+from ..controllers.snap import SnapLaw
+from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec, pole_label
+from ..simulation.simulator import SimConfig
+from ..vehicle.params import QuadParams
+from .sweep import PAPER_OMEGAS, SweepResult, run_sweep
+
+__all__ = [
+    "PaperConfiguration",
+    "PaperExperiment",
+    "PaperRun",
+    "SNAP_COMPLEX_POSITION",
+    "SNAP_COMPLEX_YAW",
+    "MELLINGER_COMPLEX_POSITION",
+    "paper_configurations",
+    "run_paper",
+]
+
+#: flatctl's choice for the paper's untabulated "complex poles" of the Snap controller:
+#: the real parts of Table "Used poles" with +-3j added (as the Mellinger attitude set adds 3j).
+SNAP_COMPLEX_POSITION = (-10 + 3j, -10 - 3j, -10 + 3j, -10 - 3j)
+SNAP_COMPLEX_YAW = (-10 + 3j, -10 - 3j)
+#: ... and of the Mellinger position controller (the paper: 'did not have any impact').
+MELLINGER_COMPLEX_POSITION = (-5 + 3j, -5 - 3j)
+
+
+@dataclass(frozen=True)
+class PaperConfiguration:
+    """One configuration of the experiment.
+
+    Attributes
+    ----------
+    key : str
+        Machine key (file names, JSON).
+    spec : ControllerSpec
+    controller : str
+        "Snap" or "Mellinger".
+    attitude_poles : str
+        "real" or "complex": the pole column of Table "Used poles" (for the Snap controller:
+        its position and yaw poles).
+    note : str
+        Where the configuration comes from (the paper's table, or a flatctl choice).
+    """
+
+    key: str
+    spec: ControllerSpec
+    controller: str
+    attitude_poles: str
+    note: str
+
+    @property
+    def label(self) -> str:
+        return self.spec.label
+
+    @property
+    def convention(self) -> GainConvention | None:
+        return self.spec.convention if isinstance(self.spec, MellingerSpec) else None
+
+
+def paper_configurations() -> tuple[PaperConfiguration, ...]:
+    """The configurations flown (Table "Used poles" plus the readings and alternatives)."""
+    P = PAPER_POLES
+    out = [
+        PaperConfiguration(
+            "snap-corrected", SnapSpec(SnapLaw.CORRECTED), "Snap", "real", "Table poles; derived law (flatctl default)"
+        ),
+        PaperConfiguration(
+            "snap-paper", SnapSpec(SnapLaw.PAPER), "Snap", "real", "Table poles; the law exactly as printed"
+        ),
+        PaperConfiguration(
+            "snap-paper-fixed-sign",
+            SnapSpec(SnapLaw.PAPER_FIXED_SIGN),
+            "Snap",
+            "real",
+            "Table poles; printed law with the jerk sign fixed, no feedforward",
+        ),
+        PaperConfiguration(
+            "snap-corrected-midpoint",
+            SnapSpec(SnapLaw(midpoint_hold=True)),
+            "Snap",
+            "real",
+            "Table poles; derived law, thrust of the middle of the step held (flatctl option)",
+        ),
+        PaperConfiguration(
+            "snap-corrected-complex",
+            SnapSpec(SnapLaw.CORRECTED, SNAP_COMPLEX_POSITION, SNAP_COMPLEX_YAW),
+            "Snap",
+            "complex",
+            "complex poles (flatctl's choice; the paper tabulates none)",
+        ),
+    ]
+    for conv in (GainConvention.PLANT, GainConvention.MONIC):
+        out += [
+            PaperConfiguration(
+                f"mellinger-real-{conv.value}",
+                MellingerSpec(P.mellinger_attitude_real, P.mellinger_position, conv),
+                "Mellinger",
+                "real",
+                "Table poles, real column",
+            ),
+            PaperConfiguration(
+                f"mellinger-complex-{conv.value}",
+                MellingerSpec(P.mellinger_attitude_complex, P.mellinger_position, conv),
+                "Mellinger",
+                "complex",
+                "Table poles, complex column",
+            ),
+            PaperConfiguration(
+                f"mellinger-complex-position-{conv.value}",
+                MellingerSpec(P.mellinger_attitude_complex, MELLINGER_COMPLEX_POSITION, conv),
+                "Mellinger",
+                "complex",
+                f"complex attitude and position poles {pole_label(MELLINGER_COMPLEX_POSITION)} (flatctl's choice)",
+            ),
+        ]
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class PaperExperiment:
+    """Settings of the reproduction.
+
+    Attributes
+    ----------
+    omegas : tuple of float
+        Helix speeds [rad/s] (the paper's 0..2 step 0.1; ``--quick`` uses a few).
+    params : QuadParams
+        The vehicle (Table I, s_max = 300 rad/s).
+    config : SimConfig
+        Control period, physics, allocation, divergence criteria.
+    duration : float
+        Helix duration T [s].
+    """
+
+    omegas: tuple[float, ...] = PAPER_OMEGAS
+    params: QuadParams = field(default_factory=QuadParams)
+    config: SimConfig = field(default_factory=lambda: SimConfig(record=True))
+    duration: float = 10.0
+
+    @classmethod
+    def quick(cls) -> PaperExperiment:
+        """A few helix speeds spanning the breaking points (for tests and previews)."""
+        return cls(omegas=(0.0, 0.5, 1.0, 1.5))
+
+    @property
+    def unbounded_params(self) -> QuadParams:
+        """The same vehicle without rotor bounds: s_max = inf, bidirectional rotors."""
+        return self.params.replace(s_max=math.inf, bidirectional=True)
+
+    @property
+    def unbounded_config(self) -> SimConfig:
+        c = self.config
+        return SimConfig(
+            duration=c.duration,
+            dt_control=c.dt_control,
+            dt_physics=c.dt_physics,
+            plant=c.plant,
+            allocator=c.allocator,
+            divergence=c.divergence,
+            record=False,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class PaperRun:
+    """Everything the reproduction measured.
+
+    Attributes
+    ----------
+    experiment : PaperExperiment
+    configurations : tuple of PaperConfiguration
+    bounded : dict of str -> SweepResult
+        The sweeps on the vehicle of the experiment (recorded).
+    unbounded : dict of str -> SweepResult
+        The same sweeps without rotor bounds (summaries only).
+    """
+
+    experiment: PaperExperiment
+    configurations: tuple[PaperConfiguration, ...]
+    bounded: dict[str, SweepResult]
+    unbounded: dict[str, SweepResult]
+
+    def config(self, key: str) -> PaperConfiguration:
+        return next(c for c in self.configurations if c.key == key)
+
+
+def run_paper(
+    experiment: PaperExperiment = PaperExperiment(),  # noqa: B008
+    configurations: Sequence[PaperConfiguration] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> PaperRun:
+    """Fly every configuration over the sweep, on the vehicle and without rotor bounds."""
+    configs = tuple(paper_configurations() if configurations is None else configurations)
+    bounded, unbounded = {}, {}
+    for c in configs:
+        bounded[c.key] = run_sweep(
+            c.label, c.spec, experiment.omegas, experiment.params, experiment.config, duration=experiment.duration
+        )
+        if progress:
+            progress(c.key)
+        unbounded[c.key] = run_sweep(
+            c.label,
+            c.spec,
+            experiment.omegas,
+            experiment.unbounded_params,
+            experiment.unbounded_config,
+            duration=experiment.duration,
+            model=experiment.params,
+        )
+        if progress:
+            progress(c.key + " (no rotor bounds)")
+    return PaperRun(experiment, configs, bounded, unbounded)

@@ -1,0 +1,324 @@
+"""``flatctl reproduce``: run the paper's experiment and write ``reports/paper/`` whole.
+
+The folder holds ``README.md`` (the report), ``results.json`` and ``results.csv`` (every
+number of the report, machine-readable) and ``figures/`` (PNG and SVG).  It is built in a
+temporary folder beside the target and moved into place only when complete.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from .._io import atomic_dir
+from ..controllers.base import ControllerStatus
+from ..simulation.simulator import VehicleStatus
+from . import figures
+from .claims import Claim, check_claims, growth_exponent
+from .paper import PaperExperiment, PaperRun, run_paper
+
+__all__ = ["ReproduceSummary", "reproduce", "render_readme"]
+
+FIGURES = {
+    "pole_types": "Convergence from 1 to 0 with real and complex poles, with cumulative averages (Fig. pole_types).",
+    "tracking_error": "Maximum tracking error delta versus w for every configuration (Fig. tracking).",
+    "trajectory_3d": "Real and desired trajectories for w = 0.5 rad/s (Figs. 3d_snap, 3d_mellinger).",
+    "components": "Components of real and desired trajectories versus time for w = 0.5 rad/s (Figs. 2d_snap, 2d_mellinger).",
+    "rotor_speeds": "Rotor speeds near the breaking point of the Mellinger controller with real poles, 0 and s_max drawn "
+    "(Fig. rotor_limit).",
+    "dataflow_snap": "Data flow of the Snap controller (Fig. snap_graph), drawn by code.",
+    "dataflow_mellinger": "Data flow of the Mellinger controller (Fig. mellinger_graph), drawn by code.",
+}
+
+
+@dataclass(frozen=True)
+class ReproduceSummary:
+    """What ``reproduce`` wrote."""
+
+    out_dir: Path
+    run: PaperRun
+    claims: list[Claim]
+    seconds: float
+
+
+def _status_text(sw, i: int) -> str:
+    st = VehicleStatus(int(sw.result.status[i]))
+    if st is VehicleStatus.OK:
+        return "ok"
+    if st is VehicleStatus.CONTROLLER_SINGULAR:
+        return f"controller: {ControllerStatus(int(sw.result.controller_status[i])).reason}"
+    return st.label
+
+
+def _num(v: float) -> float | None:
+    """JSON number, or null for nan."""
+    return None if math.isnan(v) else float(v)
+
+
+def _results_json(run: PaperRun, claims: list[Claim], seconds: float, command: str) -> dict:
+    e = run.experiment
+    p = e.params
+    out = {
+        "format": "flatctl paper reproduction v1",
+        "command": command,
+        "wall_time_s": seconds,
+        "experiment": {
+            "omegas_rad_s": list(e.omegas),
+            "duration_s": e.duration,
+            "dt_control_s": e.config.dt_control,
+            "plant": e.config.physics.describe(),
+            "allocator": e.config.allocator.name,
+            "max_position_error_m": e.config.divergence.max_position_error,
+            "min_k_B_z": e.config.divergence.min_k_B_z,
+            "params": {k: getattr(p, k) for k in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M", "s_max")},
+        },
+        "configurations": [],
+        "claims": [c.__dict__ for c in claims],
+    }
+    for c in run.configurations:
+        sw, free = run.bounded[c.key], run.unbounded[c.key]
+        gains = c.spec.gains(p)
+        out["configurations"].append(
+            {
+                "key": c.key,
+                "label": c.label,
+                "controller": c.controller,
+                "poles": c.attitude_poles,
+                "note": c.note,
+                "designs": [
+                    {
+                        "loop": d.loop,
+                        "requested": [[z.real, z.imag] for z in d.requested],
+                        "realized": [[z.real, z.imag] for z in d.realized],
+                        "gains": list(d.gains),
+                    }
+                    for d in gains.designs
+                ],
+                "breaking_point_rad_s": _num(sw.breaking_point),
+                "breaking_monotone": sw.monotone,
+                "breaking_point_without_rotor_bounds_rad_s": _num(free.breaking_point),
+                "delta_growth_exponent": _num(growth_exponent(sw.omegas, sw.delta, sw.ok)),
+                "delta_m": sw.delta.tolist(),
+                "status": [_status_text(sw, i) for i in range(len(sw.omegas))],
+                "t_break_s": [_num(v) for v in sw.result.t_break],
+                "saturation_fraction": sw.result.saturation_fraction.tolist(),
+                "first_saturation_s": [_num(v) for v in sw.result.first_saturation],
+                "without_rotor_bounds": {
+                    "delta_m": free.delta.tolist(),
+                    "status": [_status_text(free, i) for i in range(len(free.omegas))],
+                },
+            }
+        )
+    return out
+
+
+def _results_csv(run: PaperRun) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "config",
+            "label",
+            "omega_rad_s",
+            "delta_m",
+            "status",
+            "t_break_s",
+            "saturation_fraction",
+            "first_saturation_s",
+            "delta_without_rotor_bounds_m",
+            "status_without_rotor_bounds",
+        ]
+    )
+    for c in run.configurations:
+        sw, free = run.bounded[c.key], run.unbounded[c.key]
+        for i, om in enumerate(sw.omegas):
+            tb = sw.result.t_break[i]
+            fs = sw.result.first_saturation[i]
+            w.writerow(
+                [
+                    c.key,
+                    c.label,
+                    f"{om:g}",
+                    repr(float(sw.delta[i])),
+                    _status_text(sw, i),
+                    "" if math.isnan(tb) else f"{tb:.2f}",
+                    f"{sw.result.saturation_fraction[i]:.4f}",
+                    "" if math.isnan(fs) else f"{fs:.2f}",
+                    repr(float(free.delta[i])),
+                    _status_text(free, i),
+                ]
+            )
+    return buf.getvalue()
+
+
+def _fmt_delta(sw, i: int) -> str:
+    if sw.ok[i]:
+        return f"{sw.delta[i]:.2e}"
+    return f"✗ {sw.result.t_break[i]:.1f} s"
+
+
+def _poles(designs) -> str:
+    def z(c: complex) -> str:
+        return f"{c.real:.3g}" if abs(c.imag) < 1e-9 * max(1, abs(c)) else f"{c.real:.3g}{c.imag:+.3g}j"
+
+    rows = []
+    for d in designs:
+        rows.append(
+            f"{d.loop}: requested {', '.join(z(c) for c in d.requested)}; realized "
+            f"{', '.join(z(c) for c in d.realized)}"
+        )
+    return "<br>".join(rows)
+
+
+def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: str) -> str:
+    """The report text (figures referenced from ``figures/``)."""
+    e = run.experiment
+    p = e.params
+    cfgs = run.configurations
+    lines = [
+        "# Reproduction of the paper's experiment",
+        "",
+        f"Generated by `{command}` — do not edit; rerun the command.  Numbers: `results.json`, `results.csv`.  "
+        f"This run took {seconds:.1f} s (simulation and figures).",
+        "",
+        "El Asslouj and Rastgoftar flew helices of angular speed w = 0 ... 2 rad/s (step 0.1) for T = 10 s in "
+        "Gazebo with the Snap and Mellinger controllers at Delta t = 10 ms, with the poles of their Table "
+        "'Used poles', and recorded the maximum tracking error delta and the breaking points.  flatctl flies the "
+        "same experiment in its own batched simulator (every configuration's sweep is one batch of vehicles).",
+        "",
+        "## Claims of the paper, checked against this run",
+        "",
+        "| # | claim (section) | evidence from this run | verdict |",
+        "|---|---|---|---|",
+    ]
+    for c in claims:
+        lines.append(f"| {c.number} | {c.claim} ({c.where}) | {c.evidence} | **{c.verdict}** |")
+    lines += [
+        "",
+        "Verdicts are computed by `flatctl/experiments/claims.py` from the data of this run.",
+        "",
+        "## Set-up",
+        "",
+        "| quantity | value | source |",
+        "|---|---|---|",
+    ]
+    for sym, val, unit, what in p.describe():
+        src = {"s_max": "flatctl's choice (the paper gives none)", "rotors": "the paper's vehicle",
+               "s_hover": "derived", "T/W": "derived"}.get(sym, "Table I")
+        lines.append(f"| {sym} ({what}) | {val} {unit} | {src} |")
+    lines += [
+        f"| helix | r = [cos(w sigma_T), sin(w sigma_T), 0.1 sigma_T], T = {e.duration:g} s, w in "
+        f"{{{', '.join(f'{w:g}' for w in e.omegas)}}} rad/s | eq. (sigma) |",
+        "| yaw reference | psi_T = 0 | flatctl's choice (the paper does not state it) |",
+        f"| controller period | {e.config.dt_control * 1e3:g} ms, zero-order hold | the paper's Delta t |",
+        f"| physics | {e.config.physics.describe()} | flatctl (the paper used Gazebo) |",
+        f"| rotor allocation | {e.config.allocator.name}: clip each squared rotor speed to [0, s_max^2] | the paper's |",
+        "| initial state | hover at r_T(0) with the reference's attitude | |",
+        f"| breaking | \\|r - r_T\\| > {e.config.divergence.max_position_error:g} m, k_B . k < "
+        f"{e.config.divergence.min_k_B_z:g}, a non-finite state, or a controller singularity | flatctl's choice |",
+        "| delta | max over the control instants of \\|r - r_T\\| (up to the break) | |",
+        "",
+        "### Readings where the paper is silent or wrong",
+        "",
+        "- **Mellinger gain convention.**  The paper does not say whether its Mellinger gains absorb m and J.  "
+        "`plant`: gains scaled so that the linearized loops have exactly the requested poles; `monic`: gains are the "
+        "coefficients of the monic polynomial, unscaled (then the realized poles differ, see the table below).  Both "
+        "are run.  For the Snap controller both readings give the same gains (its design model has no m or J).",
+        "- **Snap law.**  As printed, the law has a sign error in r''' and omits the reference's snap and yaw "
+        "acceleration (see `reports/derivations/README.md`).  `paper` runs it exactly as printed, "
+        "`paper, jerk sign fixed` fixes only the sign, `corrected` is the derived law (flatctl's default).  "
+        "`midpoint hold` is flatctl's option to hold the thrust of the middle of each 10 ms step.",
+        "- **Complex poles for the Snap controller and the Mellinger position loop**: the paper says it tried them but "
+        "tabulates none; flatctl uses -10 ± 3j (Snap) and -5 ± 3j (Mellinger position).",
+        "",
+        "## Configurations, gains and realized closed-loop poles",
+        "",
+        "| configuration | note | poles (requested; realized by the linearized loop) |",
+        "|---|---|---|",
+    ]
+    for c in cfgs:
+        lines.append(f"| {c.label} | {c.note} | {_poles(c.spec.gains(p).designs)} |")
+    lines += [
+        "",
+        "## Breaking points",
+        "",
+        "| configuration | breaking point w* [rad/s] | all runs above w* broken | how it broke | rotors saturated first at | "
+        "w* without rotor bounds | delta growth below w* (delta ~ w^k) | delta just below w* [m] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cfgs:
+        sw, free = run.bounded[c.key], run.unbounded[c.key]
+        bp = sw.breaking_point
+        k = growth_exponent(sw.omegas, sw.delta, sw.ok)
+        if math.isnan(bp):
+            lines.append(
+                f"| {c.label} | none up to {sw.omegas.max():g} | - | - | - | "
+                f"{'none' if math.isnan(free.breaking_point) else f'{free.breaking_point:g}'} | "
+                f"k = {k:.2f} | - |"
+            )
+            continue
+        i = sw.index(bp)
+        fs = sw.result.first_saturation[i]
+        below = sw.delta[i - 1] if i > 0 and sw.ok[i - 1] else float("nan")
+        lines.append(
+            f"| {c.label} | {bp:g} | {'yes' if sw.monotone else 'no'} | {sw.result.reason(i)} | "
+            f"{'never' if math.isnan(fs) else f't = {fs:.2f} s'} | "
+            f"{'none' if math.isnan(free.breaking_point) else f'{free.breaking_point:g}'} | "
+            f"{'-' if math.isnan(k) else f'k = {k:.2f}'} | {'-' if math.isnan(below) else f'{below:.2e}'} |"
+        )
+    lines += [
+        "",
+        "## Maximum tracking error delta [m] for every w and configuration",
+        "",
+        "✗ t: the run broke at time t (see `results.csv` for how).",
+        "",
+        "| w [rad/s] | " + " | ".join(c.key for c in cfgs) + " |",
+        "|---|" + "---|" * len(cfgs),
+    ]
+    for i, om in enumerate(e.omegas):
+        lines.append(f"| {om:g} | " + " | ".join(_fmt_delta(run.bounded[c.key], i) for c in cfgs) + " |")
+    lines += ["", "## Figures", ""]
+    for name, caption in FIGURES.items():
+        lines += [f"### {caption}", "", f"![{name}](figures/{name}.png)", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _write_figures(run: PaperRun, fig_dir: Path) -> None:
+    figures.pole_types(fig_dir / "pole_types.png")
+    figures.tracking_error(run, fig_dir / "tracking_error.png")
+    keys = ["snap-corrected", "mellinger-complex-monic", "mellinger-complex-plant"]
+    figures.trajectories(run, 0.5, keys, fig_dir / "trajectory_3d.png", fig_dir / "components.png")
+    figures.rotor_speeds_near_break(run, ["mellinger-real-plant", "mellinger-real-monic"], fig_dir / "rotor_speeds.png")
+    figures.dataflow_snap(fig_dir / "dataflow_snap.png")
+    figures.dataflow_mellinger(fig_dir / "dataflow_mellinger.png")
+
+
+def reproduce(
+    out_dir: Path,
+    experiment: PaperExperiment = PaperExperiment(),  # noqa: B008
+    command: str = "flatctl reproduce",
+    progress: Callable[[str], None] | None = None,
+) -> ReproduceSummary:
+    """Run the experiment and write the report folder ``out_dir`` (replaced whole)."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    run = run_paper(experiment, progress=progress)
+    claims = check_claims(run)
+    with atomic_dir(out_dir) as tmp:
+        _write_figures(run, tmp / "figures")
+        if progress:
+            progress("figures")
+        seconds = time.perf_counter() - start
+        (tmp / "results.json").write_text(
+            json.dumps(_results_json(run, claims, seconds, command), indent=1, allow_nan=False) + "\n"
+        )
+        (tmp / "results.csv").write_text(_results_csv(run))
+        (tmp / "README.md").write_text(render_readme(run, claims, seconds, command))
+    return ReproduceSummary(out_dir, run, claims, seconds)
