@@ -8,6 +8,8 @@ points into statuses; no fast-math, so results are IEEE-reproducible.
 
 from __future__ import annotations
 
+import math
+
 import numba
 
 from ._backends import MATH
@@ -34,7 +36,17 @@ mixer_inverse = _compile(dynamics, "mixer_inverse")
 acceleration_jerk = _compile(translational, "acceleration_jerk")
 acceleration_jerk_as_printed = _compile(translational, "acceleration_jerk_as_printed")
 yaw_and_rate = _compile(heading, "yaw_and_rate")
+heading_vector = _compile(heading, "heading_vector")
 snap_map_kernel = _compile(snap_map, "snap_map")
 body_frame = _compile(flat_outputs, "body_frame")
 flat_output_rates = _compile(flat_outputs, "flat_output_rates")
 flat_output_map = _compile(flat_outputs, "flat_output_map")
+
+
+@njit
+def wrap(a):
+    """Angle wrapped to (-pi, pi] [rad] (compiled; numpy twin: ``flatctl.so3.wrap_angle``)."""
+    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    if w <= -math.pi:
+        w += 2.0 * math.pi
+    return w

@@ -59,3 +59,10 @@ def test_orthonormalize_projects_to_nearest_rotation(rng):
         so3.orthonormalize(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="finite"):
         so3.orthonormalize(np.full((3, 3), np.nan))
+
+
+def test_compiled_and_numpy_angle_wrapping_agree(rng):
+    from flatctl import _jit
+
+    a = np.concatenate([rng.uniform(-20, 20, 500), [-math.pi, math.pi, 3 * math.pi, -3 * math.pi, 0.0]])
+    np.testing.assert_array_equal(np.array([_jit.wrap(v) for v in a]), so3.wrap_angle(a))

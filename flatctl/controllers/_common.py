@@ -10,13 +10,7 @@ from .base import NONFINITE_REFERENCE, NONFINITE_STATE, ControllerStatus
 OK = int(ControllerStatus.OK)
 
 
-@_jit.njit
-def wrap(a):
-    """Angle wrapped to (-pi, pi] [rad]."""
-    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-    if w <= -math.pi:
-        w += 2.0 * math.pi
-    return w
+wrap = _jit.wrap
 
 
 @_jit.njit

@@ -313,10 +313,9 @@ def _check_kernel(x, rT, psiT, active, status, t_break, delta, yaw_err, t, max_e
         err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         if err > delta[n]:
             delta[n] = err
-        n_h = math.sqrt(x[n, 6] * x[n, 6] + x[n, 9] * x[n, 9])
+        _c, _s, psi, n_h = _jit.heading_vector(x[n, 6], x[n, 9])  # eq. (atan) from i_B
         if n_h > 0.0:
-            e = math.atan2(x[n, 9], x[n, 6]) - psiT[n]
-            e = abs(e - 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi)))
+            e = abs(_jit.wrap(psi - psiT[n]))
             if e > yaw_err[n]:
                 yaw_err[n] = e
         if err > max_err:
