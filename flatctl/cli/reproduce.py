@@ -18,8 +18,12 @@ from ._options import PLANTS, plant_option
     help="Report folder (replaced whole when the run completes).",
 )
 @click.option("--quick", is_flag=True, help="A few helix speeds (0, 0.5, 1, 1.5) instead of the paper's 21.")
+@click.option("--yaw", type=click.Choice(["constant", "tangent"]), default="constant", show_default=True,
+              help="Helix yaw reference: psi_T = 0, or facing the direction of travel.")
+@click.option("--max-error", type=float, default=2.0, show_default=True,
+              help="Divergence threshold on |r - r_T| [m] (a run beyond it has broken).")
 @plant_option
-def command(out: Path, quick: bool, plant_name: str) -> None:
+def command(out: Path, quick: bool, yaw: str, max_error: float, plant_name: str) -> None:
     """Reproduce the paper: helix sweep, breaking points, figures and the claims table."""
     import dataclasses
 
@@ -28,10 +32,16 @@ def command(out: Path, quick: bool, plant_name: str) -> None:
 
     from ..experiments.paper import PaperExperiment, paper_configurations
     from ..experiments.paper_report import reproduce
-    from ..simulation import SimConfig
+    from ..simulation import DivergenceCriteria, SimConfig
+    from ..trajectories import ConstantYaw, TangentYaw
 
     base = PaperExperiment.quick() if quick else PaperExperiment()
-    experiment = dataclasses.replace(base, config=SimConfig(plant=PLANTS[plant_name](), record=True))
+    try:
+        config = SimConfig(plant=PLANTS[plant_name](), divergence=DivergenceCriteria(max_position_error=max_error),
+                           record=True)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from exc
+    experiment = dataclasses.replace(base, config=config, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
     n_steps = 2 * len(paper_configurations()) + 1
     cmd = (
         "flatctl reproduce" + (" --quick" if quick else "") + (f" --out {out}" if out != Path("reports/paper") else "")

@@ -20,6 +20,7 @@ from ..controllers.gains import PAPER_POLES, GainConvention
 from ..controllers.snap import SnapLaw
 from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec, pole_label
 from ..simulation.simulator import SimConfig
+from ..trajectories.yaw import ConstantYaw, YawReference
 from ..vehicle.params import QuadParams
 from .sweep import PAPER_OMEGAS, SweepResult, run_sweep
 
@@ -148,12 +149,15 @@ class PaperExperiment:
         Control period, physics, allocation, divergence criteria.
     duration : float
         Helix duration T [s].
+    yaw : YawReference
+        The helix's yaw reference (the paper does not state it; default psi_T = 0).
     """
 
     omegas: tuple[float, ...] = PAPER_OMEGAS
     params: QuadParams = field(default_factory=QuadParams)
     config: SimConfig = field(default_factory=lambda: SimConfig(record=True))
     duration: float = 10.0
+    yaw: YawReference = field(default_factory=ConstantYaw)
 
     @classmethod
     def quick(cls) -> PaperExperiment:

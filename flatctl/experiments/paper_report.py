@@ -56,6 +56,14 @@ def _status_text(sw, i: int) -> str:
     return st.label
 
 
+def _yaw_text(yaw) -> str:
+    from ..trajectories.yaw import ConstantYaw
+
+    if isinstance(yaw, ConstantYaw):
+        return f"constant, psi_T = {yaw.psi:g} rad"
+    return "facing the horizontal direction of travel (psi_T = w sigma_T + pi/2, through +-pi)"
+
+
 def _num(v: float) -> float | None:
     """JSON number, or null for nan."""
     return None if math.isnan(v) else float(v)
@@ -75,7 +83,7 @@ def _results_json(run: PaperRun, claims: list[Claim], seconds: float, command: s
             "plant": e.config.physics.describe(),
             "allocator": e.config.allocator.name,
             "max_position_error_m": e.config.divergence.max_position_error,
-            "min_k_B_z": e.config.divergence.min_k_B_z,
+            "min_k_B_z": e.config.divergence.min_k_B_z, "yaw_reference": _yaw_text(e.yaw),
             "params": {k: getattr(p, k) for k in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M", "s_max")},
         },
         "configurations": [],
@@ -215,7 +223,7 @@ def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: s
     lines += [
         f"| helix | r = [cos(w sigma_T), sin(w sigma_T), 0.1 sigma_T], T = {e.duration:g} s, w in "
         f"{{{', '.join(f'{w:g}' for w in e.omegas)}}} rad/s | eq. (sigma) |",
-        "| yaw reference | psi_T = 0 | flatctl's choice (the paper does not state it) |",
+        f"| yaw reference | {_yaw_text(e.yaw)} | flatctl's choice (the paper does not state it); `--yaw` |",
         f"| controller period | {e.config.dt_control * 1e3:g} ms, zero-order hold | the paper's Delta t |",
         f"| physics | {e.config.physics.describe()} | flatctl (the paper used Gazebo) |",
         f"| rotor allocation | {e.config.allocator.name}: clip each squared rotor speed to [0, s_max^2] | the paper's |",
