@@ -25,6 +25,24 @@ Where flatctl differs from the paper (see ``reports/derivations/README.md``):
 
 :class:`SnapLaw` selects each item; :data:`SnapLaw.PAPER` is the law exactly as
 printed, :data:`SnapLaw.CORRECTED` (default) the derived one.
+
+Anti-windup (flatctl's option; the paper has none).  p and p' are integrated open
+loop from p''_des: when the rotors saturate, the thrust actually delivered differs from
+the stored p, and the model-based r'' and r''' of step 1 drift from the vehicle's.
+:class:`SnapAntiWindup` selects a re-synchronization after allocation (the simulator's
+``observe_actuation`` hook), applied only to vehicles whose delivered thrust differs
+from the commanded one by more than ``ANTIWINDUP_RTOL`` (so an unsaturated run is
+bit-identical to one without anti-windup):
+
+* ``NONE`` (default, the paper's): the memory keeps the commanded p and p';
+* ``THRUST``: p <- p_delivered, p' kept;
+* ``THRUST_AND_RATE``: p <- p_delivered and p' <- the rate the controller's own
+  integration rule (step 5) ends with when it lands on the delivered thrust: with
+  p_delivered = p_k + p'_k dt + p''_d dt^2 / 2 and p'_{k+1} = p'_k + p''_d dt,
+  p' <- p'_cmd + 2 (p_delivered - p_cmd) / dt.
+
+The torque needs no re-synchronization: the Snap law reads the attitude and body rates
+from the measured state, so what the rotors delivered reaches it through the plant.
 """
 
 from __future__ import annotations
@@ -32,6 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
@@ -43,7 +62,7 @@ from ._common import input_status, wrap
 from .base import NONFINITE_MEMORY, Controller, ControllerStatus, broadcast_rows, model_arrays
 from .gains import SnapGains, snap_gains
 
-__all__ = ["SnapController", "SnapLaw", "SnapMemory"]
+__all__ = ["ANTIWINDUP_RTOL", "SnapAntiWindup", "SnapController", "SnapLaw", "SnapMemory"]
 
 _OK = int(ControllerStatus.OK)
 _ZERO_THRUST = int(ControllerStatus.ZERO_THRUST)
@@ -54,6 +73,20 @@ _SING_YAW_MAP = int(ControllerStatus.SINGULAR_YAW_MAP)
 THRUST_EPS = 1e-6
 HEADING_EPS = 1e-9
 YAW_MAP_EPS = 1e-9
+#: Anti-windup acts where |p_delivered - p_cmd| > ANTIWINDUP_RTOL max(|p_cmd|, m g) [-]: far
+#: above the rounding of mix(unmix(p)) (a few ulps), far below any physical effect.
+ANTIWINDUP_RTOL = 1e-9
+
+
+class SnapAntiWindup(Enum):
+    """Re-synchronization of the Snap memory with the delivered thrust (module docstring)."""
+
+    #: No anti-windup: the memory keeps the commanded thrust and rate (the paper's).
+    NONE = "none"
+    #: Stored thrust p <- delivered thrust; thrust rate p' kept.
+    THRUST = "thrust"
+    #: p <- delivered thrust, p' <- back-calculated rate p'_cmd + 2 (p_delivered - p_cmd) / dt.
+    THRUST_AND_RATE = "thrust-and-rate"
 
 
 @dataclass(frozen=True)
@@ -204,6 +237,20 @@ def snap_step_kernel(
         out_status[n] = _OK
 
 
+@_jit.njit
+def _antiwindup_kernel(p_mem, pd_mem, p_cmd, p_real, m, g, dt, with_rate, new_p, new_pd):
+    """Re-synchronize (p, p') with the delivered thrust where it differs from the command."""
+    for n in range(p_mem.shape[0]):
+        new_p[n] = p_mem[n]
+        new_pd[n] = pd_mem[n]
+        d = p_real[n] - p_cmd[n]
+        if not (math.isfinite(d) and abs(d) > ANTIWINDUP_RTOL * max(abs(p_cmd[n]), m[n] * g[n])):
+            continue
+        new_p[n] = p_real[n]
+        if with_rate:
+            new_pd[n] = pd_mem[n] + 2.0 * d / dt
+
+
 class SnapController(Controller):
     """The Snap controller.
 
@@ -217,6 +264,9 @@ class SnapController(Controller):
         :data:`SnapLaw.CORRECTED` (default) or :data:`SnapLaw.PAPER`, or any mix.
     dt : float
         Control period [s] over which p'' is integrated (default 0.01, the paper's).
+    anti_windup : SnapAntiWindup
+        Re-synchronization of p, p' with the delivered thrust after allocation
+        (default :data:`SnapAntiWindup.NONE`, the paper's controller).
 
     Examples
     --------
@@ -231,7 +281,12 @@ class SnapController(Controller):
         params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
         law: SnapLaw = SnapLaw.CORRECTED,  # type: ignore[attr-defined]
         dt: float = 0.01,
+        anti_windup: SnapAntiWindup = SnapAntiWindup.NONE,
     ) -> None:
+        if not isinstance(anti_windup, SnapAntiWindup):
+            raise TypeError(
+                f"anti_windup must be a SnapAntiWindup (NONE, THRUST, THRUST_AND_RATE), got {anti_windup!r}"
+            )
         if not isinstance(law, SnapLaw):
             raise TypeError(f"law must be a SnapLaw, got {law!r}")
         if not (math.isfinite(dt) and dt > 0):
@@ -242,13 +297,15 @@ class SnapController(Controller):
         self.params = model_arrays(params)
         self.law = law
         self.dt = float(dt)
+        self.anti_windup = anti_windup
         g = self.gains
         self._K = [np.atleast_2d(g.K_1), np.atleast_2d(g.K_2), np.atleast_2d(g.K_3), np.atleast_2d(g.K_4)]
         self._K5 = np.atleast_1d(g.K_5)
         self._K6 = np.atleast_1d(g.K_6)
 
     def __repr__(self) -> str:
-        return f"SnapController(law={self.law.label!r}, dt={self.dt})"
+        aw = "" if self.anti_windup is SnapAntiWindup.NONE else f", anti_windup={self.anti_windup.value!r}"
+        return f"SnapController(law={self.law.label!r}, dt={self.dt}{aw})"
 
     def initial_memory(self, n: int) -> SnapMemory:
         """Hover memory for N vehicles: p = m g, p' = 0."""
@@ -280,3 +337,18 @@ class SnapController(Controller):
         )
         return SnapMemory(new_p, new_pd)
 
+    def observe_actuation(self, memory: SnapMemory, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray,
+                          tau: np.ndarray) -> SnapMemory:
+        """Anti-windup (see :class:`SnapAntiWindup`): re-synchronize the stored thrust p [N]
+        and rate p' [N/s] with the delivered thrust ``p`` (N,) [N] where it differs from the
+        commanded ``p_cmd`` (N,) [N].  With ``NONE`` the memory is returned unchanged."""
+        if self.anti_windup is SnapAntiWindup.NONE:
+            return memory
+        n = memory.p.shape[0]
+        pa = self.params
+        new_p = np.empty(n)
+        new_pd = np.empty(n)
+        _antiwindup_kernel(memory.p, memory.p_dot, np.asarray(p_cmd, dtype=float), np.asarray(p, dtype=float),
+                           broadcast_rows(pa.m, n, "params"), broadcast_rows(pa.g, n, "params"), self.dt,
+                           self.anti_windup is SnapAntiWindup.THRUST_AND_RATE, new_p, new_pd)
+        return SnapMemory(new_p, new_pd)
