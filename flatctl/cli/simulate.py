@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._options import build_params, params_options, parse_poles
+from ._options import PLANTS, build_params, params_options, parse_poles, plant_option
 
 VARIANTS = ("corrected", "paper", "paper-fixed-sign")
 
@@ -86,6 +86,11 @@ def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, co
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
 @click.option("--dt-physics", type=float, default=0.001, show_default=True, help="RK4 step [s].")
 @click.option("--max-error", type=float, default=2.0, show_default=True, help="Divergence threshold on |r - r_T| [m].")
+@click.option("--allocator", "allocator_name", type=click.Choice(["clamp", "torque-priority", "torque-priority-thrust",
+              "optimal"]), default="clamp", show_default=True, help="Rotor allocation strategy (clamp: the paper's).")
+@click.option("--anti-windup", type=click.Choice(["none", "thrust", "thrust-and-rate"]), default="none",
+              show_default=True, help="Snap: re-synchronize the stored thrust with what the rotors delivered.")
+@plant_option
 @params_options
 @click.option(
     "--save",
@@ -112,6 +117,9 @@ def command(
     duration,
     dt_physics,
     max_error,
+    allocator_name,
+    anti_windup,
+    plant_name,
     s_max,
     thrust_to_weight,
     bidirectional,
@@ -126,9 +134,18 @@ def command(
     try:
         spec = make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention, midpoint_hold)
         ctrl = spec.build(params)
+        if controller == "snap" and anti_windup != "none":
+            from ..controllers import SnapAntiWindup, SnapController
+
+            ctrl = SnapController(ctrl.gains, params, ctrl.law, ctrl.dt, anti_windup=SnapAntiWindup(anti_windup))
         reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
+        from ..vehicle.allocation import ALLOCATORS
+
+        plant = None if plant_name == "builtin" else PLANTS[plant_name]()
         config = SimConfig(
             dt_physics=dt_physics,
+            plant=plant,
+            allocator=ALLOCATORS[allocator_name],
             divergence=DivergenceCriteria(max_position_error=max_error),
             record=save is not None or plot is not None,
         )
@@ -147,7 +164,8 @@ def command(
     )
     click.echo(f"delta      : {result.delta[0]:.6e} m (max |r - r_T| over the control instants)")
     click.echo(f"status     : {result.reason(0)}")
-    click.echo(f"saturation : rotors on a bound in {100 * result.saturation_fraction[0]:.1f} % of control steps")
+    click.echo(f"saturation : rotors on a bound in {100 * result.saturation_fraction[0]:.1f} % of control steps "
+               f"({config.allocator.name} allocation)")
     meta = {
         "controller": spec.label,
         "omega": omega,

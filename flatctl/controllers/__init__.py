@@ -14,7 +14,7 @@ from .gains import (
     validate_poles,
 )
 from .mellinger import MellingerController
-from .snap import SnapController, SnapLaw, SnapMemory
+from .snap import SnapAntiWindup, SnapController, SnapLaw, SnapMemory
 
 __all__ = [
     "PAPER_POLES",
@@ -26,6 +26,7 @@ __all__ = [
     "MellingerController",
     "MellingerGains",
     "PoleSet",
+    "SnapAntiWindup",
     "SnapController",
     "SnapGains",
     "SnapLaw",
