@@ -10,15 +10,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
-import shutil
-import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_dir
+from .._machine import machine
 from ..controllers.gains import GainConvention
 from ..controllers.specs import MellingerSpec, SnapSpec
 from ..simulation import VehicleStatus
@@ -34,23 +32,6 @@ TRACKING_TOLERANCE = 0.01
 
 _STYLES = ("-", "--")
 _COLORS = ("tab:gray", "tab:blue", "tab:green", "tab:orange", "tab:red", "tab:purple", "tab:brown", "tab:pink")
-
-
-def machine() -> dict:
-    """CPU, cores and library versions of this run."""
-    import numba
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": sys.version.split()[0], "numpy": np.__version__,
-            "numba": numba.__version__}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -799,27 +780,13 @@ def write_report(study: SaturationStudy, out: str | Path) -> Path:
     t0 = time.perf_counter()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".tmp-{out.name}-"))
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
+    with atomic_dir(out) as tmp:
         files = _figures(study, tmp)
         data = _data(study)
         total = study.wall_times.get("total", 0.0) + (time.perf_counter() - t0)
         data["wall_times_s"]["with_report"] = round(total, 2)
         (tmp / "saturation.json").write_text(json.dumps(data, sort_keys=True) + "\n")
         (tmp / "README.md").write_text(_readme(study, files, total))
-        for path in tmp.iterdir():  # mkstemp/mkdtemp create private files: use the usual permissions
-            os.chmod(path, 0o666 & ~umask)
-        os.chmod(tmp, 0o777 & ~umask)
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".old-{out.name}-"))
-            os.replace(out, old / out.name)
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        for path in tmp.iterdir():  # savefig through save_figure already uses 0644; keep the rest alike
+            os.chmod(path, 0o644)
     return out / "README.md"
