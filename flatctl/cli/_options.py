@@ -60,8 +60,16 @@ def _builtin_plant():
     return RK4Plant()
 
 
+def _mujoco_plant():
+    from ..plants.mujoco import MuJoCoPlant, mujoco_available
+
+    if not mujoco_available():
+        raise click.UsageError('--plant mujoco needs MuJoCo: pip install "flatctl[mujoco]"')
+    return MuJoCoPlant()
+
+
 #: ``--plant`` choices: name -> factory of a :class:`~flatctl.simulation.plant.Plant`.
-PLANTS = {"builtin": _builtin_plant}
+PLANTS = {"builtin": _builtin_plant, "mujoco": _mujoco_plant}
 
 
 def plant_option(f):

@@ -1,0 +1,9 @@
+"""Plants backed by third-party physics engines (optional extras).
+
+:mod:`flatctl.plants.mujoco` — the quadcopter of Table I in MuJoCo (``pip install "flatctl[mujoco]"``).
+The engines are imported lazily: importing this package never needs them.
+"""
+
+from .mujoco import MuJoCoIntegrator, MuJoCoPlant, mujoco_available, quad_mjcf
+
+__all__ = ["MuJoCoIntegrator", "MuJoCoPlant", "mujoco_available", "quad_mjcf"]
