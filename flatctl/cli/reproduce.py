@@ -43,9 +43,11 @@ def command(out: Path, quick: bool, yaw: str, max_error: float, plant_name: str)
         raise click.BadParameter(str(exc)) from exc
     experiment = dataclasses.replace(base, config=config, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
     n_steps = 2 * len(paper_configurations()) + 1
-    cmd = (
-        "flatctl reproduce" + (" --quick" if quick else "") + (f" --out {out}" if out != Path("reports/paper") else "")
-    )
+    cmd = "flatctl reproduce" + (" --quick" if quick else "")
+    cmd += f" --out {out}" if out != Path("reports/paper") else ""
+    cmd += f" --plant {plant_name}" if plant_name != "builtin" else ""
+    cmd += f" --yaw {yaw}" if yaw != "constant" else ""
+    cmd += f" --max-error {max_error:g}" if max_error != 2.0 else ""
     console = Console()
     with Progress(
         TextColumn("{task.description}"),

@@ -198,7 +198,8 @@ def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: s
         "El Asslouj and Rastgoftar flew helices of angular speed w = 0 ... 2 rad/s (step 0.1) for T = 10 s in "
         "Gazebo with the Snap and Mellinger controllers at Delta t = 10 ms, with the poles of their Table "
         "'Used poles', and recorded the maximum tracking error delta and the breaking points.  flatctl flies the "
-        "same experiment in its own batched simulator (every configuration's sweep is one batch of vehicles).",
+        f"same experiment in simulation (physics: {e.config.physics.name} plant; every configuration's sweep is one "
+        "batch of vehicles).",
         "",
         "## Claims of the paper, checked against this run",
         "",
@@ -225,7 +226,7 @@ def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: s
         f"{{{', '.join(f'{w:g}' for w in e.omegas)}}} rad/s | eq. (sigma) |",
         f"| yaw reference | {_yaw_text(e.yaw)} | flatctl's choice (the paper does not state it); `--yaw` |",
         f"| controller period | {e.config.dt_control * 1e3:g} ms, zero-order hold | the paper's Delta t |",
-        f"| physics | {e.config.physics.describe()} | flatctl (the paper used Gazebo) |",
+        f"| physics | {e.config.physics.describe()} | `--plant {e.config.physics.name}` (the paper used Gazebo) |",
         f"| rotor allocation | {e.config.allocator.name}: clip each squared rotor speed to [0, s_max^2] | the paper's |",
         "| initial state | hover at r_T(0) with the reference's attitude | |",
         f"| breaking | \\|r - r_T\\| > {e.config.divergence.max_position_error:g} m, k_B . k < "
