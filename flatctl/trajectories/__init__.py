@@ -4,6 +4,27 @@ from .flat_output import FlatOutput, StackedTrajectory, Trajectory, stack
 from .helix import Helix
 from .yaw import ConstantYaw, TangentYaw, YawReference
 
+# isort: split
+# minimum-snap trajectories (issue 7)
+from .feasibility import FeasibilityCheck, FeasibilityLimits, check_feasibility
+from .minsnap import (
+    Backend,
+    Corridor,
+    FixedTimes,
+    FixedTotalTime,
+    InfeasibleProblemError,
+    MinimumTime,
+    MinSnapProblem,
+    MinSnapResult,
+    QPSolver,
+    SnapTimeTradeoff,
+    TimeAllocation,
+    YawCost,
+    minimum_snap,
+)
+from .polynomial import PiecewisePolynomial, PolynomialTrajectory
+from .waypoints import WaypointFileError, Waypoints, read_waypoints
+
 __all__ = [
     "ConstantYaw",
     "FlatOutput",
@@ -13,4 +34,26 @@ __all__ = [
     "Trajectory",
     "YawReference",
     "stack",
+    # minimum snap
+    "Backend",
+    "Corridor",
+    "FeasibilityCheck",
+    "FeasibilityLimits",
+    "FixedTimes",
+    "FixedTotalTime",
+    "InfeasibleProblemError",
+    "MinSnapProblem",
+    "MinSnapResult",
+    "MinimumTime",
+    "PiecewisePolynomial",
+    "PolynomialTrajectory",
+    "QPSolver",
+    "SnapTimeTradeoff",
+    "TimeAllocation",
+    "WaypointFileError",
+    "Waypoints",
+    "YawCost",
+    "check_feasibility",
+    "minimum_snap",
+    "read_waypoints",
 ]
