@@ -299,3 +299,48 @@ def test_over_determined_derivatives_are_refused():
         minimum_snap(wp)
     res = minimum_snap(wp, degree=9)  # enough freedom
     np.testing.assert_allclose(res.trajectory.flat_output(np.array([1.0])).r_dddot[0], 0.5, atol=1e-8)
+
+
+def test_nlp_backend_on_the_plain_problem_equals_the_closed_form(rng):
+    wp = random_course(rng, 4)
+    kkt = minimum_snap(wp)
+    nlp = minimum_snap(wp, backend=Backend.CASADI_NLP)
+    assert nlp.solver == "ipopt"
+    assert nlp.cost == pytest.approx(kkt.cost, rel=1e-8)
+    assert rel(nlp.control_points, kkt.control_points) <= 1e-6
+
+
+def test_fixed_derivative_above_the_continuity_order_holds_on_both_sides(rng):
+    wp = random_course(rng, 3)
+    jerk = np.full((4, 3), np.nan)
+    jerk[1] = [0.3, -0.2, 0.1]
+    wp = wp.replace(jerk=jerk)
+    problem = MinSnapProblem(wp, continuity=2)
+    kkt = solve(problem, Backend.KKT)
+    qp = solve(problem, Backend.CASADI_QP)
+    assert rel(qp.control_points, kkt.control_points) <= 1e-8
+    pp = kkt.trajectory.polynomial
+    np.testing.assert_allclose(pp.evaluate_local([0], [1.0], 3)[0, :3], jerk[1], atol=1e-9)
+    np.testing.assert_allclose(pp.evaluate_local([1], [0.0], 3)[0, :3], jerk[1], atol=1e-9)
+    for r in range(3):
+        np.testing.assert_allclose(pp.evaluate_local([0], [1.0], r), pp.evaluate_local([1], [0.0], r), atol=1e-9)
+
+
+def test_a_course_that_starts_later_rests_until_its_first_time(rng):
+    wp = random_course(rng, 2)
+    late = wp.replace(times=wp.times + 1.5)
+    traj = minimum_snap(late).trajectory
+    assert traj.start_time == pytest.approx(1.5) and traj.duration == pytest.approx(wp.times[-1] + 1.5)
+    before = traj.flat_output(np.array([0.0, 1.0]))
+    np.testing.assert_allclose(before.r, np.tile(wp.position[0], (2, 1)), atol=1e-12)
+    assert np.all(before.r_dot == 0.0)
+    shifted = minimum_snap(wp).trajectory
+    t = np.linspace(0.0, wp.times[-1], 50)
+    np.testing.assert_allclose(traj.flat_output(t + 1.5).r_ddddot, shifted.flat_output(t).r_ddddot, atol=1e-8)
+
+
+def test_shortest_yaw_turns_the_short_way():
+    wp = Waypoints(np.zeros((3, 3)) + [[0, 0, 1], [1, 0, 1], [2, 0, 1]], psi=np.array([3.0, -3.0, 3.0]))
+    short = wp.with_shortest_yaw()
+    np.testing.assert_allclose(short.psi, [3.0, 2 * np.pi - 3.0, 3.0])
+    assert np.all(np.abs(np.diff(short.psi)) <= np.pi)

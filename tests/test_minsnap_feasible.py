@@ -133,3 +133,16 @@ def test_controllers_track_a_moderate_minimum_snap_reference(spec):
     assert sim.status[0] == VehicleStatus.OK
     assert sim.delta[0] < 0.01
     assert sim.yaw_error_max[0] < 0.01
+
+
+def test_bidirectional_rotors_may_reverse_but_stay_within_s_max(rng):
+    bi = QuadParams(bidirectional=True)
+    limits = FeasibilityLimits(params=bi)
+    lo, hi = limits.speed_bounds
+    assert lo == -hi
+    res = minimum_snap(ZIGZAG.with_durations(0.92 * np.diff(ZIGZAG.times)), feasibility=limits)
+    assert res.feasibility.ok
+    t = np.sort(rng.uniform(0.0, res.trajectory.duration, 3000))
+    ri = reference_inputs(res.trajectory.flat_output(t), bi)
+    assert np.abs(ri.s).max() <= hi + limits.tolerance * bi.s_max
+    assert ri.p.min() >= 0.1 * bi.hover_thrust * (1 - 1e-3)  # the default thrust floor of a bidirectional vehicle

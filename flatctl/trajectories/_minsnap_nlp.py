@@ -200,8 +200,6 @@ class _NLP:
         # cost
         J = 0
         for d, st in enumerate(problem.structures):
-            if st.weight == 0:
-                continue
             Q = ca.DM(cost_matrix(n, st.k))
             B = ca.reshape(bd[d], nc, M)
             q = ca.sum1(B * ca.mtimes(Q, B))  # (1, M)
@@ -393,7 +391,7 @@ def _describe_limit(lim, name, value: float) -> str:
 
 
 def _refine(problem: MinSnapProblem, check: FeasibilityCheck, points, T: np.ndarray):
-    """Add the worst dense-grid point of every segment violating the limits."""
+    """Add every local maximum of the dense-grid violation that exceeds the tolerance."""
     from .feasibility import violations
 
     lim = problem.feasibility
@@ -401,18 +399,12 @@ def _refine(problem: MinSnapProblem, check: FeasibilityCheck, points, T: np.ndar
     v = np.max(np.where(np.isfinite(V), V, np.inf), axis=1)
     t_nodes = problem.start_time + np.concatenate([[0.0], np.cumsum(T)])
     seg_of = np.clip(np.searchsorted(t_nodes, check.t, side="right") - 1, 0, problem.n_segments - 1)
-    seg, s = list(points[0]), list(points[1])
-    added = 0
-    for j in range(problem.n_segments):
-        m = (seg_of == j) & (v > lim.tolerance)
-        if not m.any():
-            continue
-        k = np.flatnonzero(m)[int(np.argmax(v[m]))]
-        q = float(np.clip((check.t[k] - t_nodes[j]) / T[j], 0.0, 1.0))
-        seg.append(j)
-        s.append(q)
-        added += 1
-    return (np.array(seg, dtype=np.intp), np.array(s)), added
+    left = np.concatenate([[-np.inf], v[:-1]])
+    right = np.concatenate([v[1:], [-np.inf]])
+    peaks = np.flatnonzero((v > lim.tolerance) & (v >= left) & (v >= right))
+    seg = np.concatenate([points[0], seg_of[peaks]]).astype(np.intp)
+    s = np.concatenate([points[1], np.clip((check.t[peaks] - t_nodes[seg_of[peaks]]) / T[seg_of[peaks]], 0, 1)])
+    return (seg, s), int(peaks.shape[0])
 
 
 def _kind(problem: MinSnapProblem) -> str:
@@ -480,11 +472,14 @@ def _solve_one(problem: MinSnapProblem, T0: np.ndarray, refine: bool) -> NLPOutc
             label, viol = nlp.most_violated(x)
             if problem.feasibility is not None and not any(k in label for k in ("rotor", "thrust", "tilt", "omega",
                                                                                  "k x h", "corridor")):
+                # the solver's last iterate met the limits by giving up an equality; the limits are the cause
                 t = problem.start_time + np.concatenate([[0.0], np.cumsum(T0)])
                 free = check_feasibility(PolynomialTrajectory(PiecewisePolynomial(t, cp0)), problem.feasibility)
                 if free.violation > 0:
-                    label = (f"{label}; the limits cannot be met in this time (the minimum-snap reference without "
-                             f"limits breaks {free.worst})")
+                    label = (f"{free.worst} (the minimum-snap reference without limits breaks it; no trajectory "
+                             f"through the waypoints meets the limits in this time, and IPOPT's last iterate "
+                             f"gives up {label} instead)")
+                    viol = free.violation
             raise InfeasibleProblemError(
                 f"the {_kind(problem)} has no solution (IPOPT: {status}); most violated constraint: {label}"
                 f"{_hint(problem, label)}", constraint=label, violation=viol,

@@ -56,8 +56,8 @@ class FeasibilityLimits:
         Points per segment of the dense re-check (>= samples_per_segment).
     tolerance : float
         Accepted violation of the margined limits on the dense grid, as a fraction of each
-        limit's scale (s_max, m g, 1 rad, body_rate_max); beyond it, the worst point of each
-        violating segment becomes a constraint point and the NLP is solved again.
+        limit's scale (s_max, m g, 1 rad, body_rate_max); beyond it, every local maximum of the
+        violation on the grid becomes a constraint point and the NLP is solved again.
     max_refinements : int
         Largest number of such re-solves (>= 0).
     """
@@ -72,7 +72,7 @@ class FeasibilityLimits:
     samples_per_segment: int = 12
     check_points_per_segment: int = 120
     tolerance: float = 1e-3
-    max_refinements: int = 4
+    max_refinements: int = 8
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, QuadParams):

@@ -323,7 +323,7 @@ class MinSnapProblem:
     yaw_cost : YawCost
         Yaw derivative in the cost (default JERK).
     yaw_weight : float
-        mu_psi >= 0, weight of the yaw cost [m^2/s^7 per rad^2/s^(2k-1)]; it matters
+        mu_psi > 0, weight of the yaw cost [m^2/s^7 per rad^2/s^(2k-1)]; it matters
         only when the channels are coupled (time allocation, feasibility).
     time_allocation : TimeAllocation
         :class:`FixedTimes` (default), :class:`FixedTotalTime`,
@@ -355,8 +355,8 @@ class MinSnapProblem:
             raise ValueError(f"MinSnapProblem.continuity must be an integer in [1, {n - 1}], got {c!r}")
         if not isinstance(self.yaw_cost, YawCost):
             raise TypeError(f"MinSnapProblem.yaw_cost must be a YawCost, got {self.yaw_cost!r}")
-        if not (math.isfinite(self.yaw_weight) and self.yaw_weight >= 0):
-            raise ValueError(f"MinSnapProblem.yaw_weight must be finite and >= 0, got {self.yaw_weight!r}")
+        if not (math.isfinite(self.yaw_weight) and self.yaw_weight > 0):
+            raise ValueError(f"MinSnapProblem.yaw_weight must be finite and > 0, got {self.yaw_weight!r}")
         if not isinstance(self.time_allocation, TimeAllocation):
             raise TypeError(f"MinSnapProblem.time_allocation must be a TimeAllocation, got {self.time_allocation!r}")
         if self.corridor is not None and not isinstance(self.corridor, Corridor):
@@ -485,7 +485,7 @@ class _Structure:
     @cached_property
     def pattern_key(self) -> tuple:
         """Channels with equal keys share A's pattern and values and H (one KKT factorization)."""
-        return (self.n, self.k, self.weight, self.is_cont.tobytes(), self.seg.tobytes(), self.end.tobytes(),
+        return (self.n, self.k, self.is_cont.tobytes(), self.seg.tobytes(), self.end.tobytes(),
                 self.order.tobytes())
 
     def label(self, i: int) -> str:
@@ -563,11 +563,15 @@ class _Structure:
         out[fi] = self.value[fi] * T[self.seg[fi]] ** self.order[fi] / self._fac[self.order[fi]]
         return out
 
-    def hessian_blocks(self, T: np.ndarray) -> np.ndarray:
-        """Per-segment blocks (M, n+1, n+1) of the physical cost: J = sum_j b_j @ H_j @ b_j."""
+    def hessian_blocks(self, T: np.ndarray, weighted: bool = True) -> np.ndarray:
+        """Per-segment blocks (M, n+1, n+1) of the cost: J_d = sum_j b_j @ H_j @ b_j.
+
+        ``weighted``: times the channel's weight (1 for x, y, z; yaw_weight for psi).
+        """
         fac = float(falling_factorial(self.n, self.k))
         Q = cost_matrix(self.n, self.k)
-        return (self.weight * fac**2) * T[:, None, None] ** (1 - 2 * self.k) * Q
+        w = self.weight if weighted else 1.0
+        return (w * fac**2) * T[:, None, None] ** (1 - 2 * self.k) * Q
 
 
 def _pattern(n: int, M: int, c: int, R: int, free: np.ndarray) -> dict:
@@ -723,15 +727,10 @@ def costs(problem: MinSnapProblem, control_points: np.ndarray, T: np.ndarray) ->
     """(J_position [m^2/s^7], J_yaw) of control points (M, 4, n+1) at durations T."""
     out = []
     for d, st in enumerate(problem.structures):
-        H = st.hessian_blocks(T) / st.weight if st.weight > 0 else _unit_blocks(st, T)
+        H = st.hessian_blocks(T, weighted=False)
         b = control_points[:, d, :]
         out.append(float(np.einsum("mi,mij,mj->", b, H, b)))
     return out[0] + out[1] + out[2], out[3]
-
-
-def _unit_blocks(st: _Structure, T: np.ndarray) -> np.ndarray:
-    fac = float(falling_factorial(st.n, st.k))
-    return fac**2 * T[:, None, None] ** (1 - 2 * st.k) * cost_matrix(st.n, st.k)
 
 
 def _make_result(problem, cp, T, backend, solver, status, iterations, wall, refinements=0, points=0,
@@ -776,7 +775,7 @@ def _kkt_matrix(st: _Structure, T: np.ndarray) -> sp.csc_matrix:
     pos_x, pos_l = _kkt_order(st)
     Tref = float(np.exp(np.mean(np.log(T))))
     # Hessian scaled by its geometric-mean segment (same minimizer)
-    Hb = st.hessian_blocks(T) * (Tref ** (2 * st.k - 1) / (st.weight * falling_factorial(st.n, st.k) ** 2))
+    Hb = st.hessian_blocks(T, weighted=False) * (Tref ** (2 * st.k - 1) / falling_factorial(st.n, st.k) ** 2)
     ii, jj = np.meshgrid(np.arange(nc), np.arange(nc), indexing="ij")
     rows_h = (np.arange(st.M)[:, None, None] * nc + ii).reshape(-1)
     cols_h = (np.arange(st.M)[:, None, None] * nc + jj).reshape(-1)
@@ -848,8 +847,10 @@ def _to_casadi(A: sp.spmatrix):
 
 
 _QP_OPTIONS = {
+    # polishing (a reduced KKT solve on the active set) with a small regularization delta and
+    # iterative refinement: exact to ~1e-13 here, where the default delta = 1e-6 leaves ~1e-8
     QPSolver.OSQP: {"osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polish": True, "verbose": False,
-                             "max_iter": 200000, "polish_refine_iter": 10}},
+                             "max_iter": 200000, "delta": 1e-10, "polish_refine_iter": 30}},
     QPSolver.PROXQP: {"proxqp": {"eps_abs": 1e-11, "eps_rel": 0.0, "max_iter": 10000, "backend": "sparse"}},
     QPSolver.QRQP: {"print_iter": False, "print_header": False, "print_info": False},
     QPSolver.QPOASES: {"printLevel": "none", "sparse": True},
