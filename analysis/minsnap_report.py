@@ -134,6 +134,7 @@ def figures(cases: list[Case], out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # reproducible SVG element ids
     import matplotlib.pyplot as plt
 
     from flatctl.plots import plot_rotor_speeds, save_figure

@@ -113,5 +113,15 @@ def test_option_combinations_are_checked(tmp_path):
     assert "needs --optimize-times" in run(path, "--rho", "1").output
     assert "--min-time needs --feasible" in run(path, "--min-time").output
     assert "use casadi-nlp" in run(path, "--backend", "kkt", "--feasible").output
+    ignored = run(path, "--tilt-max", "30", "--margin", "0.1")
+    assert ignored.exit_code == 2 and "--margin, --tilt-max set(s) a limit" in ignored.output
+    assert "add --feasible" in ignored.output
     opt = run(path, "--optimize-times", "--rho", "5")
     assert opt.exit_code == 0 and "SnapTimeTradeoff" in opt.output
+
+
+def test_plot_writes_png_and_svg(tmp_path):
+    fig = tmp_path / "fig.png"
+    result = run(write(tmp_path, SQUARE), "--simulate", "snap", "--plot", fig)
+    assert result.exit_code == 0, result.output
+    assert fig.stat().st_size > 10_000 and fig.with_suffix(".svg").exists()

@@ -118,6 +118,13 @@ def command(waypoints, times, optimize_times, rho, min_time, feasible, margin, t
         raise click.BadParameter(str(exc), param_hint="WAYPOINTS") from None
     if yaw_shortest:
         wp = wp.with_shortest_yaw()
+    if not feasible:
+        ctx = click.get_current_context()
+        given = [f"--{name.replace('_', '-')}" for name in ("margin", "tilt_max", "body_rate_max", "thrust_min",
+                                                            "thrust_max", "samples")
+                 if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+        if given:
+            raise click.UsageError(f"{', '.join(given)} set(s) a limit of the rotor-feasible problem: add --feasible")
     if rho is not None and not optimize_times:
         raise click.UsageError("--rho needs --optimize-times")
     if min_time and (optimize_times or rho is not None):

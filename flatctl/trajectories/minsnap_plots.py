@@ -67,6 +67,7 @@ def plot_minsnap(result: MinSnapResult, path: str | Path, params: QuadParams = Q
     import matplotlib
 
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # reproducible SVG element ids
     import matplotlib.pyplot as plt
 
     from ..plots import save_figure
