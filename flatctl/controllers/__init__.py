@@ -13,6 +13,7 @@ from .gains import (
     stack_gains,
     validate_poles,
 )
+from .lee import LeeController, LeeGains, lee_gains
 from .mellinger import MellingerController
 from .snap import SnapController, SnapLaw, SnapMemory
 
@@ -22,6 +23,8 @@ __all__ = [
     "Controller",
     "ControllerStatus",
     "GainConvention",
+    "LeeController",
+    "LeeGains",
     "LoopDesign",
     "MellingerController",
     "MellingerGains",
@@ -30,6 +33,7 @@ __all__ = [
     "SnapGains",
     "SnapLaw",
     "SnapMemory",
+    "lee_gains",
     "mellinger_gains",
     "snap_gains",
     "stack_gains",

@@ -112,3 +112,40 @@ def build_batch(specs: Sequence[ControllerSpec], params: QuadParams = QuadParams
             raise ValueError("build_batch: Snap specs in one batch must share the law")
         return SnapController(gains, params, laws.pop(), dt)
     return MellingerController(gains, params, dt)
+
+
+# --- Lee et al. geometric SE(3) controller (appended; see flatctl.controllers.lee) -------------
+
+__all__ += ["LeeSpec"]
+
+
+@dataclass(frozen=True)
+class LeeSpec:
+    """A Lee et al. (CDC 2010) geometric controller configuration (same pole design as Mellinger).
+
+    ``build_batch`` does not dispatch this kind; batch Lee specs with
+    :func:`flatctl.analysis.study.build_controller` (or ``LeeController(stack_gains(...))``).
+    """
+
+    attitude_poles: tuple[complex, ...] = PAPER_POLES.mellinger_attitude_complex
+    position_poles: tuple[complex, ...] = PAPER_POLES.mellinger_position
+    convention: GainConvention = GainConvention.PLANT
+
+    @property
+    def pole_kind(self) -> str:
+        return "complex" if any(complex(p).imag != 0 for p in self.attitude_poles) else "real"
+
+    @property
+    def label(self) -> str:
+        poles = pole_label(self.attitude_poles)
+        return f"Lee ({self.pole_kind} attitude poles {poles}, {self.convention.value} gains)"
+
+    def gains(self, params: QuadParams):
+        from .lee import lee_gains
+
+        return lee_gains(self.position_poles, self.attitude_poles, params, self.convention)
+
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01):  # noqa: B008
+        from .lee import LeeController
+
+        return LeeController(self.gains(params), params, dt)
