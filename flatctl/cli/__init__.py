@@ -12,7 +12,7 @@ import click
 
 from .. import __version__
 
-COMMANDS = ("params", "simulate", "derive")
+COMMANDS = ("params", "simulate", "derive", "poles")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
