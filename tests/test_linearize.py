@@ -290,3 +290,20 @@ def test_bad_input_is_rejected_with_clear_errors():
         lin.initial_response({"x": 1.0}, 1.0)
     with pytest.raises(ValueError, match="dt must be finite"):
         linearize(MellingerSpec(), P, dt=0.0)
+
+
+@pytest.mark.parametrize("sampled", [False, True])
+def test_margins_of_a_coupled_trajectory_loop_match_a_brute_force_frequency_sweep(sampled):
+    """On a helix instant the loop keeps all 14 states; margins() must still find the true crossover."""
+    lin = linearize(SnapSpec(), P, OperatingPoint.on(Helix(1.0), 5.0))
+    m = lin.margins(BreakPoint.TORQUE, 0, sampled)
+    L = lin.loop(BreakPoint.TORQUE, 0, sampled, minimal=False)
+    w = np.geomspace(1.0, 0.999 * math.pi / 0.01, 20_001)
+    H = np.asarray(control.frequency_response(L, w).complex).ravel()
+    k = np.flatnonzero(np.diff(np.sign(np.abs(H) - 1.0)))
+    assert k.size == 1
+    wc = w[k[0]]
+    pm = math.degrees(np.angle(H[k[0]])) + 180.0
+    pm = pm - 360.0 if pm > 180.0 else pm
+    assert m.gain_crossover == pytest.approx(wc, rel=1e-3)
+    assert m.phase_margin == pytest.approx(pm, abs=0.2)

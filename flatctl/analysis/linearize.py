@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import control
 import numpy as np
+from scipy.optimize import brentq
 
 from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from ..trajectories.flat_output import FlatOutput, Trajectory
@@ -286,31 +287,61 @@ class ClosedLoop:
         L = control.ss(ss.A, ss.B[:, [k]], -ss.C[[nz + k], :], -ss.D[[nz + k]][:, [k]], ss.dt)
         return minimal_realization(L) if minimal else L
 
-    def margins(self, break_point: BreakPoint, channel: int = 0, sampled: bool = False) -> LoopMargins:
-        """Gain, phase and delay margins of the loop broken at one channel (python-control)."""
+    def margins(self, break_point: BreakPoint, channel: int = 0, sampled: bool = False,
+                n_frequencies: int = 1500) -> LoopMargins:
+        """Gain, phase and delay margins of the loop broken at one channel.
+
+        ``control.stability_margins`` runs on the loop's exact frequency response (a python-control
+        ``FRD`` sampled at ``n_frequencies`` log-spaced points from 1e-3 rad/s to 1e4 rad/s, or to
+        the Nyquist frequency pi / dt for the sampled loop); each crossover it finds is then refined
+        to machine precision on the state-space response.  (Its polynomial method, which converts
+        the loop to a transfer function, loses accuracy on the 12-14-state loops of a trajectory
+        instant.)  Phase crossings with |L| beyond 1e6 or below 1e-6 — the rounding of the loop's
+        integrators at s = 0 (z = 1) and of its roll-off — are ignored.
+        """
         L = self.loop(break_point, channel, sampled)
         name = break_point.channel_names[channel]
         stable = (self.spectral_radius < 1.0) if sampled else (self.max_real < 0.0)
         if L.nstates == 0:
             return LoopMargins(name, sampled, math.inf, 0.0, math.inf, math.nan, math.inf, stable)
-        with warnings.catch_warnings():  # python-control's note on its fallback to the frd method
-            warnings.simplefilter("ignore", UserWarning)
-            gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(L, returnall=True)
-        gm = np.atleast_1d(np.asarray(gm, dtype=float))
-        pm = np.atleast_1d(np.asarray(pm, dtype=float))
-        wgc = np.atleast_1d(np.asarray(wgc, dtype=float))
-        # phase crossings with |L| beyond 1e6 or below 1e-6 come from the rounding of the loop's
-        # integrators (poles at s = 0, z = 1) and of its roll-off, not from a usable margin
-        gm = gm[np.isfinite(gm) & (gm > GM_FLOOR) & (gm < 1.0 / GM_FLOOR)]
+        w_hi = 0.9999 * math.pi / self.dt if sampled else 1e4
+        w = np.geomspace(1e-3, w_hi, int(n_frequencies))
+        with warnings.catch_warnings():  # python-control's notes on FRD interpolation
+            warnings.simplefilter("ignore")
+            _gm, _pm, _sm, wpc, wgc, _wms = control.stability_margins(control.frd(L, w), returnall=True)
+
+        def resp(x: float) -> complex:
+            return complex(np.asarray(L(np.exp(1j * x * self.dt) if sampled else 1j * x)).ravel()[0])
+
+        def refine(f, x0: float) -> float:
+            lo, hi = x0 / 1.02, min(x0 * 1.02, w_hi)
+            try:
+                return float(brentq(f, lo, hi, xtol=1e-14 * x0, rtol=4 * np.finfo(float).eps, maxiter=200))
+            except ValueError:  # no sign change in the bracket: keep the interpolated crossover
+                return float(x0)
+
+        gms, pms, wcs = [], [], []
+        for x in np.atleast_1d(np.asarray(wpc, dtype=float)):
+            if np.isfinite(x) and x > 0:
+                x = refine(lambda v: resp(v).imag, x)
+                h = resp(x)
+                if h.real < 0:
+                    gms.append(1.0 / abs(h))
+        for x in np.atleast_1d(np.asarray(wgc, dtype=float)):
+            if np.isfinite(x) and x > 0:
+                x = refine(lambda v: abs(resp(v)) - 1.0, x)
+                ph = math.degrees(np.angle(resp(x)))  # in (-180, 180]
+                pms.append(ph + 180.0 if ph <= 0 else ph - 180.0)
+                wcs.append(x)
+        gm = np.array([g for g in gms if GM_FLOOR < g < 1.0 / GM_FLOOR])
         up = float(gm[gm > 1].min()) if np.any(gm > 1) else math.inf
         down = float(gm[gm < 1].max()) if np.any(gm < 1) else 0.0
-        keep = np.isfinite(pm) & np.isfinite(wgc) & (wgc > 0)
-        pm, wgc = pm[keep], wgc[keep]
-        if pm.size == 0:
+        if not pms:
             return LoopMargins(name, sampled, up, down, math.inf, math.nan, math.inf, stable)
+        pm, wc = np.array(pms), np.array(wcs)
         i = int(np.argmin(pm))
-        delays = np.where(pm > 0, np.radians(pm) / wgc, 0.0)
-        return LoopMargins(name, sampled, up, down, float(pm[i]), float(wgc[i]), float(delays.min()), stable)
+        delays = np.where(pm > 0, np.radians(pm) / wc, 0.0)
+        return LoopMargins(name, sampled, up, down, float(pm[i]), float(wc[i]), float(delays.min()), stable)
 
     def initial_response(self, initial_error: dict[str, float], duration: float, sampled: bool = False,
                          n: int = 1001) -> control.TimeResponseData:

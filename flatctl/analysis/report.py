@@ -145,21 +145,32 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 def _eig_text(ev: np.ndarray, digits: int = 3) -> str:
-    """Eigenvalues grouped with multiplicities, conjugate pairs as a ± bj."""
+    """Eigenvalues grouped with multiplicities, conjugate pairs as a ± bj.
+
+    Values within a relative 1e-3 of each other count as one (a repeated pole splits by about
+    eps^(1/k) in floating point); imaginary parts below that are taken as zero.
+    """
     ev = np.asarray(ev, dtype=complex)
     scale = max(1.0, float(np.max(np.abs(ev)))) if ev.size else 1.0
-    tol = 1e-6 * scale
+    tol = 1e-9 * scale
+
+    def close(a: complex, b: complex) -> bool:
+        return abs(a - b) <= max(tol, 1e-3 * abs(b))
+
     items: list[tuple[complex, int]] = []
     for z in ev:
-        if z.imag < -tol:
+        if abs(z.imag) <= max(tol, 1e-3 * abs(z)):
+            z, weight = complex(z.real, 0.0), 1
+        elif z.imag < 0:
             continue
-        z = complex(z.real, 0.0) if abs(z.imag) <= tol else z
+        else:
+            weight = 1  # one conjugate pair
         for k, (w, c) in enumerate(items):
-            if abs(w - z) <= max(tol, 1e-3 * abs(w)):
-                items[k] = (w, c + 1)
+            if close(z, w):
+                items[k] = (w, c + weight)
                 break
         else:
-            items.append((z, 1))
+            items.append((z, weight))
     parts = []
     for z, c in sorted(items, key=lambda t: (t[0].real, t[0].imag)):
         txt = f"{z.real:.{digits}g}" if z.imag == 0 else f"{z.real:.{digits}g}±{abs(z.imag):.{digits}g}j"
@@ -513,7 +524,8 @@ def _fig_responses(data: _Data, path: Path):
              ("Lee, w_n 20 zeta 0.5 (complex), plant", LeeSpec(pole_pair(20.0, 0.5))),
              ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC))]
     inits = [({"dr_x": 0.1}, "dr_x", 0, "x error after a 0.1 m offset [m]"),
-             ({"theta_x": 0.1}, "theta_x", 1, "roll error after a 0.1 rad tilt [rad]")]
+             ({"theta_x": 0.1}, "theta_x", 0, "roll error after a 0.1 rad tilt [rad]")]
+    free = params.replace(s_max=1e4, bidirectional=True)  # rotor limits inactive, as linearized
     fig, axes = plt.subplots(2, len(cases), figsize=(4.3 * len(cases), 6.5), constrained_layout=True)
     T = 3.0
     for c, (label, spec) in enumerate(cases):
@@ -525,8 +537,12 @@ def _fig_responses(data: _Data, path: Path):
             ys = lin.initial_response(x0, T, sampled=True)
             ax.plot(yc.time, np.asarray(yc.outputs)[k], "-", label="linear, continuous")
             ax.plot(ys.time, np.asarray(ys.outputs)[k], "--", label="linear, sampled (10 ms ZOH)")
+            t, dr, th = _nonlinear_response(spec, free, x0, T)
+            ax.plot(t, (dr if state.startswith("dr") else th)[:, comp], ":", lw=2.2,
+                    label="nonlinear, rotor limits inactive")
             t, dr, th = _nonlinear_response(spec, params, x0, T)
-            ax.plot(t, (dr if state.startswith("dr") else th)[:, comp], ":", lw=2, label="nonlinear simulation")
+            ax.plot(t, (dr if state.startswith("dr") else th)[:, comp], "-.", lw=1.0, color="0.4",
+                    label=f"nonlinear, paper's rotors (s_max = {params.s_max:g}, clamp)")
             ax.set_xlabel("t [s]")
             ax.set_ylabel(ylabel, fontsize=8)
             ax.grid(alpha=0.3)
@@ -585,9 +601,13 @@ def _fig_separation(data: _Data, path: Path):
         sep = res.separation
         bp = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
         d1 = res.delta_at(1.0)
-        for cols, mk, lab in ((z < 1, "o", "complex pair (zeta < 1)"), (z >= 1, "s", "real pair (zeta >= 1)")):
-            axes[0, c].scatter(sep[:, cols].ravel(), bp[:, cols].ravel(), marker=mk, s=18, alpha=0.6, label=lab)
-            axes[1, c].scatter(sep[:, cols].ravel(), d1[:, cols].ravel(), marker=mk, s=18, alpha=0.6, label=lab)
+        ok = res.hover_spectral_radius < 1.0
+        zz = np.broadcast_to(z, sep.shape)
+        for sel, mk, color, lab in ((ok & (zz < 1), "o", "tab:blue", "complex pair (zeta < 1)"),
+                                    (ok & (zz >= 1), "s", "tab:orange", "real pair (zeta >= 1)"),
+                                    (~ok, "x", "0.55", "sampled hover loop unstable")):
+            axes[0, c].scatter(sep[sel], bp[sel], marker=mk, s=18, alpha=0.7, color=color, label=lab)
+            axes[1, c].scatter(sep[sel], d1[sel], marker=mk, s=18, alpha=0.7, color=color, label=lab)
         for ax in axes[:, c]:
             ax.set_xscale("log")
             ax.axvline(1.0, color="k", lw=0.6, ls=":")
@@ -728,7 +748,9 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("")
     add("From hover with a 0.1 m position offset (the response to a -0.1 m step of the position reference) and a "
         "0.1 rad roll tilt: linear continuous, linear sampled, and the nonlinear simulation (10 ms controller, "
-        "1 ms RK4, rotor clamp active).")
+        "1 ms RK4) twice: with the rotor limits inactive (reversible rotors, s_max = 1e4 rad/s: what was "
+        "linearized) and with the paper's rotors and clamp.  Where the clamped run departs from the others, "
+        "the rotors saturated: the step asks for more torque than the rotors can give.")
     add("")
     add(f"![responses]({fig['responses']})")
     add("")
@@ -908,11 +930,19 @@ def _verdict(data: _Data) -> list[str]:
     for name, kind in (("mellinger_attitude", "Mellinger"), ("lee_attitude", "Lee")):
         s = _grid_summary(data.studies[name], limit)
         grids[kind] = s
+        res = data.studies[name]
+        bpg = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
+        unstable_reach = int(np.sum((res.hover_spectral_radius >= 1.0) & (bpg >= s["best"] - 1e-9)))
+        forcing = max(d["helix_forcing"] for lab, d in lin.items() if lab.startswith(kind))
+        why = ("its law realizes the reference exactly (largest helix forcing "
+               f"{forcing:.1e}), so nothing excites the unstable modes in 10 s" if forcing < 1e-9 else
+               "slow growth within the 10 s")
         out.append(
             f"- **{kind} attitude grid.** The best breaking point, {_fmt(s['best'])} rad/s"
             f"{' (the feasibility limit)' if s['best'] >= limit else ''}, is reached by {s['real_reach']} of "
             f"{s['real_n']} real pairs (w_n {_range(s['real_wn_range'])}) and {s['complex_reach']} of "
-            f"{s['complex_n']} complex pairs (w_n {_range(s['complex_wn_range'])}).")
+            f"{s['complex_n']} complex pairs (w_n {_range(s['complex_wn_range'])}); {unstable_reach} of these "
+            f"points have a linearly unstable sampled hover loop ({why}).")
     # 3. slowing the outer loop
     slowed = {}
     for name, which in (("mellinger_position_real", "real"), ("mellinger_position_complex", "complex")):
@@ -921,11 +951,13 @@ def _verdict(data: _Data) -> list[str]:
         i, j = np.unravel_index(int(np.argmax(bpg)), bpg.shape)
         g = res.study.grid
         slowed[which] = float(bpg[i, j])
+        d05 = float(res.delta_at(0.5)[i, j])
         out.append(
             f"- **Slowing the outer loop** around the paper's {which} attitude poles: the best breaking point over "
             f"the position grid is {_fmt(float(bpg[i, j]))} rad/s (position w_n = {g.natural_frequencies[i]:.3g} "
-            f"rad/s, zeta = {g.damping_ratios[j]:g}), against "
-            f"{_bp_text(bp(f'Mellinger, paper {which}, plant'), limit)} with the paper's -5, -5.")
+            f"rad/s, zeta = {g.damping_ratios[j]:g}; its delta at w = 0.5 is {_fmt(d05)} m: so slow a position loop "
+            f"hardly tracks), against {_bp_text(bp(f'Mellinger, paper {which}, plant'), limit)} with the paper's "
+            f"-5, -5.")
     # 4. matched comparisons
     wins: dict[str, list[str]] = {}
     precise: dict[str, list[str]] = {}
@@ -957,10 +989,14 @@ def _verdict(data: _Data) -> list[str]:
     too_slow = (facts["plant"]["sep_r"] < 1 and facts["plant"]["bp_r"] < limit and s_m["real_reach"] > 0)
     head = ("complex poles do not matter in themselves; the paper's real-pole choice was too slow an inner loop "
             "for its outer loop" if too_slow else "complex poles do not matter in themselves")
-    txt = f"- **Conclusion: {head}.**  At matched bandwidth real (critically damped) pairs break no earlier than " \
-          f"complex ones in most comparisons, for both cascaded controllers (complex pairs break later in the " \
-          f"majority only under {_join(wins['Mellinger']) or 'no matching'} for Mellinger and " \
-          f"{_join(wins['Lee']) or 'no matching'} for Lee)."
+    if not wins["Mellinger"] and not wins["Lee"]:
+        where = ("under none of the three matchings do complex pairs break later more often than their real "
+                 "partners, for either controller")
+    else:
+        where = (f"complex pairs break later more often than their real partners only when matched by "
+                 f"{_join(wins['Mellinger']) or 'nothing'} (Mellinger) and {_join(wins['Lee']) or 'nothing'} (Lee)")
+    txt = (f"- **Conclusion: {head}.**  At matched bandwidth real (critically damped) pairs break no earlier "
+           f"than complex ones in most comparisons: {where}.")
     agree, n_cmp = _stiffer_tracks_better(data)
     if n_cmp:
         txt += (f"  Over all matched pairs of both controllers where both runs tracked at w = 1, the pair with the "

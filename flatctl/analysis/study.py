@@ -54,6 +54,7 @@ __all__ = [
     "StudyResult",
     "SweepChunk",
     "build_controller",
+    "hover_linearization",
     "pole_pair",
     "run_chunk",
     "run_study",
@@ -426,7 +427,11 @@ class StudyResult:
                    chunk_size=meta["chunk_size"])
 
 
-def _hover_linear(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hover_linearization(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per grid point: largest real part (continuous), largest |z| (sampled) at hover, separation.
+
+    Shapes (n_wn, n_zeta); separation NaN for Snap (see :class:`~flatctl.analysis.linearize.TimeScales`).
+    """
     from .linearize import linearize, time_scales
 
     n_wn, n_z, _ = study.shape
@@ -455,7 +460,7 @@ def run_study(study: PoleStudy, executor: Executor | None = None, chunk_size: in
         Default :class:`LocalExecutor` (this process, all cores).
     chunk_size : int
         Runs per chunk (one batched ``simulate`` call each).  Memory per chunk is about
-        0.2 MB per run (the reference's flat outputs at every control instant).
+        0.35 MB per 10 s run (the reference's flat outputs at every control instant).
     progress : callable(done, total), optional
         Called after each chunk.
     linear : bool
@@ -473,7 +478,7 @@ def run_study(study: PoleStudy, executor: Executor | None = None, chunk_size: in
     shape = study.shape
     out = _gather(results, study.n_runs)
     if linear:
-        mr, rho, sep = _hover_linear(study)
+        mr, rho, sep = hover_linearization(study)
     else:
         mr = rho = sep = np.full(shape[:2], np.nan)
     return StudyResult(study, **{k: v.reshape(shape) for k, v in out.items()}, hover_max_real=mr,
