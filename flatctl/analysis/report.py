@@ -367,22 +367,27 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
     wn = np.asarray(g.natural_frequencies)
     z = np.asarray(g.damping_ratios)
     bp = res.breaking_point
-    panels = [("breaking point w [rad/s]", np.where(np.isnan(bp), limit + 0.1, bp), "viridis", None),
+    top = float(max(res.study.sweep.omegas))
+    panels = [("breaking point w [rad/s]", np.where(np.isnan(bp), top + 1.0, bp), "viridis", top),
               ("log10 delta at w = 0.5 [m]", np.log10(res.delta_at(0.5)), "magma_r", None),
               ("log10 delta at w = 1.0 [m]", np.log10(res.delta_at(1.0)), "magma_r", None)]
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
-    for ax, (label, data, cmap, _) in zip(axes, panels, strict=True):
+    for ax, (label, data, cmap, vmax) in zip(axes, panels, strict=True):
         cm = plt.get_cmap(cmap).copy()
         cm.set_bad("0.85")
+        cm.set_over("white")
         finite = data[np.isfinite(data)]
-        norm = colors.Normalize(vmin=float(finite.min()) if finite.size else 0,
-                                vmax=float(finite.max()) if finite.size else 1)
+        hi = vmax if vmax is not None else (float(finite.max()) if finite.size else 1.0)
+        norm = colors.Normalize(vmin=float(finite.min()) if finite.size else 0.0, vmax=hi)
         im = ax.imshow(np.ma.masked_invalid(data), origin="lower", aspect="auto", cmap=cm, norm=norm,
                        interpolation="nearest")
-        fig.colorbar(im, ax=ax, label=label + ("" if "break" not in label else " (top: none broke)"))
+        if vmax is not None:
+            fig.colorbar(im, ax=ax, extend="max", label=label + " (white: no run of the sweep broke)")
+        else:
+            fig.colorbar(im, ax=ax, label=label)
         if np.isfinite(res.hover_max_real).all() and len(wn) > 1 and len(z) > 1:
-            ax.contour(np.arange(len(z)), np.arange(len(wn)), res.hover_max_real, levels=[0.0], colors="w",
-                       linewidths=1.6)
+            ax.contour(np.arange(len(z)), np.arange(len(wn)), res.hover_max_real, levels=[0.0], colors="k",
+                       linewidths=1.4)
             ax.contour(np.arange(len(z)), np.arange(len(wn)), res.hover_spectral_radius, levels=[1.0],
                        colors="c", linewidths=1.4, linestyles="--")
         ax.axvline(np.searchsorted(z, 1.0) - 0.5, color="k", lw=0.8, ls=":")
@@ -398,7 +403,7 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
             y = float(np.interp(math.log(mwn), np.log(wn), np.arange(len(wn))))
             ax.plot(x, y, "r*", ms=11, mec="k")
             ax.annotate(mlabel, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color="r")
-    fig.suptitle(f"{title}: grey = broke at that w; white line: hover linear stability boundary (continuous), "
+    fig.suptitle(f"{title}: grey = broke at that w; black line: hover linear stability boundary (continuous), "
                  "cyan dashed: sampled 10 ms ZOH", fontsize=10)
     return save_figure(fig, path)
 
@@ -776,7 +781,7 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("")
     add("Each grid point is a pole pair by natural frequency w_n and damping ratio zeta (zeta < 1: complex "
         "pair; zeta >= 1: real pair), flown over the whole sweep.  Breaking point: the smallest w whose run "
-        "broke.  Lines: where the hover linearization (continuous: white; sampled: cyan dashed) changes "
+        "broke.  Lines: where the hover linearization (continuous: black; sampled: cyan dashed) changes "
         "stability.  Stars: the paper's poles.")
     add("")
     for name, res in data.studies.items():
