@@ -939,8 +939,8 @@ def _verdict(data: _Data) -> list[str]:
         bpg = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
         unstable_reach = int(np.sum((res.hover_spectral_radius >= 1.0) & (bpg >= s["best"] - 1e-9)))
         forcing = max(d["helix_forcing"] for lab, d in lin.items() if lab.startswith(kind))
-        why = ("its law realizes the reference exactly (largest helix forcing "
-               f"{forcing:.1e}), so nothing excites the unstable modes in 10 s" if forcing < 1e-9 else
+        why = ("its law realizes the reference exactly, largest helix forcing "
+               f"{forcing:.1e}, so nothing excites the unstable modes in 10 s" if forcing < 1e-9 else
                "slow growth within the 10 s")
         out.append(
             f"- **{kind} attitude grid.** The best breaking point, {_fmt(s['best'])} rad/s"
