@@ -894,8 +894,8 @@ def _agreement(res: StudyResult, limit: float) -> str:
     unstable_ok = int(np.sum(~stable & ok))
     stable_broke = int(np.sum(stable & ~ok))
     return (f"the sampled hover loop is stable exactly where the w = {om[k]:g} run survives at {agree} of "
-            f"{stable.size} points ({unstable_ok} survive although linearly unstable — slow growth within "
-            f"{res.study.sweep.duration:g} s —, {stable_broke} break although stable)")
+            f"{stable.size} points ({unstable_ok} survive although linearly unstable, {stable_broke} break "
+            f"although stable)")
 
 
 def _verdict(data: _Data) -> list[str]:
