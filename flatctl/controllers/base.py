@@ -166,5 +166,6 @@ def check_rows(arr: np.ndarray, n: int, name: str) -> None:
 
 
 def model_table(params: ParamArrays) -> np.ndarray:
-    """Contiguous (rows, 5) table [m, g, J_x, J_y, J_z] for the compiled kernels."""
-    return np.ascontiguousarray(np.stack([params.m, params.g, params.J_x, params.J_y, params.J_z], axis=1))
+    """Contiguous (rows, 8) table [m, g, J_x, J_y, J_z, k_F, k_M, L] for the compiled kernels."""
+    cols = [params.m, params.g, params.J_x, params.J_y, params.J_z, params.k_F, params.k_M, params.L]
+    return np.ascontiguousarray(np.stack(cols, axis=1))

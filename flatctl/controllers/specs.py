@@ -22,7 +22,7 @@ from .gains import (
 from .mellinger import MellingerController
 from .snap import SnapController, SnapLaw
 
-__all__ = ["ControllerSpec", "MellingerSpec", "SnapSpec", "build_batch", "pole_label"]
+__all__ = ["ControllerSpec", "LeeSpec", "MellingerSpec", "SnapSpec", "build_batch", "pole_label"]
 
 
 def pole_label(poles: Sequence[complex]) -> str:
@@ -68,7 +68,16 @@ class SnapSpec:
         return snap_gains(self.position_poles, self.yaw_poles)
 
     def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> SnapController:  # noqa: B008
-        return SnapController(self.gains(params), params, self.law, dt)
+        return self.build_with(self.gains(params), params, dt)
+
+    def build_with(self, gains, params: QuadParams, dt: float) -> SnapController:
+        """The controller of this kind with the given (possibly stacked) gains."""
+        return SnapController(gains, params, self.law, dt)
+
+    @property
+    def batch_key(self) -> tuple:
+        """Specs that may share one batched controller have equal keys (the law is not per vehicle)."""
+        return (SnapSpec, self.law)
 
 
 @dataclass(frozen=True)
@@ -95,26 +104,77 @@ class MellingerSpec:
         return mellinger_gains(self.position_poles, self.attitude_poles, params, self.convention)
 
     def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> MellingerController:  # noqa: B008
-        return MellingerController(self.gains(params), params, dt)
+        return self.build_with(self.gains(params), params, dt)
+
+    def build_with(self, gains, params: QuadParams, dt: float) -> MellingerController:
+        """The controller of this kind with the given (possibly stacked) gains."""
+        return MellingerController(gains, params, dt)
+
+    @property
+    def batch_key(self) -> tuple:
+        return (MellingerSpec,)
 
 
-ControllerSpec = SnapSpec | MellingerSpec
 
 
-def build_batch(specs: Sequence[ControllerSpec], params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
-    """One batched controller for N specs of the same kind (per-vehicle gains).
+def build_batch(specs: Sequence, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
+    """One batched controller for N specs of one kind (per-vehicle gains, stacked).
 
-    Snap specs must share the law; the gains (poles, convention) may differ.
+    The specs must share their :attr:`batch_key` (the kind, and for the Snap controller the
+    law); poles and gain conventions may differ per vehicle.
     """
     if not specs:
         raise ValueError("build_batch: need at least one spec")
-    kind = type(specs[0])
-    if not all(type(s) is kind for s in specs):
-        raise TypeError("build_batch: all specs must be of the same controller kind")
-    gains = stack_gains([s.gains(params) for s in specs])
-    if kind is SnapSpec:
-        laws = {s.law for s in specs}
-        if len(laws) != 1:
-            raise ValueError("build_batch: Snap specs in one batch must share the law")
-        return SnapController(gains, params, laws.pop(), dt)
-    return MellingerController(gains, params, dt)
+    keys = {s.batch_key for s in specs}
+    if len(keys) != 1:
+        raise TypeError(
+            "build_batch: all specs must be of one controller kind (and, for Snap, share the law); "
+            f"got {len(keys)} different kinds"
+        )
+    return specs[0].build_with(stack_gains([s.gains(params) for s in specs]), params, dt)
+
+
+# --- Lee et al. geometric SE(3) controller (appended; see flatctl.controllers.lee) -------------
+
+
+
+@dataclass(frozen=True)
+class LeeSpec:
+    """A Lee et al. (CDC 2010) geometric controller configuration (same pole design as Mellinger).
+
+    """
+
+    attitude_poles: tuple[complex, ...] = PAPER_POLES.mellinger_attitude_complex
+    position_poles: tuple[complex, ...] = PAPER_POLES.mellinger_position
+    convention: GainConvention = GainConvention.PLANT
+
+    @property
+    def pole_kind(self) -> str:
+        return "complex" if any(complex(p).imag != 0 for p in self.attitude_poles) else "real"
+
+    @property
+    def label(self) -> str:
+        poles = pole_label(self.attitude_poles)
+        return f"Lee ({self.pole_kind} attitude poles {poles}, {self.convention.value} gains)"
+
+    def gains(self, params: QuadParams):
+        from .lee import lee_gains
+
+        return lee_gains(self.position_poles, self.attitude_poles, params, self.convention)
+
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01):  # noqa: B008
+        return self.build_with(self.gains(params), params, dt)
+
+    def build_with(self, gains, params: QuadParams, dt: float):
+        """The controller of this kind with the given (possibly stacked) gains."""
+        from .lee import LeeController
+
+        return LeeController(gains, params, dt)
+
+    @property
+    def batch_key(self) -> tuple:
+        return (LeeSpec,)
+
+
+#: Any controller configuration.
+ControllerSpec = SnapSpec | MellingerSpec | LeeSpec
