@@ -11,9 +11,6 @@ Run: python -m analysis.minsnap_report      (about a minute on 2 cores)
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from flatctl import QuadParams
+from flatctl._io import atomic_dir
 from flatctl.controllers import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, SimResult, simulate
@@ -110,22 +108,11 @@ def main() -> None:
     mod_sims = fly(mod)
     mod_check = check_feasibility(mod.trajectory, rng_margin)
 
-    tmp = Path(tempfile.mkdtemp(dir=OUT.parent, prefix=".tmp-minsnap-"))
-    try:
+    with atomic_dir(OUT) as tmp:
         figures(cases, tmp)
         text = readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_check,
                       time.perf_counter() - t_start)
         (tmp / "README.md").write_text(text)
-        old = None
-        if OUT.exists():
-            old = OUT.parent / f".old-minsnap-{os.getpid()}"
-            os.replace(OUT, old)
-        os.replace(tmp, OUT)
-        if old is not None:
-            shutil.rmtree(old)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     print(text)
 
 

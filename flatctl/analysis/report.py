@@ -12,8 +12,6 @@ import json
 import math
 import os
 import platform
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_dir, atomic_write_text
 from ..controllers import PAPER_POLES, GainConvention
 from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec, pole_label
 from ..flatness import reference_inputs
@@ -176,14 +175,6 @@ def _eig_text(ev: np.ndarray, digits: int = 3) -> str:
         txt = f"{z.real:.{digits}g}" if z.imag == 0 else f"{z.real:.{digits}g}±{abs(z.imag):.{digits}g}j"
         parts.append(txt + (f" ×{c}" if c > 1 else ""))
     return ", ".join(parts)
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 # ----------------------------------------------------------------------------- computation
@@ -1092,9 +1083,7 @@ def build_report(out: str | Path = "reports/poles", config: ReportConfig | None 
     config = ReportConfig() if config is None else config
     executor = LocalExecutor() if executor is None else executor
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".tmp-{out.name}-"))
-    try:
+    with atomic_dir(out) as tmp:
         log(f"computing ({executor.describe()}) ...")
         data = _compute(config, executor, out if (reuse and out.exists()) else None, log)
         (tmp / "data").mkdir()
@@ -1120,23 +1109,10 @@ def build_report(out: str | Path = "reports/poles", config: ReportConfig | None 
             if figures:
                 fn(data, tmp / f"{key}.png")
             fig[key] = f"{key}.png"
-        _atomic_text(tmp / "data" / "summary.json", json.dumps(_summary_json(data), indent=1, sort_keys=True,
+        atomic_write_text(tmp / "data" / "summary.json", json.dumps(_summary_json(data), indent=1, sort_keys=True,
                                                                default=float) + "\n")
         wall = time.perf_counter() - t0
-        _atomic_text(tmp / "README.md", _readme(data, wall, fig))
-        for p in tmp.rglob("*"):  # temp files are created private; the report is not
-            p.chmod(0o755 if p.is_dir() else 0o644)
-        tmp.chmod(0o755)
-        old = None
-        if out.exists():
-            old = out.with_name(f".old-{out.name}-{os.getpid()}")
-            os.replace(out, old)
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        atomic_write_text(tmp / "README.md", _readme(data, wall, fig))
     log(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.0f} s")
     return out / "README.md"
 

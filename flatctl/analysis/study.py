@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -37,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import atomic_file
 from ..controllers import GainConvention, LeeController, MellingerController, SnapController, SnapLaw, stack_gains
 from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec, build_batch
 from ..simulation import DivergenceCriteria, SimConfig, VehicleStatus, simulate
@@ -394,15 +393,8 @@ class StudyResult:
                           "natural_frequencies": "rad/s", "omegas": "rad/s"},
                 "status_codes": {int(s): s.label for s in VehicleStatus}}
         arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
-        os.close(fd)
-        try:
+        with atomic_file(path, ".npz") as tmp:
             np.savez_compressed(tmp, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         return path
 
     @classmethod

@@ -150,6 +150,45 @@ class Controller(ABC):
         return cmd, new_memory
 
 
+class StatelessController(Controller):
+    """Base of memoryless controllers with one compiled kernel (Mellinger, Lee).
+
+    The kernel has the signature ``kernel(r, r_dot, R, omega, r_T, r_dot_T, r_ddot_T, r_dddot_T,
+    r_ddddot_T, psi_T, psi_dot_T, psi_ddot_T, G, M, out_p, out_tau, out_status)`` with ``G`` the
+    gain table and ``M`` the model table (:func:`model_table`), each with 1 row (shared) or N.
+    """
+
+    _kernel = None  # staticmethod(compiled kernel), set by subclasses
+    _gains_name = "gains"
+
+    def _set_tables(self, gains: list[np.ndarray], dt: float) -> None:
+        """Validate dt, keep the vehicle model, and pack the gain columns into one table."""
+        import math
+
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
+        self.dt = float(dt)
+        self._G = np.ascontiguousarray(np.concatenate([np.atleast_2d(k) for k in gains], axis=1))
+        self._M = model_table(self.params)
+
+    def initial_memory(self, n: int) -> None:
+        """A stateless controller has no memory."""
+        return None
+
+    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None,
+                    out_p, out_tau, out_status) -> None:
+        n = state.n
+        check_rows(self._G, n, self._gains_name)
+        check_rows(self._M, n, "params")
+        self._kernel(
+            state.r, state.r_dot, state.R, state.omega,
+            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
+            reference.psi, reference.psi_dot, reference.psi_ddot,
+            self._G, self._M, out_p, out_tau, out_status,
+        )
+        return None
+
+
 def model_arrays(params: QuadParams | ParamArrays | list[QuadParams] | tuple[QuadParams, ...]) -> ParamArrays:
     """Vehicle model as :class:`ParamArrays` (length 1 broadcasts to any batch)."""
     if isinstance(params, ParamArrays):

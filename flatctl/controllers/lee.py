@@ -59,11 +59,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _jit
-from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
-from ..vehicle.state import VehicleState
 from ._common import attitude_error, input_status
-from .base import Controller, ControllerStatus, check_rows, model_arrays, model_table
+from .base import ControllerStatus, StatelessController, model_arrays
 from .gains import PAPER_POLES, GainConvention, LoopDesign, chain_design, validate_poles
 
 __all__ = ["LeeController", "LeeGains", "lee_gains"]
@@ -247,7 +245,7 @@ def lee_step_kernel(
         out_status[n] = _OK
 
 
-class LeeController(Controller):
+class LeeController(StatelessController):
     """The Lee et al. geometric SE(3) tracking controller (see module docstring).
 
     Parameters
@@ -267,14 +265,15 @@ class LeeController(Controller):
        UAV on SE(3)", CDC 2010.
     """
 
+    _kernel = staticmethod(lee_step_kernel)
+    _gains_name = "LeeGains"
+
     def __init__(
         self,
         gains: LeeGains | None = None,
         params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
         dt: float = 0.01,
     ) -> None:
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
         self.params = model_arrays(params)
         if gains is None:
             base = params if isinstance(params, QuadParams) else QuadParams()
@@ -282,28 +281,7 @@ class LeeController(Controller):
         if not isinstance(gains, LeeGains):
             raise TypeError(f"gains must be LeeGains, got {type(gains).__name__}")
         self.gains = gains
-        self.dt = float(dt)
-        self._G = np.ascontiguousarray(np.concatenate(
-            [np.atleast_2d(k) for k in (gains.k_x, gains.k_v, gains.k_R, gains.k_Omega)], axis=1))
-        self._M = model_table(self.params)
+        self._set_tables([gains.k_x, gains.k_v, gains.k_R, gains.k_Omega], dt)
 
     def __repr__(self) -> str:
         return f"LeeController(dt={self.dt})"
-
-    def initial_memory(self, n: int) -> None:
-        """The Lee controller has no memory."""
-        return None
-
-    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None,
-                    out_p, out_tau, out_status) -> None:
-        n = state.n
-        check_rows(self._G, n, "LeeGains")
-        check_rows(self._M, n, "params")
-        lee_step_kernel(
-            state.r, state.r_dot, state.R, state.omega,
-            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
-            reference.psi, reference.psi_dot, reference.psi_ddot,
-            self._G, self._M,
-            out_p, out_tau, out_status,
-        )
-        return None

@@ -34,11 +34,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from .. import _jit
-from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
-from ..vehicle.state import VehicleState
 from ._common import attitude_error, input_status
-from .base import Controller, ControllerStatus, check_rows, model_arrays, model_table
+from .base import ControllerStatus, StatelessController, model_arrays
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
 __all__ = ["MellingerController"]
@@ -109,7 +107,7 @@ def mellinger_step_kernel(
         out_status[n] = _OK
 
 
-class MellingerController(Controller):
+class MellingerController(StatelessController):
     """The Mellinger controller.
 
     Parameters
@@ -123,14 +121,15 @@ class MellingerController(Controller):
         Control period [s] (default 0.01); the law itself is memoryless.
     """
 
+    _kernel = staticmethod(mellinger_step_kernel)
+    _gains_name = "MellingerGains"
+
     def __init__(
         self,
         gains: MellingerGains | None = None,
         params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
         dt: float = 0.01,
     ) -> None:
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
         self.params = model_arrays(params)
         if gains is None:
             base = params if isinstance(params, QuadParams) else QuadParams()
@@ -138,28 +137,7 @@ class MellingerController(Controller):
         if not isinstance(gains, MellingerGains):
             raise TypeError(f"gains must be MellingerGains, got {type(gains).__name__}")
         self.gains = gains
-        self.dt = float(dt)
-        self._G = np.ascontiguousarray(np.concatenate(
-            [np.atleast_2d(k) for k in (gains.K_p, gains.K_v, gains.K_R, gains.K_omega)], axis=1))
-        self._M = model_table(self.params)
+        self._set_tables([gains.K_p, gains.K_v, gains.K_R, gains.K_omega], dt)
 
     def __repr__(self) -> str:
         return f"MellingerController(dt={self.dt})"
-
-    def initial_memory(self, n: int) -> None:
-        """The Mellinger controller has no memory."""
-        return None
-
-    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None,
-                    out_p, out_tau, out_status) -> None:
-        n = state.n
-        check_rows(self._G, n, "MellingerGains")
-        check_rows(self._M, n, "params")
-        mellinger_step_kernel(
-            state.r, state.r_dot, state.R, state.omega,
-            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
-            reference.psi, reference.psi_dot, reference.psi_ddot,
-            self._G, self._M,
-            out_p, out_tau, out_status,
-        )
-        return None
