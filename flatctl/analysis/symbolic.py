@@ -367,6 +367,7 @@ class ClosedLoopModel:
         elif isinstance(spec, SnapSpec):
             self.kind = "snap"
             self._law = _snap_law(spec.law)
+            self.midpoint_hold = spec.law.midpoint_hold
             self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.SNAP, BreakPoint.YAW_ACCELERATION)
             self.n_m, self.n_K = 2, 14
         else:
@@ -397,11 +398,12 @@ class ClosedLoopModel:
             tau = brk(BreakPoint.TORQUE, out.tau)
             return [p, *tau], [], brk.signals()
         p_mem, pd_mem = mem_abs[0], mem_abs[1]
-        if sampled:  # flatctl.controllers.snap: p'' integrated over Delta t, p_next commanded
+        if sampled:  # flatctl.controllers.snap: p'' integrated over Delta t, p_next (or mid-step p) commanded
             dt = self.dt
             p_next = p_mem + pd_mem * dt + 0.5 * out.p_ddot * dt * dt
             mem_next = [p_next, pd_mem + out.p_ddot * dt]
-            (p,) = brk(BreakPoint.THRUST, [p_next])
+            p_cmd = p_mem + 0.5 * pd_mem * dt + 0.125 * out.p_ddot * dt * dt if self.midpoint_hold else p_next
+            (p,) = brk(BreakPoint.THRUST, [p_cmd])
         else:  # continuous: p is a state with p' = p_dot, p_dot' = p''_des
             mem_next = [pd_mem, out.p_ddot]
             (p,) = brk(BreakPoint.THRUST, [p_mem])

@@ -9,7 +9,7 @@ import click
 from ._options import build_params, params_options, parse_poles
 
 CONTROLLERS = ("mellinger", "lee", "snap")
-VARIANTS = ("corrected", "paper", "paper-fixed-sign")
+VARIANTS = ("corrected", "corrected-midpoint", "paper", "paper-fixed-sign")
 
 
 def _spec(controller, variant, attitude_poles, position_poles, yaw_poles, convention):
@@ -21,8 +21,8 @@ def _spec(controller, variant, attitude_poles, position_poles, yaw_poles, conven
         if attitude_poles:
             raise click.BadParameter("the Snap controller has no attitude loop; use --position-poles/--yaw-poles",
                                      param_hint="--attitude-poles")
-        law = {"corrected": SnapLaw.CORRECTED, "paper": SnapLaw.PAPER,
-               "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN}[variant]
+        law = {"corrected": SnapLaw.CORRECTED, "corrected-midpoint": SnapLaw(midpoint_hold=True),
+               "paper": SnapLaw.PAPER, "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN}[variant]
         pos = parse_poles(position_poles, "--position-poles") if position_poles else PAPER_POLES.snap_position
         yaw = parse_poles(yaw_poles, "--yaw-poles") if yaw_poles else PAPER_POLES.snap_yaw
         return SnapSpec(law, pos, yaw)
@@ -44,7 +44,7 @@ def _controller_options(f):
     f = click.option("--gains-convention", "convention", type=click.Choice(["plant", "monic"]), default="plant",
                      show_default=True, help="Mellinger/Lee gains scaled by m, J (plant) or monic coefficients.")(f)
     f = click.option("--variant", type=click.Choice(VARIANTS), default="corrected", show_default=True,
-                     help="Snap law (see `flatctl simulate`).")(f)
+                     help="Snap law (see `flatctl simulate`; corrected-midpoint: the mid-step thrust hold).")(f)
     f = click.option("--yaw-poles", default=None, help="Snap yaw poles, e.g. -10,-10.")(f)
     f = click.option("--position-poles", default=None,
                      help="Position poles: -5,-5 (Mellinger/Lee, default) or 4 poles (Snap).")(f)
