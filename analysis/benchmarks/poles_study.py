@@ -82,7 +82,7 @@ def main() -> None:
         "(here most of the slow and the oversampled corners).",
         "Chunks: one batched simulate call each, vehicles on all numba threads (prange above 256 vehicles); "
         "about 0.35 MB of memory per run of a chunk (the reference's flat outputs at every control instant).",
-        "Machine shared with other jobs while measured: provisional figures.",
+        "The machine's load is not controlled: rerun the script for figures of your own machine.",
     ]
     write("poles_study", "Pole-placement study: 20 x 20 attitude grid x 21-value helix sweep",
           "python -m analysis.benchmarks.poles_study", rows,

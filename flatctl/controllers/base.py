@@ -136,7 +136,7 @@ class Controller(ABC):
         out_tau = np.empty((n, 3))
         out_status = np.empty(n, dtype=np.int8)
         new_memory = self._step_batch(bstate, ref, memory, out_p, out_tau, out_status)
-        worst = int(out_status.max())
+        worst = int(out_status[0]) if n == 1 else int(out_status.max())
         if worst >= NONFINITE_STATE:
             bad = np.flatnonzero(out_status >= NONFINITE_STATE)
             raise ValueError(

@@ -70,8 +70,7 @@ class FlatOutput:
     def _unchecked(cls, *values: np.ndarray) -> FlatOutput:
         """Wrap already-validated float arrays (internal fast path: views of a checked output)."""
         obj = object.__new__(cls)
-        for name, value in zip(_FIELDS, values, strict=True):
-            object.__setattr__(obj, name, value)
+        obj.__dict__.update(zip(_FIELDS, values, strict=True))
         return obj
 
     @property
@@ -83,9 +82,9 @@ class FlatOutput:
         """Index the leading axes (e.g. one time of a (K, N) output); views, no copy."""
         if not isinstance(index, tuple):
             index = (index,)
-        vec = index + (slice(None),)
-        return FlatOutput._unchecked(*(getattr(self, n)[vec] for n in _VECTORS),
-                                     *(getattr(self, n)[index] for n in _SCALARS))
+        v = index + (slice(None),)
+        return FlatOutput._unchecked(self.r[v], self.r_dot[v], self.r_ddot[v], self.r_dddot[v], self.r_ddddot[v],
+                                     self.psi[index], self.psi_dot[index], self.psi_ddot[index])
 
     def check_finite(self, name: str = "reference") -> None:
         """Raise ValueError naming the first non-finite field."""

@@ -58,10 +58,7 @@ class VehicleState:
     def _unchecked(cls, r: np.ndarray, r_dot: np.ndarray, R: np.ndarray, omega: np.ndarray) -> VehicleState:
         """Wrap float64 arrays of consistent shapes without validation (internal fast path)."""
         obj = object.__new__(cls)
-        object.__setattr__(obj, "r", r)
-        object.__setattr__(obj, "r_dot", r_dot)
-        object.__setattr__(obj, "R", R)
-        object.__setattr__(obj, "omega", omega)
+        obj.__dict__.update(r=r, r_dot=r_dot, R=R, omega=omega)
         return obj
 
     @property
