@@ -67,10 +67,9 @@ def plot_minsnap(result: MinSnapResult, path: str | Path, params: QuadParams = Q
     import matplotlib
 
     matplotlib.use("Agg")
-    matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # reproducible SVG element ids
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from ..plots import save_figure  # also fixes the SVG hash salt (reproducible files)
 
     traj = result.trajectory
     wp = result.problem.waypoints
