@@ -8,6 +8,11 @@ from .. import _jit
 from .base import NONFINITE_REFERENCE, NONFINITE_STATE, ControllerStatus
 
 OK = int(ControllerStatus.OK)
+ZERO_FORCE = int(ControllerStatus.ZERO_FORCE)
+SINGULAR_BODY_FRAME = int(ControllerStatus.SINGULAR_BODY_FRAME)
+#: Thresholds of the cascade's singularity tests: |F_des| [N] and |(k x h) x k_B,des| [-].
+FORCE_EPS = 1e-9
+FRAME_EPS = 1e-9
 
 
 wrap = _jit.wrap
@@ -48,3 +53,31 @@ def attitude_error(Rd, R):
         0.5 * (_dot_cols(Rd, 0, R, 2) - _dot_cols(Rd, 2, R, 0)),
         0.5 * (_dot_cols(Rd, 1, R, 0) - _dot_cols(Rd, 0, R, 1)),
     )
+
+
+@_jit.njit
+def cascade_attitude(n, e1, e1T, e2, e2T, aT, psiT, R, G, gi, m, g, Rd):
+    """Position loop and desired attitude of a cascaded controller (Mellinger, Lee).
+
+    F_des = -G[:, 0:3] (e1 - e1T) - G[:, 3:6] (e2 - e2T) + m g k + m r''_T, the thrust
+    p_des = F_des . k_B (projection on the current k_B), R_des of eq. (i_b) written into
+    ``Rd``, and the attitude error e_R.  The caller chooses which error the first gain
+    columns multiply (Mellinger: velocity, the paper's K_p; Lee: position, k_x).
+
+    Returns (status, p_des, e_R x, e_R y, e_R z).
+    """
+    F0 = -G[gi, 0] * (e1[n, 0] - e1T[n, 0]) - G[gi, 3] * (e2[n, 0] - e2T[n, 0]) + m * aT[n, 0]
+    F1 = -G[gi, 1] * (e1[n, 1] - e1T[n, 1]) - G[gi, 4] * (e2[n, 1] - e2T[n, 1]) + m * aT[n, 1]
+    F2 = -G[gi, 2] * (e1[n, 2] - e1T[n, 2]) - G[gi, 5] * (e2[n, 2] - e2T[n, 2]) + m * g + m * aT[n, 2]
+    Rn = R[n]
+    p_des = F0 * Rn[0, 2] + F1 * Rn[1, 2] + F2 * Rn[2, 2]
+    bf = _jit.body_frame(F0, F1, F2, math.cos(psiT[n]), math.sin(psiT[n]))
+    if not (bf[9] > FORCE_EPS):
+        return ZERO_FORCE, 0.0, 0.0, 0.0, 0.0
+    if not (bf[10] > FRAME_EPS):
+        return SINGULAR_BODY_FRAME, 0.0, 0.0, 0.0, 0.0
+    for i in range(3):
+        for j in range(3):
+            Rd[i, j] = bf[3 * i + j]
+    eR0, eR1, eR2 = attitude_error(Rd, Rn)
+    return OK, p_des, eR0, eR1, eR2

@@ -52,7 +52,6 @@ References
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -60,18 +59,14 @@ import numpy as np
 
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
-from ._common import attitude_error, input_status
+from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
 from .base import ControllerStatus, StatelessController, model_arrays
 from .gains import PAPER_POLES, GainConvention, LoopDesign, chain_design, validate_poles
 
 __all__ = ["LeeController", "LeeGains", "lee_gains"]
 
 _OK = int(ControllerStatus.OK)
-_ZERO_FORCE = int(ControllerStatus.ZERO_FORCE)
-_SING_FRAME = int(ControllerStatus.SINGULAR_BODY_FRAME)
 _SING_REF = int(ControllerStatus.SINGULAR_REFERENCE)
-FORCE_EPS = 1e-9
-FRAME_EPS = 1e-9
 #: Smallest |(k x h_T) . j_B,T| of the reference (denominator of eq. om_k) before the
 #: reference counts as singular.
 REF_YAW_EPS = 1e-9
@@ -174,24 +169,12 @@ def lee_step_kernel(
             continue
         mn = M[mi, 0]
         gn = M[mi, 1]
-        # [1, eq. 15]: F_des = -k_x e_x - k_v e_v + m g k + m r''_T
-        F0 = -G[gi, 0] * (r[n, 0] - rT[n, 0]) - G[gi, 3] * (v[n, 0] - vT[n, 0]) + mn * aT[n, 0]
-        F1 = -G[gi, 1] * (r[n, 1] - rT[n, 1]) - G[gi, 4] * (v[n, 1] - vT[n, 1]) + mn * aT[n, 1]
-        F2 = -G[gi, 2] * (r[n, 2] - rT[n, 2]) - G[gi, 5] * (v[n, 2] - vT[n, 2]) + mn * gn + mn * aT[n, 2]
+        # [1, eq. 15]: F_des = -k_x e_x - k_v e_v + m g k + m r''_T, f = F_des . k_B; [1, eq. 10]: e_R
+        code, f, eR0, eR1, eR2 = cascade_attitude(n, r, rT, v, vT, aT, psiT, R, G, gi, mn, gn, Rd)
+        if code != _OK:
+            out_status[n] = code
+            continue
         Rn = R[n]
-        f = F0 * Rn[0, 2] + F1 * Rn[1, 2] + F2 * Rn[2, 2]
-        bf = _jit.body_frame(F0, F1, F2, math.cos(psiT[n]), math.sin(psiT[n]))
-        if not (bf[9] > FORCE_EPS):
-            out_status[n] = _ZERO_FORCE
-            continue
-        if not (bf[10] > FRAME_EPS):
-            out_status[n] = _SING_FRAME
-            continue
-        for i in range(3):
-            for j in range(3):
-                Rd[i, j] = bf[3 * i + j]
-        # [1, eq. 10]
-        eR0, eR1, eR2 = attitude_error(Rd, Rn)
         fo = _jit.flat_output_map(
             aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2], sT[n, 0], sT[n, 1], sT[n, 2],
             psiT[n], psidT[n], psiddT[n], mn, gn, M[mi, 2], M[mi, 3], M[mi, 4], M[mi, 5], M[mi, 6], M[mi, 7],

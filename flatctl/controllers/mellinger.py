@@ -28,25 +28,20 @@ References
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
-from ._common import attitude_error, input_status
+from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
 from .base import ControllerStatus, StatelessController, model_arrays
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
 __all__ = ["MellingerController"]
 
 _OK = int(ControllerStatus.OK)
-_ZERO_FORCE = int(ControllerStatus.ZERO_FORCE)
-_SING_FRAME = int(ControllerStatus.SINGULAR_BODY_FRAME)
 _SING_REF = int(ControllerStatus.SINGULAR_REFERENCE)
-FORCE_EPS = 1e-9
-FRAME_EPS = 1e-9
 
 
 @_jit.njit
@@ -75,25 +70,11 @@ def mellinger_step_kernel(
             continue
         mn = M[mi, 0]
         gn = M[mi, 1]
-        # F_des: K_p multiplies the velocity error, K_v the position error (the paper's naming)
-        F0 = -G[gi, 0] * (v[n, 0] - vT[n, 0]) - G[gi, 3] * (r[n, 0] - rT[n, 0]) + mn * aT[n, 0]
-        F1 = -G[gi, 1] * (v[n, 1] - vT[n, 1]) - G[gi, 4] * (r[n, 1] - rT[n, 1]) + mn * aT[n, 1]
-        F2 = -G[gi, 2] * (v[n, 2] - vT[n, 2]) - G[gi, 5] * (r[n, 2] - rT[n, 2]) + mn * gn + mn * aT[n, 2]
-        Rn = R[n]
-        p_des = F0 * Rn[0, 2] + F1 * Rn[1, 2] + F2 * Rn[2, 2]
-        c = math.cos(psiT[n])
-        s = math.sin(psiT[n])
-        bf = _jit.body_frame(F0, F1, F2, c, s)
-        if not (bf[9] > FORCE_EPS):
-            out_status[n] = _ZERO_FORCE
+        # F_des: K_p (columns 0:3) multiplies the velocity error, K_v the position error (the paper's naming)
+        code, p_des, eR0, eR1, eR2 = cascade_attitude(n, v, vT, r, rT, aT, psiT, R, G, gi, mn, gn, Rd)
+        if code != _OK:
+            out_status[n] = code
             continue
-        if not (bf[10] > FRAME_EPS):
-            out_status[n] = _SING_FRAME
-            continue
-        for i in range(3):
-            for j in range(3):
-                Rd[i, j] = bf[3 * i + j]
-        eR0, eR1, eR2 = attitude_error(Rd, Rn)
         fr = _jit.flat_output_rates(aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2],
                                     psiT[n], psidT[n], mn, gn)
         # outputs: R_T (9), p, p_dot, omega (3), norm_f, norm_kxk
