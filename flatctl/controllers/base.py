@@ -159,17 +159,31 @@ class StatelessController(Controller):
     """
 
     _kernel = None  # staticmethod(compiled kernel), set by subclasses
-    _gains_name = "gains"
+    _gains_type: type = object  # the gains dataclass of the subclass
+    _gain_fields: tuple[str, ...] = ()  # its fields, in the kernel's column order
 
-    def _set_tables(self, gains: list[np.ndarray], dt: float) -> None:
-        """Validate dt, keep the vehicle model, and pack the gain columns into one table."""
+    def __init__(self, gains, params, dt: float = 0.01) -> None:
         import math
 
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
+        self.params = model_arrays(params)
+        if gains is None:
+            gains = self._default_gains(params if isinstance(params, QuadParams) else QuadParams())
+        if not isinstance(gains, self._gains_type):
+            raise TypeError(f"gains must be {self._gains_type.__name__}, got {type(gains).__name__}")
+        self.gains = gains
         self.dt = float(dt)
-        self._G = np.ascontiguousarray(np.concatenate([np.atleast_2d(k) for k in gains], axis=1))
+        self._G = np.ascontiguousarray(
+            np.concatenate([np.atleast_2d(getattr(gains, f)) for f in self._gain_fields], axis=1))
         self._M = model_table(self.params)
+
+    def _default_gains(self, params: QuadParams):
+        raise NotImplementedError
+
+    @property
+    def _gains_name(self) -> str:
+        return self._gains_type.__name__
 
     def initial_memory(self, n: int) -> None:
         """A stateless controller has no memory."""

@@ -60,7 +60,7 @@ import numpy as np
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
 from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
-from .base import ControllerStatus, StatelessController, model_arrays
+from .base import ControllerStatus, StatelessController
 from .gains import PAPER_POLES, GainConvention, LoopDesign, chain_design, validate_poles
 
 __all__ = ["LeeController", "LeeGains", "lee_gains"]
@@ -249,7 +249,8 @@ class LeeController(StatelessController):
     """
 
     _kernel = staticmethod(lee_step_kernel)
-    _gains_name = "LeeGains"
+    _gains_type = LeeGains
+    _gain_fields = ("k_x", "k_v", "k_R", "k_Omega")  # kernel column order
 
     def __init__(
         self,
@@ -257,14 +258,10 @@ class LeeController(StatelessController):
         params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
         dt: float = 0.01,
     ) -> None:
-        self.params = model_arrays(params)
-        if gains is None:
-            base = params if isinstance(params, QuadParams) else QuadParams()
-            gains = lee_gains(params=base, convention=GainConvention.PLANT)
-        if not isinstance(gains, LeeGains):
-            raise TypeError(f"gains must be LeeGains, got {type(gains).__name__}")
-        self.gains = gains
-        self._set_tables([gains.k_x, gains.k_v, gains.k_R, gains.k_Omega], dt)
+        super().__init__(gains, params, dt)
+
+    def _default_gains(self, params: QuadParams) -> LeeGains:
+        return lee_gains(params=params, convention=GainConvention.PLANT)
 
     def __repr__(self) -> str:
         return f"LeeController(dt={self.dt})"

@@ -35,7 +35,7 @@ import numpy as np
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
 from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
-from .base import ControllerStatus, StatelessController, model_arrays
+from .base import ControllerStatus, StatelessController
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
 __all__ = ["MellingerController"]
@@ -103,7 +103,8 @@ class MellingerController(StatelessController):
     """
 
     _kernel = staticmethod(mellinger_step_kernel)
-    _gains_name = "MellingerGains"
+    _gains_type = MellingerGains
+    _gain_fields = ("K_p", "K_v", "K_R", "K_omega")  # kernel column order
 
     def __init__(
         self,
@@ -111,14 +112,10 @@ class MellingerController(StatelessController):
         params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
         dt: float = 0.01,
     ) -> None:
-        self.params = model_arrays(params)
-        if gains is None:
-            base = params if isinstance(params, QuadParams) else QuadParams()
-            gains = mellinger_gains(params=base, convention=GainConvention.PLANT)
-        if not isinstance(gains, MellingerGains):
-            raise TypeError(f"gains must be MellingerGains, got {type(gains).__name__}")
-        self.gains = gains
-        self._set_tables([gains.K_p, gains.K_v, gains.K_R, gains.K_omega], dt)
+        super().__init__(gains, params, dt)
+
+    def _default_gains(self, params: QuadParams) -> MellingerGains:
+        return mellinger_gains(params=params, convention=GainConvention.PLANT)
 
     def __repr__(self) -> str:
         return f"MellingerController(dt={self.dt})"

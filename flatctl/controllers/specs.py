@@ -81,12 +81,14 @@ class SnapSpec:
 
 
 @dataclass(frozen=True)
-class MellingerSpec:
-    """A Mellinger controller configuration."""
+class _CascadeSpec:
+    """Shared part of the cascaded controllers' specs (position loop -> attitude loop)."""
 
     attitude_poles: tuple[complex, ...] = PAPER_POLES.mellinger_attitude_complex
     position_poles: tuple[complex, ...] = PAPER_POLES.mellinger_position
     convention: GainConvention = GainConvention.PLANT
+
+    _name = "cascade"
 
     @property
     def pole_kind(self) -> str:
@@ -98,23 +100,46 @@ class MellingerSpec:
         pos = ""
         if self.position_poles != PAPER_POLES.mellinger_position:
             pos = f", position poles {pole_label(self.position_poles)}"
-        return f"Mellinger ({self.pole_kind} attitude poles {poles}{pos}, {self.convention.value} gains)"
+        return f"{self._name} ({self.pole_kind} attitude poles {poles}{pos}, {self.convention.value} gains)"
+
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
+        return self.build_with(self.gains(params), params, dt)
+
+    @property
+    def batch_key(self) -> tuple:
+        return (type(self),)
+
+
+@dataclass(frozen=True)
+class MellingerSpec(_CascadeSpec):
+    """A Mellinger controller configuration."""
+
+    _name = "Mellinger"
 
     def gains(self, params: QuadParams):
         return mellinger_gains(self.position_poles, self.attitude_poles, params, self.convention)
-
-    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> MellingerController:  # noqa: B008
-        return self.build_with(self.gains(params), params, dt)
 
     def build_with(self, gains, params: QuadParams, dt: float) -> MellingerController:
         """The controller of this kind with the given (possibly stacked) gains."""
         return MellingerController(gains, params, dt)
 
-    @property
-    def batch_key(self) -> tuple:
-        return (MellingerSpec,)
 
+@dataclass(frozen=True)
+class LeeSpec(_CascadeSpec):
+    """A Lee et al. (CDC 2010) geometric controller configuration (same pole design as Mellinger)."""
 
+    _name = "Lee"
+
+    def gains(self, params: QuadParams):
+        from .lee import lee_gains
+
+        return lee_gains(self.position_poles, self.attitude_poles, params, self.convention)
+
+    def build_with(self, gains, params: QuadParams, dt: float):
+        """The controller of this kind with the given (possibly stacked) gains."""
+        from .lee import LeeController
+
+        return LeeController(gains, params, dt)
 
 
 def build_batch(specs: Sequence, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
@@ -132,48 +157,6 @@ def build_batch(specs: Sequence, params: QuadParams = QuadParams(), dt: float = 
             f"got {len(keys)} different kinds"
         )
     return specs[0].build_with(stack_gains([s.gains(params) for s in specs]), params, dt)
-
-
-# --- Lee et al. geometric SE(3) controller (appended; see flatctl.controllers.lee) -------------
-
-
-
-@dataclass(frozen=True)
-class LeeSpec:
-    """A Lee et al. (CDC 2010) geometric controller configuration (same pole design as Mellinger).
-
-    """
-
-    attitude_poles: tuple[complex, ...] = PAPER_POLES.mellinger_attitude_complex
-    position_poles: tuple[complex, ...] = PAPER_POLES.mellinger_position
-    convention: GainConvention = GainConvention.PLANT
-
-    @property
-    def pole_kind(self) -> str:
-        return "complex" if any(complex(p).imag != 0 for p in self.attitude_poles) else "real"
-
-    @property
-    def label(self) -> str:
-        poles = pole_label(self.attitude_poles)
-        return f"Lee ({self.pole_kind} attitude poles {poles}, {self.convention.value} gains)"
-
-    def gains(self, params: QuadParams):
-        from .lee import lee_gains
-
-        return lee_gains(self.position_poles, self.attitude_poles, params, self.convention)
-
-    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01):  # noqa: B008
-        return self.build_with(self.gains(params), params, dt)
-
-    def build_with(self, gains, params: QuadParams, dt: float):
-        """The controller of this kind with the given (possibly stacked) gains."""
-        from .lee import LeeController
-
-        return LeeController(gains, params, dt)
-
-    @property
-    def batch_key(self) -> tuple:
-        return (LeeSpec,)
 
 
 #: Any controller configuration.
