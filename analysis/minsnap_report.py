@@ -110,8 +110,9 @@ def main() -> None:
 
     with atomic_dir(OUT) as tmp:
         figures(cases, tmp)
-        text = readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_check,
-                      time.perf_counter() - t_start)
+        text = readme(
+            wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_check, time.perf_counter() - t_start
+        )
         (tmp / "README.md").write_text(text)
     print(text)
 
@@ -130,8 +131,13 @@ def figures(cases: list[Case], out: Path) -> None:
     # reference rotor speeds of every case
     fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), sharey=True)
     for ax, c in zip(axes.flat, cases, strict=True):
-        plot_reference_rotor_speeds(ax, c.result, P, f"{c.key}: {c.title} (T = {c.result.total_time:.3g} s)",
-                                    limits=c.result.problem.feasibility)
+        plot_reference_rotor_speeds(
+            ax,
+            c.result,
+            P,
+            f"{c.key}: {c.title} (T = {c.result.total_time:.3g} s)",
+            limits=c.result.problem.feasibility,
+        )
         ax.title.set_fontsize(9)
     fig.suptitle("Rotor speeds the references ask for (flat-output map); dashed: s_max, dotted: 0")
     fig.tight_layout()
@@ -145,8 +151,10 @@ def figures(cases: list[Case], out: Path) -> None:
             plot_rotor_speeds(ax, c.sims[name], 0, P.s_max, P.bidirectional)
             ax.set_title(f"{name} on {c.key}: {outcome(c.sims[name]).replace('**', '')}", fontsize=8)
             ax.set_ylim(-20, P.s_max + 20)
-    fig.suptitle("Simulated rotor speeds (after the paper's clamp): left A (unconstrained), right B (rotor-feasible, "
-                 "same segment times)")
+    fig.suptitle(
+        "Simulated rotor speeds (after the paper's clamp): left A (unconstrained), right B (rotor-feasible, "
+        "same segment times)"
+    )
     fig.tight_layout()
     save_figure(fig, out / "closed_loop_rotor_speeds")
 
@@ -255,8 +263,10 @@ def readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_ch
     for c in cases:
         for name, _ in CONTROLLERS:
             s = c.sims[name]
-            lines.append(f"| {c.key} | {name} | {outcome(s)} | {s.delta[0]:.3g} | "
-                         f"{100 * s.saturation_fraction[0]:.1f} % | {fmt_t(s.first_saturation[0])} |")
+            lines.append(
+                f"| {c.key} | {name} | {outcome(s)} | {s.delta[0]:.3g} | "
+                f"{100 * s.saturation_fraction[0]:.1f} % | {fmt_t(s.first_saturation[0])} |"
+            )
     lines += [
         "",
         "![tracking error](tracking_error.png)",
@@ -282,8 +292,10 @@ def readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_ch
         f"monic delta = {mell_mod.delta[0]:.2e} m ({outcome(mell_mod)}); Mellinger plant: "
         f"{outcome(mod_sims['Mellinger plant'])}.",
         "* The rotor bounds of B, C, D hold on a dense grid, not only at the constraint points: "
-        + "; ".join(f"{c.key} worst {c.result.feasibility.worst} (violation {c.result.feasibility.violation:.2g} of "
-                    "s_max)" for c in cases[1:])
+        + "; ".join(
+            f"{c.key} worst {c.result.feasibility.worst} (violation {c.result.feasibility.violation:.2g} of s_max)"
+            for c in cases[1:]
+        )
         + ".  `tests/test_minsnap_feasible.py` re-checks at 3000 random times.",
         "",
         "## Choices and limits",
@@ -326,16 +338,23 @@ def findings(cases, chk) -> list[str]:
     if broke:
         out.append(
             f"* **It breaks {', '.join(broke)} through rotor saturation**: "
-            + "; ".join(f"{n} first saturates at {fmt_t(A.sims[n].first_saturation[0])} and breaks at "
-                        f"{fmt_t(A.sims[n].t_break[0])}" for n in broke) + "."
+            + "; ".join(
+                f"{n} first saturates at {fmt_t(A.sims[n].first_saturation[0])} and breaks at "
+                f"{fmt_t(A.sims[n].t_break[0])}"
+                for n in broke
+            )
+            + "."
         )
     b = chk["B"]
     held = [n for n, _ in CONTROLLERS if B.sims[n].ok[0]]
     out.append(
         "* **In the same segment times a rotor-feasible reference exists** "
         f"(B: rotor speeds {b.s_min:.0f}..{b.s_max:.0f} rad/s, J {B.result.cost / A.result.cost:.2f} x A's)"
-        + (": " + ", ".join(f"{n} tracks it with delta = {B.sims[n].delta[0] * 1e3:.1f} mm" for n in held)
-           if held else ": no controller tracks it")
+        + (
+            ": " + ", ".join(f"{n} tracks it with delta = {B.sims[n].delta[0] * 1e3:.1f} mm" for n in held)
+            if held
+            else ": no controller tracks it"
+        )
         + "."
     )
     out.append(

@@ -34,10 +34,15 @@ def _install(tmp: Path, dest: Path) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m derivations", description=__doc__)
-    parser.add_argument("--out", type=Path, default=GENERATED_DIR,
-                        help="folder for the generated kernels (default: flatctl/_generated)")
-    parser.add_argument("--report", type=Path, default=REPORT_DIR,
-                        help="folder for the derivation report (default: reports/derivations)")
+    parser.add_argument(
+        "--out", type=Path, default=GENERATED_DIR, help="folder for the generated kernels (default: flatctl/_generated)"
+    )
+    parser.add_argument(
+        "--report",
+        type=Path,
+        default=REPORT_DIR,
+        help="folder for the derivation report (default: reports/derivations)",
+    )
     parser.add_argument("--no-report", action="store_true", help="do not write the report")
     args = parser.parse_args(argv)
     start = time.perf_counter()

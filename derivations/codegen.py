@@ -79,9 +79,7 @@ def _render_kernel(kernel: Kernel) -> str:
     unknown = free - {a.symbol for a in kernel.inputs}
     if unknown:
         raise ValueError(f"kernel {kernel.name}: outputs use undeclared symbols {sorted(map(str, unknown))}")
-    replacements, reduced = sp.cse(
-        kernel.expressions(), symbols=sp.numbered_symbols("_x"), order="canonical"
-    )
+    replacements, reduced = sp.cse(kernel.expressions(), symbols=sp.numbered_symbols("_x"), order="canonical")
     printer = _Printer()
     body = []
     for sym, sub in replacements:

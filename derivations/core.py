@@ -243,4 +243,3 @@ def require(result: tuple[bool, str], what: str) -> str:
     if not ok:
         raise DerivationError(f"derivation check failed: {what}: {evidence}")
     return evidence
-

@@ -83,8 +83,17 @@ def flat_output_map():
         {heading.R[i, j]: R[i, j] for i in range(3) for j in range(3)} | {c_psi: c, s_psi: s}
     )
     return {
-        "R": R, "p": p_T, "p_dot": p_dot_T, "p_ddot": p_ddot_T, "omega": w, "alpha": al,
-        "tau": tau, "u": u, "norm_f": nf, "norm_kxk": nv, "den_alpha_k": den_alpha_k,
+        "R": R,
+        "p": p_T,
+        "p_dot": p_dot_T,
+        "p_ddot": p_ddot_T,
+        "omega": w,
+        "alpha": al,
+        "tau": tau,
+        "u": u,
+        "norm_f": nf,
+        "norm_kxk": nv,
+        "den_alpha_k": den_alpha_k,
     }
 
 
@@ -107,7 +116,8 @@ def _checks() -> list[Check]:
                 r"\hat{\boldsymbol{j}}_{B,des} = \hat{\boldsymbol{k}}_{B,des}\times\hat{\boldsymbol{i}}_{B,des}"
             ),
             derived_latex=(
-                r"(\hat{\boldsymbol{k}}\times\hat{\boldsymbol{h}}_T)\cdot\hat{\boldsymbol{i}}_{B,des} = " + sp.latex(c1)
+                r"(\hat{\boldsymbol{k}}\times\hat{\boldsymbol{h}}_T)\cdot\hat{\boldsymbol{i}}_{B,des} = "
+                + sp.latex(c1)
                 + r",\quad \hat{\boldsymbol{h}}_T\cdot\hat{\boldsymbol{i}}_{B,des} = \frac{\hat{\boldsymbol{k}}_{B,des}\cdot\hat{\boldsymbol{k}}}"
                 r"{\|(\hat{\boldsymbol{k}}\times\hat{\boldsymbol{h}}_T)\times\hat{\boldsymbol{k}}_{B,des}\|}"
             ),
@@ -193,7 +203,12 @@ def _checks() -> list[Check]:
                 r"\boldsymbol{h}_\omega = \frac{m\dddot{\boldsymbol{r}}_T - \dot p_T\hat{\boldsymbol{k}}_{B,T}}{p_T},\quad"
                 r"\omega_{i,T} = -\boldsymbol{h}_\omega\cdot\hat{\boldsymbol{j}}_{B,T},\quad \omega_{j,T} = \boldsymbol{h}_\omega\cdot\hat{\boldsymbol{i}}_{B,T}"
             ),
-            derived_latex=r"\omega_x = " + sp.latex(wb[0]) + r",\quad \omega_y = " + sp.latex(wb[1]) + r",\quad \dot p_T = " + sp.latex(pdt),
+            derived_latex=r"\omega_x = "
+            + sp.latex(wb[0])
+            + r",\quad \omega_y = "
+            + sp.latex(wb[1])
+            + r",\quad \dot p_T = "
+            + sp.latex(pdt),
             verdict="agrees" if (ok_i and ok_j) else "differs",
             finding=(
                 "Agrees, with the correct jerk sign (contradicting the paper's own Snap r''').  "
@@ -242,7 +257,11 @@ def kernels() -> list[Kernel]:
         Arg(psi_dot, "reference yaw rate [rad/s]"),
         Arg(psi_ddot, "reference yaw acceleration [rad/s^2]"),
     ]
-    R_out = [Out(f"R_{i}{j}", fo["R"][i, j], f"R_T[{i},{j}], reference attitude body->world [-]") for i in range(3) for j in range(3)]
+    R_out = [
+        Out(f"R_{i}{j}", fo["R"][i, j], f"R_T[{i},{j}], reference attitude body->world [-]")
+        for i in range(3)
+        for j in range(3)
+    ]
     w_out = [Out(f"omega_{a}", fo["omega"][i], f"reference body rate, body {a} [rad/s]") for i, a in enumerate("xyz")]
     sing = [
         Out("norm_f", fo["norm_f"], "|r''_T + g k|, zero: thrust direction undefined [m/s^2]"),
@@ -252,8 +271,20 @@ def kernels() -> list[Kernel]:
         name="flat_output_rates",
         summary="Flat-output map up to first derivatives: R_T, p_T, p'_T and omega_T (eqs. i_b, proj_1, om_k).",
         notes="What the Mellinger controller needs (omega_T).",
-        inputs=[*flat_in[:6], flat_in[9], flat_in[10], Arg(m, "mass [kg]"), Arg(g, "gravitational acceleration [m/s^2]")],
-        outputs=[*R_out, Out("p", fo["p"], "reference thrust p_T [N]"), Out("p_dot", fo["p_dot"], "reference thrust rate [N/s]"), *w_out, *sing],
+        inputs=[
+            *flat_in[:6],
+            flat_in[9],
+            flat_in[10],
+            Arg(m, "mass [kg]"),
+            Arg(g, "gravitational acceleration [m/s^2]"),
+        ],
+        outputs=[
+            *R_out,
+            Out("p", fo["p"], "reference thrust p_T [N]"),
+            Out("p_dot", fo["p_dot"], "reference thrust rate [N/s]"),
+            *w_out,
+            *sing,
+        ],
         functions=("sqrt", "cos", "sin"),
     )
     full = Kernel(
@@ -270,7 +301,10 @@ def kernels() -> list[Kernel]:
             Out("p_dot", fo["p_dot"], "reference thrust rate [N/s]"),
             Out("p_ddot", fo["p_ddot"], "reference thrust second derivative [N/s^2]"),
             *w_out,
-            *[Out(f"alpha_{a}", fo["alpha"][i], f"reference angular acceleration, body {a} [rad/s^2]") for i, a in enumerate("xyz")],
+            *[
+                Out(f"alpha_{a}", fo["alpha"][i], f"reference angular acceleration, body {a} [rad/s^2]")
+                for i, a in enumerate("xyz")
+            ],
             *[Out(f"tau_{a}", fo["tau"][i], f"reference torque, body {a} [N m]") for i, a in enumerate("xyz")],
             *[Out(f"u_{i + 1}", fo["u"][i], f"rotor {i + 1} signed squared speed [rad^2/s^2]") for i in range(4)],
             *sing,

@@ -140,7 +140,8 @@ def _checks() -> list[Check]:
                 r"\hat{\boldsymbol{h}} = \frac{(\hat{\boldsymbol{i}}_B\cdot\hat{\boldsymbol{i}})\hat{\boldsymbol{i}} + (\hat{\boldsymbol{i}}_B\cdot\hat{\boldsymbol{j}})\hat{\boldsymbol{j}}}{\|\cdot\|},\quad"
                 r"(\hat{\boldsymbol{k}}\times\hat{\boldsymbol{h}})\cdot\hat{\boldsymbol{i}}_B = 0,\quad \hat{\boldsymbol{h}}\cdot\hat{\boldsymbol{i}}_B > 0"
             ),
-            derived_latex=r"(\hat{\boldsymbol{k}}\times\hat{\boldsymbol{h}})\cdot\hat{\boldsymbol{i}}_B \equiv " + sp.latex(c1)
+            derived_latex=r"(\hat{\boldsymbol{k}}\times\hat{\boldsymbol{h}})\cdot\hat{\boldsymbol{i}}_B \equiv "
+            + sp.latex(c1)
             + r",\quad \hat{\boldsymbol{h}}\cdot\hat{\boldsymbol{i}}_B = \sqrt{R_{00}^2 + R_{10}^2} > 0",
             verdict="agrees" if (c1 == 0 and c2 == 0) else "differs",
             finding="Both properties hold wherever i_B is not vertical (the stated singularity).",
@@ -203,13 +204,13 @@ def _checks() -> list[Check]:
                 r"\alpha_k = \frac{V + \alpha_j\hat{\boldsymbol{k}}'\cdot\hat{\boldsymbol{k}}_B"
                 r" - \hat{\boldsymbol{k}}'\cdot(\boldsymbol{\omega}\times(\boldsymbol{\omega}\times\hat{\boldsymbol{i}}_B))}{\hat{\boldsymbol{k}}'\cdot\hat{\boldsymbol{j}}_B}"
             ),
-            derived_latex=r"\alpha_z = \frac{" + sp.latex(sp.numer(sp.together(alpha_z_solution())))
-            + "}{" + sp.latex(sp.denom(sp.together(alpha_z_solution()))) + "}",
+            derived_latex=r"\alpha_z = \frac{"
+            + sp.latex(sp.numer(sp.together(alpha_z_solution())))
+            + "}{"
+            + sp.latex(sp.denom(sp.together(alpha_z_solution())))
+            + "}",
             verdict="agrees" if ok else "differs",
-            finding=(
-                "Agrees on the constraint (k x h) . i_B = 0 (the term psi_dot^2 k' . i_B of V "
-                "vanishes there)."
-            ),
+            finding=("Agrees on the constraint (k x h) . i_B = 0 (the term psi_dot^2 k' . i_B of V vanishes there)."),
             code_uses="derived (equal on the constraint)",
             evidence=ev + " on the constraint manifold",
         )

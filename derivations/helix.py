@@ -72,7 +72,9 @@ def kernels() -> list[Kernel]:
         for i, a in enumerate("xyz"):
             outs.append(Out(f"{names[k]}_{a}", dk[i], f"d^{k}/dt^{k} of the helix, world {a} [{units[k]}]"))
     for k, (name, unit) in enumerate([("theta", "rad"), ("theta_dot", "rad/s"), ("theta_ddot", "rad/s^2")]):
-        outs.append(Out(name, sp.diff(theta, t, k) if k else theta, f"d^{k}/dt^{k} of the helix angle w sigma_T [{unit}]"))
+        outs.append(
+            Out(name, sp.diff(theta, t, k) if k else theta, f"d^{k}/dt^{k} of the helix angle w sigma_T [{unit}]")
+        )
     k = Kernel(
         name="helix",
         summary="Helix r_w(t) of the paper and its derivatives up to snap, for 0 <= t <= T.",

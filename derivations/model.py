@@ -129,8 +129,7 @@ def _checks() -> list[Check]:
             ),
             code_uses="body-axis form (tau_B = R^T tau)",
             evidence=(
-                f"d/dt(R J w_B) = tau_W derived by the chain rule; body form: {ev_body}; "
-                f"world reading: {ev_world}"
+                f"d/dt(R J w_B) = tau_W derived by the chain rule; body form: {ev_body}; world reading: {ev_world}"
             ),
         )
     )
@@ -167,7 +166,11 @@ def _unit_check() -> Check:
 def kernels() -> list[Kernel]:
     M = mixing_matrix()
     r_ddot, R_dot, omega_dot = rigid_body_rhs()
-    R_in = [Arg(R[i, j], f"R[{i},{j}], rotation body->world (column j = body axis j) [-]") for i in range(3) for j in range(3)]
+    R_in = [
+        Arg(R[i, j], f"R[{i},{j}], rotation body->world (column j = body axis j) [-]")
+        for i in range(3)
+        for j in range(3)
+    ]
     w_in = [Arg(w[i], f"angular velocity, body axis {a} [rad/s]") for i, a in enumerate("xyz")]
     tau_in = [Arg(tau[i], f"torque, body axis {a} [N m]") for i, a in enumerate("xyz")]
     par = [
@@ -185,10 +188,17 @@ def kernels() -> list[Kernel]:
         outputs=[
             *[Out(f"r_ddot_{a}", r_ddot[i], f"acceleration, world {a} [m/s^2]") for i, a in enumerate("xyz")],
             *[Out(f"R_dot_{i}{j}", R_dot[i, j], f"d/dt R[{i},{j}] [1/s]") for i in range(3) for j in range(3)],
-            *[Out(f"alpha_{a}", omega_dot[i], f"angular acceleration, body {a} [rad/s^2]") for i, a in enumerate("xyz")],
+            *[
+                Out(f"alpha_{a}", omega_dot[i], f"angular acceleration, body {a} [rad/s^2]")
+                for i, a in enumerate("xyz")
+            ],
         ],
     )
-    rot = [Arg(k_F, "rotor thrust constant [N s^2/rad^2]"), Arg(k_M, "rotor drag constant [N m s^2/rad^2]"), Arg(L, "arm length [m]")]
+    rot = [
+        Arg(k_F, "rotor thrust constant [N s^2/rad^2]"),
+        Arg(k_M, "rotor drag constant [N m s^2/rad^2]"),
+        Arg(L, "arm length [m]"),
+    ]
     wrench = M * u
     mixer = Kernel(
         name="mixer",
@@ -205,7 +215,9 @@ def kernels() -> list[Kernel]:
         name="mixer_inverse",
         summary="Inverse of eq. (rotors): signed squared rotor speeds for a thrust and body torque.",
         inputs=[Arg(p, "collective thrust along k_B [N]"), *tau_in, *rot],
-        outputs=[Out(f"u_{i + 1}", sp.simplify(uu[i]), f"rotor {i + 1} signed squared speed [rad^2/s^2]") for i in range(4)],
+        outputs=[
+            Out(f"u_{i + 1}", sp.simplify(uu[i]), f"rotor {i + 1} signed squared speed [rad^2/s^2]") for i in range(4)
+        ],
         functions=(),
     )
     return [rhs, mixer, mixer_inverse]

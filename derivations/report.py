@@ -41,8 +41,14 @@ def render(results: list[TopicResult]) -> str:
         out.append(f"| {k} | {c.label} | **{c.verdict}** | {finding} | {c.code_uses} |")
     out.append("")
     for r in results:
-        out += [f"## {r.topic}", "", f"Script: `{r.module}`.  Generates: "
-                + ", ".join(f"`flatctl/_generated/{f}`" for f in r.files) + ".", "", r.summary, ""]
+        out += [
+            f"## {r.topic}",
+            "",
+            f"Script: `{r.module}`.  Generates: " + ", ".join(f"`flatctl/_generated/{f}`" for f in r.files) + ".",
+            "",
+            r.summary,
+            "",
+        ]
         for c in r.checks:
             out += [
                 f"### {c.label} — {c.verdict}",

@@ -75,8 +75,12 @@ def _law_checks() -> list[Check]:
     e = sp.Function("e")(t)  # position error component, e = r - r_T
     rT = sp.Function("r_T")(t)
     r = e + rT
-    printed = -K[0] * (r.diff(t, 3) - rT.diff(t, 3)) - K[1] * (r.diff(t, 2) - rT.diff(t, 2)) \
-        - K[2] * (r.diff(t) - rT.diff(t)) - K[3] * (r - rT)
+    printed = (
+        -K[0] * (r.diff(t, 3) - rT.diff(t, 3))
+        - K[1] * (r.diff(t, 2) - rT.diff(t, 2))
+        - K[2] * (r.diff(t) - rT.diff(t))
+        - K[3] * (r - rT)
+    )
     # exact snap tracking: r'''' = r''''_des  =>  residual of the homogeneous error ODE
     homogeneous = e.diff(t, 4) + K[0] * e.diff(t, 3) + K[1] * e.diff(t, 2) + K[2] * e.diff(t) + K[3] * e
     residual = sp.simplify((printed - r.diff(t, 4)) + homogeneous)
@@ -120,7 +124,8 @@ def _law_checks() -> list[Check]:
             verdict="agrees" if res_y == 0 else "differs",
             finding=(
                 "Omitted feedforward: the printed law gives e_psi'' + K_5 e_psi' + K_6 e_psi = "
-                + ("-psi''_T" if res_y == -psiT.diff(t, 2) else str(res_y)) + ".  The yaw error psi - psi_T must also be wrapped to "
+                + ("-psi''_T" if res_y == -psiT.diff(t, 2) else str(res_y))
+                + ".  The yaw error psi - psi_T must also be wrapped to "
                 "(-pi, pi] (the paper is silent)."
             ),
             code_uses="corrected (SnapLaw.yaw_feedforward=True) by default; printed in the `paper` variant",
@@ -222,5 +227,7 @@ def generate(out_dir: Path) -> TopicResult:
     result = TopicResult(topic=TITLE, module=SOURCE)
     result.files.append(write_module(out_dir, "snap_map.py", source))
     result.checks.extend(_checks())
-    result.summary = "p'', alpha solved from m r'''' = R f_2; the printed laws omit the reference's snap and yaw acceleration."
+    result.summary = (
+        "p'', alpha solved from m r'''' = R f_2; the printed laws omit the reference's snap and yaw acceleration."
+    )
     return result

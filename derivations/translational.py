@@ -132,8 +132,9 @@ def _checks() -> list[Check]:
             evidence=ev + "; the difference equals 2 p (omega x k_B)/m exactly at the same points",
         )
     )
-    derived4 = (p_ddot * k_B + 2 * p_dot * omega_w.cross(k_B)
-                + p * ((R * alpha).cross(k_B) + omega_w.cross(omega_w.cross(k_B)))) / m
+    derived4 = (
+        p_ddot * k_B + 2 * p_dot * omega_w.cross(k_B) + p * ((R * alpha).cross(k_B) + omega_w.cross(omega_w.cross(k_B)))
+    ) / m
     ok, ev = compare(r4, derived4, sample)
     require((ok, ev), "r'''' vector form")
     checks.append(
@@ -186,8 +187,15 @@ def kernels() -> list[Kernel]:
     full = Kernel(
         name="translational_chain",
         summary="r'', r''' and r'''' (world axes) from (p, p', p'', R, omega_B, alpha_B).",
-        inputs=[Arg(p, "collective thrust [N]"), Arg(p_dot, "thrust rate [N/s]"),
-                Arg(p_ddot, "thrust second derivative [N/s^2]"), *R_in, *w_in, *al_in, *mg],
+        inputs=[
+            Arg(p, "collective thrust [N]"),
+            Arg(p_dot, "thrust rate [N/s]"),
+            Arg(p_ddot, "thrust second derivative [N/s^2]"),
+            *R_in,
+            *w_in,
+            *al_in,
+            *mg,
+        ],
         outputs=[
             *[Out(f"r_ddot_{a}", r2[i], f"acceleration, world {a} [m/s^2]") for i, a in enumerate("xyz")],
             *[Out(f"r_dddot_{a}", r3[i], f"jerk, world {a} [m/s^3]") for i, a in enumerate("xyz")],

@@ -67,17 +67,40 @@ def reference_inputs(reference: FlatOutput, params: QuadParams) -> ReferenceInpu
     f = reference
     with np.errstate(divide="ignore", invalid="ignore"):
         out = kernels.get("flat_output_map")(
-            f.r_ddot[..., 0], f.r_ddot[..., 1], f.r_ddot[..., 2],
-            f.r_dddot[..., 0], f.r_dddot[..., 1], f.r_dddot[..., 2],
-            f.r_ddddot[..., 0], f.r_ddddot[..., 1], f.r_ddddot[..., 2],
-            f.psi, f.psi_dot, f.psi_ddot,
-            params.m, params.g, params.J_x, params.J_y, params.J_z, params.k_F, params.k_M, params.L,
+            f.r_ddot[..., 0],
+            f.r_ddot[..., 1],
+            f.r_ddot[..., 2],
+            f.r_dddot[..., 0],
+            f.r_dddot[..., 1],
+            f.r_dddot[..., 2],
+            f.r_ddddot[..., 0],
+            f.r_ddddot[..., 1],
+            f.r_ddddot[..., 2],
+            f.psi,
+            f.psi_dot,
+            f.psi_ddot,
+            params.m,
+            params.g,
+            params.J_x,
+            params.J_y,
+            params.J_z,
+            params.k_F,
+            params.k_M,
+            params.L,
         )
     out = [np.broadcast_to(np.asarray(o, dtype=float), f.shape) for o in out]
     u = np.stack(out[21:25], -1)
     return ReferenceInputs(
         R=np.stack(out[0:9], -1).reshape(*f.shape, 3, 3),
-        p=out[9], p_dot=out[10], p_ddot=out[11],
-        omega=np.stack(out[12:15], -1), alpha=np.stack(out[15:18], -1), tau=np.stack(out[18:21], -1),
-        u=u, s=rotor_speeds(u), norm_f=out[25], norm_kxk=out[26], den_alpha_k=out[27],
+        p=out[9],
+        p_dot=out[10],
+        p_ddot=out[11],
+        omega=np.stack(out[12:15], -1),
+        alpha=np.stack(out[15:18], -1),
+        tau=np.stack(out[18:21], -1),
+        u=u,
+        s=rotor_speeds(u),
+        norm_f=out[25],
+        norm_kxk=out[26],
+        den_alpha_k=out[27],
     )

@@ -82,8 +82,9 @@ def plot_rotor_speeds(ax, result: SimResult, i: int, s_max: float, bidirectional
     ax.legend(loc="lower left", fontsize=8, ncol=3)
 
 
-def plot_run(result: SimResult, i: int, path: str | Path, title: str, s_max: float,
-             bidirectional: bool = False) -> list[Path]:
+def plot_run(
+    result: SimResult, i: int, path: str | Path, title: str, s_max: float, bidirectional: bool = False
+) -> list[Path]:
     """Four-panel summary of vehicle i: 3-D path, components, error, rotor speeds."""
     if result.recording is None:
         raise ValueError("plot_run needs a recorded simulation (SimConfig(record=True))")

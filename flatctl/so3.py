@@ -38,9 +38,7 @@ def hat(v: np.ndarray) -> np.ndarray:
         raise ValueError(f"hat: v must have shape (..., 3), got {v.shape}")
     z = np.zeros(v.shape[:-1])
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack(
-        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
-    )
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2)
 
 
 def vee(S: np.ndarray) -> np.ndarray:
@@ -141,4 +139,3 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     a = np.asarray(angle, dtype=float)
     w = np.mod(a + math.pi, 2.0 * math.pi) - math.pi  # in [-pi, pi)
     return np.where(w == -math.pi, math.pi, w)
-

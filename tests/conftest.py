@@ -18,9 +18,10 @@ def params() -> QuadParams:
     return QuadParams()
 
 
-
 def pytest_addoption(parser):
     parser.addoption(
-        "--update", action="store_true", default=False,
+        "--update",
+        action="store_true",
+        default=False,
         help="rewrite flatctl/_generated and reports/derivations from the derivations instead of diffing",
     )

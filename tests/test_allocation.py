@@ -17,8 +17,13 @@ BI = QuadParams(bidirectional=True)
 UNBOUNDED_UNI = QuadParams(s_max=math.inf)
 UNBOUNDED_BI = QuadParams(s_max=math.inf, bidirectional=True)
 VEHICLES = {"unidirectional": P, "bidirectional": BI, "unidirectional-inf": UNBOUNDED_UNI}
-ALL = [Clamp(), TorquePriority(), TorquePriority(yaw_over_thrust=False), BoundedLeastSquares(),
-       BoundedLeastSquares((1.0, 5.0, 0.5, 0.1))]
+ALL = [
+    Clamp(),
+    TorquePriority(),
+    TorquePriority(yaw_over_thrust=False),
+    BoundedLeastSquares(),
+    BoundedLeastSquares((1.0, 5.0, 0.5, 0.1)),
+]
 
 
 def mixer_matrix(params: QuadParams) -> np.ndarray:
@@ -103,7 +108,7 @@ def test_deterministic_and_row_independent(allocator, rng):
     plist = [P, BI] * 32
     mixed = allocator.allocate(p, tau, _stack(plist))
     for i in (0, 1, 2, 3):
-        single = allocator.allocate(p[i:i + 1], tau[i:i + 1], plist[i])
+        single = allocator.allocate(p[i : i + 1], tau[i : i + 1], plist[i])
         np.testing.assert_array_equal(mixed.u[i], single.u[0])
 
 
@@ -125,8 +130,15 @@ def _lp_min_abs_error(row, target, eq_rows, eq_targets, extra_ub, lo, hi, scale)
         b_ub.append(bound_)
     A_eq = [np.r_[r * scale, 0.0] for r in eq_rows] or None
     b_eq = list(eq_targets) or None
-    res = linprog(c, A_ub=np.array(A_ub), b_ub=np.array(b_ub), A_eq=None if A_eq is None else np.array(A_eq),
-                  b_eq=b_eq, bounds=[(lo / scale, hi / scale)] * 4 + [(0, None)], method="highs")
+    res = linprog(
+        c,
+        A_ub=np.array(A_ub),
+        b_ub=np.array(b_ub),
+        A_eq=None if A_eq is None else np.array(A_eq),
+        b_eq=b_eq,
+        bounds=[(lo / scale, hi / scale)] * 4 + [(0, None)],
+        method="highs",
+    )
     return res
 
 
@@ -190,12 +202,14 @@ def test_torque_priority_gives_up_thrust_before_yaw_and_the_other_order():
 def test_mixer_has_the_plus_layout_torque_priority_relies_on():
     M = mixer_matrix(P)
     kFL = P.k_F * P.L
-    expected = np.array([
-        [P.k_F] * 4,
-        [0, -kFL, 0, kFL],
-        [-kFL, 0, kFL, 0],
-        [-P.k_M, P.k_M, -P.k_M, P.k_M],
-    ])
+    expected = np.array(
+        [
+            [P.k_F] * 4,
+            [0, -kFL, 0, kFL],
+            [-kFL, 0, kFL, 0],
+            [-P.k_M, P.k_M, -P.k_M, P.k_M],
+        ]
+    )
     np.testing.assert_allclose(M, expected, rtol=1e-14)
 
 

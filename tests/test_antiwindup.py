@@ -98,7 +98,7 @@ def test_acts_in_a_saturated_flight(mode):
     k0 = int(np.flatnonzero(plain.recording.saturated[:, 0].any(axis=1))[0])
     # identical up to the first saturated step, different after it
     np.testing.assert_array_equal(plain.recording.p_cmd[: k0 + 1], aw.recording.p_cmd[: k0 + 1])
-    assert not np.array_equal(plain.recording.p_cmd[k0 + 1:], aw.recording.p_cmd[k0 + 1:])
+    assert not np.array_equal(plain.recording.p_cmd[k0 + 1 :], aw.recording.p_cmd[k0 + 1 :])
 
 
 def test_bad_anti_windup_option():

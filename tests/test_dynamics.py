@@ -57,8 +57,9 @@ def test_rotation_stays_orthonormal_over_1e5_steps(torque_free_run):
 
 
 def test_rk4_converges_with_fourth_order(params):
-    s = VehicleState(np.zeros(3), np.array([0.2, 0.0, 0.1]), so3.rotation_about([1, 1, 0], 0.3),
-                     np.array([0.5, -0.8, 0.3]))
+    s = VehicleState(
+        np.zeros(3), np.array([0.2, 0.0, 0.1]), so3.rotation_about([1, 1, 0], 0.3), np.array([0.5, -0.8, 0.3])
+    )
     thrust, torque, T = 1.2 * params.m * params.g, np.array([0.01, -0.02, 0.005]), 1.0
     ref = dynamics.pack(dynamics.integrate(s, thrust, torque, params, T / 6400, 6400).batched())
     errors = []
@@ -85,8 +86,9 @@ def test_batch_equals_single_runs_bit_for_bit(rng):
 def test_parallel_and_serial_kernels_agree_bit_for_bit(rng):
     n = 300  # above the parallel threshold
     R = random_rotations(rng, n)
-    x = dynamics.pack(VehicleState(rng.standard_normal((n, 3)), rng.standard_normal((n, 3)), R,
-                                   rng.standard_normal((n, 3))))
+    x = dynamics.pack(
+        VehicleState(rng.standard_normal((n, 3)), rng.standard_normal((n, 3)), R, rng.standard_normal((n, 3)))
+    )
     from flatctl.vehicle import stack_params
 
     pa = stack_params(QuadParams(), n)
@@ -104,7 +106,8 @@ def test_integrate_rejects_bad_input(params):
     with pytest.raises(ValueError, match="dt must be finite and > 0"):
         dynamics.integrate(s, 1.0, np.zeros(3), params, 0.0, 10)
     with pytest.raises(ValueError, match="state.r is not finite"):
-        dynamics.integrate(VehicleState(np.full(3, np.nan), np.zeros(3), np.eye(3), np.zeros(3)),
-                           1.0, np.zeros(3), params, 1e-3, 1)
+        dynamics.integrate(
+            VehicleState(np.full(3, np.nan), np.zeros(3), np.eye(3), np.zeros(3)), 1.0, np.zeros(3), params, 1e-3, 1
+        )
     with pytest.raises(ValueError, match="VehicleState.R must have shape"):
         VehicleState(np.zeros(3), np.zeros(3), np.eye(4), np.zeros(3))

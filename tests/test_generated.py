@@ -77,9 +77,21 @@ def _sample_inputs(kernel, rng) -> dict:
         elif n in ("psi",):
             values[n] = psi
         elif n in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "L", "p", "radius", "T", "f_z", "a_z"):
-            values[n] = {"m": 0.5, "g": 9.81, "J_x": 0.0196, "J_y": 0.0196, "J_z": 0.0264, "k_F": 3e-5,
-                         "k_M": 1.1e-6, "L": 0.25, "p": rng.uniform(2, 8), "radius": 1.0, "T": 10.0,
-                         "f_z": rng.uniform(5, 12), "a_z": rng.uniform(-2, 2)}[n]
+            values[n] = {
+                "m": 0.5,
+                "g": 9.81,
+                "J_x": 0.0196,
+                "J_y": 0.0196,
+                "J_z": 0.0264,
+                "k_F": 3e-5,
+                "k_M": 1.1e-6,
+                "L": 0.25,
+                "p": rng.uniform(2, 8),
+                "radius": 1.0,
+                "T": 10.0,
+                "f_z": rng.uniform(5, 12),
+                "a_z": rng.uniform(-2, 2),
+            }[n]
         elif n == "t":
             values[n] = rng.uniform(0, 10)
         elif n.startswith("u_"):

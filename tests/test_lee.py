@@ -74,20 +74,24 @@ def test_attitude_error_decays_from_a_large_tilt():
     With the paper's unidirectional rotors the torque demand saturates them; the property is that of
     the law, so the vehicle here has reversible, fast rotors and upside-down is not a break.
     """
-    state = VehicleState(np.array([1.0, 0.0, 0.0]), np.zeros(3), so3.exp_map(np.array([2.5, 0.0, 0.0])),
-                         np.zeros(3))
+    state = VehicleState(np.array([1.0, 0.0, 0.0]), np.zeros(3), so3.exp_map(np.array([2.5, 0.0, 0.0])), np.zeros(3))
     plant = P.replace(s_max=1e4, bidirectional=True)
     cfg = SimConfig(record=True, divergence=DivergenceCriteria(min_k_B_z=-1.0))
-    res = simulate(LeeSpec(pole_pair(20.0, 1.0)).build(plant), Helix(0.0, 1.0, 0.0, 4.0), plant,
-                   initial_state=state, config=cfg)
+    res = simulate(
+        LeeSpec(pole_pair(20.0, 1.0)).build(plant), Helix(0.0, 1.0, 0.0, 4.0), plant, initial_state=state, config=cfg
+    )
     R = res.recording.R[-1, 0]
     assert res.ok[0] and np.linalg.norm(R - np.eye(3)) < 1e-4
 
 
 def test_batch_equals_single_runs():
     specs = [LeeSpec(pole_pair(wn, z)) for wn, z in ((10.0, 0.5), (20.0, 1.0), (40.0, 2.0))]
-    batch = simulate(LeeController(stack_gains([s.gains(P) for s in specs]), P), Helix(np.array([0.5, 1.0, 1.2])),
-                     P, config=SimConfig(record=False))
+    batch = simulate(
+        LeeController(stack_gains([s.gains(P) for s in specs]), P),
+        Helix(np.array([0.5, 1.0, 1.2])),
+        P,
+        config=SimConfig(record=False),
+    )
     for i, (s, w) in enumerate(zip(specs, (0.5, 1.0, 1.2), strict=True)):
         one = simulate(s.build(P), Helix(w), P, config=SimConfig(record=False))
         assert one.delta[0] == batch.delta[i]
@@ -96,8 +100,9 @@ def test_batch_equals_single_runs():
 
 def test_singular_points_give_statuses():
     ctrl = LeeController(params=P)
-    free_fall = FlatOutput(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -P.g]), np.zeros(3), np.zeros(3), 0.0,
-                           0.0, 0.0)
+    free_fall = FlatOutput(
+        np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -P.g]), np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0
+    )
     cmd, _ = ctrl.step(VehicleState.hover(), free_fall, None)
     assert cmd.status == ControllerStatus.ZERO_FORCE and cmd.p == 0.0
     off = VehicleState(np.array([0.1, 0.0, 0.0]), np.zeros(3), np.eye(3), np.zeros(3))

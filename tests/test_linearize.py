@@ -44,8 +44,11 @@ def test_symbolic_law_equals_the_numba_step_at_random_states(spec, rng):
     rotations = random_rotations(rng, 40)
     checked = 0
     for k in range(40):
-        ref = _random_reference(rng) if k % 2 else Helix(rng.uniform(0, 2), yaw=TangentYaw()).flat_output(
-            np.array([rng.uniform(0, 10)]))[0]
+        ref = (
+            _random_reference(rng)
+            if k % 2
+            else Helix(rng.uniform(0, 2), yaw=TangentYaw()).flat_output(np.array([rng.uniform(0, 10)]))[0]
+        )
         r, v, w = rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal(3)
         state = VehicleState(r, v, rotations[k], w)
         if snap:
@@ -104,8 +107,9 @@ def _numba_step(spec, fo, z, dt=0.01, substeps=200):
     state = VehicleState(fo.r + z[0:3], fo.r_dot + z[3:6], ri.R @ so3.exp_map(z[6:9]), ri.omega + z[9:12])
     extra = []
     if isinstance(spec, SnapSpec):
-        cmd, mem = ctrl.step(state, fo, SnapMemory(np.array([float(ri.p) + z[12]]),
-                                                   np.array([float(ri.p_dot) + z[13]])))
+        cmd, mem = ctrl.step(
+            state, fo, SnapMemory(np.array([float(ri.p) + z[12]]), np.array([float(ri.p_dot) + z[13]]))
+        )
         extra = [mem.p[0] - float(ri.p), mem.p_dot[0] - float(ri.p_dot)]
     else:
         cmd, _ = ctrl.step(state, fo, None)
@@ -155,8 +159,9 @@ def test_sampled_linearization_equals_finite_differences_of_one_control_period(s
 def test_sampled_loop_tends_to_the_continuous_one_as_dt_shrinks():
     for spec in SPECS:
         lin = linearize(spec, P, dt=1e-4)
-        np.testing.assert_allclose(np.sort_complex(lin.sampled_eigenvalues_s), np.sort_complex(lin.eigenvalues),
-                                   rtol=2e-2, atol=2e-2)
+        np.testing.assert_allclose(
+            np.sort_complex(lin.sampled_eigenvalues_s), np.sort_complex(lin.eigenvalues), rtol=2e-2, atol=2e-2
+        )
 
 
 # ----------------------------------------------------------------------------- placed poles
@@ -237,22 +242,27 @@ def test_sampled_yaw_loop_matches_the_zero_order_hold_closed_form():
     got = np.asarray(control.frequency_response(L, w).complex).ravel()
     np.testing.assert_allclose(got, want, rtol=1e-8)
     # the hold costs phase: the sampled margin is below the continuous one
-    assert linearize(spec, P).margins(BreakPoint.TORQUE, 2).phase_margin > \
-        linearize(spec, P).margins(BreakPoint.TORQUE, 2, sampled=True).phase_margin
+    assert (
+        linearize(spec, P).margins(BreakPoint.TORQUE, 2).phase_margin
+        > linearize(spec, P).margins(BreakPoint.TORQUE, 2, sampled=True).phase_margin
+    )
 
 
 def test_minimal_realization_keeps_the_transfer_function():
     rng = np.random.default_rng(3)
     A = np.diag([-1.0, -2.0, -3.0, -4.0, -5.0])
     B = np.array([[1.0], [1.0], [0.0], [1.0], [0.0]])  # states 3, 5 uncontrollable
-    C = np.array([[1.0, 0.0, 1.0, 1.0, 1.0]])         # state 2 unobservable
+    C = np.array([[1.0, 0.0, 1.0, 1.0, 1.0]])  # state 2 unobservable
     Q = np.linalg.qr(rng.standard_normal((5, 5)))[0]
     sys = control.ss(Q @ A @ Q.T, Q @ B, C @ Q.T, 0.0)
     red = minimal_realization(sys)
     assert red.nstates == 2
     w = np.geomspace(0.1, 100, 7)
-    np.testing.assert_allclose(np.asarray(control.frequency_response(red, w).complex),
-                               np.asarray(control.frequency_response(sys, w).complex), rtol=1e-10)
+    np.testing.assert_allclose(
+        np.asarray(control.frequency_response(red, w).complex),
+        np.asarray(control.frequency_response(sys, w).complex),
+        rtol=1e-10,
+    )
 
 
 # ----------------------------------------------------------------------------- trajectories, bad input

@@ -56,8 +56,9 @@ def test_bernstein_tables_match_monomial_calculus(n, rng):
     for r in range(5):
         d = npoly.polyder(a, r)
         scale = falling_factorial(n, r)
-        np.testing.assert_allclose(bernstein_derivative_rows(n, r, s) @ b * scale, npoly.polyval(s, d),
-                                   rtol=1e-9, atol=1e-8)
+        np.testing.assert_allclose(
+            bernstein_derivative_rows(n, r, s) @ b * scale, npoly.polyval(s, d), rtol=1e-9, atol=1e-8
+        )
         for e in (0, 1):
             assert endpoint_rows(n)[e, r] @ b * scale == pytest.approx(npoly.polyval(e, d), rel=1e-9, abs=1e-8)
     # cost matrix (exact rationals) against Gauss-Legendre quadrature of the squared derivative
@@ -78,8 +79,9 @@ def test_single_rest_to_rest_segment_is_the_papers_sigma():
     fo = traj.flat_output(t)
     for k, name in enumerate(("r", "r_dot", "r_ddot", "r_dddot", "r_ddddot")):
         expect = sig.deriv(k)(t / T) / T**k if k else sig(t / T)
-        np.testing.assert_allclose(getattr(fo, name), expect[:, None] * np.array([1.0, -2.0, 0.5]),
-                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            getattr(fo, name), expect[:, None] * np.array([1.0, -2.0, 0.5]), rtol=1e-9, atol=1e-9
+        )
 
 
 # ---------------------------------------------------------------- KKT and CasADi
@@ -140,8 +142,11 @@ def test_raising_the_degree_keeps_the_septic_spline(rng):
     r9 = minimum_snap(wp, degree=9)
     assert r9.cost_position == pytest.approx(r7.cost_position, rel=1e-8)
     t = np.linspace(0.0, wp.times[-1], 301)
-    np.testing.assert_allclose(r9.trajectory.flat_output(t).r_ddddot, r7.trajectory.flat_output(t).r_ddddot,
-                               atol=1e-6 * np.max(np.abs(r7.trajectory.flat_output(t).r_ddddot)))
+    np.testing.assert_allclose(
+        r9.trajectory.flat_output(t).r_ddddot,
+        r7.trajectory.flat_output(t).r_ddddot,
+        atol=1e-6 * np.max(np.abs(r7.trajectory.flat_output(t).r_ddddot)),
+    )
 
 
 # ---------------------------------------------------------------- constraints of the result
@@ -182,8 +187,7 @@ def test_trajectory_contract_like_the_helix(rng):
     np.testing.assert_allclose(wrap_angle(c.psi - a.psi) / (2 * h), b.psi_dot, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose((c.psi_dot - a.psi_dot) / (2 * h), b.psi_ddot, rtol=1e-5, atol=1e-5)
     for lo, hi in (("r", "r_dot"), ("r_dot", "r_ddot"), ("r_ddot", "r_dddot"), ("r_dddot", "r_ddddot")):
-        np.testing.assert_allclose((getattr(c, lo) - getattr(a, lo)) / (2 * h), getattr(b, hi), rtol=1e-5,
-                                   atol=1e-4)
+        np.testing.assert_allclose((getattr(c, lo) - getattr(a, lo)) / (2 * h), getattr(b, hi), rtol=1e-5, atol=1e-4)
     # at rest outside [t_0, t_M]
     after = traj.flat_output(np.array([traj.duration + 0.3, traj.duration + 5.0]))
     np.testing.assert_allclose(after.r, np.tile(wp.position[-1], (2, 1)), atol=1e-10)
@@ -293,8 +297,13 @@ def test_over_determined_derivatives_are_refused():
     P = 3
     full = np.full((P, 3), np.nan)
     full[1] = 0.5
-    wp = Waypoints(np.array([[0, 0, 1], [1, 0, 1.0], [2, 0, 1]]), times=np.array([0.0, 1.0, 2.0]),
-                   velocity=full, acceleration=full, jerk=full)
+    wp = Waypoints(
+        np.array([[0, 0, 1], [1, 0, 1.0], [2, 0, 1]]),
+        times=np.array([0.0, 1.0, 2.0]),
+        velocity=full,
+        acceleration=full,
+        jerk=full,
+    )
     with pytest.raises(InfeasibleProblemError, match="continuous at waypoint 1; raise the degree"):
         minimum_snap(wp)
     res = minimum_snap(wp, degree=9)  # enough freedom

@@ -45,12 +45,24 @@ def test_generated_casadi_map_equals_the_numpy_map():
     traj = minimum_snap(ZIGZAG).trajectory
     t = np.linspace(0.0, traj.duration, 25)
     fo = traj.flat_output(t)
-    args = [fo.r_ddot[:, 0], fo.r_ddot[:, 1], fo.r_ddot[:, 2], fo.r_dddot[:, 0], fo.r_dddot[:, 1],
-            fo.r_dddot[:, 2], fo.r_ddddot[:, 0], fo.r_ddddot[:, 1], fo.r_ddddot[:, 2], fo.psi, fo.psi_dot,
-            fo.psi_ddot]
+    args = [
+        fo.r_ddot[:, 0],
+        fo.r_ddot[:, 1],
+        fo.r_ddot[:, 2],
+        fo.r_dddot[:, 0],
+        fo.r_dddot[:, 1],
+        fo.r_dddot[:, 2],
+        fo.r_ddddot[:, 0],
+        fo.r_ddddot[:, 1],
+        fo.r_ddddot[:, 2],
+        fo.psi,
+        fo.psi_dot,
+        fo.psi_ddot,
+    ]
     x = ca.SX.sym("x", 25, 12)
     out = kernels.get("flat_output_map", kernels.casadi_namespace())(
-        *[x[:, i] for i in range(12)], P.m, P.g, P.J_x, P.J_y, P.J_z, P.k_F, P.k_M, P.L)
+        *[x[:, i] for i in range(12)], P.m, P.g, P.J_x, P.J_y, P.J_z, P.k_F, P.k_M, P.L
+    )
     f = ca.Function("f", [x], [ca.horzcat(*out[21:25])])
     u = np.array(f(np.column_stack(args)))
     np.testing.assert_allclose(u, reference_inputs(fo, P).u, rtol=1e-12, atol=1e-8)

@@ -38,7 +38,8 @@ PERIOD = 0.01
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-def _state(r=(0, 0, 0), v=(0, 0, 0), R=np.eye(3), w=(0, 0, 0)) -> np.ndarray:  # noqa: B008
+def _state(r=(0, 0, 0), v=(0, 0, 0), R=None, w=(0, 0, 0)) -> np.ndarray:
+    R = np.eye(3) if R is None else R
     x = np.zeros((1, 18))
     x[0, 0:3], x[0, 3:6], x[0, 6:15], x[0, 15:18] = r, v, np.asarray(R).ravel(), w
     return x
@@ -100,8 +101,12 @@ def test_hover_holds(params):
 def test_closed_loop_hover_holds(params):
     """Snap controller holding a fixed point (helix with w = 0 and no climb) in MuJoCo."""
     spec = paper_configurations()[0].spec
-    result = simulate(spec.build(params), Helix(0.0, climb_rate=0.0, duration=5.0), params,
-                      config=SimConfig(plant=MuJoCoPlant(), record=False))
+    result = simulate(
+        spec.build(params),
+        Helix(0.0, climb_rate=0.0, duration=5.0),
+        params,
+        config=SimConfig(plant=MuJoCoPlant(), record=False),
+    )
     assert result.status[0] == VehicleStatus.OK
     assert result.delta[0] < 1e-12
     np.testing.assert_allclose(result.final_state.r[0], [1.0, 0.0, 0.0], atol=1e-12)
@@ -183,8 +188,14 @@ def test_a_step_mujoco_flags_as_unstable_gives_nan(params, capfd, tmp_path, monk
     x = np.concatenate([_state(r=(0, 0, 1), w=(1e6, 0, 1e6)), _state(r=(0, 0, 1))])
     for _ in range(2):  # the counters keep counting after the first warning
         x[0] = _state(r=(0, 0, 1), w=(1e6, 0, 1e6))[0]
-        plant.advance(x, np.full(2, params.hover_thrust), np.zeros((2, 3)), stack_params(params, 2), PERIOD,
-                      np.ones(2, dtype=np.bool_))
+        plant.advance(
+            x,
+            np.full(2, params.hover_thrust),
+            np.zeros((2, 3)),
+            stack_params(params, 2),
+            PERIOD,
+            np.ones(2, dtype=np.bool_),
+        )
         assert np.isnan(x[0]).all() and np.isfinite(x[1]).all()
     assert "WARNING" not in capfd.readouterr().err
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
@@ -194,8 +205,9 @@ def test_simulator_records_a_non_finite_break(params):
     """Rotors 1e20 times weaker than the controller's model, without bounds: u beyond MuJoCo's 1e10 -> NaN row."""
     weak = params.replace(k_F=params.k_F * 1e-20, s_max=float("inf"), bidirectional=True)
     spec = paper_configurations()[0].spec
-    result = simulate(spec.build(params), Helix(0.5, duration=1.0), weak,
-                      config=SimConfig(plant=MuJoCoPlant(), record=False))
+    result = simulate(
+        spec.build(params), Helix(0.5, duration=1.0), weak, config=SimConfig(plant=MuJoCoPlant(), record=False)
+    )
     assert result.status[0] == VehicleStatus.NON_FINITE
     assert result.t_break[0] == pytest.approx(PERIOD)
     assert np.isfinite(result.final_state.r).all()
@@ -211,7 +223,7 @@ def test_batch_equals_single_runs_and_reruns_are_identical(params):
     for _ in range(50):
         plant.advance(batch, p, tau, pa, PERIOD, np.ones(2, dtype=np.bool_))
     for i, par in enumerate((params, light)):
-        single = _fly(MuJoCoPlant(), x0[i:i + 1].copy(), p[i], tau[i], par, 0.5)
+        single = _fly(MuJoCoPlant(), x0[i : i + 1].copy(), p[i], tau[i], par, 0.5)
         np.testing.assert_array_equal(single[0], batch[i])
     assert len(plant._engines) == 2  # one compiled model per parameter set
 
@@ -223,9 +235,15 @@ def omega_half():
     out = {}
     for key in ("snap-corrected", "mellinger-complex-monic"):
         c = configs[key]
-        out[key] = {name: run_sweep(c.label, c.spec, (0.5, 1.5), config=SimConfig(plant=plant, record=False))
-                    for name, plant in (("builtin", RK4Plant(1e-3)), ("mujoco", MuJoCoPlant(1e-3)),
-                                        ("builtin-fine", RK4Plant(2.5e-4)), ("mujoco-fine", MuJoCoPlant(2.5e-4)))}
+        out[key] = {
+            name: run_sweep(c.label, c.spec, (0.5, 1.5), config=SimConfig(plant=plant, record=False))
+            for name, plant in (
+                ("builtin", RK4Plant(1e-3)),
+                ("mujoco", MuJoCoPlant(1e-3)),
+                ("builtin-fine", RK4Plant(2.5e-4)),
+                ("mujoco-fine", MuJoCoPlant(2.5e-4)),
+            )
+        }
     return out
 
 

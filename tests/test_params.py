@@ -17,16 +17,19 @@ def test_table_one_defaults_and_derived_figures():
     assert 2.19 < p.thrust_to_weight < 2.21
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("m", -0.5, r"QuadParams\.m must be finite and > 0"),
-    ("m", 0.0, r"QuadParams\.m must be finite and > 0"),
-    ("g", float("nan"), r"QuadParams\.g must be finite"),
-    ("J_x", float("inf"), r"QuadParams\.J_x must be finite"),
-    ("k_F", -1e-5, r"QuadParams\.k_F"),
-    ("J_z", 0.05, r"QuadParams\.J_z .* triangle inequality"),
-    ("s_max", 100.0, r"QuadParams\.s_max = 100.0 rad/s cannot hold hover"),
-    ("s_max", -1.0, r"QuadParams\.s_max must be > 0"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("m", -0.5, r"QuadParams\.m must be finite and > 0"),
+        ("m", 0.0, r"QuadParams\.m must be finite and > 0"),
+        ("g", float("nan"), r"QuadParams\.g must be finite"),
+        ("J_x", float("inf"), r"QuadParams\.J_x must be finite"),
+        ("k_F", -1e-5, r"QuadParams\.k_F"),
+        ("J_z", 0.05, r"QuadParams\.J_z .* triangle inequality"),
+        ("s_max", 100.0, r"QuadParams\.s_max = 100.0 rad/s cannot hold hover"),
+        ("s_max", -1.0, r"QuadParams\.s_max must be > 0"),
+    ],
+)
 def test_bad_parameters_name_the_field_and_range(field, value, match):
     with pytest.raises(ValueError, match=match):
         QuadParams(**{field: value})

@@ -37,8 +37,9 @@ GRID = PoleGrid((6.0, 25.0), (0.4, 1.5))
 @pytest.mark.parametrize("wn,zeta", [(3.0, 0.2), (10.0, 0.999), (7.0, 1.0), (2.0, 3.0)])
 def test_pole_pair_is_the_root_pair_of_the_second_order_polynomial(wn, zeta):
     pair = np.array(pole_pair(wn, zeta))
-    np.testing.assert_allclose(np.sort_complex(pair), np.sort_complex(np.roots([1, 2 * zeta * wn, wn**2])),
-                               rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        np.sort_complex(pair), np.sort_complex(np.roots([1, 2 * zeta * wn, wn**2])), rtol=1e-6, atol=1e-6
+    )
     assert np.all(pair.imag == 0) == (zeta >= 1)
     np.testing.assert_allclose(abs(pair[0] * pair[1]), wn**2, rtol=1e-12)
 
@@ -77,8 +78,12 @@ def test_study_equals_one_simulation_per_run_and_does_not_depend_on_chunking():
     for name in ("delta", "status", "t_break", "saturation_fraction"):
         np.testing.assert_array_equal(getattr(big, name), getattr(small, name))
     i, j, k = 1, 0, 2
-    one = simulate(st.spec_at(i, j).build(P), SHORT.helix(np.array(SHORT.omegas[k])), P,
-                   config=SimConfig(duration=2.0, record=False))
+    one = simulate(
+        st.spec_at(i, j).build(P),
+        SHORT.helix(np.array(SHORT.omegas[k])),
+        P,
+        config=SimConfig(duration=2.0, record=False),
+    )
     assert one.delta[0] == big.delta[i, j, k] and one.status[0] == big.status[i, j, k]
 
 
@@ -89,8 +94,18 @@ def test_breaking_point_is_the_smallest_sweep_value_that_broke(tmp_path):
     status[0, 0, 2] = 1
     status[0, 1, 1:] = 3
     status[1, 1, 1] = 1  # broke at 0.6 but not at 1.2: still 0.6
-    fake = StudyResult(st, res.delta, status, res.t_break, res.saturation_fraction, res.first_saturation,
-                       res.controller_status, res.hover_max_real, res.hover_spectral_radius, res.separation)
+    fake = StudyResult(
+        st,
+        res.delta,
+        status,
+        res.t_break,
+        res.saturation_fraction,
+        res.first_saturation,
+        res.controller_status,
+        res.hover_max_real,
+        res.hover_spectral_radius,
+        res.separation,
+    )
     np.testing.assert_array_equal(fake.breaking_point, [[1.2, 0.6], [np.nan, 0.6]])
     assert np.isnan(fake.delta_at(1.2)[0, 0]) and fake.delta_at(0.0)[0, 0] == res.delta[0, 0, 0]
     back = StudyResult.load(fake.save(tmp_path / "s.npz"))
@@ -105,16 +120,18 @@ def test_hover_linearization_of_the_grid_matches_the_hurwitz_condition():
     wn = np.asarray(grid.natural_frequencies)[:, None]
     z = np.asarray(grid.damping_ratios)[None, :]
     np.testing.assert_array_equal(res.hover_max_real < 0, wn > 5 * (z + 1 / z))
-    np.testing.assert_allclose(res.separation, np.minimum(z * wn, wn * (z - np.sqrt(np.maximum(z**2 - 1, 0))))
-                               / 5.0, rtol=1e-7)  # acker splits the repeated pole at zeta = 1 by ~1e-8
+    np.testing.assert_allclose(
+        res.separation, np.minimum(z * wn, wn * (z - np.sqrt(np.maximum(z**2 - 1, 0)))) / 5.0, rtol=1e-7
+    )  # acker splits the repeated pole at zeta = 1 by ~1e-8
 
 
 def test_dask_cluster_gives_the_same_numbers_as_the_local_executor():
     distributed = pytest.importorskip("distributed")
     st = _study(LeeSpec)
     local = run_study(st, chunk_size=4, linear=False)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0",
-                                  silence_logs=50) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0", silence_logs=50
+    ) as cluster:
         remote = run_study(st, DaskExecutor(cluster.scheduler_address), chunk_size=4, linear=False)
         specs = [MellingerSpec((-10.0, -30.0)), MellingerSpec(pole_pair(30.0, 0.6))]
         sw_remote = sweep_specs(specs, SHORT, P, executor=DaskExecutor(cluster.scheduler_address), chunk_size=2)
@@ -154,9 +171,29 @@ def test_cli_analyze_prints_eigenvalues_and_margins():
 
 def test_cli_study_writes_a_loadable_result(tmp_path):
     path = tmp_path / "study.npz"
-    args = ["poles", "study", "--controller", "snap", "--loop", "yaw", "--wn-min", "5", "--wn-max", "20",
-            "--n-wn", "2", "--zetas", "0.5,1", "--omegas", "0:1:0.5", "--duration", "1", "--no-linear",
-            "--out", str(path)]
+    args = [
+        "poles",
+        "study",
+        "--controller",
+        "snap",
+        "--loop",
+        "yaw",
+        "--wn-min",
+        "5",
+        "--wn-max",
+        "20",
+        "--n-wn",
+        "2",
+        "--zetas",
+        "0.5,1",
+        "--omegas",
+        "0:1:0.5",
+        "--duration",
+        "1",
+        "--no-linear",
+        "--out",
+        str(path),
+    ]
     out = CliRunner().invoke(main, args)
     assert out.exit_code == 0, out.output
     res = StudyResult.load(path)
@@ -176,8 +213,7 @@ def test_report_pipeline_writes_readme_and_data(tmp_path):
         assert heading in text
     summary = json.loads((out / "data" / "summary.json").read_text())
     res = StudyResult.load(out / "data" / "mellinger_attitude.npz")
-    bp = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point),
-                    summary["feasibility_limit"])
+    bp = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), summary["feasibility_limit"])
     assert summary["grids"]["mellinger_attitude"]["best"] == float(bp.max())
     assert f"best breaking point {summary['grids']['mellinger_attitude']['best']:.3g} rad/s" in text
     # the paper's complex poles in the monic reading realize real poles (as the table says)
@@ -194,5 +230,9 @@ def test_sweep_of_the_paper_sets_matches_the_known_behaviour():
 
     mon = sweep_specs([MellingerSpec(convention=GainConvention.MONIC)], sweep, P)
     assert mon["status"][0, 0] == 0 and mon["delta"][0, 0] < 1e-3
-    assert simulate(MellingerSpec(convention=GainConvention.MONIC).build(P), Helix(0.5), P,
-                    config=SimConfig(record=False)).delta[0] == mon["delta"][0, 0]
+    assert (
+        simulate(
+            MellingerSpec(convention=GainConvention.MONIC).build(P), Helix(0.5), P, config=SimConfig(record=False)
+        ).delta[0]
+        == mon["delta"][0, 0]
+    )

@@ -9,12 +9,14 @@ from flatctl import QuadParams
 from flatctl.vehicle import Clamp, mix, rotor_speeds, unmix
 
 P = QuadParams()
-PAPER_MATRIX = np.array([
-    [P.k_F, P.k_F, P.k_F, P.k_F],
-    [0, -P.k_F * P.L, 0, P.k_F * P.L],
-    [-P.k_F * P.L, 0, P.k_F * P.L, 0],
-    [-P.k_M, P.k_M, -P.k_M, P.k_M],
-])
+PAPER_MATRIX = np.array(
+    [
+        [P.k_F, P.k_F, P.k_F, P.k_F],
+        [0, -P.k_F * P.L, 0, P.k_F * P.L],
+        [-P.k_F * P.L, 0, P.k_F * P.L, 0],
+        [-P.k_M, P.k_M, -P.k_M, P.k_M],
+    ]
+)
 
 
 def test_mixer_is_the_printed_matrix(rng):

@@ -27,12 +27,20 @@ W = [0.0, 0.1, 0.2, 0.3, 0.4]
 def test_breaking_point_definitions():
     none = breaking_point(W, np.array([OK] * 5))
     assert none.omega_star is None and none.monotone and none.text == "none" and none.sort_key() == math.inf
-    bp = breaking_point(W, np.array([OK, OK, POS, FLIP, POS]), np.array([np.nan, np.nan, 4.0, 3.0, 2.0]),
-                        np.array([np.nan, 1.0, 3.5, 1.0, np.nan]))
+    bp = breaking_point(
+        W,
+        np.array([OK, OK, POS, FLIP, POS]),
+        np.array([np.nan, np.nan, 4.0, 3.0, 2.0]),
+        np.array([np.nan, 1.0, 3.5, 1.0, np.nan]),
+    )
     assert bp.omega_star == 0.2 and bp.status is POS and bp.t_break == 4.0 and bp.last_ok == 0.1
     assert bp.monotone and bp.recovered == () and bp.saturated_before_break
-    nm = breaking_point(W, np.array([OK, POS, OK, POS, OK]), np.array([np.nan, 2.0, np.nan, 1.0, np.nan]),
-                        np.array([np.nan, 2.5, np.nan, np.nan, np.nan]))
+    nm = breaking_point(
+        W,
+        np.array([OK, POS, OK, POS, OK]),
+        np.array([np.nan, 2.0, np.nan, 1.0, np.nan]),
+        np.array([np.nan, 2.5, np.nan, np.nan, np.nan]),
+    )
     assert nm.omega_star == 0.1 and not nm.monotone and nm.recovered == (0.2, 0.4) and nm.text == "0.1*"
     assert not nm.saturated_before_break  # first saturation after the break
     first = breaking_point(W, np.array([FLIP, OK, OK, OK, OK]))
@@ -65,8 +73,15 @@ def test_default_study_covers_the_issue():
     assert tw[0] == pytest.approx(1.3) and tw[-1] == pytest.approx(5.0)
     assert spec.omegas[0] == 0.0 and spec.omegas[-1] == 2.0 and len(spec.omegas) == 21
     labels = {c.label for c in spec.cases}
-    assert {"Snap", "Mellinger complex, plant", "Mellinger complex, monic", "Mellinger real, plant",
-            "Mellinger real, monic", "Snap + AW thrust", "Snap + AW thrust-and-rate"} == labels
+    assert {
+        "Snap",
+        "Mellinger complex, plant",
+        "Mellinger complex, monic",
+        "Mellinger real, plant",
+        "Mellinger real, monic",
+        "Snap + AW thrust",
+        "Snap + AW thrust-and-rate",
+    } == labels
     names = {a.name for a in spec.allocators}
     assert {"clamp", "torque-priority", "optimal"} <= names
     assert spec.rotor_kinds == (False, True)
@@ -80,8 +95,11 @@ SNAP_AW = ControllerCase(SnapSpec(), SnapAntiWindup.THRUST)
 
 def tiny_spec() -> SaturationStudySpec:
     return SaturationStudySpec(
-        omegas=(0.0, 1.3, 1.4), s_max=(260.0, 300.0), cases=(SNAP, MEL, SNAP_AW),
-        allocators=(Clamp(), BoundedLeastSquares()), approach_omegas=(1.3, 1.35, 1.4),
+        omegas=(0.0, 1.3, 1.4),
+        s_max=(260.0, 300.0),
+        cases=(SNAP, MEL, SNAP_AW),
+        allocators=(Clamp(), BoundedLeastSquares()),
+        approach_omegas=(1.3, 1.35, 1.4),
         unbounded_omegas=(1.3, 1.4),
     )
 
@@ -95,8 +113,12 @@ def test_grid_batch_equals_single_runs(study):
     sw = study.sweep(SNAP, BoundedLeastSquares(), True)
     for j, s_max in enumerate(sw.s_max):
         for i, om in enumerate(sw.omegas):
-            single = simulate(SNAP.build(P, 0.01), Helix(om), P.replace(s_max=s_max, bidirectional=True),
-                              config=SimConfig(allocator=BoundedLeastSquares(), record=False))
+            single = simulate(
+                SNAP.build(P, 0.01),
+                Helix(om),
+                P.replace(s_max=s_max, bidirectional=True),
+                config=SimConfig(allocator=BoundedLeastSquares(), record=False),
+            )
             assert single.delta[0] == sw.delta[j, i]
             assert single.status[0] == sw.status[j, i]
 
@@ -131,8 +153,12 @@ def test_report_is_written_whole_from_the_data(study, tmp_path):
     assert not (out / "stale.txt").exists()  # replaced whole
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
     text = readme.read_text()
-    for fig in ("breaking_point_vs_s_max.png", "rotor_speeds_at_breaking_point.png", "delta_approach.png",
-                "unbounded_rotors.png"):
+    for fig in (
+        "breaking_point_vs_s_max.png",
+        "rotor_speeds_at_breaking_point.png",
+        "delta_approach.png",
+        "unbounded_rotors.png",
+    ):
         assert (out / fig).stat().st_size > 1000 and f"({fig})" in text
     data = json.loads((out / "saturation.json").read_text())
     assert len(data["sweeps"]) == len(study.sweeps)

@@ -26,17 +26,36 @@ N = 1024
 
 def _states(n, rng):
     R = so3.exp_map(0.2 * rng.standard_normal((n, 3)))
-    return VehicleState(rng.standard_normal((n, 3)) * 0.1 + [1, 0, 0.5], 0.3 * rng.standard_normal((n, 3)), R,
-                        0.2 * rng.standard_normal((n, 3)))
+    return VehicleState(
+        rng.standard_normal((n, 3)) * 0.1 + [1, 0, 0.5],
+        0.3 * rng.standard_normal((n, 3)),
+        R,
+        0.2 * rng.standard_normal((n, 3)),
+    )
 
 
 def numpy_snap_map(state, ref, p):
     """The snap map kernel alone, evaluated with numpy on the batch (reference for compilation gains)."""
     R, w = state.R, state.omega
     return kernels.get("snap_map")(
-        ref.r_ddddot[:, 0], ref.r_ddddot[:, 1], ref.r_ddddot[:, 2], ref.psi_ddot, np.full(len(R), p.m * p.g),
-        np.zeros(len(R)), *(R[:, i, j] for i in range(3) for j in range(3)), w[:, 0], w[:, 1], w[:, 2],
-        np.cos(ref.psi), np.sin(ref.psi), ref.psi_dot, p.m, p.J_x, p.J_y, p.J_z)
+        ref.r_ddddot[:, 0],
+        ref.r_ddddot[:, 1],
+        ref.r_ddddot[:, 2],
+        ref.psi_ddot,
+        np.full(len(R), p.m * p.g),
+        np.zeros(len(R)),
+        *(R[:, i, j] for i in range(3) for j in range(3)),
+        w[:, 0],
+        w[:, 1],
+        w[:, 2],
+        np.cos(ref.psi),
+        np.sin(ref.psi),
+        ref.psi_dot,
+        p.m,
+        p.J_x,
+        p.J_y,
+        p.J_z,
+    )
 
 
 def main() -> None:
@@ -67,9 +86,15 @@ def main() -> None:
         f"the whole compiled Snap step costs {data['Snap (corrected)']['batch_per_vehicle_us']:.3f} us "
         f"({data['Snap (corrected)']['batch_per_vehicle_us'] / (tnp / N * 1e6):.2f} x that one numpy kernel).",
     ]
-    write("controllers", "Controller step cost", "python -m analysis.benchmarks.controllers", rows,
-          ["controller", "single vehicle, us / step", f"batch of {N}, us / vehicle", f"batch of {N}, ms / step"],
-          notes, data)
+    write(
+        "controllers",
+        "Controller step cost",
+        "python -m analysis.benchmarks.controllers",
+        rows,
+        ["controller", "single vehicle, us / step", f"batch of {N}, us / vehicle", f"batch of {N}, ms / step"],
+        notes,
+        data,
+    )
 
 
 if __name__ == "__main__":

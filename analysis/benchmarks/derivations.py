@@ -60,13 +60,19 @@ def _inputs(kernel, rng, n):
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "derivations", "--out", f"{tmp}/gen", "--report", f"{tmp}/rep"],
-                       check=True, cwd=ROOT, capture_output=True)
+        subprocess.run(
+            [sys.executable, "-m", "derivations", "--out", f"{tmp}/gen", "--report", f"{tmp}/rep"],
+            check=True,
+            cwd=ROOT,
+            capture_output=True,
+        )
         t_derive = time.perf_counter() - t0
     rng = np.random.default_rng(3)
     rows, data = [], {"python_m_derivations_s": t_derive, "kernels": {}}
-    for kernel, jit in ((next(k for k in snap_map.kernels() if k.name == "snap_map"), _jit.snap_map_kernel),
-                        (next(k for k in flat_outputs.kernels() if k.name == "flat_output_map"), _jit.flat_output_map)):
+    for kernel, jit in (
+        (next(k for k in snap_map.kernels() if k.name == "snap_map"), _jit.snap_map_kernel),
+        (next(k for k in flat_outputs.kernels() if k.name == "flat_output_map"), _jit.flat_output_map),
+    ):
         syms = [a.symbol for a in kernel.inputs]
         exprs = kernel.expressions()
         lam_math = sp.lambdify(syms, exprs, modules="math")
@@ -80,11 +86,26 @@ def main() -> None:
         t_jit1 = best_of(lambda f=jit, a=one: f(*a), number=5000)
         t_genb = best_of(lambda g=gen_np, a=cols: g(*a), number=20) / N
         t_lamb = best_of(lambda f=lam_np, a=cols: f(*a), number=5) / N
-        d = {"generated_float_us": t_gen1 * 1e6, "lambdify_float_us": t_lam1 * 1e6, "numba_float_us": t_jit1 * 1e6,
-             "generated_numpy_batch_us_per_vehicle": t_genb * 1e6, "lambdify_numpy_batch_us_per_vehicle": t_lamb * 1e6}
+        d = {
+            "generated_float_us": t_gen1 * 1e6,
+            "lambdify_float_us": t_lam1 * 1e6,
+            "numba_float_us": t_jit1 * 1e6,
+            "generated_numpy_batch_us_per_vehicle": t_genb * 1e6,
+            "lambdify_numpy_batch_us_per_vehicle": t_lamb * 1e6,
+        }
         data["kernels"][kernel.name] = d
-        rows.append([kernel.name, f"{t_gen1 * 1e6:.1f}", f"{t_lam1 * 1e6:.1f}", f"{t_lam1 / t_gen1:.1f}",
-                     f"{t_jit1 * 1e6:.2f}", f"{t_genb * 1e6:.3f}", f"{t_lamb * 1e6:.3f}", f"{t_lamb / t_genb:.1f}"])
+        rows.append(
+            [
+                kernel.name,
+                f"{t_gen1 * 1e6:.1f}",
+                f"{t_lam1 * 1e6:.1f}",
+                f"{t_lam1 / t_gen1:.1f}",
+                f"{t_jit1 * 1e6:.2f}",
+                f"{t_genb * 1e6:.3f}",
+                f"{t_lamb * 1e6:.3f}",
+                f"{t_lamb / t_genb:.1f}",
+            ]
+        )
     notes = [
         f"`python -m derivations` (six topics: derivation, exact checks of the paper, code generation, report): "
         f"{t_derive:.1f} s wall time (target: under 30 s).",
@@ -93,10 +114,24 @@ def main() -> None:
         "numba: the generated kernel compiled by numba, as the controllers call it (one vehicle, floats; the "
         "call overhead from Python dominates).",
     ]
-    write("derivations", "Derivations and generated kernels", "python -m analysis.benchmarks.derivations", rows,
-          ["kernel", "generated, floats, us / call", "lambdify, floats, us / call", "lambdify / generated",
-           "numba, floats, us / call", f"generated numpy, batch {N}, us / vehicle",
-           f"lambdify numpy, batch {N}, us / vehicle", "lambdify / generated (batch)"], notes, data)
+    write(
+        "derivations",
+        "Derivations and generated kernels",
+        "python -m analysis.benchmarks.derivations",
+        rows,
+        [
+            "kernel",
+            "generated, floats, us / call",
+            "lambdify, floats, us / call",
+            "lambdify / generated",
+            "numba, floats, us / call",
+            f"generated numpy, batch {N}, us / vehicle",
+            f"lambdify numpy, batch {N}, us / vehicle",
+            "lambdify / generated (batch)",
+        ],
+        notes,
+        data,
+    )
 
 
 if __name__ == "__main__":

@@ -59,8 +59,18 @@ def main() -> None:
         data["casadi_qp_ms"][str(M)] = t_qp * 1e3
         data["kkt_factor_solve_ms"][str(M)] = t_lu * 1e3
         data["agreement"][str(M)] = {"cost": d_cost, "coefficients": d_coef}
-        rows.append([str(M), str(4 * M * (pr.degree + 1)), f"{t_kkt * 1e3:.2f}", f"{t_lu * 1e3:.2f}",
-                     f"{t_qp * 1e3:.1f}", f"{t_qp / t_kkt:.1f}", f"{d_cost:.1e}", f"{d_coef:.1e}"])
+        rows.append(
+            [
+                str(M),
+                str(4 * M * (pr.degree + 1)),
+                f"{t_kkt * 1e3:.2f}",
+                f"{t_lu * 1e3:.2f}",
+                f"{t_qp * 1e3:.1f}",
+                f"{t_qp / t_kkt:.1f}",
+                f"{d_cost:.1e}",
+                f"{d_coef:.1e}",
+            ]
+        )
     growth_kkt = data["kkt_ms"]["400"] / data["kkt_ms"]["100"]
     growth_qp = data["casadi_qp_ms"]["400"] / data["casadi_qp_ms"]["100"]
     data["growth_100_to_400"] = {"kkt": growth_kkt, "casadi_qp": growth_qp}
@@ -77,8 +87,11 @@ def main() -> None:
         feas = solve(MinSnapProblem(wp, feasibility=limits))
         walls.append(time.perf_counter() - t0)
     data["feasible_10_segments"] = {
-        "wall_s": min(walls), "iterations": feas.iterations, "refinements": feas.refinements,
-        "constraint_points": feas.constraint_points, "unconstrained_rotor_speeds": [free_check.s_min, free_check.s_max],
+        "wall_s": min(walls),
+        "iterations": feas.iterations,
+        "refinements": feas.refinements,
+        "constraint_points": feas.constraint_points,
+        "unconstrained_rotor_speeds": [free_check.s_min, free_check.s_max],
         "feasible_rotor_speeds": [feas.feasibility.s_min, feas.feasibility.s_max],
         "dense_check_ok": feas.feasibility.ok,
     }
@@ -96,10 +109,25 @@ def main() -> None:
         f"{feas.iterations} IPOPT iterations, {feas.refinements} refinement(s), {feas.constraint_points} constraint "
         f"points; dense re-check {'passes' if feas.feasibility.ok else 'FAILS'}.",
     ]
-    header = ["segments M", "unknowns", "KKT end to end [ms]", "KKT factorizations [ms]", "CasADi QP end to end [ms]",
-              "CasADi / KKT", "cost rel. diff", "coef. rel. diff"]
-    write("minsnap", "Minimum-snap solve time", "OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap",
-          rows, header, notes, data)
+    header = [
+        "segments M",
+        "unknowns",
+        "KKT end to end [ms]",
+        "KKT factorizations [ms]",
+        "CasADi QP end to end [ms]",
+        "CasADi / KKT",
+        "cost rel. diff",
+        "coef. rel. diff",
+    ]
+    write(
+        "minsnap",
+        "Minimum-snap solve time",
+        "OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap",
+        rows,
+        header,
+        notes,
+        data,
+    )
 
 
 if __name__ == "__main__":

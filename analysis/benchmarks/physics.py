@@ -63,7 +63,7 @@ def main() -> None:
             x = x0.copy()
             one = stack_params(QuadParams(), 1)
             for i in range(n):
-                dynamics.advance(x[i:i + 1], p[i:i + 1], tau[i:i + 1], one, 1e-3, STEPS, act[i:i + 1])
+                dynamics.advance(x[i : i + 1], p[i : i + 1], tau[i : i + 1], one, 1e-3, STEPS, act[i : i + 1])
 
         def naive(x0=x0, p=p, tau=tau, n=n):
             for i in range(n):
@@ -76,8 +76,17 @@ def main() -> None:
         data["per_vehicle_step_us"][str(n)] = us
         data["loop_over_batch_ratio"][str(n)] = tl / tb
         data.setdefault("naive_numpy_over_batch_ratio", {})[str(n)] = tn / tb
-        rows.append([str(n), f"{us:.3f}", f"{n * STEPS / tb:.3g}", f"{tl / (n * STEPS) * 1e6:.3f}", f"{tl / tb:.2f}",
-                     f"{tn / (n * STEPS) * 1e6:.1f}", f"{tn / tb:.0f}"])
+        rows.append(
+            [
+                str(n),
+                f"{us:.3f}",
+                f"{n * STEPS / tb:.3g}",
+                f"{tl / (n * STEPS) * 1e6:.3f}",
+                f"{tl / tb:.2f}",
+                f"{tn / (n * STEPS) * 1e6:.1f}",
+                f"{tn / tb:.0f}",
+            ]
+        )
 
     ctrl = SnapController()
     cfg = SimConfig(record=False)
@@ -98,9 +107,23 @@ def main() -> None:
         "smaller ones serially.",
         "Target: under 0.5 us per vehicle-step at N = 1024.",
     ]
-    write("physics", "Physics throughput (RK4, 1 ms step)", "python -m analysis.benchmarks.physics", rows,
-          ["N vehicles", "batched us / vehicle-step", "vehicle-steps / s", "per-vehicle loop us / vehicle-step",
-           "loop / batched", "naive numpy loop us / vehicle-step", "naive / batched"], notes, data)
+    write(
+        "physics",
+        "Physics throughput (RK4, 1 ms step)",
+        "python -m analysis.benchmarks.physics",
+        rows,
+        [
+            "N vehicles",
+            "batched us / vehicle-step",
+            "vehicle-steps / s",
+            "per-vehicle loop us / vehicle-step",
+            "loop / batched",
+            "naive numpy loop us / vehicle-step",
+            "naive / batched",
+        ],
+        notes,
+        data,
+    )
 
 
 if __name__ == "__main__":

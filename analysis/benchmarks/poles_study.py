@@ -47,14 +47,26 @@ def main() -> None:
         res = run_study(study, chunk_size=chunk, linear=False)
         total = time.perf_counter() - t0
         data["chunks"][str(chunk)] = {"total_s": total, "simulation_s": res.wall_time}
-        rows.append([f"{study.n_runs} runs, chunks of {chunk}", f"{total:.1f}", f"{study.n_runs / total:.0f}",
-                     f"{1e3 * total / study.n_runs:.2f}"])
+        rows.append(
+            [
+                f"{study.n_runs} runs, chunks of {chunk}",
+                f"{total:.1f}",
+                f"{study.n_runs / total:.0f}",
+                f"{1e3 * total / study.n_runs:.2f}",
+            ]
+        )
     t0 = time.perf_counter()
     hover_linearization(study)
     lin = time.perf_counter() - t0
     data["hover_linearization_s"] = lin
-    rows.append([f"hover linearization of the {study.grid.shape[0] * study.grid.shape[1]} grid points", f"{lin:.1f}",
-                 "–", f"{1e3 * lin / 400:.2f} per point"])
+    rows.append(
+        [
+            f"hover linearization of the {study.grid.shape[0] * study.grid.shape[1]} grid points",
+            f"{lin:.1f}",
+            "–",
+            f"{1e3 * lin / 400:.2f} per point",
+        ]
+    )
     # the same runs one at a time: a seeded random sample of the grid's runs, scaled
     rng = np.random.default_rng(0)
     sample = rng.choice(study.n_runs, N_SAMPLE, replace=False)
@@ -62,16 +74,25 @@ def main() -> None:
     t0 = time.perf_counter()
     for flat in sample:
         i, j, k = flat // (n_z * n_om), (flat // n_om) % n_z, flat % n_om
-        simulate(study.spec_at(int(i), int(j)).build(study.params), study.sweep.helix(np.array(study.sweep.omegas[k])),
-                 QuadParams(), config=SimConfig(record=False))
+        simulate(
+            study.spec_at(int(i), int(j)).build(study.params),
+            study.sweep.helix(np.array(study.sweep.omegas[k])),
+            QuadParams(),
+            config=SimConfig(record=False),
+        )
     single = (time.perf_counter() - t0) / N_SAMPLE
     best = min(v["total_s"] for v in data["chunks"].values())
     data["one_at_a_time_s_per_run"] = single
     data["one_at_a_time_scaled_s"] = single * study.n_runs
     data["one_at_a_time_over_batched"] = single * study.n_runs / best
-    rows.append([f"the same runs one simulate call each ({N_SAMPLE} random runs of the grid timed, scaled)",
-                 f"{single * study.n_runs:.0f}",
-                 f"{1 / single:.0f}", f"{1e3 * single:.2f}"])
+    rows.append(
+        [
+            f"the same runs one simulate call each ({N_SAMPLE} random runs of the grid timed, scaled)",
+            f"{single * study.n_runs:.0f}",
+            f"{1 / single:.0f}",
+            f"{1e3 * single:.2f}",
+        ]
+    )
     full = best + lin
     data["study_with_linearization_s"] = full
     notes = [
@@ -84,9 +105,15 @@ def main() -> None:
         "about 0.35 MB of memory per run of a chunk (the reference's flat outputs at every control instant).",
         "The machine's load is not controlled: rerun the script for figures of your own machine.",
     ]
-    write("poles_study", "Pole-placement study: 20 x 20 attitude grid x 21-value helix sweep",
-          "python -m analysis.benchmarks.poles_study", rows,
-          ["what", "wall time [s]", "runs / s", "ms / run"], notes, data)
+    write(
+        "poles_study",
+        "Pole-placement study: 20 x 20 attitude grid x 21-value helix sweep",
+        "python -m analysis.benchmarks.poles_study",
+        rows,
+        ["what", "wall time [s]", "runs / s", "ms / run"],
+        notes,
+        data,
+    )
 
 
 if __name__ == "__main__":

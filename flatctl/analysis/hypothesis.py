@@ -128,8 +128,11 @@ def real_partner(natural_frequency: float, damping_ratio: float, matching: Match
     return MatchedPair(matching, wn, z, float(partner), 1.0)
 
 
-def matched_pairs(natural_frequencies: Sequence[float], damping_ratios: Sequence[float],
-                  matchings: Sequence[Matching] = tuple(Matching)) -> tuple[MatchedPair, ...]:
+def matched_pairs(
+    natural_frequencies: Sequence[float],
+    damping_ratios: Sequence[float],
+    matchings: Sequence[Matching] = tuple(Matching),
+) -> tuple[MatchedPair, ...]:
     """Every (w_n, zeta < 1) x matching rule."""
     return tuple(real_partner(wn, z, m) for m in matchings for wn in natural_frequencies for z in damping_ratios)
 
@@ -195,8 +198,11 @@ class HypothesisResult:
         Over the pairs where neither run broke; returns (ratio, number of such pairs).
         """
         k = int(np.argmin(np.abs(np.asarray(self.sweep.omegas) - omega)))
-        ratios = [o.complex_delta[k] / o.real_delta[k] for o in self.by_matching(matching)
-                  if np.isfinite(o.complex_delta[k]) and np.isfinite(o.real_delta[k]) and o.real_delta[k] > 0]
+        ratios = [
+            o.complex_delta[k] / o.real_delta[k]
+            for o in self.by_matching(matching)
+            if np.isfinite(o.complex_delta[k]) and np.isfinite(o.real_delta[k]) and o.real_delta[k] > 0
+        ]
         if not ratios:
             return math.nan, 0
         return float(np.exp(np.mean(np.log(ratios)))), len(ratios)
@@ -207,9 +213,15 @@ def _breaking(status_row: np.ndarray, omegas: np.ndarray) -> float:
     return float(omegas[np.argmax(broke)]) if broke.any() else math.inf
 
 
-def run_hypothesis(base: MellingerSpec | LeeSpec, pairs: Sequence[MatchedPair], sweep: HelixSweep = HelixSweep(),  # noqa: B008
-                   params: QuadParams = QuadParams(), executor: Executor | None = None,  # noqa: B008
-                   chunk_size: int = 2048, **sim) -> HypothesisResult:
+def run_hypothesis(
+    base: MellingerSpec | LeeSpec,
+    pairs: Sequence[MatchedPair],
+    sweep: HelixSweep = HelixSweep(),
+    params: QuadParams = QuadParams(),
+    executor: Executor | None = None,
+    chunk_size: int = 2048,
+    **sim,
+) -> HypothesisResult:
     """Fly the sweep with every pair's complex and real attitude poles (one kind, batched).
 
     ``sim`` goes to :func:`~flatctl.analysis.study.sweep_specs` (dt_control, dt_physics,
@@ -228,6 +240,13 @@ def run_hypothesis(base: MellingerSpec | LeeSpec, pairs: Sequence[MatchedPair], 
     outcomes = []
     for p in pairs:
         c, r = poles[p.complex_poles], poles[p.real_poles]
-        outcomes.append(PairOutcome(p, _breaking(out["status"][c], om), _breaking(out["status"][r], om),
-                                    tuple(float(x) for x in delta[c]), tuple(float(x) for x in delta[r])))
+        outcomes.append(
+            PairOutcome(
+                p,
+                _breaking(out["status"][c], om),
+                _breaking(out["status"][r], om),
+                tuple(float(x) for x in delta[c]),
+                tuple(float(x) for x in delta[r]),
+            )
+        )
     return HypothesisResult(base, sweep, tuple(outcomes))

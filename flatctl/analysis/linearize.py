@@ -184,7 +184,7 @@ class TimeScales:
     separation: float
 
 
-def time_scales(spec, params: QuadParams = QuadParams()) -> TimeScales:  # noqa: B008
+def time_scales(spec, params: QuadParams = QuadParams()) -> TimeScales:
     """Time-scale separation of a Mellinger or Lee spec's realized design loops."""
     if not isinstance(spec, (MellingerSpec, LeeSpec)):
         raise TypeError(f"time_scales: only cascaded controllers (MellingerSpec, LeeSpec), got {type(spec).__name__}")
@@ -272,8 +272,9 @@ class ClosedLoop:
             raise ValueError(f"channel must be in [0, {break_point.size - 1}] for {break_point.name}, got {channel}")
         return self._model.channels.index((break_point, channel))
 
-    def loop(self, break_point: BreakPoint, channel: int = 0, sampled: bool = False,
-             minimal: bool = True) -> control.StateSpace:
+    def loop(
+        self, break_point: BreakPoint, channel: int = 0, sampled: bool = False, minimal: bool = True
+    ) -> control.StateSpace:
         """Loop transfer function L at one channel (negative-feedback convention, 1 + L = 0).
 
         The loop is cut at the channel: the injection ``d`` replaces the signal, every other
@@ -287,8 +288,9 @@ class ClosedLoop:
         L = control.ss(ss.A, ss.B[:, [k]], -ss.C[[nz + k], :], -ss.D[[nz + k]][:, [k]], ss.dt)
         return minimal_realization(L) if minimal else L
 
-    def margins(self, break_point: BreakPoint, channel: int = 0, sampled: bool = False,
-                n_frequencies: int = 1500) -> LoopMargins:
+    def margins(
+        self, break_point: BreakPoint, channel: int = 0, sampled: bool = False, n_frequencies: int = 1500
+    ) -> LoopMargins:
         """Gain, phase and delay margins of the loop broken at one channel.
 
         ``control.stability_margins`` runs on the loop's exact frequency response (a python-control
@@ -343,8 +345,9 @@ class ClosedLoop:
         delays = np.where(pm > 0, np.radians(pm) / wc, 0.0)
         return LoopMargins(name, sampled, up, down, float(pm[i]), float(wc[i]), float(delays.min()), stable)
 
-    def initial_response(self, initial_error: dict[str, float], duration: float, sampled: bool = False,
-                         n: int = 1001) -> control.TimeResponseData:
+    def initial_response(
+        self, initial_error: dict[str, float], duration: float, sampled: bool = False, n: int = 1001
+    ) -> control.TimeResponseData:
         """Free response of the linear loop from an initial error (e.g. ``{"dr_x": 0.1}``).
 
         With a memoryless law, the response from ``dr_x = -a`` is the response to a step of
@@ -379,7 +382,7 @@ def _cut_vector(model: ClosedLoopModel, open_loops: Sequence[BreakPoint]) -> np.
             allowed = ", ".join(b.name for b in model.breaks)
             raise ValueError(f"{model.kind} has no break point {bp.name}; allowed: {allowed}")
         k = model.channels.index((bp, 0))
-        cut[k:k + bp.size] = 1.0
+        cut[k : k + bp.size] = 1.0
     return cut
 
 
@@ -387,8 +390,9 @@ def _sorted(ev: np.ndarray) -> np.ndarray:
     return ev[np.lexsort((ev.imag, ev.real))]
 
 
-def _assemble(model: ClosedLoopModel, ref: np.ndarray, K: np.ndarray, cut: np.ndarray, sampled: bool,
-              dt: float) -> control.StateSpace:
+def _assemble(
+    model: ClosedLoopModel, ref: np.ndarray, K: np.ndarray, cut: np.ndarray, sampled: bool, dt: float
+) -> control.StateSpace:
     j = model.jacobians(ref, K, cut, sampled)
     nx, nm, nd = model.n_x, model.n_m, model.n_d
     nz = nx + nm
@@ -411,7 +415,7 @@ def _assemble(model: ClosedLoopModel, ref: np.ndarray, K: np.ndarray, cut: np.nd
 
 def linearize(
     spec,
-    params: QuadParams = QuadParams(),  # noqa: B008
+    params: QuadParams = QuadParams(),
     at: OperatingPoint | None = None,
     dt: float = 0.01,
     gains=None,
@@ -458,12 +462,27 @@ def linearize(
     cut = _cut_vector(model, tuple(open_loops))
     cont = _assemble(model, ref, K, cut, False, dt)
     samp = _assemble(model, ref, K, cut, True, dt)
-    names = dict(states=list(model.state_names), inputs=[f"d_{c}" for c in model.channel_names],
-                 outputs=list(model.state_names) + list(model.channel_names))
+    names = dict(
+        states=list(model.state_names),
+        inputs=[f"d_{c}" for c in model.channel_names],
+        outputs=list(model.state_names) + list(model.channel_names),
+    )
     cont = control.ss(cont.A, cont.B, cont.C, cont.D, **names)
     samp = control.ss(samp.A, samp.B, samp.C, samp.D, dt, **names)
     j = model.jacobians(ref, K, cut, False)
     forcing = np.concatenate([j["f0"], j["m0"]])
-    return ClosedLoop(spec, params, at, float(dt), model.state_names, model.channel_names, cont, samp, forcing,
-                      tuple(open_loops), model, ref, K)
-
+    return ClosedLoop(
+        spec,
+        params,
+        at,
+        float(dt),
+        model.state_names,
+        model.channel_names,
+        cont,
+        samp,
+        forcing,
+        tuple(open_loops),
+        model,
+        ref,
+        K,
+    )

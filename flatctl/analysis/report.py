@@ -85,9 +85,17 @@ class ReportConfig:
     def smoke(cls) -> ReportConfig:
         """A tiny report (3 x 3 grids, 4 sweep values, 3 s helix) for tests."""
         z = (0.5, 1.0, 2.0)
-        return cls(PoleGrid((8.0, 20.0, 60.0), z), PoleGrid((0.3, 2.0, 5.0), z), PoleGrid((2.0, 10.0, 40.0), z),
-                   PoleGrid((2.0, 10.0, 40.0), z), HelixSweep(omegas=(0.0, 0.5, 1.0, 1.5), duration=3.0),
-                   (10.0, 20.0), (0.4,), chunk_size=64, quick=True)
+        return cls(
+            PoleGrid((8.0, 20.0, 60.0), z),
+            PoleGrid((0.3, 2.0, 5.0), z),
+            PoleGrid((2.0, 10.0, 40.0), z),
+            PoleGrid((2.0, 10.0, 40.0), z),
+            HelixSweep(omegas=(0.0, 0.5, 1.0, 1.5), duration=3.0),
+            (10.0, 20.0),
+            (0.4,),
+            chunk_size=64,
+            quick=True,
+        )
 
     def studies(self) -> dict[str, PoleStudy]:
         kw = dict(sweep=self.sweep, params=self.params)
@@ -95,10 +103,12 @@ class ReportConfig:
         return {
             "mellinger_attitude": PoleStudy(MellingerSpec(), StudyLoop.ATTITUDE, self.attitude_grid, **kw),
             "lee_attitude": PoleStudy(LeeSpec(), StudyLoop.ATTITUDE, self.attitude_grid, **kw),
-            "mellinger_position_real": PoleStudy(MellingerSpec(P.mellinger_attitude_real), StudyLoop.POSITION,
-                                                 self.position_grid, **kw),
-            "mellinger_position_complex": PoleStudy(MellingerSpec(P.mellinger_attitude_complex),
-                                                    StudyLoop.POSITION, self.position_grid, **kw),
+            "mellinger_position_real": PoleStudy(
+                MellingerSpec(P.mellinger_attitude_real), StudyLoop.POSITION, self.position_grid, **kw
+            ),
+            "mellinger_position_complex": PoleStudy(
+                MellingerSpec(P.mellinger_attitude_complex), StudyLoop.POSITION, self.position_grid, **kw
+            ),
             "snap_position": PoleStudy(SnapSpec(), StudyLoop.POSITION, self.snap_position_grid, **kw),
             "snap_yaw": PoleStudy(SnapSpec(), StudyLoop.YAW, self.snap_yaw_grid, **kw),
         }
@@ -207,20 +217,35 @@ def _feasibility_limit(sweep: HelixSweep, params: QuadParams) -> float:
 
 def _linear_summary(spec, params: QuadParams, sweep: HelixSweep) -> dict:
     lin = linearize(spec, params)
-    d: dict = {"eigenvalues": [[z.real, z.imag] for z in lin.eigenvalues],
-               "sampled_s": [[z.real, z.imag] for z in lin.sampled_eigenvalues_s],
-               "max_real": lin.max_real, "spectral_radius": lin.spectral_radius}
+    d: dict = {
+        "eigenvalues": [[z.real, z.imag] for z in lin.eigenvalues],
+        "sampled_s": [[z.real, z.imag] for z in lin.sampled_eigenvalues_s],
+        "max_real": lin.max_real,
+        "spectral_radius": lin.spectral_radius,
+    }
     gains = spec.gains(params)
-    d["designs"] = [{"loop": g.loop, "requested": [[z.real, z.imag] for z in g.requested],
-                     "realized": [[z.real, z.imag] for z in g.realized]} for g in gains.designs]
+    d["designs"] = [
+        {
+            "loop": g.loop,
+            "requested": [[z.real, z.imag] for z in g.requested],
+            "realized": [[z.real, z.imag] for z in g.realized],
+        }
+        for g in gains.designs
+    ]
     cascaded = not isinstance(spec, SnapSpec)
     att_bp, pos_bp = (BreakPoint.TORQUE, BreakPoint.FORCE) if cascaded else (BreakPoint.TORQUE, BreakPoint.SNAP)
     for key, bp in (("attitude", att_bp), ("position", pos_bp)):
         for sampled in (False, True):
             m = lin.margins(bp, 0, sampled)
             d[f"{key}_{'sampled' if sampled else 'continuous'}"] = {
-                "channel": m.channel, "gm_up": m.gain_margin_up, "gm_down": m.gain_margin_down,
-                "pm": m.phase_margin, "wc": m.gain_crossover, "dm": m.delay_margin, "stable": m.closed_loop_stable}
+                "channel": m.channel,
+                "gm_up": m.gain_margin_up,
+                "gm_down": m.gain_margin_down,
+                "pm": m.phase_margin,
+                "wc": m.gain_crossover,
+                "dm": m.delay_margin,
+                "stable": m.closed_loop_stable,
+            }
     if cascaded:
         ts = time_scales(spec, params)
         d["separation"] = ts.separation
@@ -238,8 +263,7 @@ def _linear_summary(spec, params: QuadParams, sweep: HelixSweep) -> dict:
     return d
 
 
-def _compute(config: ReportConfig, executor: Executor, previous: Path | None,
-             log: Callable[[str], None]) -> _Data:
+def _compute(config: ReportConfig, executor: Executor, previous: Path | None, log: Callable[[str], None]) -> _Data:
     params = config.params
     studies, seconds, reused = {}, {}, {}
     for name, study in config.studies().items():
@@ -267,15 +291,18 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None,
         key = (type(spec), spec.law) if isinstance(spec, SnapSpec) else type(spec)
         by_kind.setdefault(key, []).append(label)
     for labels in by_kind.values():
-        out = sweep_specs([specs[lab] for lab in labels], config.sweep, params, executor=executor,
-                          chunk_size=config.chunk_size)
+        out = sweep_specs(
+            [specs[lab] for lab in labels], config.sweep, params, executor=executor, chunk_size=config.chunk_size
+        )
         for k, lab in enumerate(labels):
             paper[lab] = {key: out[key][k].tolist() for key in ("delta", "status", "t_break")}
     log("  matched-bandwidth comparisons ...")
     t0 = time.perf_counter()
     pairs = matched_pairs(config.hypothesis_wn, config.hypothesis_zeta)
-    hyp = {kind: run_hypothesis(base, pairs, config.sweep, params, executor, config.chunk_size)
-           for kind, base in (("Mellinger", MellingerSpec()), ("Lee", LeeSpec()))}
+    hyp = {
+        kind: run_hypothesis(base, pairs, config.sweep, params, executor, config.chunk_size)
+        for kind, base in (("Mellinger", MellingerSpec()), ("Lee", LeeSpec()))
+    }
     hyp_s = time.perf_counter() - t0
     log("  linearizations ...")
     linear = {label: _linear_summary(spec, params, config.sweep) for label, spec in specs.items()}
@@ -285,8 +312,19 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None,
             twin = MellingerSpec(spec.attitude_poles, spec.position_poles, spec.convention)
             a, b = linearize(spec, params), linearize(twin, params)
             diffs.append(float(np.max(np.abs(a.continuous.A - b.continuous.A))))
-    return _Data(config, studies, seconds, reused, paper, hyp, linear, _feasibility_limit(config.sweep, params),
-                 hyp_s, executor.describe(), max(diffs))
+    return _Data(
+        config,
+        studies,
+        seconds,
+        reused,
+        paper,
+        hyp,
+        linear,
+        _feasibility_limit(config.sweep, params),
+        hyp_s,
+        executor.describe(),
+        max(diffs),
+    )
 
 
 # ----------------------------------------------------------------------------- analysis of the data
@@ -318,8 +356,11 @@ def _tally(h: HypothesisResult, m: Matching, limit: float) -> dict:
         avg_r = 2 * o.pair.real_zeta / o.pair.real_wn
         if avg_c < avg_r and r >= c - 0.05:
             out["avg_smaller_but_real_not_worse"] += 1
-    out["avg_smaller"] = sum(1 for o in h.by_matching(m)
-                             if 2 * o.pair.complex_zeta / o.pair.complex_wn < 2 * o.pair.real_zeta / o.pair.real_wn)
+    out["avg_smaller"] = sum(
+        1
+        for o in h.by_matching(m)
+        if 2 * o.pair.complex_zeta / o.pair.complex_wn < 2 * o.pair.real_zeta / o.pair.real_wn
+    )
     for w in (0.5, 1.0):
         ratio, n = h.delta_ratio(m, w)
         out[f"delta_ratio_{w:g}"] = ratio
@@ -359,9 +400,11 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
     z = np.asarray(g.damping_ratios)
     bp = res.breaking_point
     top = float(max(res.study.sweep.omegas))
-    panels = [("breaking point w [rad/s]", np.where(np.isnan(bp), top + 1.0, bp), "viridis", top),
-              ("log10 delta at w = 0.5 [m]", np.log10(res.delta_at(0.5)), "magma_r", None),
-              ("log10 delta at w = 1.0 [m]", np.log10(res.delta_at(1.0)), "magma_r", None)]
+    panels = [
+        ("breaking point w [rad/s]", np.where(np.isnan(bp), top + 1.0, bp), "viridis", top),
+        ("log10 delta at w = 0.5 [m]", np.log10(res.delta_at(0.5)), "magma_r", None),
+        ("log10 delta at w = 1.0 [m]", np.log10(res.delta_at(1.0)), "magma_r", None),
+    ]
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
     for ax, (label, data, cmap, vmax) in zip(axes, panels, strict=True):
         cm = plt.get_cmap(cmap).copy()
@@ -370,17 +413,26 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
         finite = data[np.isfinite(data)]
         hi = vmax if vmax is not None else (float(finite.max()) if finite.size else 1.0)
         norm = colors.Normalize(vmin=float(finite.min()) if finite.size else 0.0, vmax=hi)
-        im = ax.imshow(np.ma.masked_invalid(data), origin="lower", aspect="auto", cmap=cm, norm=norm,
-                       interpolation="nearest")
+        im = ax.imshow(
+            np.ma.masked_invalid(data), origin="lower", aspect="auto", cmap=cm, norm=norm, interpolation="nearest"
+        )
         if vmax is not None:
             fig.colorbar(im, ax=ax, extend="max", label=label + " (white: no run of the sweep broke)")
         else:
             fig.colorbar(im, ax=ax, label=label)
         if np.isfinite(res.hover_max_real).all() and len(wn) > 1 and len(z) > 1:
-            ax.contour(np.arange(len(z)), np.arange(len(wn)), res.hover_max_real, levels=[0.0], colors="k",
-                       linewidths=1.4)
-            ax.contour(np.arange(len(z)), np.arange(len(wn)), res.hover_spectral_radius, levels=[1.0],
-                       colors="c", linewidths=1.4, linestyles="--")
+            ax.contour(
+                np.arange(len(z)), np.arange(len(wn)), res.hover_max_real, levels=[0.0], colors="k", linewidths=1.4
+            )
+            ax.contour(
+                np.arange(len(z)),
+                np.arange(len(wn)),
+                res.hover_spectral_radius,
+                levels=[1.0],
+                colors="c",
+                linewidths=1.4,
+                linestyles="--",
+            )
         ax.axvline(np.searchsorted(z, 1.0) - 0.5, color="k", lw=0.8, ls=":")
         ax.set_xticks(range(len(z)))
         ax.set_xticklabels([f"{v:g}" for v in z], rotation=90, fontsize=7)
@@ -394,8 +446,11 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
             y = float(np.interp(math.log(mwn), np.log(wn), np.arange(len(wn))))
             ax.plot(x, y, "r*", ms=11, mec="k")
             ax.annotate(mlabel, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color="r")
-    fig.suptitle(f"{title}: grey = broke at that w; black line: hover linear stability boundary (continuous), "
-                 "cyan dashed: sampled 10 ms ZOH", fontsize=10)
+    fig.suptitle(
+        f"{title}: grey = broke at that w; black line: hover linear stability boundary (continuous), "
+        "cyan dashed: sampled 10 ms ZOH",
+        fontsize=10,
+    )
     return save_figure(fig, path)
 
 
@@ -462,16 +517,20 @@ def _fig_bode(data: _Data, path: Path):
     from ..plots import save_figure
 
     params = data.config.params
-    cases = [("Mellinger, w_n 20 zeta 1 (real), plant", MellingerSpec(pole_pair(20.0, 1.0))),
-             ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC)),
-             ("Snap (corrected), paper poles", SnapSpec())]
+    cases = [
+        ("Mellinger, w_n 20 zeta 1 (real), plant", MellingerSpec(pole_pair(20.0, 1.0))),
+        ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC)),
+        ("Snap (corrected), paper poles", SnapSpec()),
+    ]
     fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 6.5), constrained_layout=True, sharex=True)
     w = np.geomspace(0.1, math.pi / 0.01 * 0.999, 600)
     for c, (label, spec) in enumerate(cases):
         lin = linearize(spec, params)
         cascaded = not isinstance(spec, SnapSpec)
-        for bp, color in ((BreakPoint.TORQUE, "tab:blue"), (BreakPoint.FORCE if cascaded else BreakPoint.SNAP,
-                                                           "tab:orange")):
+        for bp, color in (
+            (BreakPoint.TORQUE, "tab:blue"),
+            (BreakPoint.FORCE if cascaded else BreakPoint.SNAP, "tab:orange"),
+        ):
             for sampled, ls in ((False, "-"), (True, "--")):
                 L = lin.loop(bp, 0, sampled)
                 resp = control.frequency_response(L, w)
@@ -515,12 +574,16 @@ def _fig_responses(data: _Data, path: Path):
     from ..plots import save_figure
 
     params = data.config.params
-    cases = [("Mellinger, w_n 20 zeta 1 (real), plant", MellingerSpec(pole_pair(20.0, 1.0))),
-             ("Mellinger, w_n 20 zeta 0.5 (complex), plant", MellingerSpec(pole_pair(20.0, 0.5))),
-             ("Lee, w_n 20 zeta 0.5 (complex), plant", LeeSpec(pole_pair(20.0, 0.5))),
-             ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC))]
-    inits = [({"dr_x": 0.1}, "dr_x", 0, "x error after a 0.1 m offset [m]"),
-             ({"theta_x": 0.1}, "theta_x", 0, "roll error after a 0.1 rad tilt [rad]")]
+    cases = [
+        ("Mellinger, w_n 20 zeta 1 (real), plant", MellingerSpec(pole_pair(20.0, 1.0))),
+        ("Mellinger, w_n 20 zeta 0.5 (complex), plant", MellingerSpec(pole_pair(20.0, 0.5))),
+        ("Lee, w_n 20 zeta 0.5 (complex), plant", LeeSpec(pole_pair(20.0, 0.5))),
+        ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC)),
+    ]
+    inits = [
+        ({"dr_x": 0.1}, "dr_x", 0, "x error after a 0.1 m offset [m]"),
+        ({"theta_x": 0.1}, "theta_x", 0, "roll error after a 0.1 rad tilt [rad]"),
+    ]
     free = params.replace(s_max=1e4, bidirectional=True)  # rotor limits inactive, as linearized
     fig, axes = plt.subplots(2, len(cases), figsize=(4.3 * len(cases), 6.5), constrained_layout=True)
     T = 3.0
@@ -534,11 +597,22 @@ def _fig_responses(data: _Data, path: Path):
             ax.plot(yc.time, np.asarray(yc.outputs)[k], "-", label="linear, continuous")
             ax.plot(ys.time, np.asarray(ys.outputs)[k], "--", label="linear, sampled (10 ms ZOH)")
             t, dr, th = _nonlinear_response(spec, free, x0, T)
-            ax.plot(t, (dr if state.startswith("dr") else th)[:, comp], ":", lw=2.2,
-                    label="nonlinear, rotor limits inactive")
+            ax.plot(
+                t,
+                (dr if state.startswith("dr") else th)[:, comp],
+                ":",
+                lw=2.2,
+                label="nonlinear, rotor limits inactive",
+            )
             t, dr, th = _nonlinear_response(spec, params, x0, T)
-            ax.plot(t, (dr if state.startswith("dr") else th)[:, comp], "-.", lw=1.0, color="0.4",
-                    label=f"nonlinear, paper's rotors (s_max = {params.s_max:g}, clamp)")
+            ax.plot(
+                t,
+                (dr if state.startswith("dr") else th)[:, comp],
+                "-.",
+                lw=1.0,
+                color="0.4",
+                label=f"nonlinear, paper's rotors (s_max = {params.s_max:g}, clamp)",
+            )
             ax.set_xlabel("t [s]")
             ax.set_ylabel(ylabel, fontsize=8)
             ax.grid(alpha=0.3)
@@ -574,13 +648,17 @@ def _fig_hypothesis(data: _Data, path: Path):
             ax.set_xlabel("breaking point, real partner (zeta = 1) [rad/s]")
             ax.set_ylabel("breaking point, complex pair [rad/s]")
             t = _tally(h, m, limit)
-            ax.set_title(f"{kind}, {m.value}: complex later {t['complex']}, same {t['same']}, "
-                         f"real later {t['real']}", fontsize=8)
+            ax.set_title(
+                f"{kind}, {m.value}: complex later {t['complex']}, same {t['same']}, real later {t['real']}", fontsize=8
+            )
             ax.grid(alpha=0.3)
         fig.colorbar(sc, ax=axes[r, -1], label="zeta of the complex pair")
-    fig.suptitle("Matched bandwidth: above the diagonal the complex pair breaks at a faster helix "
-                 f"(breaking points >= {limit:g} rad/s, where the reference itself is infeasible, count as "
-                 f"{limit:g})", fontsize=10)
+    fig.suptitle(
+        "Matched bandwidth: above the diagonal the complex pair breaks at a faster helix "
+        f"(breaking points >= {limit:g} rad/s, where the reference itself is infeasible, count as "
+        f"{limit:g})",
+        fontsize=10,
+    )
     return save_figure(fig, path)
 
 
@@ -599,9 +677,11 @@ def _fig_separation(data: _Data, path: Path):
         d1 = res.delta_at(1.0)
         ok = res.hover_spectral_radius < 1.0
         zz = np.broadcast_to(z, sep.shape)
-        for sel, mk, color, lab in ((ok & (zz < 1), "o", "tab:blue", "complex pair (zeta < 1)"),
-                                    (ok & (zz >= 1), "s", "tab:orange", "real pair (zeta >= 1)"),
-                                    (~ok, "x", "0.55", "sampled hover loop unstable")):
+        for sel, mk, color, lab in (
+            (ok & (zz < 1), "o", "tab:blue", "complex pair (zeta < 1)"),
+            (ok & (zz >= 1), "s", "tab:orange", "real pair (zeta >= 1)"),
+            (~ok, "x", "0.55", "sampled hover loop unstable"),
+        ):
             axes[0, c].scatter(sep[sel], bp[sel], marker=mk, s=18, alpha=0.7, color=color, label=lab)
             axes[1, c].scatter(sep[sel], d1[sel], marker=mk, s=18, alpha=0.7, color=color, label=lab)
         for ax in axes[:, c]:
@@ -623,8 +703,10 @@ def _fig_separation(data: _Data, path: Path):
 def _margin_cells(m: dict) -> str:
     if not m["stable"]:
         return "closed loop unstable"
-    return (f"{_fmt(m['pm'], 3)}° @ {_fmt(m['wc'], 3)} rad/s, DM {_fmt(1e3 * m['dm'], 3)} ms, "
-            f"GM ×{_fmt(m['gm_down'], 2)}…×{_fmt(m['gm_up'], 3)}")
+    return (
+        f"{_fmt(m['pm'], 3)}° @ {_fmt(m['wc'], 3)} rad/s, DM {_fmt(1e3 * m['dm'], 3)} ms, "
+        f"GM ×{_fmt(m['gm_down'], 2)}…×{_fmt(m['gm_up'], 3)}"
+    )
 
 
 def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
@@ -636,20 +718,26 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add = L.append
     add("# Pole placement, linearized loops and the paper's cascade hypothesis")
     add("")
-    add(f"Generated by `{COMMAND}` (equivalently `python -m analysis.poles_study`); do not edit by hand. "
+    add(
+        f"Generated by `{COMMAND}` (equivalently `python -m analysis.poles_study`); do not edit by hand. "
         f"Every number and sentence below is computed from the runs and linearizations of that command "
-        f"(`flatctl/analysis/report.py`).")
+        f"(`flatctl/analysis/report.py`)."
+    )
     if cfg.quick:
         add("")
         add("**Smoke-test report (tiny grids): not the study.**")
     add("")
     n_runs = sum(r.study.n_runs for r in data.studies.values())
-    per_study = ", ".join(f"{k} {v:.0f} s" + (" (reused)" if data.reused[k] else "")
-                          for k, v in data.study_seconds.items())
-    add(f"Wall time of this run: {wall:.0f} s on {_cpu()} ({os.cpu_count()} cores), executor: {data.executor}.  "
-        f"Studies: {n_runs} runs of {cfg.sweep.duration:g} s ({per_study}).")
+    per_study = ", ".join(
+        f"{k} {v:.0f} s" + (" (reused)" if data.reused[k] else "") for k, v in data.study_seconds.items()
+    )
+    add(
+        f"Wall time of this run: {wall:.0f} s on {_cpu()} ({os.cpu_count()} cores), executor: {data.executor}.  "
+        f"Studies: {n_runs} runs of {cfg.sweep.duration:g} s ({per_study})."
+    )
     add("")
-    add(f"Setup: Table I vehicle, s_max = {P.s_max:g} rad/s (T/W {P.thrust_to_weight:.3g}), "
+    add(
+        f"Setup: Table I vehicle, s_max = {P.s_max:g} rad/s (T/W {P.thrust_to_weight:.3g}), "
         f"{'bidirectional' if P.bidirectional else 'unidirectional'} rotors with the paper's clamp; helix of radius "
         f"{cfg.sweep.radius:g} m, mean climb {cfg.sweep.climb_rate:g} m/s, T = {cfg.sweep.duration:g} s, yaw "
         f"{type(cfg.sweep.yaw).__name__}; w = {om.min():g} … {om.max():g} rad/s ({len(om)} values); controller "
@@ -657,7 +745,8 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
         f"The reference itself needs rotor speeds outside [0, s_max] from w = {_fmt(limit)} rad/s on "
         f"(flat-output map), so a breaking point of {_fmt(limit)} or more means *tracks the whole feasible sweep*; "
         f"comparisons below count breaking points >= {_fmt(limit)} as equal.  Grids use the `plant` gain "
-        f"convention (gains scaled by m and J_i: the design loops realize exactly the requested poles).")
+        f"convention (gains scaled by m and J_i: the design loops realize exactly the requested poles)."
+    )
     add("")
 
     # ---------------------------------------------------------------- verdict
@@ -670,15 +759,19 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     # ---------------------------------------------------------------- linearization
     add("## 1. Linearized closed loops: requested poles beside realized eigenvalues")
     add("")
-    add("Plant + controller linearized about hover by automatic differentiation (CasADi) of the closed loop "
+    add(
+        "Plant + controller linearized about hover by automatic differentiation (CasADi) of the closed loop "
         "(`flatctl.analysis.linearize`), rotor limits inactive, in error coordinates (dr, dv, theta with "
         "R = R_T exp(theta^), dw; Snap adds its memory p, p').  *Design loops*: the per-axis models the gains "
         "are placed on (m e'' = F, J_i theta'' = tau_i); *closed loop*: all 12 (Snap 14) eigenvalues of the "
-        "coupled loop, continuous, and sampled (10 ms ZOH, mapped to s = log z / dt).")
+        "coupled loop, continuous, and sampled (10 ms ZOH, mapped to s = log z / dt)."
+    )
     add("")
-    add("| configuration | attitude (Snap: yaw): requested → realized (design, body x) "
+    add(
+        "| configuration | attitude (Snap: yaw): requested → realized (design, body x) "
         "| position: requested → realized (design) | closed loop at hover, continuous "
-        "| sampled: max Re(log z/dt) [1/s] | hover stable (cont./sampled) |")
+        "| sampled: max Re(log z/dt) [1/s] | hover stable (cont./sampled) |"
+    )
     add("|---|---|---|---|---|---|")
     for label, d in data.linear.items():
         des = d["designs"]
@@ -695,16 +788,20 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
 
         ev = np.array([complex(*z) for z in d["eigenvalues"]])
         evs = np.array([complex(*z) for z in d["sampled_s"]])
-        add(f"| {label} | {arrow(att)} | {arrow(pos)} | {_eig_text(ev)} | {_fmt(float(np.max(evs.real)))} | "
-            f"{'yes' if d['max_real'] < 0 else '**no**'} / {'yes' if d['spectral_radius'] < 1 else '**no**'} |")
+        add(
+            f"| {label} | {arrow(att)} | {arrow(pos)} | {_eig_text(ev)} | {_fmt(float(np.max(evs.real)))} | "
+            f"{'yes' if d['max_real'] < 0 else '**no**'} / {'yes' if d['spectral_radius'] < 1 else '**no**'} |"
+        )
     add("")
-    add(f"The Lee et al. controller's hover linearization equals Mellinger's (largest |ΔA| = "
+    add(
+        f"The Lee et al. controller's hover linearization equals Mellinger's (largest |ΔA| = "
         f"{data.lee_equals_mellinger_at_hover:.1e}): its extra terms (gyroscopic, feedforward) vanish to first "
         f"order at hover; they differ on the helix (table 2, forcing).  In the `plant` convention the vertical "
         f"and yaw subspaces realize the requested poles exactly, the lateral ones do not: the cascade couples "
         f"attitude and position, per lateral axis s^4 + a1 s^3 + a0 s^2 + a0 b1 s + a0 b0 = 0 "
         f"(attitude s^2 + a1 s + a0, position s^2 + b1 s + b0), which factors into the two design "
-        f"polynomials only in the limit of time-scale separation.")
+        f"polynomials only in the limit of time-scale separation."
+    )
     add("")
     add(f"![eigenvalues]({fig['eigenvalues']})")
     add("")
@@ -712,7 +809,8 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     # ---------------------------------------------------------------- separation and margins
     add("## 2. Time-scale separation and loop margins")
     add("")
-    add("Separation = slowest attitude decay rate / fastest position decay rate of the design loops (> 1: every "
+    add(
+        "Separation = slowest attitude decay rate / fastest position decay rate of the design loops (> 1: every "
         "attitude mode is faster than every position mode, the premise of designing the loops apart).  Margins "
         "by `control.stability_margins` on the loop broken at one channel with every other loop closed: the "
         "attitude loop at the body-x torque (`torque_x`), the position loop at the world-x desired force "
@@ -721,20 +819,27 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
         "scaled by any factor in (a, b); DM = delay margin (extra loop delay that destabilizes).  "
         "Sampled = the 10 ms ZOH loop (its own half-sample delay included).  Helix: frozen-time linearization "
         "at 21 instants of the w = 1 helix (largest real part; largest |error derivative at zero error|, "
-        "nonzero when the law does not realize the reference exactly).")
+        "nonzero when the law does not realize the reference exactly)."
+    )
     add("")
-    add("| configuration | separation | attitude loop, continuous | attitude loop, sampled | position loop, "
-        "continuous | position loop, sampled | helix w=1: max Re [1/s] / forcing |")
+    add(
+        "| configuration | separation | attitude loop, continuous | attitude loop, sampled | position loop, "
+        "continuous | position loop, sampled | helix w=1: max Re [1/s] / forcing |"
+    )
     add("|---|---|---|---|---|---|---|")
     for label, d in data.linear.items():
         sep = _fmt(d.get("separation", math.nan))
-        add(f"| {label} | {sep} | {_margin_cells(d['attitude_continuous'])} | {_margin_cells(d['attitude_sampled'])}"
+        add(
+            f"| {label} | {sep} | {_margin_cells(d['attitude_continuous'])} | {_margin_cells(d['attitude_sampled'])}"
             f" | {_margin_cells(d['position_continuous'])} | {_margin_cells(d['position_sampled'])} | "
-            f"{_fmt(d['helix_max_real'])} / {_fmt(d['helix_forcing'])} |")
+            f"{_fmt(d['helix_max_real'])} / {_fmt(d['helix_forcing'])} |"
+        )
     add("")
-    add("Margins are given only for stable closed loops (for an unstable one they describe no usable "
+    add(
+        "Margins are given only for stable closed loops (for an unstable one they describe no usable "
         "design).  For Snap both break points lie on one loop (at hover the snap map is static from the desired "
-        "snap to the torque), so their margins coincide.")
+        "snap to the torque), so their margins coincide."
+    )
     add("")
     add(f"![bode]({fig['bode']})")
     add("")
@@ -742,11 +847,13 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     # ---------------------------------------------------------------- responses
     add("## 3. Step and initial-condition responses")
     add("")
-    add("From hover with a 0.1 m position offset (the response to a -0.1 m step of the position reference) and a "
+    add(
+        "From hover with a 0.1 m position offset (the response to a -0.1 m step of the position reference) and a "
         "0.1 rad roll tilt: linear continuous, linear sampled, and the nonlinear simulation (10 ms controller, "
         "1 ms RK4) twice: with the rotor limits inactive (reversible rotors, s_max = 1e4 rad/s: what was "
         "linearized) and with the paper's rotors and clamp.  Where the clamped run departs from the others, "
-        "the rotors saturated: the step asks for more torque than the rotors can give.")
+        "the rotors saturated: the step asks for more torque than the rotors can give."
+    )
     add("")
     add(f"![responses]({fig['responses']})")
     add("")
@@ -770,22 +877,26 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     # ---------------------------------------------------------------- studies
     add("## 5. Pole-placement studies")
     add("")
-    add("Each grid point is a pole pair by natural frequency w_n and damping ratio zeta (zeta < 1: complex "
+    add(
+        "Each grid point is a pole pair by natural frequency w_n and damping ratio zeta (zeta < 1: complex "
         "pair; zeta >= 1: real pair), flown over the whole sweep.  Breaking point: the smallest w whose run "
         "broke.  Lines: where the hover linearization (continuous: black; sampled: cyan dashed) changes "
-        "stability.  Stars: the paper's poles.")
+        "stability.  Stars: the paper's poles."
+    )
     add("")
     for name, res in data.studies.items():
         s = _grid_summary(res, limit)
         add(f"### {STUDY_TITLES[name]}")
         add("")
         g = res.study.grid
-        add(f"{g.shape[0]} x {g.shape[1]} grid, w_n = {g.natural_frequencies[0]:g} … "
+        add(
+            f"{g.shape[0]} x {g.shape[1]} grid, w_n = {g.natural_frequencies[0]:g} … "
             f"{g.natural_frequencies[-1]:g} rad/s; best breaking point {_fmt(s['best'])} rad/s.  "
             f"Reached by {s['complex_reach']} of {s['complex_n']} complex points "
             f"(w_n {_range(s['complex_wn_range'])}) and {s['real_reach']} of {s['real_n']} real points "
             f"(w_n {_range(s['real_wn_range'])}).  Linear hover prediction vs simulation: "
-            f"{_agreement(res, limit)}.  Simulations: {res.wall_time:.1f} s.")
+            f"{_agreement(res, limit)}.  Simulations: {res.wall_time:.1f} s."
+        )
         add("")
         add(f"![{name}]({fig[name]})")
         add("")
@@ -795,27 +906,35 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("")
     wn_txt = ", ".join(f"{w:g}" for w in cfg.hypothesis_wn)
     z_txt = ", ".join(f"{z:g}" for z in cfg.hypothesis_zeta)
-    add(f"Complex attitude pairs w_n in {{{wn_txt}}} rad/s x zeta in {{{z_txt}}}, each against a critically "
+    add(
+        f"Complex attitude pairs w_n in {{{wn_txt}}} rad/s x zeta in {{{z_txt}}}, each against a critically "
         "damped real pair (zeta = 1) matched three ways: the same natural frequency (the same K_R = J w_n^2); "
         "the same 2 % settling time of the attitude design loop's step response (python-control `step_info`); "
         "the same slowest eigenvalue (repeated real pole at -zeta w_n).  Position poles -5, -5, plant "
         "convention, the full sweep, for the Mellinger and the Lee et al. controllers.  'avg' = the paper's "
         "mechanism: pairs where the complex pair's mean attitude error integral(e) dt = 2 zeta / w_n (from e = 1, "
-        "e' = 0) is smaller than the real partner's.")
+        "e' = 0) is smaller than the real partner's."
+    )
     add("")
-    add("| controller | matching | complex breaks later | same | real breaks later | complex has the faster mean"
+    add(
+        "| controller | matching | complex breaks later | same | real breaks later | complex has the faster mean"
         " attitude (avg) | … and still does not break later | delta_complex / delta_real at w = 0.5 (pairs) "
-        "| at w = 1.0 (pairs) |")
+        "| at w = 1.0 (pairs) |"
+    )
     add("|---|---|---|---|---|---|---|---|---|")
     for kind, h in data.hypothesis.items():
         for m in Matching:
             t = _tally(h, m, limit)
-            add(f"| {kind} | {m.value} | {t['complex']} | {t['same']} | {t['real']} | {t['avg_smaller']} | "
+            add(
+                f"| {kind} | {m.value} | {t['complex']} | {t['same']} | {t['real']} | {t['avg_smaller']} | "
                 f"{t['avg_smaller_but_real_not_worse']} | {_fmt(t['delta_ratio_0.5'])} ({t['delta_pairs_0.5']}) | "
-                f"{_fmt(t['delta_ratio_1'])} ({t['delta_pairs_1']}) |")
+                f"{_fmt(t['delta_ratio_1'])} ({t['delta_pairs_1']}) |"
+            )
     add("")
-    add("delta ratios are geometric means over the pairs where neither run broke (< 1: the complex pair tracks "
-        "more precisely).")
+    add(
+        "delta ratios are geometric means over the pairs where neither run broke (< 1: the complex pair tracks "
+        "more precisely)."
+    )
     add("")
     add(f"![hypothesis]({fig['hypothesis']})")
     add("")
@@ -825,21 +944,31 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     # ---------------------------------------------------------------- method
     add("## Method and decisions")
     add("")
-    add("- **Linearization**: the control laws are restated on CasADi symbols with every model term from the "
+    add(
+        "- **Linearization**: the control laws are restated on CasADi symbols with every model term from the "
         "generated kernels (`flatctl/analysis/symbolic.py`); `tests/test_linearize.py` checks the restated laws "
         "against the numba step kernels at random states (to ~1e-13) and the Jacobians against finite "
-        "differences of the numba closed loop (continuous) and of one simulator step (sampled).")
-    add("- **On a trajectory** the linearization is frozen-time (the Jacobian of the time-varying error "
-        "dynamics at one instant); it does not by itself prove stability along the helix.")
+        "differences of the numba closed loop (continuous) and of one simulator step (sampled)."
+    )
+    add(
+        "- **On a trajectory** the linearization is frozen-time (the Jacobian of the time-varying error "
+        "dynamics at one instant); it does not by itself prove stability along the helix."
+    )
     add("- **Breaking point** = smallest sweep w whose run broke (the paper's 'fully lose stability').")
-    add("- **Lee et al.** (CDC 2010): their eqs. (10)-(11), (15)-(17) literally, with the commanded angular "
+    add(
+        "- **Lee et al.** (CDC 2010): their eqs. (10)-(11), (15)-(17) literally, with the commanded angular "
         "velocity and acceleration from the flat-output map of the reference (flatness feedforward) and the "
-        "paper's heading construction eq. (i_b) for b_1c (see `flatctl/controllers/lee.py`).")
-    add("- **Gain convention**: the grids use `plant` (the requested poles are the design loops' eigenvalues).  "
-        "The `monic` reading changes what a pole set means; table 1 shows both for the paper's sets.")
-    add("- **Grids**: 20 damping ratios, 10 complex and 10 real (zeta = 1 included), natural frequencies "
+        "paper's heading construction eq. (i_b) for b_1c (see `flatctl/controllers/lee.py`)."
+    )
+    add(
+        "- **Gain convention**: the grids use `plant` (the requested poles are the design loops' eigenvalues).  "
+        "The `monic` reading changes what a pole set means; table 1 shows both for the paper's sets."
+    )
+    add(
+        "- **Grids**: 20 damping ratios, 10 complex and 10 real (zeta = 1 included), natural frequencies "
         "geometric; the study runs through an executor in chunks of "
-        f"{cfg.chunk_size} runs (`--dask ADDRESS` for a Dask cluster).")
+        f"{cfg.chunk_size} runs (`--dask ADDRESS` for a Dask cluster)."
+    )
     add("")
     add("## Reproduce")
     add("")
@@ -852,8 +981,10 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("python -m analysis.benchmarks.poles_study   # wall time of the 20 x 20 attitude grid")
     add("```")
     add("")
-    add("Data: `data/<study>.npz` (`flatctl.analysis.StudyResult.load`), `data/summary.json` (paper sets, "
-        "matched comparisons, linear summaries).")
+    add(
+        "Data: `data/<study>.npz` (`flatctl.analysis.StudyResult.load`), `data/summary.json` (paper sets, "
+        "matched comparisons, linear summaries)."
+    )
     add("")
     return "\n".join(L)
 
@@ -884,9 +1015,11 @@ def _agreement(res: StudyResult, limit: float) -> str:
     agree = int(np.sum(stable == ok))
     unstable_ok = int(np.sum(~stable & ok))
     stable_broke = int(np.sum(stable & ~ok))
-    return (f"the sampled hover loop is stable exactly where the w = {om[k]:g} run survives at {agree} of "
-            f"{stable.size} points ({unstable_ok} survive although linearly unstable, {stable_broke} break "
-            f"although stable)")
+    return (
+        f"the sampled hover loop is stable exactly where the w = {om[k]:g} run survives at {agree} of "
+        f"{stable.size} points ({unstable_ok} survive although linearly unstable, {stable_broke} break "
+        f"although stable)"
+    )
 
 
 def _verdict(data: _Data) -> list[str]:
@@ -911,16 +1044,24 @@ def _verdict(data: _Data) -> list[str]:
         att_c = np.array([complex(*z) for z in dc["designs"][1]["realized"]])
         pos = np.array([complex(*z) for z in dr["designs"][0]["realized"]])
         c_is_complex = bool(np.any(np.abs(att_c.imag) > 1e-9))
-        facts[conv] = {"c_is_complex": c_is_complex, "sep_r": dr["separation"], "sep_c": dc["separation"],
-                       "bp_r": bp(real), "bp_c": bp(cplx), "stable_r": dr["spectral_radius"] < 1,
-                       "stable_c": dc["spectral_radius"] < 1, "slow_r": float(np.min(np.abs(att_r.real)))}
+        facts[conv] = {
+            "c_is_complex": c_is_complex,
+            "sep_r": dr["separation"],
+            "sep_c": dc["separation"],
+            "bp_r": bp(real),
+            "bp_c": bp(cplx),
+            "stable_r": dr["spectral_radius"] < 1,
+            "stable_c": dc["spectral_radius"] < 1,
+            "slow_r": float(np.min(np.abs(att_r.real))),
+        }
         out.append(
             f"- **The paper's sets, `{conv}` gains.** Real {pole_label(P.mellinger_attitude_real)} realizes attitude "
             f"poles {_eig_text(att_r)}, complex {pole_label(P.mellinger_attitude_complex)} realizes "
             f"{_eig_text(att_c)}{'' if c_is_complex else ' (**no complex pole is left**)'}; the position loop "
             f"realizes {_eig_text(pos)}.  Time-scale separation {_fmt(dr['separation'])} (real) and "
             f"{_fmt(dc['separation'])} (complex); hover closed loop {stable(dr)} (real) / {stable(dc)} (complex); "
-            f"breaking points {_bp_text(bp(real), limit)} (real) and {_bp_text(bp(cplx), limit)} (complex).")
+            f"breaking points {_bp_text(bp(real), limit)} (real) and {_bp_text(bp(cplx), limit)} (complex)."
+        )
     # 2. the attitude grids
     grids = {}
     for name, kind in (("mellinger_attitude", "Mellinger"), ("lee_attitude", "Lee")):
@@ -930,15 +1071,19 @@ def _verdict(data: _Data) -> list[str]:
         bpg = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
         unstable_reach = int(np.sum((res.hover_spectral_radius >= 1.0) & (bpg >= s["best"] - 1e-9)))
         forcing = max(d["helix_forcing"] for lab, d in lin.items() if lab.startswith(kind))
-        why = ("its law realizes the reference exactly, largest helix forcing "
-               f"{forcing:.1e}, so nothing excites the unstable modes in 10 s" if forcing < 1e-9 else
-               "slow growth within the 10 s")
+        why = (
+            "its law realizes the reference exactly, largest helix forcing "
+            f"{forcing:.1e}, so nothing excites the unstable modes in 10 s"
+            if forcing < 1e-9
+            else "slow growth within the 10 s"
+        )
         out.append(
             f"- **{kind} attitude grid.** The best breaking point, {_fmt(s['best'])} rad/s"
             f"{' (the feasibility limit)' if s['best'] >= limit else ''}, is reached by {s['real_reach']} of "
             f"{s['real_n']} real pairs (w_n {_range(s['real_wn_range'])}) and {s['complex_reach']} of "
             f"{s['complex_n']} complex pairs (w_n {_range(s['complex_wn_range'])}); {unstable_reach} of these "
-            f"points have a linearly unstable sampled hover loop ({why}).")
+            f"points have a linearly unstable sampled hover loop ({why})."
+        )
     # 3. slowing the outer loop
     slowed = {}
     for name, which in (("mellinger_position_real", "real"), ("mellinger_position_complex", "complex")):
@@ -953,7 +1098,8 @@ def _verdict(data: _Data) -> list[str]:
             f"the position grid is {_fmt(float(bpg[i, j]))} rad/s (position w_n = {g.natural_frequencies[i]:.3g} "
             f"rad/s, zeta = {g.damping_ratios[j]:g}; its delta at w = 0.5 is {_fmt(d05)} m: so slow a position loop "
             f"hardly tracks), against {_bp_text(bp(f'Mellinger, paper {which}, plant'), limit)} with the paper's "
-            f"-5, -5.")
+            f"-5, -5."
+        )
     # 4. matched comparisons
     wins: dict[str, list[str]] = {}
     precise: dict[str, list[str]] = {}
@@ -962,54 +1108,75 @@ def _verdict(data: _Data) -> list[str]:
         wins[kind], precise[kind] = [], []
         for m in Matching:
             t = _tally(h, m, limit)
-            parts.append(f"{m.value}: complex later in {t['complex']}, real later in {t['real']}, same in "
-                         f"{t['same']} of {t['n']}")
+            parts.append(
+                f"{m.value}: complex later in {t['complex']}, real later in {t['real']}, same in "
+                f"{t['same']} of {t['n']}"
+            )
             if t["complex"] > t["real"]:
                 wins[kind].append(m.value)
             r05, r1 = t["delta_ratio_0.5"], t["delta_ratio_1"]
             if np.isfinite(r05) and np.isfinite(r1) and r05 < 1 and r1 < 1:
                 precise[kind].append(m.value)
         t_nf = _tally(h, Matching.NATURAL_FREQUENCY, limit)
-        out.append(f"- **{kind}, matched bandwidth.** " + "; ".join(parts) + ".  At the same natural frequency "
-                   f"the complex pair has the faster mean attitude (the paper's mechanism) in {t_nf['avg_smaller']} "
-                   f"of {t_nf['n']} pairs, yet breaks later than its real partner in {t_nf['complex']} of them.  "
-                   f"Complex pairs track more precisely on average (delta ratio < 1 at w = 0.5 and 1) "
-                   + (f"when matched by {_join(precise[kind])}." if precise[kind] else "under no matching."))
+        out.append(
+            f"- **{kind}, matched bandwidth.** " + "; ".join(parts) + ".  At the same natural frequency "
+            f"the complex pair has the faster mean attitude (the paper's mechanism) in {t_nf['avg_smaller']} "
+            f"of {t_nf['n']} pairs, yet breaks later than its real partner in {t_nf['complex']} of them.  "
+            f"Complex pairs track more precisely on average (delta ratio < 1 at w = 0.5 and 1) "
+            + (f"when matched by {_join(precise[kind])}." if precise[kind] else "under no matching.")
+        )
     # 5. conclusion, from the facts above
     complex_matters = all(len(v) >= 2 for v in wins.values())
     s_m = grids["Mellinger"]
     if complex_matters:
-        out.append("- **Conclusion: complex attitude poles matter.** At matched bandwidth the complex pairs break "
-                   "later under at least two of the three matchings for both cascaded controllers.")
+        out.append(
+            "- **Conclusion: complex attitude poles matter.** At matched bandwidth the complex pairs break "
+            "later under at least two of the three matchings for both cascaded controllers."
+        )
         return out
-    too_slow = (facts["plant"]["sep_r"] < 1 and facts["plant"]["bp_r"] < limit and s_m["real_reach"] > 0)
-    head = ("complex poles do not matter in themselves; the paper's real-pole choice was too slow an inner loop "
-            "for its outer loop" if too_slow else "complex poles do not matter in themselves")
+    too_slow = facts["plant"]["sep_r"] < 1 and facts["plant"]["bp_r"] < limit and s_m["real_reach"] > 0
+    head = (
+        "complex poles do not matter in themselves; the paper's real-pole choice was too slow an inner loop "
+        "for its outer loop"
+        if too_slow
+        else "complex poles do not matter in themselves"
+    )
     if not wins["Mellinger"] and not wins["Lee"]:
-        where = ("under none of the three matchings do complex pairs break later more often than their real "
-                 "partners, for either controller")
+        where = (
+            "under none of the three matchings do complex pairs break later more often than their real "
+            "partners, for either controller"
+        )
     else:
-        where = (f"complex pairs break later more often than their real partners only when matched by "
-                 f"{_join(wins['Mellinger']) or 'nothing'} (Mellinger) and {_join(wins['Lee']) or 'nothing'} (Lee)")
-    txt = (f"- **Conclusion: {head}.**  At matched bandwidth real (critically damped) pairs break no earlier "
-           f"than complex ones in most comparisons: {where}.")
+        where = (
+            f"complex pairs break later more often than their real partners only when matched by "
+            f"{_join(wins['Mellinger']) or 'nothing'} (Mellinger) and {_join(wins['Lee']) or 'nothing'} (Lee)"
+        )
+    txt = (
+        f"- **Conclusion: {head}.**  At matched bandwidth real (critically damped) pairs break no earlier "
+        f"than complex ones in most comparisons: {where}."
+    )
     agree, n_cmp = _stiffer_tracks_better(data)
     if n_cmp:
-        txt += (f"  Over all matched pairs of both controllers where both runs tracked at w = 1, the pair with the "
-                f"larger natural frequency (the stiffer attitude loop, K_R = J w_n^2) tracked more precisely in "
-                f"{agree} of {n_cmp}"
-                + (": precision follows speed, not oscillation." if agree >= 0.8 * n_cmp else "."))
+        txt += (
+            f"  Over all matched pairs of both controllers where both runs tracked at w = 1, the pair with the "
+            f"larger natural frequency (the stiffer attitude loop, K_R = J w_n^2) tracked more precisely in "
+            f"{agree} of {n_cmp}" + (": precision follows speed, not oscillation." if agree >= 0.8 * n_cmp else ".")
+        )
     if too_slow:
-        txt += (f"  The paper's real set has a separation of {_fmt(facts['plant']['sep_r'])} (its attitude loop "
-                f"{_fmt(1 / facts['plant']['sep_r'])} times slower than its position loop), while real pairs with "
-                f"w_n {_range(s_m['real_wn_range'])} reach the best breaking point {_fmt(s_m['best'])} rad/s; "
-                f"slowing the position loop instead lifts the paper's real set to {_fmt(slowed['real'])} rad/s "
-                f"(its complex set to {_fmt(slowed['complex'])} rad/s).")
+        txt += (
+            f"  The paper's real set has a separation of {_fmt(facts['plant']['sep_r'])} (its attitude loop "
+            f"{_fmt(1 / facts['plant']['sep_r'])} times slower than its position loop), while real pairs with "
+            f"w_n {_range(s_m['real_wn_range'])} reach the best breaking point {_fmt(s_m['best'])} rad/s; "
+            f"slowing the position loop instead lifts the paper's real set to {_fmt(slowed['real'])} rad/s "
+            f"(its complex set to {_fmt(slowed['complex'])} rad/s)."
+        )
     mon = facts["monic"]
     if not mon["c_is_complex"] and mon["sep_c"] > mon["sep_r"] and (mon["bp_c"] >= mon["bp_r"]):
-        txt += (f"  The paper's own observation is reproduced by the `monic` reading of its gains, where its "
-                f"'complex' set is a real, fast inner loop (separation {_fmt(mon['sep_c'])}) and its 'real' set has "
-                f"a slow attitude mode at {_fmt(-mon['slow_r'])} 1/s (separation {_fmt(mon['sep_r'])}).")
+        txt += (
+            f"  The paper's own observation is reproduced by the `monic` reading of its gains, where its "
+            f"'complex' set is a real, fast inner loop (separation {_fmt(mon['sep_c'])}) and its 'real' set has "
+            f"a slow attitude mode at {_fmt(-mon['slow_r'])} 1/s (separation {_fmt(mon['sep_r'])})."
+        )
     out.append(txt)
     return out
 
@@ -1048,20 +1215,36 @@ def _summary_json(data: _Data) -> dict:
         "paper_sets": data.paper,
         "linear": data.linear,
         "hypothesis": {kind: {m.name: _tally(h, m, limit) for m in Matching} for kind, h in data.hypothesis.items()},
-        "hypothesis_pairs": {kind: [{"matching": o.pair.matching.name, "complex_wn": o.pair.complex_wn,
-                                     "complex_zeta": o.pair.complex_zeta, "real_wn": o.pair.real_wn,
-                                     "complex_breaking": o.complex_breaking, "real_breaking": o.real_breaking,
-                                     "complex_delta": list(o.complex_delta), "real_delta": list(o.real_delta)}
-                                    for o in h.outcomes] for kind, h in data.hypothesis.items()},
+        "hypothesis_pairs": {
+            kind: [
+                {
+                    "matching": o.pair.matching.name,
+                    "complex_wn": o.pair.complex_wn,
+                    "complex_zeta": o.pair.complex_zeta,
+                    "real_wn": o.pair.real_wn,
+                    "complex_breaking": o.complex_breaking,
+                    "real_breaking": o.real_breaking,
+                    "complex_delta": list(o.complex_delta),
+                    "real_delta": list(o.real_delta),
+                }
+                for o in h.outcomes
+            ]
+            for kind, h in data.hypothesis.items()
+        },
         "grids": {name: _grid_summary(res, limit) for name, res in data.studies.items()},
         "study_seconds": data.study_seconds,
         "hypothesis_seconds": data.hypothesis_seconds,
     }
 
 
-def build_report(out: str | Path = "reports/poles", config: ReportConfig | None = None,
-                 executor: Executor | None = None, reuse: bool = False,
-                 log: Callable[[str], None] = print, figures: bool = True) -> Path:
+def build_report(
+    out: str | Path = "reports/poles",
+    config: ReportConfig | None = None,
+    executor: Executor | None = None,
+    reuse: bool = False,
+    log: Callable[[str], None] = print,
+    figures: bool = True,
+) -> Path:
     """Compute everything and write ``out/`` (README.md, figures, data) whole or not at all.
 
     Parameters
@@ -1093,26 +1276,42 @@ def build_report(out: str | Path = "reports/poles", config: ReportConfig | None 
         fig = {}
         limit = data.feasible_limit
         P = PAPER_POLES
-        marks_att = [(1.0, 1.0, "paper real"), (abs(P.mellinger_attitude_complex[0]),
-                                                  -P.mellinger_attitude_complex[0].real
-                                                  / abs(P.mellinger_attitude_complex[0]), "paper complex")]
-        marks = {"mellinger_attitude": marks_att, "lee_attitude": marks_att,
-                 "mellinger_position_real": [(5.0, 1.0, "paper")], "mellinger_position_complex": [(5.0, 1.0, "paper")],
-                 "snap_position": [(10.0, 1.0, "paper")], "snap_yaw": [(10.0, 1.0, "paper")]}
+        marks_att = [
+            (1.0, 1.0, "paper real"),
+            (
+                abs(P.mellinger_attitude_complex[0]),
+                -P.mellinger_attitude_complex[0].real / abs(P.mellinger_attitude_complex[0]),
+                "paper complex",
+            ),
+        ]
+        marks = {
+            "mellinger_attitude": marks_att,
+            "lee_attitude": marks_att,
+            "mellinger_position_real": [(5.0, 1.0, "paper")],
+            "mellinger_position_complex": [(5.0, 1.0, "paper")],
+            "snap_position": [(10.0, 1.0, "paper")],
+            "snap_yaw": [(10.0, 1.0, "paper")],
+        }
         for name, res in data.studies.items():
             if figures:
                 _heatmaps(res, STUDY_TITLES[name], tmp / f"study_{name}.png", limit, marks[name])
             fig[name] = f"study_{name}.png"
-        for key, fn in (("eigenvalues", _fig_eigenvalues), ("bode", _fig_bode), ("responses", _fig_responses),
-                        ("paper_sets", _fig_paper_sets), ("hypothesis", _fig_hypothesis),
-                        ("separation", _fig_separation)):
+        for key, fn in (
+            ("eigenvalues", _fig_eigenvalues),
+            ("bode", _fig_bode),
+            ("responses", _fig_responses),
+            ("paper_sets", _fig_paper_sets),
+            ("hypothesis", _fig_hypothesis),
+            ("separation", _fig_separation),
+        ):
             if figures:
                 fn(data, tmp / f"{key}.png")
             fig[key] = f"{key}.png"
-        atomic_write_text(tmp / "data" / "summary.json", json.dumps(_summary_json(data), indent=1, sort_keys=True,
-                                                               default=float) + "\n")
+        atomic_write_text(
+            tmp / "data" / "summary.json",
+            json.dumps(_summary_json(data), indent=1, sort_keys=True, default=float) + "\n",
+        )
         wall = time.perf_counter() - t0
         atomic_write_text(tmp / "README.md", _readme(data, wall, fig))
     log(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.0f} s")
     return out / "README.md"
-

@@ -136,8 +136,28 @@ class PoleGrid:
 
 
 #: 20 damping ratios, 10 complex (zeta < 1) and 10 real (zeta >= 1, zeta = 1 critically damped).
-DEFAULT_DAMPING = (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9,
-                   1.0, 1.1, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0, 5.0)
+DEFAULT_DAMPING = (
+    0.1,
+    0.15,
+    0.2,
+    0.3,
+    0.4,
+    0.5,
+    0.6,
+    0.7,
+    0.8,
+    0.9,
+    1.0,
+    1.1,
+    1.25,
+    1.5,
+    1.75,
+    2.0,
+    2.5,
+    3.0,
+    4.0,
+    5.0,
+)
 
 
 @dataclass(frozen=True)
@@ -217,8 +237,11 @@ class PoleStudy:
             raise ValueError("PoleStudy: loop YAW is for SnapSpec; Mellinger and Lee have ATTITUDE and POSITION")
         if not cascaded and self.loop is StudyLoop.ATTITUDE:
             raise ValueError("PoleStudy: loop ATTITUDE is for MellingerSpec and LeeSpec; Snap has POSITION and YAW")
-        SimConfig(dt_control=self.dt_control, dt_physics=self.dt_physics,
-                  divergence=DivergenceCriteria(max_position_error=self.max_position_error))
+        SimConfig(
+            dt_control=self.dt_control,
+            dt_physics=self.dt_physics,
+            divergence=DivergenceCriteria(max_position_error=self.max_position_error),
+        )
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -249,8 +272,12 @@ class PoleStudy:
         return replace(self.base, position_poles=pair)
 
     def config(self) -> SimConfig:
-        return SimConfig(dt_control=self.dt_control, dt_physics=self.dt_physics, record=False,
-                         divergence=DivergenceCriteria(max_position_error=self.max_position_error))
+        return SimConfig(
+            dt_control=self.dt_control,
+            dt_physics=self.dt_physics,
+            record=False,
+            divergence=DivergenceCriteria(max_position_error=self.max_position_error),
+        )
 
     def chunks(self, chunk_size: int) -> list[StudyChunk]:
         """Consecutive runs (flat index (i * n_zeta + j) * n_omega + k) in chunks of ``chunk_size``."""
@@ -315,8 +342,17 @@ def run_chunk(chunk: StudyChunk) -> ChunkResult:
     omegas = np.asarray(study.sweep.omegas)[k]
     with _SIM_LOCK:
         res = simulate(ctrl, study.sweep.helix(omegas), study.params, config=study.config())
-    return ChunkResult(chunk.start, chunk.stop, res.delta, res.status, res.t_break, res.saturation_fraction,
-                       res.first_saturation, res.controller_status, time.perf_counter() - t0)
+    return ChunkResult(
+        chunk.start,
+        chunk.stop,
+        res.delta,
+        res.status,
+        res.t_break,
+        res.saturation_fraction,
+        res.first_saturation,
+        res.controller_status,
+        time.perf_counter() - t0,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -380,18 +416,38 @@ class StudyResult:
         return np.where(self.ok[..., k], self.delta[..., k], np.nan)
 
     # ------------------------------------------------------------------ persistence
-    _ARRAYS = ("delta", "status", "t_break", "saturation_fraction", "first_saturation", "controller_status",
-               "hover_max_real", "hover_spectral_radius", "separation")
+    _ARRAYS = (
+        "delta",
+        "status",
+        "t_break",
+        "saturation_fraction",
+        "first_saturation",
+        "controller_status",
+        "hover_max_real",
+        "hover_spectral_radius",
+        "separation",
+    )
 
     def save(self, path: str | Path) -> Path:
         """Write a compressed ``.npz`` (arrays + the study as JSON), whole or not at all."""
         path = Path(path)
         arrays = {name: getattr(self, name) for name in self._ARRAYS}
-        meta = {"format": "flatctl pole study v1", "study": study_to_dict(self.study), "wall_time": self.wall_time,
-                "executor": self.executor, "chunk_size": self.chunk_size,
-                "units": {"delta": "m", "t_break": "s", "first_saturation": "s", "hover_max_real": "1/s",
-                          "natural_frequencies": "rad/s", "omegas": "rad/s"},
-                "status_codes": {int(s): s.label for s in VehicleStatus}}
+        meta = {
+            "format": "flatctl pole study v1",
+            "study": study_to_dict(self.study),
+            "wall_time": self.wall_time,
+            "executor": self.executor,
+            "chunk_size": self.chunk_size,
+            "units": {
+                "delta": "m",
+                "t_break": "s",
+                "first_saturation": "s",
+                "hover_max_real": "1/s",
+                "natural_frequencies": "rad/s",
+                "omegas": "rad/s",
+            },
+            "status_codes": {int(s): s.label for s in VehicleStatus},
+        }
         arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
         with atomic_file(path, ".npz") as tmp:
             np.savez_compressed(tmp, **arrays)
@@ -404,8 +460,13 @@ class StudyResult:
             if meta.get("format") != "flatctl pole study v1":
                 raise ValueError(f"{path}: not a flatctl pole study file")
             arrays = {name: data[name] for name in cls._ARRAYS}
-        return cls(study_from_dict(meta["study"]), **arrays, wall_time=meta["wall_time"], executor=meta["executor"],
-                   chunk_size=meta["chunk_size"])
+        return cls(
+            study_from_dict(meta["study"]),
+            **arrays,
+            wall_time=meta["wall_time"],
+            executor=meta["executor"],
+            chunk_size=meta["chunk_size"],
+        )
 
 
 def hover_linearization(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -430,8 +491,13 @@ def hover_linearization(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.nd
     return mr, rho, sep
 
 
-def run_study(study: PoleStudy, executor: Executor | None = None, chunk_size: int = 2048,
-              progress: Callable[[int, int], None] | None = None, linear: bool = True) -> StudyResult:
+def run_study(
+    study: PoleStudy,
+    executor: Executor | None = None,
+    chunk_size: int = 2048,
+    progress: Callable[[int, int], None] | None = None,
+    linear: bool = True,
+) -> StudyResult:
     """Run every (grid point, sweep value) of a study through an executor.
 
     Parameters
@@ -462,9 +528,16 @@ def run_study(study: PoleStudy, executor: Executor | None = None, chunk_size: in
         mr, rho, sep = hover_linearization(study)
     else:
         mr = rho = sep = np.full(shape[:2], np.nan)
-    return StudyResult(study, **{k: v.reshape(shape) for k, v in out.items()}, hover_max_real=mr,
-                       hover_spectral_radius=rho, separation=sep, wall_time=wall, executor=executor.describe(),
-                       chunk_size=int(chunk_size))
+    return StudyResult(
+        study,
+        **{k: v.reshape(shape) for k, v in out.items()},
+        hover_max_real=mr,
+        hover_spectral_radius=rho,
+        separation=sep,
+        wall_time=wall,
+        executor=executor.describe(),
+        chunk_size=int(chunk_size),
+    )
 
 
 @dataclass(frozen=True)
@@ -489,28 +562,55 @@ def run_sweep_chunk(chunk: SweepChunk) -> ChunkResult:
     runs = [chunk.specs[i] for i in idx // n_om]
     ctrl = build_batch(runs, chunk.params, chunk.dt_control)
     omegas = np.asarray(chunk.sweep.omegas)[idx % n_om]
-    cfg = SimConfig(dt_control=chunk.dt_control, dt_physics=chunk.dt_physics, record=False,
-                    divergence=DivergenceCriteria(max_position_error=chunk.max_position_error))
+    cfg = SimConfig(
+        dt_control=chunk.dt_control,
+        dt_physics=chunk.dt_physics,
+        record=False,
+        divergence=DivergenceCriteria(max_position_error=chunk.max_position_error),
+    )
     with _SIM_LOCK:
         res = simulate(ctrl, chunk.sweep.helix(omegas), chunk.params, config=cfg)
-    return ChunkResult(chunk.start, chunk.stop, res.delta, res.status, res.t_break, res.saturation_fraction,
-                       res.first_saturation, res.controller_status, time.perf_counter() - t0)
+    return ChunkResult(
+        chunk.start,
+        chunk.stop,
+        res.delta,
+        res.status,
+        res.t_break,
+        res.saturation_fraction,
+        res.first_saturation,
+        res.controller_status,
+        time.perf_counter() - t0,
+    )
 
 
 def _gather(results: Sequence[ChunkResult], n: int) -> dict[str, np.ndarray]:
-    out = {name: np.empty(n, dtype=dt) for name, dt in (
-        ("delta", float), ("status", np.int8), ("t_break", float), ("saturation_fraction", float),
-        ("first_saturation", float), ("controller_status", np.int8))}
+    out = {
+        name: np.empty(n, dtype=dt)
+        for name, dt in (
+            ("delta", float),
+            ("status", np.int8),
+            ("t_break", float),
+            ("saturation_fraction", float),
+            ("first_saturation", float),
+            ("controller_status", np.int8),
+        )
+    }
     for r in sorted(results, key=lambda r: r.start):
         for name in out:
-            out[name][r.start:r.stop] = getattr(r, name)
+            out[name][r.start : r.stop] = getattr(r, name)
     return out
 
 
-def sweep_specs(specs: Sequence[ControllerSpecT], sweep: HelixSweep = HelixSweep(),  # noqa: B008
-                params: QuadParams = QuadParams(), dt_control: float = 0.01,  # noqa: B008
-                dt_physics: float = 0.001, max_position_error: float = 2.0, executor: Executor | None = None,
-                chunk_size: int = 2048) -> dict[str, np.ndarray]:
+def sweep_specs(
+    specs: Sequence[ControllerSpecT],
+    sweep: HelixSweep = HelixSweep(),
+    params: QuadParams = QuadParams(),
+    dt_control: float = 0.01,
+    dt_physics: float = 0.001,
+    max_position_error: float = 2.0,
+    executor: Executor | None = None,
+    chunk_size: int = 2048,
+) -> dict[str, np.ndarray]:
     """Fly the sweep with a list of configurations of one kind, chunked through an executor.
 
     Returns arrays of shape (len(specs), n_omega): ``delta`` [m], ``status``, ``t_break`` [s],
@@ -523,8 +623,10 @@ def sweep_specs(specs: Sequence[ControllerSpecT], sweep: HelixSweep = HelixSweep
         raise ValueError(f"chunk_size must be >= 1 run, got {chunk_size!r}")
     n_om = len(sweep.omegas)
     n = len(specs) * n_om
-    chunks = [SweepChunk(specs, sweep, params, dt_control, dt_physics, max_position_error, s,
-                         min(s + int(chunk_size), n)) for s in range(0, n, int(chunk_size))]
+    chunks = [
+        SweepChunk(specs, sweep, params, dt_control, dt_physics, max_position_error, s, min(s + int(chunk_size), n))
+        for s in range(0, n, int(chunk_size))
+    ]
     executor = LocalExecutor() if executor is None else executor
     out = _gather(executor.map(run_sweep_chunk, chunks), n)
     return {k: v.reshape(len(specs), n_om) for k, v in out.items()}
@@ -543,32 +645,50 @@ def _poles_from_json(items) -> tuple[complex, ...]:
 
 def spec_to_dict(spec: ControllerSpecT) -> dict:
     if isinstance(spec, SnapSpec):
-        return {"kind": "snap", "law": {f.name: getattr(spec.law, f.name) for f in fields(SnapLaw)},
-                "position_poles": _poles_to_json(spec.position_poles), "yaw_poles": _poles_to_json(spec.yaw_poles)}
+        return {
+            "kind": "snap",
+            "law": {f.name: getattr(spec.law, f.name) for f in fields(SnapLaw)},
+            "position_poles": _poles_to_json(spec.position_poles),
+            "yaw_poles": _poles_to_json(spec.yaw_poles),
+        }
     kind = "lee" if isinstance(spec, LeeSpec) else "mellinger"
-    return {"kind": kind, "attitude_poles": _poles_to_json(spec.attitude_poles),
-            "position_poles": _poles_to_json(spec.position_poles), "convention": spec.convention.value}
+    return {
+        "kind": kind,
+        "attitude_poles": _poles_to_json(spec.attitude_poles),
+        "position_poles": _poles_to_json(spec.position_poles),
+        "convention": spec.convention.value,
+    }
 
 
 def spec_from_dict(d: dict) -> ControllerSpecT:
     if d["kind"] == "snap":
         return SnapSpec(SnapLaw(**d["law"]), _poles_from_json(d["position_poles"]), _poles_from_json(d["yaw_poles"]))
     cls = LeeSpec if d["kind"] == "lee" else MellingerSpec
-    return cls(_poles_from_json(d["attitude_poles"]), _poles_from_json(d["position_poles"]),
-               GainConvention(d["convention"]))
+    return cls(
+        _poles_from_json(d["attitude_poles"]), _poles_from_json(d["position_poles"]), GainConvention(d["convention"])
+    )
 
 
 def study_to_dict(study: PoleStudy) -> dict:
     sw = study.sweep
     yaw = {"type": "tangent"} if isinstance(sw.yaw, TangentYaw) else {"type": "constant", "psi": sw.yaw.psi}
     return {
-        "base": spec_to_dict(study.base), "loop": study.loop.value,
-        "grid": {"natural_frequencies": list(study.grid.natural_frequencies),
-                 "damping_ratios": list(study.grid.damping_ratios)},
-        "sweep": {"omegas": list(sw.omegas), "radius": sw.radius, "climb_rate": sw.climb_rate,
-                  "duration": sw.duration, "yaw": yaw},
+        "base": spec_to_dict(study.base),
+        "loop": study.loop.value,
+        "grid": {
+            "natural_frequencies": list(study.grid.natural_frequencies),
+            "damping_ratios": list(study.grid.damping_ratios),
+        },
+        "sweep": {
+            "omegas": list(sw.omegas),
+            "radius": sw.radius,
+            "climb_rate": sw.climb_rate,
+            "duration": sw.duration,
+            "yaw": yaw,
+        },
         "params": {f.name: getattr(study.params, f.name) for f in fields(QuadParams)},
-        "dt_control": study.dt_control, "dt_physics": study.dt_physics,
+        "dt_control": study.dt_control,
+        "dt_physics": study.dt_physics,
         "max_position_error": study.max_position_error,
     }
 
@@ -577,9 +697,12 @@ def study_from_dict(d: dict) -> PoleStudy:
     sw = d["sweep"]
     yaw = TangentYaw() if sw["yaw"]["type"] == "tangent" else ConstantYaw(sw["yaw"]["psi"])
     return PoleStudy(
-        base=spec_from_dict(d["base"]), loop=StudyLoop(d["loop"]),
+        base=spec_from_dict(d["base"]),
+        loop=StudyLoop(d["loop"]),
         grid=PoleGrid(tuple(d["grid"]["natural_frequencies"]), tuple(d["grid"]["damping_ratios"])),
         sweep=HelixSweep(tuple(sw["omegas"]), sw["radius"], sw["climb_rate"], sw["duration"], yaw),
-        params=QuadParams(**d["params"]), dt_control=d["dt_control"], dt_physics=d["dt_physics"],
+        params=QuadParams(**d["params"]),
+        dt_control=d["dt_control"],
+        dt_physics=d["dt_physics"],
         max_position_error=d["max_position_error"],
     )

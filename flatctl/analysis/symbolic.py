@@ -71,8 +71,18 @@ __all__ = [
 REFERENCE_SIZE = 18
 
 ERROR_STATES = (
-    "dr_x", "dr_y", "dr_z", "dv_x", "dv_y", "dv_z",
-    "theta_x", "theta_y", "theta_z", "dw_x", "dw_y", "dw_z",
+    "dr_x",
+    "dr_y",
+    "dr_z",
+    "dv_x",
+    "dv_y",
+    "dv_z",
+    "theta_x",
+    "theta_y",
+    "theta_z",
+    "dw_x",
+    "dw_y",
+    "dw_z",
 )
 SNAP_MEMORY_STATES = ("dp", "dp_dot")
 
@@ -108,8 +118,16 @@ def reference_vector(reference) -> np.ndarray:
     """The 18 numbers of one reference instant (a :class:`~flatctl.trajectories.FlatOutput` of shape ())."""
     if reference.shape != ():
         raise ValueError(f"reference_vector: need one instant (FlatOutput of shape ()), got shape {reference.shape}")
-    return np.concatenate([reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
-                           [reference.psi, reference.psi_dot, reference.psi_ddot]]).astype(float)
+    return np.concatenate(
+        [
+            reference.r,
+            reference.r_dot,
+            reference.r_ddot,
+            reference.r_dddot,
+            reference.r_ddddot,
+            [reference.psi, reference.psi_dot, reference.psi_ddot],
+        ]
+    ).astype(float)
 
 
 def gain_vector(gains) -> np.ndarray:
@@ -232,8 +250,9 @@ class _RefMap:
 
 def _reference_map(ca, xp, ref, P: QuadParams) -> _RefMap:
     r, v, a, j, s, psi, psid, psidd = _flat(ref)
-    fo = kernels.get("flat_output_map", xp)(*a, *j, *s, psi, psid, psidd, P.m, P.g, P.J_x, P.J_y, P.J_z,
-                                            P.k_F, P.k_M, P.L)
+    fo = kernels.get("flat_output_map", xp)(
+        *a, *j, *s, psi, psid, psidd, P.m, P.g, P.J_x, P.J_y, P.J_z, P.k_F, P.k_M, P.L
+    )
     R = [[fo[3 * i + k] for k in range(3)] for i in range(3)]
     return _RefMap(R, fo[9], fo[10], fo[11], list(fo[12:15]), list(fo[15:18]), list(fo[18:21]))
 
@@ -243,9 +262,9 @@ def _reference_map(ca, xp, ref, P: QuadParams) -> _RefMap:
 
 @dataclass(frozen=True)
 class _LawOut:
-    p: object          # thrust that the law computes from its inputs (Snap: p'' below instead)
-    tau: list          # body torque
-    p_ddot: object     # Snap: desired thrust second derivative, else None
+    p: object  # thrust that the law computes from its inputs (Snap: p'' below instead)
+    tau: list  # body torque
+    p_ddot: object  # Snap: desired thrust second derivative, else None
 
 
 def _mellinger_law(ca, xp, r, v, R, w, mem, ref, K, P: QuadParams, brk: _Breaks) -> _LawOut:
@@ -278,8 +297,9 @@ def _lee_law(ca, xp, r, v, R, w, mem, ref, K, P: QuadParams, brk: _Breaks) -> _L
     bf = kernels.get("body_frame", xp)(F[0], F[1], F[2], ca.cos(psiT), ca.sin(psiT))
     Rc = [[bf[3 * i + k] for k in range(3)] for i in range(3)]
     eR = _attitude_error(Rc, R)
-    fo = kernels.get("flat_output_map", xp)(*aT, *jT, *sT, psiT, psidT, psiddT, m, g, P.J_x, P.J_y, P.J_z,
-                                            P.k_F, P.k_M, P.L)
+    fo = kernels.get("flat_output_map", xp)(
+        *aT, *jT, *sT, psiT, psidT, psiddT, m, g, P.J_x, P.J_y, P.J_z, P.k_F, P.k_M, P.L
+    )
     Wc = fo[12:15]
     Ac = fo[15:18]
     q = _matTvec(R, _matvec(Rc, Wc))
@@ -304,8 +324,9 @@ def _snap_law(law: SnapLaw):
         aj = kernels.get(name, xp)(p, pd, *Rf, *w, P.m, P.g)
         snap_des = []
         for i in range(3):
-            s_i = (-K1[i] * (aj[3 + i] - jT[i]) - K2[i] * (aj[i] - aT[i])
-                   - K3[i] * (v[i] - vT[i]) - K4[i] * (r[i] - rT[i]))
+            s_i = (
+                -K1[i] * (aj[3 + i] - jT[i]) - K2[i] * (aj[i] - aT[i]) - K3[i] * (v[i] - vT[i]) - K4[i] * (r[i] - rT[i])
+            )
             if law.snap_feedforward:
                 s_i = s_i + sT[i]
             snap_des.append(s_i)
@@ -316,8 +337,9 @@ def _snap_law(law: SnapLaw):
         if law.yaw_feedforward:
             psi_dd = psi_dd + psiddT
         (psi_dd,) = brk(BreakPoint.YAW_ACCELERATION, [psi_dd])
-        res = kernels.get("snap_map", xp)(*snap_des, psi_dd, p, pd, *Rf, *w, c_psi, s_psi, psi_dot,
-                                          P.m, P.J_x, P.J_y, P.J_z)
+        res = kernels.get("snap_map", xp)(
+            *snap_des, psi_dd, p, pd, *Rf, *w, c_psi, s_psi, psi_dot, P.m, P.J_x, P.J_y, P.J_z
+        )
         return _LawOut(None, [res[4], res[5], res[6]], res[0])
 
     return snap
@@ -434,10 +456,19 @@ class ClosedLoopModel:
         Th2 = _matmul(Th, Th)
         jinv = [[(1.0 if i == k else 0.0) + 0.5 * Th[i][k] + Th2[i][k] / 12.0 for k in range(3)] for i in range(3)]
         theta_dot = _matvec(jinv, rel)
-        xdot = ca.vertcat(*[x[3 + i] for i in range(3)], *[acc[i] - ref[6 + i] for i in range(3)],
-                          *theta_dot, *[wdot[i] - rm.alpha[i] for i in range(3)])
-        self.plant = ca.Function("plant", [x, u, ref], [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
-                                 ["x", "u", "ref"], ["xdot", "A", "B"])
+        xdot = ca.vertcat(
+            *[x[3 + i] for i in range(3)],
+            *[acc[i] - ref[6 + i] for i in range(3)],
+            *theta_dot,
+            *[wdot[i] - rm.alpha[i] for i in range(3)],
+        )
+        self.plant = ca.Function(
+            "plant",
+            [x, u, ref],
+            [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
+            ["x", "u", "ref"],
+            ["xdot", "A", "B"],
+        )
 
         mem_T = [rm.p, rm.p_dot] if self.n_m else []
         mem_abs = [mem_T[i] + m[i] for i in range(self.n_m)]
@@ -469,22 +500,34 @@ class ClosedLoopModel:
         mm = SX.sym("mem", self.n_m)
         Rl = [[RR[3 * i + k] for k in range(3)] for i in range(3)]
         brk = _Breaks(ca, (), SX(0, 1), SX(0, 1))
-        uu, mnext, _ = self._controller([rr[i] for i in range(3)], [vv[i] for i in range(3)], Rl,
-                                        [ww[i] for i in range(3)], [mm[i] for i in range(self.n_m)], ref, K, brk, True)
-        self.step_function = ca.Function("step", [rr, vv, RR, ww, mm, ref, K],
-                                         [ca.vertcat(*uu), ca.vertcat(*mnext) if self.n_m else SX(0, 1)])
+        uu, mnext, _ = self._controller(
+            [rr[i] for i in range(3)],
+            [vv[i] for i in range(3)],
+            Rl,
+            [ww[i] for i in range(3)],
+            [mm[i] for i in range(self.n_m)],
+            ref,
+            K,
+            brk,
+            True,
+        )
+        self.step_function = ca.Function(
+            "step", [rr, vv, RR, ww, mm, ref, K], [ca.vertcat(*uu), ca.vertcat(*mnext) if self.n_m else SX(0, 1)]
+        )
 
     # -- numeric evaluation
     def step(self, r, v, R, w, memory, reference, gains) -> tuple[float, np.ndarray, np.ndarray]:
         """Symbolic law evaluated on one absolute state: (p, tau_B, next memory), like the numba step."""
         mem = np.zeros(0) if memory is None else np.asarray(memory, float)
-        u, mn = self.step_function(r, v, np.asarray(R, float).ravel(), w, mem, reference_vector(reference),
-                                   gain_vector(gains))
+        u, mn = self.step_function(
+            r, v, np.asarray(R, float).ravel(), w, mem, reference_vector(reference), gain_vector(gains)
+        )
         u = np.asarray(u).ravel()
         return float(u[0]), u[1:4], np.asarray(mn).ravel()
 
-    def jacobians(self, ref_vec: np.ndarray, K_vec: np.ndarray, cut: np.ndarray | None = None,
-                  sampled: bool = False) -> dict[str, np.ndarray]:
+    def jacobians(
+        self, ref_vec: np.ndarray, K_vec: np.ndarray, cut: np.ndarray | None = None, sampled: bool = False
+    ) -> dict[str, np.ndarray]:
         """Plant and law Jacobians at zero error (see :mod:`flatctl.analysis.linearize`)."""
         cut = np.zeros(self.n_d) if cut is None else np.asarray(cut, float)
         zx, zm, zd = np.zeros(self.n_x), np.zeros(self.n_m), np.zeros(self.n_d)
@@ -499,11 +542,21 @@ class ClosedLoopModel:
 
         nx, nm, nd = self.n_x, self.n_m, self.n_d
         return {
-            "u0": u0, "f0": xdot0.ravel(), "m0": m0.ravel(), "s0": s0.ravel(),
-            "A_p": shape(A, nx, nx), "B_p": shape(B, nx, 4),
-            "K_x": shape(Kx, 4, nx), "K_m": shape(Km, 4, nm), "K_d": shape(Kd, 4, nd),
-            "M_x": shape(Mx, nm, nx), "M_m": shape(Mm, nm, nm), "M_d": shape(Md, nm, nd),
-            "S_x": shape(Sx, nd, nx), "S_m": shape(Sm, nd, nm), "S_d": shape(Sd, nd, nd),
+            "u0": u0,
+            "f0": xdot0.ravel(),
+            "m0": m0.ravel(),
+            "s0": s0.ravel(),
+            "A_p": shape(A, nx, nx),
+            "B_p": shape(B, nx, 4),
+            "K_x": shape(Kx, 4, nx),
+            "K_m": shape(Km, 4, nm),
+            "K_d": shape(Kd, 4, nd),
+            "M_x": shape(Mx, nm, nx),
+            "M_m": shape(Mm, nm, nm),
+            "M_d": shape(Md, nm, nd),
+            "S_x": shape(Sx, nd, nx),
+            "S_m": shape(Sm, nd, nm),
+            "S_d": shape(Sd, nd, nd),
         }
 
 
@@ -512,7 +565,7 @@ def _cached_model(kind_key, params: QuadParams, dt: float) -> ClosedLoopModel:
     return ClosedLoopModel(kind_key, params, dt)
 
 
-def closed_loop_model(spec, params: QuadParams = QuadParams(), dt: float = 0.01) -> ClosedLoopModel:  # noqa: B008
+def closed_loop_model(spec, params: QuadParams = QuadParams(), dt: float = 0.01) -> ClosedLoopModel:
     """The (cached) :class:`ClosedLoopModel` of a spec's controller kind.
 
     The cache key is the kind (and the Snap law), the vehicle model and Delta t: the poles

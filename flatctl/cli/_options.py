@@ -74,5 +74,11 @@ PLANTS = {"builtin": _builtin_plant, "mujoco": _mujoco_plant}
 
 def plant_option(f):
     """``--plant``: which physics advances the vehicles (flatctl's RK4 by default)."""
-    return click.option("--plant", "plant_name", type=click.Choice(sorted(PLANTS)), default="builtin",
-                        show_default=True, help="Physics engine: flatctl's RK4 (builtin) or another plant.")(f)
+    return click.option(
+        "--plant",
+        "plant_name",
+        type=click.Choice(sorted(PLANTS)),
+        default="builtin",
+        show_default=True,
+        help="Physics engine: flatctl's RK4 (builtin) or another plant.",
+    )(f)

@@ -19,16 +19,23 @@ def _spec(controller, variant, attitude_poles, position_poles, yaw_poles, conven
 
     if controller == "snap":
         if attitude_poles:
-            raise click.BadParameter("the Snap controller has no attitude loop; use --position-poles/--yaw-poles",
-                                     param_hint="--attitude-poles")
-        law = {"corrected": SnapLaw.CORRECTED, "corrected-midpoint": SnapLaw(midpoint_hold=True),
-               "paper": SnapLaw.PAPER, "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN}[variant]
+            raise click.BadParameter(
+                "the Snap controller has no attitude loop; use --position-poles/--yaw-poles",
+                param_hint="--attitude-poles",
+            )
+        law = {
+            "corrected": SnapLaw.CORRECTED,
+            "corrected-midpoint": SnapLaw(midpoint_hold=True),
+            "paper": SnapLaw.PAPER,
+            "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN,
+        }[variant]
         pos = parse_poles(position_poles, "--position-poles") if position_poles else PAPER_POLES.snap_position
         yaw = parse_poles(yaw_poles, "--yaw-poles") if yaw_poles else PAPER_POLES.snap_yaw
         return SnapSpec(law, pos, yaw)
     if yaw_poles:
-        raise click.BadParameter(f"{controller} has no separate yaw loop; use --attitude-poles",
-                                 param_hint="--yaw-poles")
+        raise click.BadParameter(
+            f"{controller} has no separate yaw loop; use --attitude-poles", param_hint="--yaw-poles"
+        )
     if attitude_poles in (None, "complex"):
         att = PAPER_POLES.mellinger_attitude_complex
     elif attitude_poles == "real":
@@ -41,15 +48,30 @@ def _spec(controller, variant, attitude_poles, position_poles, yaw_poles, conven
 
 
 def _controller_options(f):
-    f = click.option("--gains-convention", "convention", type=click.Choice(["plant", "monic"]), default="plant",
-                     show_default=True, help="Mellinger/Lee gains scaled by m, J (plant) or monic coefficients.")(f)
-    f = click.option("--variant", type=click.Choice(VARIANTS), default="corrected", show_default=True,
-                     help="Snap law (see `flatctl simulate`; corrected-midpoint: the mid-step thrust hold).")(f)
+    f = click.option(
+        "--gains-convention",
+        "convention",
+        type=click.Choice(["plant", "monic"]),
+        default="plant",
+        show_default=True,
+        help="Mellinger/Lee gains scaled by m, J (plant) or monic coefficients.",
+    )(f)
+    f = click.option(
+        "--variant",
+        type=click.Choice(VARIANTS),
+        default="corrected",
+        show_default=True,
+        help="Snap law (see `flatctl simulate`; corrected-midpoint: the mid-step thrust hold).",
+    )(f)
     f = click.option("--yaw-poles", default=None, help="Snap yaw poles, e.g. -10,-10.")(f)
-    f = click.option("--position-poles", default=None,
-                     help="Position poles: -5,-5 (Mellinger/Lee, default) or 4 poles (Snap).")(f)
-    f = click.option("--attitude-poles", default=None,
-                     help="Mellinger/Lee attitude poles: complex (-0.5±3j, default), real (-1,-1), or a list.")(f)
+    f = click.option(
+        "--position-poles", default=None, help="Position poles: -5,-5 (Mellinger/Lee, default) or 4 poles (Snap)."
+    )(f)
+    f = click.option(
+        "--attitude-poles",
+        default=None,
+        help="Mellinger/Lee attitude poles: complex (-0.5±3j, default), real (-1,-1), or a list.",
+    )(f)
     f = click.option("--controller", type=click.Choice(CONTROLLERS), default="mellinger", show_default=True)(f)
     return f
 
@@ -61,14 +83,33 @@ def command() -> None:
 
 @command.command("analyze")
 @_controller_options
-@click.option("--at", "where", type=click.Choice(["hover", "helix"]), default="hover", show_default=True,
-              help="Operating point: hover, or an instant of the paper's helix.")
+@click.option(
+    "--at",
+    "where",
+    type=click.Choice(["hover", "helix"]),
+    default="hover",
+    show_default=True,
+    help="Operating point: hover, or an instant of the paper's helix.",
+)
 @click.option("--omega", type=float, default=1.0, show_default=True, help="Helix w [rad/s] (with --at helix).")
 @click.option("--t", "t", type=float, default=5.0, show_default=True, help="Helix instant [s] (with --at helix).")
 @click.option("--dt", type=float, default=0.01, show_default=True, help="Control period of the sampled loop [s].")
 @params_options
-def analyze(controller, attitude_poles, position_poles, yaw_poles, variant, convention, where, omega, t, dt,
-            s_max, thrust_to_weight, bidirectional) -> None:
+def analyze(
+    controller,
+    attitude_poles,
+    position_poles,
+    yaw_poles,
+    variant,
+    convention,
+    where,
+    omega,
+    t,
+    dt,
+    s_max,
+    thrust_to_weight,
+    bidirectional,
+) -> None:
     """Linearize one configuration: eigenvalues (requested, realized), separation, margins."""
     import numpy as np
 
@@ -80,8 +121,11 @@ def analyze(controller, attitude_poles, position_poles, yaw_poles, variant, conv
     params = build_params(s_max, thrust_to_weight, bidirectional)
     try:
         spec = _spec(controller, variant, attitude_poles, position_poles, yaw_poles, convention)
-        at = OperatingPoint.hover() if where == "hover" else OperatingPoint.on(Helix(omega), t,
-                                                                                f"helix w={omega:g}, t={t:g} s")
+        at = (
+            OperatingPoint.hover()
+            if where == "hover"
+            else OperatingPoint.on(Helix(omega), t, f"helix w={omega:g}, t={t:g} s")
+        )
         lin = linearize(spec, params, at, dt)
     except (ValueError, TypeError) as exc:
         raise click.BadParameter(str(exc)) from exc
@@ -102,18 +146,25 @@ def analyze(controller, attitude_poles, position_poles, yaw_poles, variant, conv
     cascaded = not isinstance(spec, SnapSpec)
     if cascaded:
         ts = time_scales(spec, params)
-        click.echo(f"separation : {ts.separation:.4g} (slowest attitude rate {ts.attitude_rate:.4g} 1/s / "
-                   f"fastest position rate {ts.position_rate:.4g} 1/s)")
-    breaks = [BreakPoint.TORQUE, BreakPoint.FORCE] if cascaded else [BreakPoint.TORQUE, BreakPoint.SNAP,
-                                                                     BreakPoint.YAW_ACCELERATION]
+        click.echo(
+            f"separation : {ts.separation:.4g} (slowest attitude rate {ts.attitude_rate:.4g} 1/s / "
+            f"fastest position rate {ts.position_rate:.4g} 1/s)"
+        )
+    breaks = (
+        [BreakPoint.TORQUE, BreakPoint.FORCE]
+        if cascaded
+        else [BreakPoint.TORQUE, BreakPoint.SNAP, BreakPoint.YAW_ACCELERATION]
+    )
     click.echo("loop margins (loop broken at one channel, others closed):")
     for bp in breaks:
         for sampled in (False, True):
             m = lin.margins(bp, 0, sampled)
-            click.echo(f"  {m.channel:18s} {'sampled   ' if sampled else 'continuous'}  PM {m.phase_margin:8.3g} deg"
-                       f" @ {m.gain_crossover:8.4g} rad/s  DM {1e3 * m.delay_margin:8.3g} ms  "
-                       f"GM x{m.gain_margin_down:.3g} .. x{m.gain_margin_up:.3g}"
-                       f"{'' if m.closed_loop_stable else '  (closed loop unstable)'}")
+            click.echo(
+                f"  {m.channel:18s} {'sampled   ' if sampled else 'continuous'}  PM {m.phase_margin:8.3g} deg"
+                f" @ {m.gain_crossover:8.4g} rad/s  DM {1e3 * m.delay_margin:8.3g} ms  "
+                f"GM x{m.gain_margin_down:.3g} .. x{m.gain_margin_up:.3g}"
+                f"{'' if m.closed_loop_stable else '  (closed loop unstable)'}"
+            )
 
 
 def _parse_list(text: str, name: str) -> tuple[float, ...]:
@@ -126,15 +177,20 @@ def _parse_list(text: str, name: str) -> tuple[float, ...]:
             return tuple(round(a + k * c, 10) for k in range(n))
         return tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError as exc:
-        raise click.BadParameter(f"cannot read {text!r}: use a list 0.5,1,2 or start:stop:step",
-                                 param_hint=name) from exc
+        raise click.BadParameter(
+            f"cannot read {text!r}: use a list 0.5,1,2 or start:stop:step", param_hint=name
+        ) from exc
 
 
 @command.command("study")
 @_controller_options
-@click.option("--loop", type=click.Choice(["attitude", "position", "yaw"]), default="attitude", show_default=True,
-              help="Which loop's poles the grid varies (attitude/position for Mellinger and Lee; position/yaw "
-                   "for Snap).")
+@click.option(
+    "--loop",
+    type=click.Choice(["attitude", "position", "yaw"]),
+    default="attitude",
+    show_default=True,
+    help="Which loop's poles the grid varies (attitude/position for Mellinger and Lee; position/yaw for Snap).",
+)
 @click.option("--wn-min", type=float, default=1.0, show_default=True, help="Smallest natural frequency [rad/s].")
 @click.option("--wn-max", type=float, default=300.0, show_default=True, help="Largest natural frequency [rad/s].")
 @click.option("--n-wn", type=int, default=20, show_default=True, help="Number of natural frequencies (geometric).")
@@ -142,15 +198,43 @@ def _parse_list(text: str, name: str) -> tuple[float, ...]:
 @click.option("--omegas", default="0:2:0.1", show_default=True, help="Helix sweep w [rad/s]: list or start:stop:step.")
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
 @click.option("--chunk-size", type=int, default=2048, show_default=True, help="Runs per batched simulate call.")
-@click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
-              help="Send the chunks to a Dask scheduler (e.g. tcp://host:8786) instead of this process.")
+@click.option(
+    "--dask",
+    "dask_address",
+    default=None,
+    metavar="ADDRESS",
+    help="Send the chunks to a Dask scheduler (e.g. tcp://host:8786) instead of this process.",
+)
 @click.option("--no-linear", is_flag=True, help="Skip the hover linearization of every grid point.")
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the result (.npz; flatctl.analysis.StudyResult.load).")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the result (.npz; flatctl.analysis.StudyResult.load).",
+)
 @params_options
-def study(controller, attitude_poles, position_poles, yaw_poles, variant, convention, loop, wn_min, wn_max, n_wn,
-          zetas, omegas, duration, chunk_size, dask_address, no_linear, out, s_max, thrust_to_weight,
-          bidirectional) -> None:
+def study(
+    controller,
+    attitude_poles,
+    position_poles,
+    yaw_poles,
+    variant,
+    convention,
+    loop,
+    wn_min,
+    wn_max,
+    n_wn,
+    zetas,
+    omegas,
+    duration,
+    chunk_size,
+    dask_address,
+    no_linear,
+    out,
+    s_max,
+    thrust_to_weight,
+    bidirectional,
+) -> None:
     """Grid of pole pairs (w_n x zeta) x the helix sweep: delta(w) and breaking points, batched."""
     import time
 
@@ -163,19 +247,25 @@ def study(controller, attitude_poles, position_poles, yaw_poles, variant, conven
     try:
         spec = _spec(controller, variant, attitude_poles, position_poles, yaw_poles, convention)
         grid = PoleGrid.geometric(wn_min, wn_max, n_wn, _parse_list(zetas, "--zetas") if zetas else DEFAULT_DAMPING)
-        st = PoleStudy(spec, StudyLoop(loop), grid, HelixSweep(_parse_list(omegas, "--omegas"), duration=duration),
-                       params)
+        st = PoleStudy(
+            spec, StudyLoop(loop), grid, HelixSweep(_parse_list(omegas, "--omegas"), duration=duration), params
+        )
         executor = DaskExecutor(dask_address) if dask_address else LocalExecutor()
         if chunk_size < 1:
             raise ValueError(f"--chunk-size must be >= 1, got {chunk_size}")
     except (ValueError, TypeError) as exc:
         raise click.BadParameter(str(exc)) from exc
-    click.echo(f"study      : {st.label} of {spec.label}: {st.n_runs} runs in chunks of {chunk_size} "
-               f"on {executor.describe()}")
+    click.echo(
+        f"study      : {st.label} of {spec.label}: {st.n_runs} runs in chunks of {chunk_size} on {executor.describe()}"
+    )
     t0 = time.perf_counter()
-    res = run_study(st, executor, chunk_size,
-                    progress=lambda d, n: click.echo(f"  chunk {d}/{n}  {time.perf_counter() - t0:6.1f} s"),
-                    linear=not no_linear)
+    res = run_study(
+        st,
+        executor,
+        chunk_size,
+        progress=lambda d, n: click.echo(f"  chunk {d}/{n}  {time.perf_counter() - t0:6.1f} s"),
+        linear=not no_linear,
+    )
     click.echo(f"wall time  : {time.perf_counter() - t0:.1f} s (simulations {res.wall_time:.1f} s)")
     bp = res.breaking_point
     z = grid.damping_ratios
@@ -189,10 +279,20 @@ def study(controller, attitude_poles, position_poles, yaw_poles, variant, conven
 
 
 @command.command("report")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("reports/poles"),
-              show_default=True, help="Report folder (replaced whole at the end).")
-@click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
-              help="Run the studies' chunks on a Dask scheduler (e.g. tcp://host:8786).")
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("reports/poles"),
+    show_default=True,
+    help="Report folder (replaced whole at the end).",
+)
+@click.option(
+    "--dask",
+    "dask_address",
+    default=None,
+    metavar="ADDRESS",
+    help="Run the studies' chunks on a Dask scheduler (e.g. tcp://host:8786).",
+)
 @click.option("--chunk-size", type=int, default=2048, show_default=True, help="Runs per batched simulate call.")
 @click.option("--reuse", is_flag=True, help="Reuse OUT/data/<study>.npz whose stored study is the same.")
 @click.option("--smoke", is_flag=True, help="Tiny grids (a test of the pipeline, not the study).")

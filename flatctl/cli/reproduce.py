@@ -18,10 +18,20 @@ from ._options import PLANTS, plant_option
     help="Report folder (replaced whole when the run completes).",
 )
 @click.option("--quick", is_flag=True, help="A few helix speeds (0, 0.5, 1, 1.5) instead of the paper's 21.")
-@click.option("--yaw", type=click.Choice(["constant", "tangent"]), default="constant", show_default=True,
-              help="Helix yaw reference: psi_T = 0, or facing the direction of travel.")
-@click.option("--max-error", type=float, default=2.0, show_default=True,
-              help="Divergence threshold on |r - r_T| [m] (a run beyond it has broken).")
+@click.option(
+    "--yaw",
+    type=click.Choice(["constant", "tangent"]),
+    default="constant",
+    show_default=True,
+    help="Helix yaw reference: psi_T = 0, or facing the direction of travel.",
+)
+@click.option(
+    "--max-error",
+    type=float,
+    default=2.0,
+    show_default=True,
+    help="Divergence threshold on |r - r_T| [m] (a run beyond it has broken).",
+)
 @plant_option
 def command(out: Path, quick: bool, yaw: str, max_error: float, plant_name: str) -> None:
     """Reproduce the paper: helix sweep, breaking points, figures and the claims table."""
@@ -37,8 +47,9 @@ def command(out: Path, quick: bool, yaw: str, max_error: float, plant_name: str)
 
     base = PaperExperiment.quick() if quick else PaperExperiment()
     try:
-        config = SimConfig(plant=PLANTS[plant_name](), divergence=DivergenceCriteria(max_position_error=max_error),
-                           record=True)
+        config = SimConfig(
+            plant=PLANTS[plant_name](), divergence=DivergenceCriteria(max_position_error=max_error), record=True
+        )
     except ValueError as exc:
         raise click.BadParameter(str(exc)) from exc
     experiment = dataclasses.replace(base, config=config, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())

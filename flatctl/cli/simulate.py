@@ -86,10 +86,21 @@ def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, co
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
 @click.option("--dt-physics", type=float, default=0.001, show_default=True, help="RK4 step [s].")
 @click.option("--max-error", type=float, default=2.0, show_default=True, help="Divergence threshold on |r - r_T| [m].")
-@click.option("--allocator", "allocator_name", type=click.Choice(["clamp", "torque-priority", "torque-priority-thrust",
-              "optimal"]), default="clamp", show_default=True, help="Rotor allocation strategy (clamp: the paper's).")
-@click.option("--anti-windup", type=click.Choice(["none", "thrust", "thrust-and-rate"]), default="none",
-              show_default=True, help="Snap: re-synchronize the stored thrust with what the rotors delivered.")
+@click.option(
+    "--allocator",
+    "allocator_name",
+    type=click.Choice(["clamp", "torque-priority", "torque-priority-thrust", "optimal"]),
+    default="clamp",
+    show_default=True,
+    help="Rotor allocation strategy (clamp: the paper's).",
+)
+@click.option(
+    "--anti-windup",
+    type=click.Choice(["none", "thrust", "thrust-and-rate"]),
+    default="none",
+    show_default=True,
+    help="Snap: re-synchronize the stored thrust with what the rotors delivered.",
+)
 @plant_option
 @params_options
 @click.option(
@@ -164,8 +175,10 @@ def command(
     )
     click.echo(f"delta      : {result.delta[0]:.6e} m (max |r - r_T| over the control instants)")
     click.echo(f"status     : {result.reason(0)}")
-    click.echo(f"saturation : rotors on a bound in {100 * result.saturation_fraction[0]:.1f} % of control steps "
-               f"({config.allocator.name} allocation)")
+    click.echo(
+        f"saturation : rotors on a bound in {100 * result.saturation_fraction[0]:.1f} % of control steps "
+        f"({config.allocator.name} allocation)"
+    )
     meta = {
         "controller": spec.label,
         "omega": omega,

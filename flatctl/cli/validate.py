@@ -54,21 +54,37 @@ def command(out: Path, quick: bool, configs: tuple[str, ...], no_euler: bool) ->
     base = ValidationExperiment.quick() if quick else ValidationExperiment()
     experiment = dataclasses.replace(base, configurations=tuple(configs) or None, euler=not no_euler)
     n_steps = len(experiment.selected()) * len(experiment.plants()) + 2
-    cmd = ("flatctl validate" + (" --quick" if quick else "") + "".join(f" --config {k}" for k in configs)
-           + (" --no-euler" if no_euler else "") + (f" --out {out}" if out != Path("reports/validation") else ""))
+    cmd = (
+        "flatctl validate"
+        + (" --quick" if quick else "")
+        + "".join(f" --config {k}" for k in configs)
+        + (" --no-euler" if no_euler else "")
+        + (f" --out {out}" if out != Path("reports/validation") else "")
+    )
     console = Console()
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=console, transient=False) as bar:
-        task = bar.add_task(f"{len(experiment.omegas)} helix speeds x {len(experiment.selected())} configurations "
-                            f"x {len(experiment.plants())} plants", total=n_steps)
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+    ) as bar:
+        task = bar.add_task(
+            f"{len(experiment.omegas)} helix speeds x {len(experiment.selected())} configurations "
+            f"x {len(experiment.plants())} plants",
+            total=n_steps,
+        )
 
         def step(what: str) -> None:
             bar.update(task, advance=1, description=f"done: {what}")
 
         summary = validate(out, experiment, command=cmd, progress=step)
     h = summary.headline
-    console.print(f"largest relative difference in delta below the breaking points: [bold]{h.max_rel_diff:.2e}[/bold] "
-                  f"({h.max_rel_diff_at[0]}, w = {h.max_rel_diff_at[1]:g}); {h.n_outside_tolerance} of "
-                  f"{h.n_compared} runs outside the integration tolerance")
+    console.print(
+        f"largest relative difference in delta below the breaking points: [bold]{h.max_rel_diff:.2e}[/bold] "
+        f"({h.max_rel_diff_at[0]}, w = {h.max_rel_diff_at[1]:g}); {h.n_outside_tolerance} of "
+        f"{h.n_compared} runs outside the integration tolerance"
+    )
     console.print(f"breaking points within one w step: [bold]{'yes' if h.breaking_points_agree else 'no'}[/bold]")
     console.print(f"report: {summary.out_dir / 'README.md'} ({summary.seconds:.1f} s)")

@@ -28,8 +28,13 @@ def input_status(n, r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT):
             if not math.isfinite(R[n, i, j]):
                 return NONFINITE_STATE
     for i in range(3):
-        if not (math.isfinite(rT[n, i]) and math.isfinite(vT[n, i]) and math.isfinite(aT[n, i])
-                and math.isfinite(jT[n, i]) and math.isfinite(sT[n, i])):
+        if not (
+            math.isfinite(rT[n, i])
+            and math.isfinite(vT[n, i])
+            and math.isfinite(aT[n, i])
+            and math.isfinite(jT[n, i])
+            and math.isfinite(sT[n, i])
+        ):
             return NONFINITE_REFERENCE
     if not (math.isfinite(psiT[n]) and math.isfinite(psidT[n]) and math.isfinite(psiddT[n])):
         return NONFINITE_REFERENCE

@@ -99,8 +99,9 @@ class Controller(ABC):
     def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: Any, out_p, out_tau, out_status) -> Any:
         """Batched step on validated, batched inputs; writes the command, returns new memory."""
 
-    def observe_actuation(self, memory: Any, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray,
-                          tau: np.ndarray) -> Any:
+    def observe_actuation(
+        self, memory: Any, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray, tau: np.ndarray
+    ) -> Any:
         """Memory update after allocation, from the commanded and the realized (N,) thrust [N] and
         (N, 3) body torque [N m].  Default: unchanged (the controller ignores what the rotors did)."""
         return memory
@@ -175,7 +176,8 @@ class StatelessController(Controller):
         self.gains = gains
         self.dt = float(dt)
         self._G = np.ascontiguousarray(
-            np.concatenate([np.atleast_2d(getattr(gains, f)) for f in self._gain_fields], axis=1))
+            np.concatenate([np.atleast_2d(getattr(gains, f)) for f in self._gain_fields], axis=1)
+        )
         self._M = model_table(self.params)
 
     def _default_gains(self, params: QuadParams):
@@ -189,16 +191,28 @@ class StatelessController(Controller):
         """A stateless controller has no memory."""
         return None
 
-    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None,
-                    out_p, out_tau, out_status) -> None:
+    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None, out_p, out_tau, out_status) -> None:
         n = state.n
         check_rows(self._G, n, self._gains_name)
         check_rows(self._M, n, "params")
         self._kernel(
-            state.r, state.r_dot, state.R, state.omega,
-            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
-            reference.psi, reference.psi_dot, reference.psi_ddot,
-            self._G, self._M, out_p, out_tau, out_status,
+            state.r,
+            state.r_dot,
+            state.R,
+            state.omega,
+            reference.r,
+            reference.r_dot,
+            reference.r_ddot,
+            reference.r_dddot,
+            reference.r_ddddot,
+            reference.psi,
+            reference.psi_dot,
+            reference.psi_ddot,
+            self._G,
+            self._M,
+            out_p,
+            out_tau,
+            out_status,
         )
         return None
 

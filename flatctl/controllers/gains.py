@@ -96,8 +96,7 @@ def validate_poles(poles: Sequence[complex] | np.ndarray, order: int, name: str)
     if np.any(arr.real >= 0):
         bad = arr[arr.real >= 0]
         raise ValueError(
-            f"{name}: poles must be stable, real part < 0 (allowed range Re(p) in (-inf, 0)); "
-            f"got {bad.tolist()}"
+            f"{name}: poles must be stable, real part < 0 (allowed range Re(p) in (-inf, 0)); got {bad.tolist()}"
         )
     tol = 1e-9 * max(1.0, float(np.abs(arr).max()))
     remaining = list(arr[np.abs(arr.imag) > tol])
@@ -106,8 +105,7 @@ def validate_poles(poles: Sequence[complex] | np.ndarray, order: int, name: str)
         match = [k for k, w in enumerate(remaining) if abs(w - np.conj(z)) <= tol]
         if not match:
             raise ValueError(
-                f"{name}: complex pole {z} has no conjugate partner; complex poles must come "
-                f"in conjugate pairs a +- bj"
+                f"{name}: complex pole {z} has no conjugate partner; complex poles must come in conjugate pairs a +- bj"
             )
         remaining.pop(match[0])
     cleaned = np.where(np.abs(arr.imag) <= tol, arr.real + 0j, arr)
@@ -155,8 +153,9 @@ def chain_design(poles: np.ndarray, b: float, loop: str, monic: bool = False) ->
     A_true, B_true = _chain(order, b)
     closed = control.ss(A_true - B_true @ K, B_true, np.eye(order), np.zeros((order, 1)))
     realized = np.sort_complex(closed.poles())
-    return LoopDesign(loop, tuple(complex(z) for z in poles), tuple(complex(z) for z in realized),
-                      tuple(float(k) for k in K.ravel()))
+    return LoopDesign(
+        loop, tuple(complex(z) for z in poles), tuple(complex(z) for z in realized), tuple(float(k) for k in K.ravel())
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,8 +239,13 @@ def snap_gains(
     K4, K3, K2, K1 = dp.gains
     K6, K5 = dy.gains
     return SnapGains(
-        K_1=np.full(3, K1), K_2=np.full(3, K2), K_3=np.full(3, K3), K_4=np.full(3, K4),
-        K_5=np.asarray(K5), K_6=np.asarray(K6), designs=(dp, dy),
+        K_1=np.full(3, K1),
+        K_2=np.full(3, K2),
+        K_3=np.full(3, K3),
+        K_4=np.full(3, K4),
+        K_5=np.asarray(K5),
+        K_6=np.asarray(K6),
+        designs=(dp, dy),
     )
 
 
@@ -278,7 +282,10 @@ def mellinger_gains(
         K_R.append(da.gains[0])
         K_w.append(da.gains[1])
     return MellingerGains(
-        K_p=np.full(3, K_p), K_v=np.full(3, K_v), K_R=np.array(K_R), K_omega=np.array(K_w),
+        K_p=np.full(3, K_p),
+        K_v=np.full(3, K_v),
+        K_R=np.array(K_R),
+        K_omega=np.array(K_w),
         designs=tuple(designs),
     )
 

@@ -139,16 +139,30 @@ def lee_gains(
         designs.append(da)
         k_R.append(da.gains[0])
         k_W.append(da.gains[1])
-    return LeeGains(k_x=np.full(3, k_x), k_v=np.full(3, k_v), k_R=np.array(k_R), k_Omega=np.array(k_W),
-                    designs=tuple(designs))
+    return LeeGains(
+        k_x=np.full(3, k_x), k_v=np.full(3, k_v), k_R=np.array(k_R), k_Omega=np.array(k_W), designs=tuple(designs)
+    )
 
 
 @_jit.njit
 def lee_step_kernel(
-    r, v, R, w,
-    rT, vT, aT, jT, sT, psiT, psidT, psiddT,
-    G, M,
-    out_p, out_tau, out_status,
+    r,
+    v,
+    R,
+    w,
+    rT,
+    vT,
+    aT,
+    jT,
+    sT,
+    psiT,
+    psidT,
+    psiddT,
+    G,
+    M,
+    out_p,
+    out_tau,
+    out_status,
 ):
     """Batched Lee et al. step over N vehicles (see module docstring).
 
@@ -176,8 +190,26 @@ def lee_step_kernel(
             continue
         Rn = R[n]
         fo = _jit.flat_output_map(
-            aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2], sT[n, 0], sT[n, 1], sT[n, 2],
-            psiT[n], psidT[n], psiddT[n], mn, gn, M[mi, 2], M[mi, 3], M[mi, 4], M[mi, 5], M[mi, 6], M[mi, 7],
+            aT[n, 0],
+            aT[n, 1],
+            aT[n, 2],
+            jT[n, 0],
+            jT[n, 1],
+            jT[n, 2],
+            sT[n, 0],
+            sT[n, 1],
+            sT[n, 2],
+            psiT[n],
+            psidT[n],
+            psiddT[n],
+            mn,
+            gn,
+            M[mi, 2],
+            M[mi, 3],
+            M[mi, 4],
+            M[mi, 5],
+            M[mi, 6],
+            M[mi, 7],
         )
         # outputs: R_T (9), p, p', p'', omega (3), alpha (3), tau (3), u (4), norm_f, norm_kxk, den
         if not (fo[25] > FORCE_EPS and fo[26] > FRAME_EPS and abs(fo[27]) > REF_YAW_EPS):
@@ -255,7 +287,7 @@ class LeeController(StatelessController):
     def __init__(
         self,
         gains: LeeGains | None = None,
-        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),
         dt: float = 0.01,
     ) -> None:
         super().__init__(gains, params, dt)

@@ -46,10 +46,23 @@ _SING_REF = int(ControllerStatus.SINGULAR_REFERENCE)
 
 @_jit.njit
 def mellinger_step_kernel(
-    r, v, R, w,
-    rT, vT, aT, jT, sT, psiT, psidT, psiddT,
-    G, M,
-    out_p, out_tau, out_status,
+    r,
+    v,
+    R,
+    w,
+    rT,
+    vT,
+    aT,
+    jT,
+    sT,
+    psiT,
+    psidT,
+    psiddT,
+    G,
+    M,
+    out_p,
+    out_tau,
+    out_status,
 ):
     """Batched Mellinger step over N vehicles (see module docstring).
 
@@ -75,8 +88,9 @@ def mellinger_step_kernel(
         if code != _OK:
             out_status[n] = code
             continue
-        fr = _jit.flat_output_rates(aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2],
-                                    psiT[n], psidT[n], mn, gn)
+        fr = _jit.flat_output_rates(
+            aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2], psiT[n], psidT[n], mn, gn
+        )
         # outputs: R_T (9), p, p_dot, omega (3), norm_f, norm_kxk
         if not (fr[14] > FORCE_EPS and fr[15] > FRAME_EPS):
             out_status[n] = _SING_REF
@@ -109,7 +123,7 @@ class MellingerController(StatelessController):
     def __init__(
         self,
         gains: MellingerGains | None = None,
-        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),
         dt: float = 0.01,
     ) -> None:
         super().__init__(gains, params, dt)

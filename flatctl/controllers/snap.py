@@ -163,11 +163,32 @@ class SnapMemory:
 
 @_jit.njit
 def snap_step_kernel(
-    r, v, R, w,
-    rT, vT, aT, jT, sT, psiT, psidT, psiddT,
-    p_mem, pd_mem, G, M,
-    dt, ff_snap, ff_yaw, printed_jerk, midpoint,
-    out_p, out_tau, out_status, new_p, new_pd,
+    r,
+    v,
+    R,
+    w,
+    rT,
+    vT,
+    aT,
+    jT,
+    sT,
+    psiT,
+    psidT,
+    psiddT,
+    p_mem,
+    pd_mem,
+    G,
+    M,
+    dt,
+    ff_snap,
+    ff_yaw,
+    printed_jerk,
+    midpoint,
+    out_p,
+    out_tau,
+    out_status,
+    new_p,
+    new_pd,
 ):
     """Batched Snap step over N vehicles (see module docstring).
 
@@ -199,21 +220,59 @@ def snap_step_kernel(
             continue
         Rn = R[n]
         psi, psi_dot, c_psi, s_psi, n_h = _jit.yaw_and_rate(
-            Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-            w[n, 0], w[n, 1], w[n, 2],
+            Rn[0, 0],
+            Rn[0, 1],
+            Rn[0, 2],
+            Rn[1, 0],
+            Rn[1, 1],
+            Rn[1, 2],
+            Rn[2, 0],
+            Rn[2, 1],
+            Rn[2, 2],
+            w[n, 0],
+            w[n, 1],
+            w[n, 2],
         )
         if not (n_h > HEADING_EPS):
             out_status[n] = _SING_HEADING
             continue
         if printed_jerk:
             aj = _jit.acceleration_jerk_as_printed(
-                p, pd, Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-                w[n, 0], w[n, 1], w[n, 2], m_n, g_n,
+                p,
+                pd,
+                Rn[0, 0],
+                Rn[0, 1],
+                Rn[0, 2],
+                Rn[1, 0],
+                Rn[1, 1],
+                Rn[1, 2],
+                Rn[2, 0],
+                Rn[2, 1],
+                Rn[2, 2],
+                w[n, 0],
+                w[n, 1],
+                w[n, 2],
+                m_n,
+                g_n,
             )
         else:
             aj = _jit.acceleration_jerk(
-                p, pd, Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-                w[n, 0], w[n, 1], w[n, 2], m_n, g_n,
+                p,
+                pd,
+                Rn[0, 0],
+                Rn[0, 1],
+                Rn[0, 2],
+                Rn[1, 0],
+                Rn[1, 1],
+                Rn[1, 2],
+                Rn[2, 0],
+                Rn[2, 1],
+                Rn[2, 2],
+                w[n, 0],
+                w[n, 1],
+                w[n, 2],
+                m_n,
+                g_n,
             )
         s0 = 0.0
         s1 = 0.0
@@ -238,9 +297,31 @@ def snap_step_kernel(
         if ff_yaw:
             psi_ddot_des += psiddT[n]
         res = _jit.snap_map_kernel(
-            s0, s1, s2, psi_ddot_des, p, pd,
-            Rn[0, 0], Rn[0, 1], Rn[0, 2], Rn[1, 0], Rn[1, 1], Rn[1, 2], Rn[2, 0], Rn[2, 1], Rn[2, 2],
-            w[n, 0], w[n, 1], w[n, 2], c_psi, s_psi, psi_dot, m_n, M[mi, 2], M[mi, 3], M[mi, 4],
+            s0,
+            s1,
+            s2,
+            psi_ddot_des,
+            p,
+            pd,
+            Rn[0, 0],
+            Rn[0, 1],
+            Rn[0, 2],
+            Rn[1, 0],
+            Rn[1, 1],
+            Rn[1, 2],
+            Rn[2, 0],
+            Rn[2, 1],
+            Rn[2, 2],
+            w[n, 0],
+            w[n, 1],
+            w[n, 2],
+            c_psi,
+            s_psi,
+            psi_dot,
+            m_n,
+            M[mi, 2],
+            M[mi, 3],
+            M[mi, 4],
         )
         p_ddot = res[0]
         den = res[7]
@@ -306,7 +387,7 @@ class SnapController(Controller):
     def __init__(
         self,
         gains: SnapGains | None = None,
-        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),  # noqa: B008
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),
         law: SnapLaw = SnapLaw.CORRECTED,  # type: ignore[attr-defined]
         dt: float = 0.01,
         anti_windup: SnapAntiWindup = SnapAntiWindup.NONE,
@@ -327,9 +408,19 @@ class SnapController(Controller):
         self.dt = float(dt)
         self.anti_windup = anti_windup
         g = self.gains
-        self._G = np.ascontiguousarray(np.concatenate(
-            [np.atleast_2d(g.K_1), np.atleast_2d(g.K_2), np.atleast_2d(g.K_3), np.atleast_2d(g.K_4),
-             np.atleast_1d(g.K_5)[:, None], np.atleast_1d(g.K_6)[:, None]], axis=1))
+        self._G = np.ascontiguousarray(
+            np.concatenate(
+                [
+                    np.atleast_2d(g.K_1),
+                    np.atleast_2d(g.K_2),
+                    np.atleast_2d(g.K_3),
+                    np.atleast_2d(g.K_4),
+                    np.atleast_1d(g.K_5)[:, None],
+                    np.atleast_1d(g.K_6)[:, None],
+                ],
+                axis=1,
+            )
+        )
         self._M = model_table(self.params)
 
     def __repr__(self) -> str:
@@ -341,8 +432,9 @@ class SnapController(Controller):
         pa = self.params
         return SnapMemory(np.broadcast_to(pa.m * pa.g, (n,)).copy(), np.zeros(n))
 
-    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: SnapMemory,
-                    out_p, out_tau, out_status) -> SnapMemory:
+    def _step_batch(
+        self, state: VehicleState, reference: FlatOutput, memory: SnapMemory, out_p, out_tau, out_status
+    ) -> SnapMemory:
         n = state.n
         if not isinstance(memory, SnapMemory):
             raise TypeError(f"memory must be SnapMemory (from initial_memory), got {type(memory).__name__}")
@@ -353,17 +445,38 @@ class SnapController(Controller):
         new_p = np.empty(n)
         new_pd = np.empty(n)
         snap_step_kernel(
-            state.r, state.r_dot, state.R, state.omega,
-            reference.r, reference.r_dot, reference.r_ddot, reference.r_dddot, reference.r_ddddot,
-            reference.psi, reference.psi_dot, reference.psi_ddot,
-            memory.p, memory.p_dot, self._G, self._M,
-            self.dt, self.law.snap_feedforward, self.law.yaw_feedforward, self.law.jerk_sign_as_printed,
-            self.law.midpoint_hold, out_p, out_tau, out_status, new_p, new_pd,
+            state.r,
+            state.r_dot,
+            state.R,
+            state.omega,
+            reference.r,
+            reference.r_dot,
+            reference.r_ddot,
+            reference.r_dddot,
+            reference.r_ddddot,
+            reference.psi,
+            reference.psi_dot,
+            reference.psi_ddot,
+            memory.p,
+            memory.p_dot,
+            self._G,
+            self._M,
+            self.dt,
+            self.law.snap_feedforward,
+            self.law.yaw_feedforward,
+            self.law.jerk_sign_as_printed,
+            self.law.midpoint_hold,
+            out_p,
+            out_tau,
+            out_status,
+            new_p,
+            new_pd,
         )
         return SnapMemory(new_p, new_pd)
 
-    def observe_actuation(self, memory: SnapMemory, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray,
-                          tau: np.ndarray) -> SnapMemory:
+    def observe_actuation(
+        self, memory: SnapMemory, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray, tau: np.ndarray
+    ) -> SnapMemory:
         """Anti-windup (see :class:`SnapAntiWindup`): re-synchronize the stored thrust p [N]
         and rate p' [N/s] with the delivered thrust ``p`` (N,) [N] where it differs from the
         commanded ``p_cmd`` (N,) [N].  With ``NONE`` the memory is returned unchanged."""
@@ -372,7 +485,15 @@ class SnapController(Controller):
         n = memory.p.shape[0]
         new_p = np.empty(n)
         new_pd = np.empty(n)
-        _antiwindup_kernel(memory.p, memory.p_dot, np.asarray(p_cmd, dtype=float), np.asarray(p, dtype=float),
-                           self._M, self.dt,
-                           self.anti_windup is SnapAntiWindup.THRUST_AND_RATE, new_p, new_pd)
+        _antiwindup_kernel(
+            memory.p,
+            memory.p_dot,
+            np.asarray(p_cmd, dtype=float),
+            np.asarray(p, dtype=float),
+            self._M,
+            self.dt,
+            self.anti_windup is SnapAntiWindup.THRUST_AND_RATE,
+            new_p,
+            new_pd,
+        )
         return SnapMemory(new_p, new_pd)

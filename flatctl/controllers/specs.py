@@ -67,7 +67,7 @@ class SnapSpec:
     def gains(self, params: QuadParams):
         return snap_gains(self.position_poles, self.yaw_poles)
 
-    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> SnapController:  # noqa: B008
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> SnapController:
         return self.build_with(self.gains(params), params, dt)
 
     def build_with(self, gains, params: QuadParams, dt: float) -> SnapController:
@@ -102,7 +102,7 @@ class _CascadeSpec:
             pos = f", position poles {pole_label(self.position_poles)}"
         return f"{self._name} ({self.pole_kind} attitude poles {poles}{pos}, {self.convention.value} gains)"
 
-    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
+    def build(self, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:
         return self.build_with(self.gains(params), params, dt)
 
     @property
@@ -142,7 +142,7 @@ class LeeSpec(_CascadeSpec):
         return LeeController(gains, params, dt)
 
 
-def build_batch(specs: Sequence, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:  # noqa: B008
+def build_batch(specs: Sequence, params: QuadParams = QuadParams(), dt: float = 0.01) -> Controller:
     """One batched controller for N specs of one kind (per-vehicle gains, stacked).
 
     The specs must share their :attr:`batch_key` (the kind, and for the Snap controller the

@@ -207,7 +207,7 @@ class PaperRun:
 
 
 def run_paper(
-    experiment: PaperExperiment = PaperExperiment(),  # noqa: B008
+    experiment: PaperExperiment = PaperExperiment(),
     configurations: Sequence[PaperConfiguration] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> PaperRun:

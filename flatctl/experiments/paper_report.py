@@ -83,7 +83,8 @@ def _results_json(run: PaperRun, claims: list[Claim], seconds: float, command: s
             "plant": e.config.physics.describe(),
             "allocator": e.config.allocator.name,
             "max_position_error_m": e.config.divergence.max_position_error,
-            "min_k_B_z": e.config.divergence.min_k_B_z, "yaw_reference": _yaw_text(e.yaw),
+            "min_k_B_z": e.config.divergence.min_k_B_z,
+            "yaw_reference": _yaw_text(e.yaw),
             "params": {k: getattr(p, k) for k in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M", "s_max")},
         },
         "configurations": [],
@@ -218,8 +219,12 @@ def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: s
         "|---|---|---|",
     ]
     for sym, val, unit, what in p.describe():
-        src = {"s_max": "flatctl's choice (the paper gives none)", "rotors": "the paper's vehicle",
-               "s_hover": "derived", "T/W": "derived"}.get(sym, "Table I")
+        src = {
+            "s_max": "flatctl's choice (the paper gives none)",
+            "rotors": "the paper's vehicle",
+            "s_hover": "derived",
+            "T/W": "derived",
+        }.get(sym, "Table I")
         lines.append(f"| {sym} ({what}) | {val} {unit} | {src} |")
     lines += [
         f"| helix | r = [cos(w sigma_T), sin(w sigma_T), 0.1 sigma_T], T = {e.duration:g} s, w in "
@@ -310,7 +315,7 @@ def _write_figures(run: PaperRun, fig_dir: Path) -> None:
 
 def reproduce(
     out_dir: Path,
-    experiment: PaperExperiment = PaperExperiment(),  # noqa: B008
+    experiment: PaperExperiment = PaperExperiment(),
     command: str = "flatctl reproduce",
     progress: Callable[[str], None] | None = None,
 ) -> ReproduceSummary:

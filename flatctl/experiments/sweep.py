@@ -80,9 +80,9 @@ def run_sweep(
     label: str,
     specs: ControllerSpec | Sequence[ControllerSpec],
     omegas: Sequence[float] = PAPER_OMEGAS,
-    params: QuadParams | Sequence[QuadParams] = QuadParams(),  # noqa: B008
-    config: SimConfig = SimConfig(),  # noqa: B008
-    yaw: YawReference = ConstantYaw(),  # noqa: B008
+    params: QuadParams | Sequence[QuadParams] = QuadParams(),
+    config: SimConfig = SimConfig(),
+    yaw: YawReference = ConstantYaw(),
     duration: float = 10.0,
     model: QuadParams | None = None,
 ) -> SweepResult:

@@ -66,7 +66,12 @@ __all__ = [
 
 #: Plant keys of a validation run.
 BUILTIN, BUILTIN_FINE, MUJOCO, MUJOCO_FINE, MUJOCO_EULER = (
-    "builtin", "builtin-fine", "mujoco", "mujoco-fine", "mujoco-euler")
+    "builtin",
+    "builtin-fine",
+    "mujoco",
+    "mujoco-fine",
+    "mujoco-euler",
+)
 
 #: Rounding floor of a difference of delta [m]: about 45 units in the last place of a position of 1 m
 #: (2.2e-16 m each), what the two plants' different sums (and the quaternion round trip of R every 10 ms)
@@ -191,14 +196,18 @@ def _reference_rhs(params: QuadParams, p: float, tau: np.ndarray):
     def f(_t, y):
         R = y[6:15].reshape(3, 3)
         w = y[15:18]
-        return np.concatenate([y[3:6], R[:, 2] * (p / params.m) - params.g * e3, (R @ hat(w)).ravel(),
-                               (tau - np.cross(w, J * w)) / J])
+        return np.concatenate(
+            [y[3:6], R[:, 2] * (p / params.m) - params.g * e3, (R @ hat(w)).ravel(), (tau - np.cross(w, J * w)) / J]
+        )
 
     return f
 
 
-def order_study(params: QuadParams = QuadParams(), steps: Sequence[float] = ORDER_STEPS,  # noqa: B008
-                plants: dict[str, Callable[[float], Plant]] | None = None) -> OrderStudy:
+def order_study(
+    params: QuadParams = QuadParams(),
+    steps: Sequence[float] = ORDER_STEPS,
+    plants: dict[str, Callable[[float], Plant]] | None = None,
+) -> OrderStudy:
     """Errors of each plant at each step against DOP853 (rtol 1e-13) on the tumbling manoeuvre."""
     from scipy.integrate import solve_ivp
 
@@ -229,8 +238,11 @@ def order_study(params: QuadParams = QuadParams(), steps: Sequence[float] = ORDE
             x = x0[None].copy()
             for _ in range(int(round(T / hold))):
                 plant.advance(x, np.array([p]), tau[None], pa, hold, np.ones(1, dtype=np.bool_))
-            e[i] = (np.linalg.norm(x[0, 0:3] - ref[0:3]), np.linalg.norm(x[0, 6:15] - ref[6:15]),
-                    np.linalg.norm(x[0, 15:18] - ref[15:18]))
+            e[i] = (
+                np.linalg.norm(x[0, 0:3] - ref[0:3]),
+                np.linalg.norm(x[0, 6:15] - ref[6:15]),
+                np.linalg.norm(x[0, 15:18] - ref[15:18]),
+            )
         errors[key] = e
     return OrderStudy(tuple(steps), errors, labels)
 
@@ -269,8 +281,10 @@ def _periods(sw: SweepResult, dt_control: float, K: int) -> int:
     return int(sum(K if math.isnan(t) else int(round(t / dt_control)) for t in tb))
 
 
-def run_validation(experiment: ValidationExperiment = ValidationExperiment(),  # noqa: B008
-                   progress: Callable[[str], None] | None = None) -> ValidationRun:
+def run_validation(
+    experiment: ValidationExperiment = ValidationExperiment(),
+    progress: Callable[[str], None] | None = None,
+) -> ValidationRun:
     """Fly the selected configurations over the sweep on every plant of ``experiment``."""
     e = experiment
     configs = e.selected()
@@ -278,8 +292,14 @@ def run_validation(experiment: ValidationExperiment = ValidationExperiment(),  #
     K = int(round(e.duration / e.dt_control))
     # warm-up (numba compilation of the built-in plant, MuJoCo model compilation) outside the timings
     for plant in plants.values():
-        run_sweep("warm-up", configs[0].spec, (0.5,), e.params,
-                  SimConfig(dt_control=e.dt_control, plant=plant, record=False), duration=5 * e.dt_control)
+        run_sweep(
+            "warm-up",
+            configs[0].spec,
+            (0.5,),
+            e.params,
+            SimConfig(dt_control=e.dt_control, plant=plant, record=False),
+            duration=5 * e.dt_control,
+        )
     sweeps: dict[str, dict[str, SweepResult]] = {k: {} for k in plants}
     seconds = dict.fromkeys(plants, 0.0)
     steps = dict.fromkeys(plants, 0)
@@ -375,16 +395,25 @@ def compare(run: ValidationRun) -> list[ComparisonRow]:
                 eb = _richardson(b, bf, r)
                 em = _richardson(m, mf, r)
                 tol = 2.0 * (eb + em) + ROUNDING_FLOOR / b
-                eu = (abs(delta[MUJOCO_EULER] - b) / b
-                      if MUJOCO_EULER in sw and sw[MUJOCO_EULER].ok[i] else nan)
+                eu = abs(delta[MUJOCO_EULER] - b) / b if MUJOCO_EULER in sw and sw[MUJOCO_EULER].ok[i] else nan
             else:
                 rel = rel_f = eb = em = tol = eu = nan
-            rows.append(ComparisonRow(
-                config=c.key, omega=float(om), delta=delta, status={k: _status(s, i) for k, s in sw.items()},
-                t_break={k: float(s.result.t_break[i]) for k, s in sw.items()}, both_ok=both and b > 0,
-                rel_diff=rel, rel_diff_fine=rel_f, err_builtin=eb, err_mujoco=em, tolerance=tol,
-                rel_diff_euler=eu,
-            ))
+            rows.append(
+                ComparisonRow(
+                    config=c.key,
+                    omega=float(om),
+                    delta=delta,
+                    status={k: _status(s, i) for k, s in sw.items()},
+                    t_break={k: float(s.result.t_break[i]) for k, s in sw.items()},
+                    both_ok=both and b > 0,
+                    rel_diff=rel,
+                    rel_diff_fine=rel_f,
+                    err_builtin=eb,
+                    err_mujoco=em,
+                    tolerance=tol,
+                    rel_diff_euler=eu,
+                )
+            )
     return rows
 
 
@@ -428,8 +457,11 @@ def headline(run: ValidationRun, rows: list[ComparisonRow] | None = None) -> Hea
         equal &= _bp_agree(bb, bm, 0.0)
         if MUJOCO_EULER in run.sweeps:
             euler_agree &= _bp_agree(bb, run.sweeps[MUJOCO_EULER][c.key].breaking_point, step)
-    tb = [abs(r.t_break[MUJOCO] - r.t_break[BUILTIN]) for r in rows
-          if not (math.isnan(r.t_break[MUJOCO]) or math.isnan(r.t_break[BUILTIN]))]
+    tb = [
+        abs(r.t_break[MUJOCO] - r.t_break[BUILTIN])
+        for r in rows
+        if not (math.isnan(r.t_break[MUJOCO]) or math.isnan(r.t_break[BUILTIN]))
+    ]
     eul = [r.rel_diff_euler for r in cmp if not math.isnan(r.rel_diff_euler)]
     ratios = [r.rel_diff / (r.err_builtin + r.err_mujoco) for r in cmp if r.err_builtin + r.err_mujoco > 0]
     return Headline(
@@ -494,17 +526,24 @@ def _results_json(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "wall_time_s": seconds,
         "machine": _machine(),
         "experiment": {
-            "omegas_rad_s": list(e.omegas), "duration_s": e.duration, "dt_control_s": e.dt_control,
-            "dt_physics_s": e.dt_physics, "refine": e.refine, "rounding_floor_m": ROUNDING_FLOOR,
+            "omegas_rad_s": list(e.omegas),
+            "duration_s": e.duration,
+            "dt_control_s": e.dt_control,
+            "dt_physics_s": e.dt_physics,
+            "refine": e.refine,
+            "rounding_floor_m": ROUNDING_FLOOR,
             "params": {k: getattr(e.params, k) for k in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M", "s_max")},
         },
-        "plants": {k: {"describe": run.descriptions[k], "wall_time_s": run.seconds[k],
-                       "control_periods": run.vehicle_steps[k]} for k in run.sweeps},
+        "plants": {
+            k: {"describe": run.descriptions[k], "wall_time_s": run.seconds[k], "control_periods": run.vehicle_steps[k]}
+            for k in run.sweeps
+        },
         "headline": {
             "max_rel_diff_delta": _num(head.max_rel_diff),
             "max_rel_diff_at": {"config": head.max_rel_diff_at[0], "omega_rad_s": _num(head.max_rel_diff_at[1])},
             "max_diff_over_integration_error": _num(head.max_tolerance_ratio),
-            "runs_compared": head.n_compared, "runs_outside_tolerance": head.n_outside_tolerance,
+            "runs_compared": head.n_compared,
+            "runs_outside_tolerance": head.n_outside_tolerance,
             "breaking_points_within_one_step": head.breaking_points_agree,
             "breaking_points_equal": head.breaking_points_equal,
             "max_t_break_diff_s": head.max_t_break_diff,
@@ -517,15 +556,27 @@ def _results_json(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "order_study": {
             "steps_s": list(run.order.steps),
             "labels": run.order.labels,
-            "errors": {k: {"r_m": v[:, 0].tolist(), "R_frobenius": v[:, 1].tolist(), "omega_rad_s": v[:, 2].tolist()}
-                       for k, v in run.order.errors.items()},
+            "errors": {
+                k: {"r_m": v[:, 0].tolist(), "R_frobenius": v[:, 1].tolist(), "omega_rad_s": v[:, 2].tolist()}
+                for k, v in run.order.errors.items()
+            },
         },
         "runs": [
-            {"config": r.config, "omega_rad_s": r.omega, "delta_m": r.delta, "status": r.status,
-             "t_break_s": {k: _num(v) for k, v in r.t_break.items()}, "compared": r.both_ok,
-             "rel_diff": _num(r.rel_diff), "rel_diff_fine": _num(r.rel_diff_fine),
-             "integration_error_builtin": _num(r.err_builtin), "integration_error_mujoco": _num(r.err_mujoco),
-             "tolerance": _num(r.tolerance), "within_tolerance": r.within, "rel_diff_mujoco_euler": _num(r.rel_diff_euler)}
+            {
+                "config": r.config,
+                "omega_rad_s": r.omega,
+                "delta_m": r.delta,
+                "status": r.status,
+                "t_break_s": {k: _num(v) for k, v in r.t_break.items()},
+                "compared": r.both_ok,
+                "rel_diff": _num(r.rel_diff),
+                "rel_diff_fine": _num(r.rel_diff_fine),
+                "integration_error_builtin": _num(r.err_builtin),
+                "integration_error_mujoco": _num(r.err_mujoco),
+                "tolerance": _num(r.tolerance),
+                "within_tolerance": r.within,
+                "rel_diff_mujoco_euler": _num(r.rel_diff_euler),
+            }
             for r in rows
         ],
     }
@@ -535,15 +586,38 @@ def _results_csv(run: ValidationRun, rows: list[ComparisonRow]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     keys = list(run.sweeps)
-    w.writerow(["config", "omega_rad_s", *(f"delta_{k}_m" for k in keys), *(f"status_{k}" for k in keys),
-                *(f"t_break_{k}_s" for k in keys), "rel_diff", "rel_diff_fine", "integration_error_builtin",
-                "integration_error_mujoco", "tolerance", "within_tolerance", "rel_diff_mujoco_euler"])
+    w.writerow(
+        [
+            "config",
+            "omega_rad_s",
+            *(f"delta_{k}_m" for k in keys),
+            *(f"status_{k}" for k in keys),
+            *(f"t_break_{k}_s" for k in keys),
+            "rel_diff",
+            "rel_diff_fine",
+            "integration_error_builtin",
+            "integration_error_mujoco",
+            "tolerance",
+            "within_tolerance",
+            "rel_diff_mujoco_euler",
+        ]
+    )
     for r in rows:
-        w.writerow([r.config, f"{r.omega:g}", *(repr(r.delta[k]) for k in keys), *(r.status[k] for k in keys),
-                    *("" if math.isnan(r.t_break[k]) else f"{r.t_break[k]:.2f}" for k in keys),
-                    *("" if math.isnan(v) else repr(v) for v in (r.rel_diff, r.rel_diff_fine, r.err_builtin,
-                                                                 r.err_mujoco, r.tolerance)),
-                    "yes" if r.within else "no", "" if math.isnan(r.rel_diff_euler) else repr(r.rel_diff_euler)])
+        w.writerow(
+            [
+                r.config,
+                f"{r.omega:g}",
+                *(repr(r.delta[k]) for k in keys),
+                *(r.status[k] for k in keys),
+                *("" if math.isnan(r.t_break[k]) else f"{r.t_break[k]:.2f}" for k in keys),
+                *(
+                    "" if math.isnan(v) else repr(v)
+                    for v in (r.rel_diff, r.rel_diff_fine, r.err_builtin, r.err_mujoco, r.tolerance)
+                ),
+                "yes" if r.within else "no",
+                "" if math.isnan(r.rel_diff_euler) else repr(r.rel_diff_euler),
+            ]
+        )
     return buf.getvalue()
 
 
@@ -598,8 +672,7 @@ def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> No
         if eu:
             axes[1].plot(*zip(*eu, strict=True), color=color, ls=ls, marker=marker, ms=4, label=c.key)
     axes[0].set_title(f"|delta_MuJoCo - delta_builtin| / delta_builtin (dotted: tolerance; zeros drawn at {floor:g})")
-    axes[1].set_title("MuJoCo semi-implicit Euler vs flatctl RK4, both at "
-                      f"{run.experiment.dt_physics * 1e3:g} ms")
+    axes[1].set_title(f"MuJoCo semi-implicit Euler vs flatctl RK4, both at {run.experiment.dt_physics * 1e3:g} ms")
     for ax in axes:
         ax.set_yscale("log")
         ax.set_xlabel("helix angular speed w [rad/s]")
@@ -618,8 +691,9 @@ def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> No
             ax.loglog(h, np.maximum(err[:, j], 1e-17), marker="o", color=colors.get(k, "k"), label=run.order.labels[k])
         for q, key, ls in ((4, BUILTIN, "--"), (1, MUJOCO_EULER, ":")):
             if key in run.order.errors:
-                ax.loglog(h, run.order.errors[key][0, j] * (h / h[0]) ** q, color="grey", ls=ls, lw=0.8,
-                          label=f"slope {q}")
+                ax.loglog(
+                    h, run.order.errors[key][0, j] * (h / h[0]) ** q, color="grey", ls=ls, lw=0.8, label=f"slope {q}"
+                )
         ax.set_xlabel("step h [s]")
         ax.set_title(names[j])
         ax.grid(alpha=0.3, which="both")
@@ -647,7 +721,7 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "results come from its own plant (`flatctl.simulation.RK4Plant`).  Here the paper's experiment (every "
         "configuration of `flatctl reproduce`, the helix sweep, the same runner `run_sweep`) is flown on flatctl's "
         "plant and on `flatctl.plants.MuJoCoPlant`: the quadcopter of Table I as a free body in an MJCF model generated "
-        "from `QuadParams`, the rotor thrusts and drag torques applied by four actuators at the rotor sites of the \"+\" "
+        'from `QuadParams`, the rotor thrusts and drag torques applied by four actuators at the rotor sites of the "+" '
         "layout (MuJoCo forms the roll and pitch torques from the geometry), the state read back from MuJoCo every "
         "10 ms.  Both plants get the same realized wrench from the same controllers and the same allocator.",
         "",
@@ -661,15 +735,19 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         f"- **Breaking points agree to within one w step ({step:g} rad/s): "
         f"{'yes' if head.breaking_points_agree else 'no'}**"
         + (" — they are equal for every configuration" if head.breaking_points_equal else "")
-        + ("; the times of breaking are identical." if head.max_t_break_diff == 0 else
-           f"; the times of breaking differ by at most {head.max_t_break_diff:.2f} s."),
+        + (
+            "; the times of breaking are identical."
+            if head.max_t_break_diff == 0
+            else f"; the times of breaking differ by at most {head.max_t_break_diff:.2f} s."
+        ),
     ]
     if has_euler:
         lines.append(
             f"- With MuJoCo's default integrator (semi-implicit Euler, first order) at the same {ms:g} ms step, the "
             f"relative difference of delta from flatctl's RK4 reaches {_e(head.max_rel_diff_euler, '.3g')}, while the "
             f"breaking points {'still agree' if head.euler_breaking_points_agree else 'do not all agree'} to within one "
-            "step (see the last section).")
+            "step (see the last section)."
+        )
     lines += [
         "",
         "## Set-up",
@@ -677,10 +755,13 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "| plant | what | wall time of the sweep | per vehicle and 10 ms period |",
         "|---|---|---|---|",
     ]
-    role = {BUILTIN: "flatctl's plant (under test)", MUJOCO: "the independent check",
-            BUILTIN_FINE: f"flatctl's plant at {ms_f:g} ms (its integration error)",
-            MUJOCO_FINE: f"MuJoCo at {ms_f:g} ms (its integration error)",
-            MUJOCO_EULER: "MuJoCo's default integrator (sensitivity to the integrator)"}
+    role = {
+        BUILTIN: "flatctl's plant (under test)",
+        MUJOCO: "the independent check",
+        BUILTIN_FINE: f"flatctl's plant at {ms_f:g} ms (its integration error)",
+        MUJOCO_FINE: f"MuJoCo at {ms_f:g} ms (its integration error)",
+        MUJOCO_EULER: "MuJoCo's default integrator (sensitivity to the integrator)",
+    }
     for k in run.sweeps:
         lines.append(f"| `{k}`: {role[k]} | {run.descriptions[k]} | {run.seconds[k]:.1f} s | {rate[k]:.0f} µs |")
     lines += [
@@ -694,7 +775,7 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "",
         "The MuJoCo model (`flatctl.plants.quad_mjcf(params)`): one body on a free joint with `<inertial>` mass m and "
         "diagonal inertia (J_x, J_y, J_z) at its origin (geoms are visual only, no mass, no contacts); gravity -g k; no "
-        "damping, no air; rotor i an actuator `<motor site=\"rotor{i}\" gear=\"0 0 k_F 0 0 ∓k_M\"/>` at +L i_B, -L j_B, "
+        'damping, no air; rotor i an actuator `<motor site="rotor{i}" gear="0 0 k_F 0 0 ∓k_M"/>` at +L i_B, -L j_B, '
         "-L i_B, +L j_B (eq. rotors), its control the signed squared speed u_i recovered from the realized wrench by "
         "the inverse of eq. (rotors); no control range in MuJoCo (the rotor limits are the allocator's, the same for "
         "both plants).  State exchange: r = qpos[0:3], r_dot = qvel[0:3] (world), R from the quaternion qpos[3:7] with "
@@ -715,14 +796,15 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "",
     ]
     h = run.order.steps
-    lines += ["| plant | quantity | " + " | ".join(f"h = {x * 1e3:g} ms" for x in h) + " | observed orders |",
-              "|---|---|" + "---|" * len(h) + "---|"]
+    lines += [
+        "| plant | quantity | " + " | ".join(f"h = {x * 1e3:g} ms" for x in h) + " | observed orders |",
+        "|---|---|" + "---|" * len(h) + "---|",
+    ]
     for k, err in run.order.errors.items():
         orders = run.order.orders(k)
         for j, q in enumerate(("r [m]", "R (Frobenius)", "omega [rad/s]")):
             oo = ", ".join("-" if not np.isfinite(o) else f"{o:.2f}" for o in orders[:, j])
-            lines.append(f"| {run.order.labels[k]} | {q} | " + " | ".join(f"{v:.2e}" for v in err[:, j])
-                         + f" | {oo} |")
+            lines.append(f"| {run.order.labels[k]} | {q} | " + " | ".join(f"{v:.2e}" for v in err[:, j]) + f" | {oo} |")
     lines += [
         "",
         "![integrator_order](figures/integrator_order.png)",
@@ -748,7 +830,8 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         lines.append(
             f"| {c.key} | {len(rs)} | {max(r.err_builtin for r in rs):.2e} | {max(r.err_mujoco for r in rs):.2e} | "
             f"{worst.rel_diff:.2e} | {worst.omega:g} | {max(r.rel_diff_fine for r in rs):.2e} | "
-            f"{sum(not r.within for r in rs)} |")
+            f"{sum(not r.within for r in rs)} |"
+        )
     lines += [
         "",
         "![relative_difference](figures/relative_difference.png)",
@@ -760,8 +843,11 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
     ]
     for c in cfgs:
         bps = {k: run.sweeps[k][c.key].breaking_point for k in run.sweeps}
-        lines.append(f"| {c.key} | " + " | ".join(_bp(bps[k]) for k in run.sweeps)
-                     + f" | {'yes' if _bp_agree(bps[BUILTIN], bps[MUJOCO], step) else 'no'} |")
+        lines.append(
+            f"| {c.key} | "
+            + " | ".join(_bp(bps[k]) for k in run.sweeps)
+            + f" | {'yes' if _bp_agree(bps[BUILTIN], bps[MUJOCO], step) else 'no'} |"
+        )
     lines += [
         "",
         f"## delta [m] for every w: flatctl's plant / MuJoCo ({ms:g} ms), relative difference",
@@ -810,12 +896,15 @@ def _explanations(run: ValidationRun, rows: list[ComparisonRow], head: Headline)
             f"{ms:g} ms difference exceeds 10x the rounding floor ({10 * ROUNDING_FLOOR:g} m), {shrink} differ less "
             f"at {ms_f:g} ms; the other {len(cmp) - len(above)} differ by less than {10 * ROUNDING_FLOOR:g} m, at the "
             "level of rounding.  "
-            f"{head.n_outside_tolerance} of {len(cmp)} runs lie outside the integration tolerance.")
+            f"{head.n_outside_tolerance} of {len(cmp)} runs lie outside the integration tolerance."
+        )
         if head.n_outside_tolerance == 0 and shrink == len(above):
-            text += ("  The differences are the integration error of two 4th-order integrators (flatctl's RK4 on the "
-                     "rotation matrix with a Newton-Schulz re-projection, MuJoCo's RK4 on the quaternion), and they "
-                     "vanish with the step: the two plants integrate the same equations (mass, inertia, gravity, "
-                     "rotor geometry and mixer, frames).")
+            text += (
+                "  The differences are the integration error of two 4th-order integrators (flatctl's RK4 on the "
+                "rotation matrix with a Newton-Schulz re-projection, MuJoCo's RK4 on the quaternion), and they "
+                "vanish with the step: the two plants integrate the same equations (mass, inertia, gravity, "
+                "rotor geometry and mixer, frames)."
+            )
         out.append(text)
         outside = [r for r in cmp if not r.within]
         for r in outside:
@@ -825,35 +914,58 @@ def _explanations(run: ValidationRun, rows: list[ComparisonRow], head: Headline)
             out.append(
                 f"  - outside: {r.config} at w = {r.omega:g} ({gap}): difference {r.rel_diff:.2e} against a tolerance "
                 f"{r.tolerance:.2e}; at {ms_f:g} ms {r.rel_diff_fine:.2e} "
-                + ("(it shrinks with the step: integration error underestimated by the Richardson estimate)"
-                   if r.rel_diff_fine < r.rel_diff else "(it does not shrink with the step)") + ".")
-        ratios = np.array([r.rel_diff / (r.err_builtin + r.err_mujoco) for r in cmp if r.err_builtin + r.err_mujoco > 0])
+                + (
+                    "(it shrinks with the step: integration error underestimated by the Richardson estimate)"
+                    if r.rel_diff_fine < r.rel_diff
+                    else "(it does not shrink with the step)"
+                )
+                + "."
+            )
+        ratios = np.array(
+            [r.rel_diff / (r.err_builtin + r.err_mujoco) for r in cmp if r.err_builtin + r.err_mujoco > 0]
+        )
         out.append(
             f"- **Accuracy of each plant.**  The estimated {ms:g} ms error of delta reaches "
             f"{max(r.err_builtin for r in cmp):.2e} for flatctl's plant and {max(r.err_mujoco for r in cmp):.2e} for "
             "MuJoCo; the difference between the plants is "
-            + (f"{np.median(ratios):.2f} times the sum of the two (median over the runs; at most {ratios.max():.2f})"
-               if ratios.size else "zero where both errors are zero")
+            + (
+                f"{np.median(ratios):.2f} times the sum of the two (median over the runs; at most {ratios.max():.2f})"
+                if ratios.size
+                else "zero where both errors are zero"
+            )
             + ".  Agreement between the plants validates the model and its implementation; the accuracy of each "
             f"integrator is checked separately, by the {ms_f:g} ms reruns and by the order study (observed orders "
             f"{lo_b:.2f}..{hi_b:.2f} for flatctl's RK4 and {lo_m:.2f}..{hi_m:.2f} for MuJoCo's, in r, R and omega "
-            "against DOP853).")
+            "against DOP853)."
+        )
     broken = [r for r in rows if r.status[BUILTIN] != "ok" or r.status[MUJOCO] != "ok"]
-    same = [r for r in broken if r.status[BUILTIN] == r.status[MUJOCO] and (
-        (math.isnan(r.t_break[BUILTIN]) and math.isnan(r.t_break[MUJOCO]))
-        or abs(r.t_break[BUILTIN] - r.t_break[MUJOCO]) < 1e-9)]
-    text = (f"- **Breaking.**  {len(broken)} runs break on at least one plant; {len(same)} of them break on both, the "
-            "same way and at the same control instant; the largest difference in the time of breaking is "
-            f"{head.max_t_break_diff:.2f} s.")
+    same = [
+        r
+        for r in broken
+        if r.status[BUILTIN] == r.status[MUJOCO]
+        and (
+            (math.isnan(r.t_break[BUILTIN]) and math.isnan(r.t_break[MUJOCO]))
+            or abs(r.t_break[BUILTIN] - r.t_break[MUJOCO]) < 1e-9
+        )
+    ]
+    text = (
+        f"- **Breaking.**  {len(broken)} runs break on at least one plant; {len(same)} of them break on both, the "
+        "same way and at the same control instant; the largest difference in the time of breaking is "
+        f"{head.max_t_break_diff:.2f} s."
+    )
     if len(same) == len(broken):
-        text += ("  The breaking is decided by the rotor bounds and the controller (see `reports/paper/README.md`); "
-                 "perturbations at the level of the integration error do not move it by one control period, so both "
-                 "engines find the same breaking points.")
+        text += (
+            "  The breaking is decided by the rotor bounds and the controller (see `reports/paper/README.md`); "
+            "perturbations at the level of the integration error do not move it by one control period, so both "
+            "engines find the same breaking points."
+        )
     else:
         for r in (r for r in broken if r not in same):
-            text += (f"  {r.config} at w = {r.omega:g}: builtin {r.status[BUILTIN]} "
-                     f"(t = {_e(r.t_break[BUILTIN], '.2f')} s), MuJoCo {r.status[MUJOCO]} "
-                     f"(t = {_e(r.t_break[MUJOCO], '.2f')} s).")
+            text += (
+                f"  {r.config} at w = {r.omega:g}: builtin {r.status[BUILTIN]} "
+                f"(t = {_e(r.t_break[BUILTIN], '.2f')} s), MuJoCo {r.status[MUJOCO]} "
+                f"(t = {_e(r.t_break[MUJOCO], '.2f')} s)."
+            )
     out.append(text)
     if MUJOCO_EULER in run.sweeps:
         eu = [r for r in cmp if not math.isnan(r.rel_diff_euler)]
@@ -865,23 +977,32 @@ def _explanations(run: ValidationRun, rows: list[ComparisonRow], head: Headline)
                 f"- **A first-order integrator changes delta.**  With MuJoCo's semi-implicit Euler at {ms:g} ms "
                 f"(observed order {lo_e:.2f}..{hi_e:.2f}), delta differs from flatctl's RK4 by "
                 f"{min(r.rel_diff_euler for r in eu):.2g} to {max(r.rel_diff_euler for r in eu):.3g} (relative) over "
-                f"the {len(eu)} tracked runs, by more than 10 % in {len(big)} of them")
+                f"the {len(eu)} tracked runs, by more than 10 % in {len(big)} of them"
+            )
             if big:
                 text += f" (delta from {min(r.delta[BUILTIN] for r in big):.1e} to {max(r.delta[BUILTIN] for r in big):.1e} m)"
             if small:
-                text += (f"; the runs within 10 % have delta from {min(r.delta[BUILTIN] for r in small):.1e} to "
-                         f"{max(r.delta[BUILTIN] for r in small):.1e} m")
-            text += (f".  The breaking points {'agree' if head.euler_breaking_points_agree else 'do not all agree'} "
-                     "to within one step.  The small tracking errors of the sweep are of the order of a first-order "
-                     f"integrator's error at {ms:g} ms, so a simulator with such an integrator (the paper does not "
-                     "state Gazebo's integrator or step) reports deltas that depend on its integrator; the breaking "
-                     "points do not.")
+                text += (
+                    f"; the runs within 10 % have delta from {min(r.delta[BUILTIN] for r in small):.1e} to "
+                    f"{max(r.delta[BUILTIN] for r in small):.1e} m"
+                )
+            text += (
+                f".  The breaking points {'agree' if head.euler_breaking_points_agree else 'do not all agree'} "
+                "to within one step.  The small tracking errors of the sweep are of the order of a first-order "
+                f"integrator's error at {ms:g} ms, so a simulator with such an integrator (the paper does not "
+                "state Gazebo's integrator or step) reports deltas that depend on its integrator; the breaking "
+                "points do not."
+            )
             out.append(text)
     return out
 
 
-def validate(out_dir: Path, experiment: ValidationExperiment = ValidationExperiment(),  # noqa: B008
-             command: str = "flatctl validate", progress: Callable[[str], None] | None = None) -> ValidationSummary:
+def validate(
+    out_dir: Path,
+    experiment: ValidationExperiment = ValidationExperiment(),
+    command: str = "flatctl validate",
+    progress: Callable[[str], None] | None = None,
+) -> ValidationSummary:
     """Run the validation and write the report folder ``out_dir`` (replaced whole)."""
     out_dir = Path(out_dir)
     start = time.perf_counter()
@@ -894,7 +1015,8 @@ def validate(out_dir: Path, experiment: ValidationExperiment = ValidationExperim
             progress("figures")
         seconds = time.perf_counter() - start
         (tmp / "results.json").write_text(
-            json.dumps(_results_json(run, rows, head, seconds, command), indent=1, allow_nan=False) + "\n")
+            json.dumps(_results_json(run, rows, head, seconds, command), indent=1, allow_nan=False) + "\n"
+        )
         (tmp / "results.csv").write_text(_results_csv(run, rows))
         (tmp / "README.md").write_text(render_readme(run, rows, head, seconds, command))
     return ValidationSummary(out_dir, run, head, seconds)

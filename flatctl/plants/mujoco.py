@@ -123,8 +123,12 @@ def _num(v: float) -> str:
     return repr(float(v))
 
 
-def quad_mjcf(params: QuadParams = QuadParams(), dt: float = 0.001,  # noqa: B008
-              integrator: MuJoCoIntegrator = MuJoCoIntegrator.RK4, rotor_limits: bool = False) -> str:
+def quad_mjcf(
+    params: QuadParams = QuadParams(),
+    dt: float = 0.001,
+    integrator: MuJoCoIntegrator = MuJoCoIntegrator.RK4,
+    rotor_limits: bool = False,
+) -> str:
     """MJCF text of the "+" quadcopter of ``params`` (see the module docstring for the model).
 
     Parameters
@@ -158,8 +162,11 @@ def quad_mjcf(params: QuadParams = QuadParams(), dt: float = 0.001,  # noqa: B00
     colors = ("0.85 0.2 0.2 1", "0.3 0.3 0.3 1", "0.3 0.3 0.3 1", "0.3 0.3 0.3 1")  # rotor 1 (front, +i_B) red
     u_max = p.s_max**2
     u_min = -u_max if p.bidirectional else 0.0
-    limit = (f' ctrllimited="true" ctrlrange="{_num(u_min)} {_num(u_max)}"'
-             if rotor_limits and math.isfinite(u_max) else ' ctrllimited="false"')
+    limit = (
+        f' ctrllimited="true" ctrlrange="{_num(u_min)} {_num(u_max)}"'
+        if rotor_limits and math.isfinite(u_max)
+        else ' ctrllimited="false"'
+    )
     sites = "\n".join(
         f'      <site name="rotor{i + 1}" pos="{_num(x)} {_num(y)} 0" size="{_num(0.2 * L)} 0.005" '
         f'type="cylinder" rgba="{colors[i]}"/>'
@@ -198,9 +205,16 @@ def quad_mjcf(params: QuadParams = QuadParams(), dt: float = 0.001,  # noqa: B00
 def _row_params(params: ParamArrays, n: int) -> QuadParams:
     """Vehicle n of a ParamArrays batch as QuadParams (for the MJCF)."""
     return QuadParams(
-        m=float(params.m[n]), g=float(params.g[n]), L=float(params.L[n]), J_x=float(params.J_x[n]),
-        J_y=float(params.J_y[n]), J_z=float(params.J_z[n]), k_F=float(params.k_F[n]), k_M=float(params.k_M[n]),
-        s_max=float(params.s_max[n]), bidirectional=bool(params.u_min[n] < 0),
+        m=float(params.m[n]),
+        g=float(params.g[n]),
+        L=float(params.L[n]),
+        J_x=float(params.J_x[n]),
+        J_y=float(params.J_y[n]),
+        J_z=float(params.J_z[n]),
+        k_F=float(params.k_F[n]),
+        k_M=float(params.k_M[n]),
+        s_max=float(params.s_max[n]),
+        bidirectional=bool(params.u_min[n] < 0),
     )
 
 
@@ -292,7 +306,7 @@ class MuJoCoPlant(Plant):
             raise ValueError(f"MuJoCoPlant.dt ({self.dt} s) must divide the control period ({duration} s)")
         return int(round(n))
 
-    def mjcf(self, params: QuadParams = QuadParams()) -> str:  # noqa: B008
+    def mjcf(self, params: QuadParams = QuadParams()) -> str:
         """The MJCF this plant compiles for ``params``."""
         return quad_mjcf(params, self.dt, self.integrator)
 
@@ -314,9 +328,20 @@ class MuJoCoPlant(Plant):
         if idx.size == 0:
             return
         # inverse of eq. (rotors): the rotor controls that deliver the held wrench
-        u = np.stack(np.broadcast_arrays(*kernels.get("mixer_inverse")(
-            p[idx], tau[idx, 0], tau[idx, 1], tau[idx, 2], params.k_F[idx], params.k_M[idx], params.L[idx],
-        )), -1)
+        u = np.stack(
+            np.broadcast_arrays(
+                *kernels.get("mixer_inverse")(
+                    p[idx],
+                    tau[idx, 0],
+                    tau[idx, 1],
+                    tau[idx, 2],
+                    params.k_F[idx],
+                    params.k_M[idx],
+                    params.L[idx],
+                )
+            ),
+            -1,
+        )
         with np.errstate(invalid="ignore"):  # NaN compares False: non-finite rows are not fine
             fine = (np.abs(x[idx]) < MJ_MAXVAL).all(axis=1) & (np.abs(u) < MJ_MAXVAL).all(axis=1)
         engines: dict[tuple[float, ...], _Engine] = {}
@@ -332,5 +357,7 @@ class MuJoCoPlant(Plant):
                 x[n] = np.nan
 
     def describe(self) -> str:
-        return (f"MuJoCo {self.version} {self.integrator.description}, {self.dt * 1e3:g} ms step; free body, "
-                "quaternion attitude, rotor forces at the four rotor sites")
+        return (
+            f"MuJoCo {self.version} {self.integrator.description}, {self.dt * 1e3:g} ms step; free body, "
+            "quaternion attitude, rotor forces at the four rotor sites"
+        )

@@ -26,8 +26,9 @@ class Plant(ABC):
     name: str = "plant"
 
     @abstractmethod
-    def advance(self, x: np.ndarray, p: np.ndarray, tau: np.ndarray, params: ParamArrays, duration: float,
-                active: np.ndarray) -> None:
+    def advance(
+        self, x: np.ndarray, p: np.ndarray, tau: np.ndarray, params: ParamArrays, duration: float, active: np.ndarray
+    ) -> None:
         """In place: advance the active rows of ``x`` (N, 18) by ``duration`` [s].
 
         ``p`` (N,) [N] and ``tau`` (N, 3) [N m, body axes] are held over the interval.
@@ -65,5 +66,7 @@ class RK4Plant(Plant):
         dynamics.advance(x, p, tau, params, self.dt, self.substeps(duration), active)
 
     def describe(self) -> str:
-        return (f"flatctl RK4, {self.dt * 1e3:g} ms step (4th order, global error O(h^4)), "
-                "R re-projected on SO(3) each step")
+        return (
+            f"flatctl RK4, {self.dt * 1e3:g} ms step (4th order, global error O(h^4)), "
+            "R re-projected on SO(3) each step"
+        )

@@ -61,8 +61,7 @@ class VehicleStatus(IntEnum):
 
     @property
     def label(self) -> str:
-        return {0: "ok", 1: "position error", 2: "non-finite state", 3: "flipped",
-                4: "controller singular"}[int(self)]
+        return {0: "ok", 1: "position error", 2: "non-finite state", 3: "flipped", 4: "controller singular"}[int(self)]
 
 
 @dataclass(frozen=True)
@@ -253,24 +252,41 @@ class SimResult:
         """
         path = Path(path)
         arrays = {
-            "t": self.t, "status": self.status, "t_break": self.t_break,
-            "controller_status": self.controller_status, "delta": self.delta,
-            "yaw_error_max": self.yaw_error_max, "saturation_fraction": self.saturation_fraction,
+            "t": self.t,
+            "status": self.status,
+            "t_break": self.t_break,
+            "controller_status": self.controller_status,
+            "delta": self.delta,
+            "yaw_error_max": self.yaw_error_max,
+            "saturation_fraction": self.saturation_fraction,
             "first_saturation": self.first_saturation,
-            "final_r": self.final_state.r, "final_r_dot": self.final_state.r_dot,
-            "final_R": self.final_state.R, "final_omega": self.final_state.omega,
+            "final_r": self.final_state.r,
+            "final_r_dot": self.final_state.r_dot,
+            "final_R": self.final_state.R,
+            "final_omega": self.final_state.omega,
         }
         if self.recording is not None:
             for name in Recording.__dataclass_fields__:
                 arrays[f"rec_{name}"] = getattr(self.recording, name)
         meta = {
             "format": "flatctl simulation result v1",
-            "units": {"t": "s", "delta": "m", "r": "m", "r_dot": "m/s", "omega": "rad/s (body)",
-                      "p": "N", "tau": "N m (body)", "s": "rad/s", "yaw_error_max": "rad"},
+            "units": {
+                "t": "s",
+                "delta": "m",
+                "r": "m",
+                "r_dot": "m/s",
+                "omega": "rad/s (body)",
+                "p": "N",
+                "tau": "N m (body)",
+                "s": "rad/s",
+                "yaw_error_max": "rad",
+            },
             "status_codes": {int(s): s.label for s in VehicleStatus},
             "config": {
-                "dt_control": self.config.dt_control, "plant": self.config.physics.describe(),
-                "duration": float(self.t[-1]), "allocator": self.config.allocator.name,
+                "dt_control": self.config.dt_control,
+                "plant": self.config.physics.describe(),
+                "duration": float(self.t[-1]),
+                "allocator": self.config.allocator.name,
                 "max_position_error": self.config.divergence.max_position_error,
                 "min_k_B_z": self.config.divergence.min_k_B_z,
             },
@@ -292,9 +308,16 @@ def initial_state_on(reference: FlatOutput, params: ParamArrays | None = None) -
     g = 9.81 if params is None else params.g
     m = 1.0 if params is None else params.m  # omega_T does not depend on m
     out = kernels.get("flat_output_rates")(
-        reference.r_ddot[..., 0], reference.r_ddot[..., 1], reference.r_ddot[..., 2],
-        reference.r_dddot[..., 0], reference.r_dddot[..., 1], reference.r_dddot[..., 2],
-        reference.psi, reference.psi_dot, m, g,
+        reference.r_ddot[..., 0],
+        reference.r_ddot[..., 1],
+        reference.r_ddot[..., 2],
+        reference.r_dddot[..., 0],
+        reference.r_dddot[..., 1],
+        reference.r_dddot[..., 2],
+        reference.psi,
+        reference.psi_dot,
+        m,
+        g,
     )
     out = np.broadcast_arrays(*out)
     R = np.stack(out[0:9], -1).reshape(*reference.shape, 3, 3)
@@ -334,9 +357,9 @@ def _as_params(params: QuadParams | Sequence[QuadParams], n: int) -> ParamArrays
 def simulate(
     controller: Controller,
     reference: Trajectory,
-    params: QuadParams | Sequence[QuadParams] = QuadParams(),  # noqa: B008
+    params: QuadParams | Sequence[QuadParams] = QuadParams(),
     initial_state: VehicleState | None = None,
-    config: SimConfig = SimConfig(),  # noqa: B008
+    config: SimConfig = SimConfig(),
     n: int | None = None,
 ) -> SimResult:
     """Simulate N vehicles tracking their references.
@@ -362,15 +385,17 @@ def simulate(
     if not isinstance(controller, Controller):
         raise TypeError(f"controller must be a flatctl Controller, got {type(controller).__name__}")
     if abs(controller.dt - config.dt_control) > 1e-12:
-        raise ValueError(
-            f"controller.dt ({controller.dt} s) must equal SimConfig.dt_control ({config.dt_control} s)"
+        raise ValueError(f"controller.dt ({controller.dt} s) must equal SimConfig.dt_control ({config.dt_control} s)")
+    sizes = {
+        s
+        for s in (
+            reference.batch_shape[0] if reference.batch_shape else None,
+            None if isinstance(params, QuadParams) else len(params),
+            n,
+            initial_state.n if (initial_state is not None and initial_state.batch_shape) else None,
         )
-    sizes = {s for s in (
-        reference.batch_shape[0] if reference.batch_shape else None,
-        None if isinstance(params, QuadParams) else len(params),
-        n,
-        initial_state.n if (initial_state is not None and initial_state.batch_shape) else None,
-    ) if s is not None}
+        if s is not None
+    }
     if len(sizes) > 1:
         raise ValueError(f"inconsistent numbers of vehicles among reference, params, initial_state, n: {sorted(sizes)}")
     N = sizes.pop() if sizes else 1
@@ -389,8 +414,9 @@ def simulate(
     else:
         state0 = initial_state.batched()
         if state0.n == 1 and N > 1:
-            state0 = VehicleState(*(np.broadcast_to(a, (N, *a.shape[1:])) for a in
-                                    (state0.r, state0.r_dot, state0.R, state0.omega)))
+            state0 = VehicleState(
+                *(np.broadcast_to(a, (N, *a.shape[1:])) for a in (state0.r, state0.r_dot, state0.R, state0.omega))
+            )
         state0.check_finite()
     x = dynamics.pack(state0)
     memory = controller.initial_memory(N)
@@ -407,10 +433,15 @@ def simulate(
     rec = None
     if config.record:
         rec = {
-            "r": np.empty((K + 1, N, 3)), "r_dot": np.empty((K + 1, N, 3)),
-            "R": np.empty((K + 1, N, 3, 3)), "omega": np.empty((K + 1, N, 3)),
-            "p_cmd": np.zeros((K, N)), "tau_cmd": np.zeros((K, N, 3)),
-            "p": np.zeros((K, N)), "tau": np.zeros((K, N, 3)), "u": np.zeros((K, N, 4)),
+            "r": np.empty((K + 1, N, 3)),
+            "r_dot": np.empty((K + 1, N, 3)),
+            "R": np.empty((K + 1, N, 3, 3)),
+            "omega": np.empty((K + 1, N, 3)),
+            "p_cmd": np.zeros((K, N)),
+            "tau_cmd": np.zeros((K, N, 3)),
+            "p": np.zeros((K, N)),
+            "tau": np.zeros((K, N, 3)),
+            "u": np.zeros((K, N, 4)),
             "saturated": np.zeros((K, N, 4), dtype=np.bool_),
             "controller_status": np.zeros((K, N), dtype=np.int8),
         }
@@ -484,15 +515,32 @@ def simulate(
     recording = None
     if rec is not None:
         recording = Recording(
-            r=rec["r"], r_dot=rec["r_dot"], R=rec["R"], omega=rec["omega"],
-            r_T=np.ascontiguousarray(rT_all), psi_T=np.ascontiguousarray(psiT_all),
-            p_cmd=rec["p_cmd"], tau_cmd=rec["tau_cmd"], p=rec["p"], tau=rec["tau"],
-            s=rotor_speeds(rec["u"]), saturated=rec["saturated"], controller_status=rec["controller_status"],
+            r=rec["r"],
+            r_dot=rec["r_dot"],
+            R=rec["R"],
+            omega=rec["omega"],
+            r_T=np.ascontiguousarray(rT_all),
+            psi_T=np.ascontiguousarray(psiT_all),
+            p_cmd=rec["p_cmd"],
+            tau_cmd=rec["tau_cmd"],
+            p=rec["p"],
+            tau=rec["tau"],
+            s=rotor_speeds(rec["u"]),
+            saturated=rec["saturated"],
+            controller_status=rec["controller_status"],
         )
     with np.errstate(invalid="ignore", divide="ignore"):
         sat_frac = np.where(steps_run > 0, sat_steps / np.maximum(steps_run, 1), 0.0)
     return SimResult(
-        t=t, status=status, t_break=t_break, controller_status=ctrl_status_final, delta=delta,
-        yaw_error_max=yaw_err, saturation_fraction=sat_frac, first_saturation=first_sat,
-        final_state=dynamics.unpack(x.copy()), recording=recording, config=config,
+        t=t,
+        status=status,
+        t_break=t_break,
+        controller_status=ctrl_status_final,
+        delta=delta,
+        yaw_error_max=yaw_err,
+        saturation_fraction=sat_frac,
+        first_saturation=first_sat,
+        final_state=dynamics.unpack(x.copy()),
+        recording=recording,
+        config=config,
     )

@@ -84,7 +84,7 @@ UNBOUNDED_OMEGAS = _grid(4.0, 0.1)
 DEFAULT_THRUST_TO_WEIGHT = (1.3, 1.4, 1.5, 1.6, 1.8, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
 
 
-def s_max_grid(thrust_to_weight: Sequence[float], base: QuadParams = QuadParams()) -> tuple[float, ...]:  # noqa: B008
+def s_max_grid(thrust_to_weight: Sequence[float], base: QuadParams = QuadParams()) -> tuple[float, ...]:
     """Rotor bounds s_max [rad/s] for the given thrust-to-weight ratios plus ``base.s_max``, ascending."""
     values = {float(base.with_thrust_to_weight(r).s_max) for r in thrust_to_weight}
     values.add(float(base.s_max))
@@ -247,8 +247,14 @@ class SaturationStudySpec:
         return 4.0 * self.base.k_F * s_max**2 / (self.base.m * self.base.g)
 
     def config(self, allocator: Allocator, record: bool) -> SimConfig:
-        return SimConfig(duration=self.duration, dt_control=self.dt_control, dt_physics=self.dt_physics,
-                         allocator=allocator, divergence=self.divergence, record=record)
+        return SimConfig(
+            duration=self.duration,
+            dt_control=self.dt_control,
+            dt_physics=self.dt_physics,
+            allocator=allocator,
+            divergence=self.divergence,
+            record=record,
+        )
 
 
 def quick_spec() -> SaturationStudySpec:
@@ -305,8 +311,12 @@ class BreakingPoint:
         return math.inf if self.omega_star is None else self.omega_star
 
 
-def breaking_point(omegas: Sequence[float], status: np.ndarray, t_break: np.ndarray | None = None,
-                   first_saturation: np.ndarray | None = None) -> BreakingPoint:
+def breaking_point(
+    omegas: Sequence[float],
+    status: np.ndarray,
+    t_break: np.ndarray | None = None,
+    first_saturation: np.ndarray | None = None,
+) -> BreakingPoint:
     """Breaking point of one sweep (see :class:`BreakingPoint`).
 
     Parameters
@@ -332,8 +342,12 @@ def breaking_point(omegas: Sequence[float], status: np.ndarray, t_break: np.ndar
     if first_saturation is not None and math.isfinite(float(first_saturation[i])):
         sat = not math.isfinite(tb) or float(first_saturation[i]) <= tb
     return BreakingPoint(
-        omega_star=float(om[i]), status=VehicleStatus(int(st[i])), t_break=tb, saturated_before_break=sat,
-        monotone=above_ok.size == 0, recovered=tuple(float(om[j]) for j in above_ok),
+        omega_star=float(om[i]),
+        status=VehicleStatus(int(st[i])),
+        t_break=tb,
+        saturated_before_break=sat,
+        monotone=above_ok.size == 0,
+        recovered=tuple(float(om[j]) for j in above_ok),
         last_ok=float(om[i - 1]) if i > 0 else None,
     )
 
@@ -472,8 +486,9 @@ class SaturationStudy:
         return tied[int(np.argmin(deltas))].allocator
 
 
-def _params_grid(spec: SaturationStudySpec, s_max: Sequence[float], bidirectional: bool,
-                 n_omega: int) -> list[QuadParams]:
+def _params_grid(
+    spec: SaturationStudySpec, s_max: Sequence[float], bidirectional: bool, n_omega: int
+) -> list[QuadParams]:
     out = []
     for s in s_max:
         p = spec.base.replace(s_max=float(s), bidirectional=bidirectional)
@@ -481,15 +496,22 @@ def _params_grid(spec: SaturationStudySpec, s_max: Sequence[float], bidirectiona
     return out
 
 
-def _run_sweep(spec: SaturationStudySpec, case: ControllerCase, allocator: Allocator, bidirectional: bool,
-               s_max: Sequence[float], omegas: Sequence[float]) -> Sweep:
+def _run_sweep(
+    spec: SaturationStudySpec,
+    case: ControllerCase,
+    allocator: Allocator,
+    bidirectional: bool,
+    s_max: Sequence[float],
+    omegas: Sequence[float],
+) -> Sweep:
     """One batched simulation over the (s_max x omega) grid."""
     S, W = len(s_max), len(omegas)
     controller = case.build(spec.base, spec.dt_control)
     reference = Helix(np.tile(np.asarray(omegas, dtype=float), S), duration=spec.duration)
     t0 = time.perf_counter()
-    res = simulate(controller, reference, _params_grid(spec, s_max, bidirectional, W),
-                   config=spec.config(allocator, record=False))
+    res = simulate(
+        controller, reference, _params_grid(spec, s_max, bidirectional, W), config=spec.config(allocator, record=False)
+    )
     wall = time.perf_counter() - t0
 
     def grid(a: np.ndarray) -> np.ndarray:
@@ -497,20 +519,36 @@ def _run_sweep(spec: SaturationStudySpec, case: ControllerCase, allocator: Alloc
 
     status, t_break, first_sat = grid(res.status), grid(res.t_break), grid(res.first_saturation)
     return Sweep(
-        case=case, allocator=allocator, bidirectional=bidirectional,
-        s_max=np.asarray(s_max, dtype=float), omegas=np.asarray(omegas, dtype=float),
-        status=status, t_break=t_break, delta=grid(res.delta),
-        saturation_fraction=grid(res.saturation_fraction), first_saturation=first_sat,
+        case=case,
+        allocator=allocator,
+        bidirectional=bidirectional,
+        s_max=np.asarray(s_max, dtype=float),
+        omegas=np.asarray(omegas, dtype=float),
+        status=status,
+        t_break=t_break,
+        delta=grid(res.delta),
+        saturation_fraction=grid(res.saturation_fraction),
+        first_saturation=first_sat,
         breaking=tuple(breaking_point(omegas, status[k], t_break[k], first_sat[k]) for k in range(S)),
         wall_time=wall,
     )
 
 
-def _record(spec: SaturationStudySpec, case: ControllerCase, allocator: Allocator, omega: float, s_max: float,
-            bidirectional: bool) -> Trace:
+def _record(
+    spec: SaturationStudySpec,
+    case: ControllerCase,
+    allocator: Allocator,
+    omega: float,
+    s_max: float,
+    bidirectional: bool,
+) -> Trace:
     params = spec.base.replace(s_max=s_max, bidirectional=bidirectional)
-    res = simulate(case.build(spec.base, spec.dt_control), Helix(omega, duration=spec.duration), params,
-                   config=spec.config(allocator, record=True))
+    res = simulate(
+        case.build(spec.base, spec.dt_control),
+        Helix(omega, duration=spec.duration),
+        params,
+        config=spec.config(allocator, record=True),
+    )
     return Trace(case, allocator, float(omega), float(s_max), bidirectional, res)
 
 
@@ -541,8 +579,10 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
                 sw = _run_sweep(spec, case, allocator, bi, spec.s_max, spec.omegas)
                 sweeps.append(sw)
                 k = spec.default_index
-                say(f"sweep {case.label:<34} {allocator.name:<32} {sw.rotors:<14} "
-                    f"omega* at default s_max {sw.breaking[k].text:>5}  ({sw.wall_time:.1f} s)")
+                say(
+                    f"sweep {case.label:<34} {allocator.name:<32} {sw.rotors:<14} "
+                    f"omega* at default s_max {sw.breaking[k].text:>5}  ({sw.wall_time:.1f} s)"
+                )
     walls["sweeps"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -553,8 +593,10 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
         for allocator in spec.allocators:
             sw = _run_sweep(spec, case, allocator, False, (spec.base.s_max,), spec.approach_omegas)
             approach.append(sw)
-            say(f"approach {case.label:<31} {allocator.name:<32} fine omega* {sw.breaking[0].text:>5}  "
-                f"({sw.wall_time:.1f} s)")
+            say(
+                f"approach {case.label:<31} {allocator.name:<32} fine omega* {sw.breaking[0].text:>5}  "
+                f"({sw.wall_time:.1f} s)"
+            )
     walls["approach"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -566,8 +608,10 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
         for allocator in spec.allocators:
             sw = _run_sweep(spec, case, allocator, False, (math.inf,), spec.unbounded_omegas)
             unbounded.append(sw)
-            say(f"unbounded {case.label:<30} {allocator.name:<32} unidirectional, s_max = inf: "
-                f"omega* {sw.breaking[0].text:>5}")
+            say(
+                f"unbounded {case.label:<30} {allocator.name:<32} unidirectional, s_max = inf: "
+                f"omega* {sw.breaking[0].text:>5}"
+            )
     walls["unbounded"] = time.perf_counter() - t0
 
     partial = SaturationStudy(spec, tuple(sweeps), tuple(approach), tuple(unbounded), (), {})

@@ -137,11 +137,15 @@ def findings(study: SaturationStudy) -> list[str]:
         bb = study.sweep(case, best).breaking[k]
         sc, sb = study.sweep(case, clamp), study.sweep(case, best)
         if best == clamp:
-            parts.append(f"{case.label}: {_bp_cell(bc)} with {clamp.name} (no strategy does better; delta = "
-                         f"{_delta_text(sc, k)})")
+            parts.append(
+                f"{case.label}: {_bp_cell(bc)} with {clamp.name} (no strategy does better; delta = "
+                f"{_delta_text(sc, k)})"
+            )
         else:
-            parts.append(f"{case.label}: {_bp_cell(bc)} with {clamp.name} (delta = {_delta_text(sc, k)}), "
-                         f"{_bp_cell(bb)} with {best.name} (delta = {_delta_text(sb, k)})")
+            parts.append(
+                f"{case.label}: {_bp_cell(bc)} with {clamp.name} (delta = {_delta_text(sc, k)}), "
+                f"{_bp_cell(bb)} with {best.name} (delta = {_delta_text(sb, k)})"
+            )
     out.append(
         f"At the default s_max = {s_def:g} rad/s (T/W {tw_def:.2f}), unidirectional rotors, the breaking point "
         f"omega* [rad/s] (none: every run up to {w_max:g} rad/s is OK; delta: the tracking error of the largest "
@@ -180,14 +184,22 @@ def findings(study: SaturationStudy) -> list[str]:
     # 3. breaks that removing the rotor bounds does not move
     for case in _base_cases(study):
         ub = _unbounded(study, case, None).breaking[0]
-        stars = {study.sweep(case, a, bi).breaking[j].omega_star
-                 for a in spec.allocators for bi in spec.rotor_kinds for j in finite_grid}
+        stars = {
+            study.sweep(case, a, bi).breaking[j].omega_star
+            for a in spec.allocators
+            for bi in spec.rotor_kinds
+            for j in finite_grid
+        }
         finite = [x for x in stars if x is not None]
         at_default = study.sweep(case, clamp).breaking[k]
         if ub.omega_star is None or at_default.omega_star is None or ub.omega_star > at_default.omega_star:
             continue
-        sat = [study.sweep(case, a).breaking[j].saturated_before_break for a in spec.allocators for j in finite_grid
-               if study.sweep(case, a).breaking[j].omega_star is not None]
+        sat = [
+            study.sweep(case, a).breaking[j].saturated_before_break
+            for a in spec.allocators
+            for j in finite_grid
+            if study.sweep(case, a).breaking[j].omega_star is not None
+        ]
         text = (
             f"{case.label} breaks at omega* in {{{', '.join(_fmt_omega(x) for x in sorted(finite))}}} rad/s over every "
             f"s_max, allocation and rotor kind ({_bp_cell(at_default)} with {clamp.name} at the default s_max), and at "
@@ -199,7 +211,7 @@ def findings(study: SaturationStudy) -> list[str]:
             designs = case.spec.gains(spec.base).designs
             pos = designs[0].realized
             att = designs[1].realized
-            text += (f" Its realized poles: position {_poles(pos)}, attitude (body x) {_poles(att)} [1/s].")
+            text += f" Its realized poles: position {_poles(pos)}, attitude (body x) {_poles(att)} [1/s]."
         out.append(text)
 
     # 3b. omega* against s_max: non-monotone
@@ -277,11 +289,21 @@ def findings(study: SaturationStudy) -> list[str]:
         out.append(f"Breaking is monotone in omega in all {total} sweeps.")
 
     # 7. saturation involvement of the breaks (unidirectional, all cases and allocators)
-    brk = [s.breaking[j] for s in study.sweeps if not s.bidirectional for j in finite_grid
-           if s.breaking[j].omega_star is not None]
+    brk = [
+        s.breaking[j]
+        for s in study.sweeps
+        if not s.bidirectional
+        for j in finite_grid
+        if s.breaking[j].omega_star is not None
+    ]
     satb = sum(b.saturated_before_break for b in brk)
-    non_plant = [s.breaking[j] for s in study.sweeps if not s.bidirectional and not _is_plant(s.case)
-                 for j in finite_grid if s.breaking[j].omega_star is not None]
+    non_plant = [
+        s.breaking[j]
+        for s in study.sweeps
+        if not s.bidirectional and not _is_plant(s.case)
+        for j in finite_grid
+        if s.breaking[j].omega_star is not None
+    ]
     out.append(
         f"In {satb} of {len(brk)} unidirectional breaking runs a rotor sat on a bound at or before the break; "
         f"without the plant-scaled Mellinger variants, in {sum(b.saturated_before_break for b in non_plant)} of "
@@ -294,11 +316,17 @@ def findings(study: SaturationStudy) -> list[str]:
         ub = _unbounded(study, case, None)
         within = _first_fail_within(ub, w_max)
         ext = ub.breaking[0]
-        txt = (f"{case.label}: " + ("no breaking point" if within.omega_star is None else
-                                    f"breaks at {_bp_cell(within)}") + f" within omega <= {w_max:g}")
+        txt = (
+            f"{case.label}: "
+            + ("no breaking point" if within.omega_star is None else f"breaks at {_bp_cell(within)}")
+            + f" within omega <= {w_max:g}"
+        )
         if within.omega_star is None:
-            txt += (f" (first failure of the extended sweep to {ub.omegas[-1]:g}: {_bp_cell(ext)})"
-                    if ext.omega_star is not None else f" (none up to {ub.omegas[-1]:g} either)")
+            txt += (
+                f" (first failure of the extended sweep to {ub.omegas[-1]:g}: {_bp_cell(ext)})"
+                if ext.omega_star is not None
+                else f" (none up to {ub.omegas[-1]:g} either)"
+            )
         parts.append(txt)
     out.append("Without rotor bounds (bidirectional, s_max = inf) " + "; ".join(parts) + ".")
 
@@ -311,7 +339,8 @@ def findings(study: SaturationStudy) -> list[str]:
         parts.append(f"{case.label}: " + ", ".join(cells))
     out.append(
         f"With only the lower bound (unidirectional, s_max = inf) the breaking points within omega <= {w_max:g} are "
-        + "; ".join(parts) + "."
+        + "; ".join(parts)
+        + "."
     )
     return out
 
@@ -360,7 +389,7 @@ def _trace_row(tr, params) -> list[str]:
     kk = rec.s.shape[0] if math.isnan(res.t_break[0]) else int(np.searchsorted(res.t, res.t_break[0]))
     kk = max(1, min(kk, rec.s.shape[0]))
     p_prm = params.replace(s_max=tr.s_max, bidirectional=tr.bidirectional)
-    lo = -p_prm.s_max**2 if tr.bidirectional else 0.0
+    lo = -(p_prm.s_max**2) if tr.bidirectional else 0.0
     hi = p_prm.s_max**2
     sat = rec.saturated[:kk, 0].any(axis=1)
     p, tau = rec.p_cmd[:kk, 0], rec.tau_cmd[:kk, 0]
@@ -374,11 +403,15 @@ def _trace_row(tr, params) -> list[str]:
         return "-" if n_sat == 0 else f"{100 * float(np.mean(mask[sat])):.0f} %"
 
     return [
-        tr.case.label, tr.allocator.name, _fmt_omega(tr.omega), res.reason(0),
+        tr.case.label,
+        tr.allocator.name,
+        _fmt_omega(tr.omega),
+        res.reason(0),
         f"{100 * res.saturation_fraction[0]:.0f} %",
         "-" if math.isnan(res.first_saturation[0]) else f"{res.first_saturation[0]:.2f}",
         f"{float(rec.s[:kk, 0].min()):.0f} .. {float(rec.s[:kk, 0].max()):.0f}",
-        share((u_req > hi).any(axis=1)), share((u_req < lo).any(axis=1)),
+        share((u_req > hi).any(axis=1)),
+        share((u_req < lo).any(axis=1)),
         share(((u_ny >= lo) & (u_ny <= hi)).all(axis=1)),
     ]
 
@@ -406,8 +439,16 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                 sw = study.sweep(case, alloc, bi)
                 y = np.array([w_top if b.omega_star is None else b.omega_star for b in sw.breaking])
                 jitter = (ai - (len(spec.allocators) - 1) / 2) * 0.012 * w_step / 0.1
-                ax.plot(tw, y + jitter, _STYLES[int(bi)], color=_COLORS[ai % len(_COLORS)],
-                        marker="s" if bi else "o", ms=3, lw=1.2, label=f"{alloc.name}, {sw.rotors}")
+                ax.plot(
+                    tw,
+                    y + jitter,
+                    _STYLES[int(bi)],
+                    color=_COLORS[ai % len(_COLORS)],
+                    marker="s" if bi else "o",
+                    ms=3,
+                    lw=1.2,
+                    label=f"{alloc.name}, {sw.rotors}",
+                )
                 nm = [i for i, b in enumerate(sw.breaking) if not b.monotone]
                 if nm:
                     ax.plot(tw[nm], y[nm] + jitter, "x", color=_COLORS[ai % len(_COLORS)], ms=7)
@@ -419,12 +460,15 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
         ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel("breaking point omega* [rad/s]")
-    for ax in axes.ravel()[len(cases):]:
+    for ax in axes.ravel()[len(cases) :]:
         ax.axis("off")
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), fontsize=8, frameon=False)
-    fig.suptitle(f"Breaking point versus rotor bound (top line: no break up to {spec.omegas[-1]:g} rad/s; "
-                 "x: non-monotone; dotted: default s_max)", fontsize=11)
+    fig.suptitle(
+        f"Breaking point versus rotor bound (top line: no break up to {spec.omegas[-1]:g} rad/s; "
+        "x: non-monotone; dotted: default s_max)",
+        fontsize=11,
+    )
     fig.tight_layout(rect=(0, 0.03 + 0.02 * math.ceil(len(labels) / 5), 1, 0.96))
     save_figure(fig, out / "breaking_point_vs_s_max", formats=("png",))
     files["breaking_point_vs_s_max"] = "breaking_point_vs_s_max.png"
@@ -442,16 +486,26 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                 ax = axes[r, c]
                 if c >= len(by_case[ci]):
                     ax.axis("off")
-                    ax.text(0.5, 0.5, f"{by_case[ci][0].allocator.name} is also the best strategy", ha="center",
-                            transform=ax.transAxes)
+                    ax.text(
+                        0.5,
+                        0.5,
+                        f"{by_case[ci][0].allocator.name} is also the best strategy",
+                        ha="center",
+                        transform=ax.transAxes,
+                    )
                     continue
                 tr = by_case[ci][c]
                 plot_rotor_speeds(ax, tr.result, 0, tr.s_max, tr.bidirectional)
-                ax.set_title(f"{tr.case.label}, {tr.allocator.name}: omega = {tr.omega:g} rad/s, "
-                             f"{tr.result.reason(0)}", fontsize=9)
+                ax.set_title(
+                    f"{tr.case.label}, {tr.allocator.name}: omega = {tr.omega:g} rad/s, {tr.result.reason(0)}",
+                    fontsize=9,
+                )
                 ax.legend().set_visible(r == 0 and c == 0)
-        fig.suptitle(f"Rotor speeds at the breaking point, s_max = {spec.base.s_max:g} rad/s "
-                     "(left: clamp; right: best strategy)", fontsize=11)
+        fig.suptitle(
+            f"Rotor speeds at the breaking point, s_max = {spec.base.s_max:g} rad/s "
+            "(left: clamp; right: best strategy)",
+            fontsize=11,
+        )
         fig.tight_layout(rect=(0, 0, 1, 0.98))
         save_figure(fig, out / "rotor_speeds_at_breaking_point", formats=("png",))
         files["rotor_speeds_at_breaking_point"] = "rotor_speeds_at_breaking_point.png"
@@ -480,11 +534,14 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
             ax.set_xlabel("helix omega [rad/s]")
             ax.set_ylabel("delta = max |r - r_T| [m]")
             ax.grid(alpha=0.3, which="both")
-        for ax in axes.ravel()[len(acases):]:
+        for ax in axes.ravel()[len(acases) :]:
             ax.axis("off")
         axes.ravel()[0].legend(fontsize=7)
-        fig.suptitle(f"Tracking error of the runs that stay OK (fine sweep, s_max = {spec.base.s_max:g} rad/s, "
-                     "unidirectional; dotted: first failure)", fontsize=11)
+        fig.suptitle(
+            f"Tracking error of the runs that stay OK (fine sweep, s_max = {spec.base.s_max:g} rad/s, "
+            "unidirectional; dotted: first failure)",
+            fontsize=11,
+        )
         fig.tight_layout(rect=(0, 0, 1, 0.95))
         save_figure(fig, out / "delta_approach", formats=("png",))
         files["delta_approach"] = "delta_approach.png"
@@ -498,8 +555,14 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
         for ax, case in zip(axes.ravel(), ucases, strict=False):
             series = [(_unbounded(study, case, None), "k", "bidirectional, s_max = inf", 2.0)]
             for ai, alloc in enumerate(spec.allocators):
-                series.append((_unbounded(study, case, alloc.name), _COLORS[ai % len(_COLORS)],
-                               f"unidirectional, s_max = inf, {alloc.name}", 1.0))
+                series.append(
+                    (
+                        _unbounded(study, case, alloc.name),
+                        _COLORS[ai % len(_COLORS)],
+                        f"unidirectional, s_max = inf, {alloc.name}",
+                        1.0,
+                    )
+                )
             for s, color, label, lw in series:
                 ok = s.status[0] == VehicleStatus.OK
                 ax.semilogy(s.omegas, np.where(ok, s.delta[0], np.nan), ".-", color=color, lw=lw, ms=3, label=label)
@@ -511,7 +574,7 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
             ax.set_xlabel("helix omega [rad/s]")
             ax.set_ylabel("delta [m]")
             ax.grid(alpha=0.3, which="both")
-        for ax in axes.ravel()[len(ucases):]:
+        for ax in axes.ravel()[len(ucases) :]:
             ax.axis("off")
         axes.ravel()[0].legend(fontsize=7)
         fig.suptitle("No upper rotor bound: delta of the OK runs (dotted: first failure)", fontsize=11)
@@ -534,18 +597,32 @@ def _arr(a: np.ndarray):
 
 
 def _bp_json(bp: BreakingPoint) -> dict:
-    return {"omega_star": bp.omega_star, "status": bp.status.label, "t_break": _num(bp.t_break),
-            "saturated_before_break": bp.saturated_before_break, "monotone": bp.monotone,
-            "recovered": list(bp.recovered), "last_ok": bp.last_ok}
+    return {
+        "omega_star": bp.omega_star,
+        "status": bp.status.label,
+        "t_break": _num(bp.t_break),
+        "saturated_before_break": bp.saturated_before_break,
+        "monotone": bp.monotone,
+        "recovered": list(bp.recovered),
+        "last_ok": bp.last_ok,
+    }
 
 
 def _sweep_json(s: Sweep) -> dict:
     return {
-        "controller": s.case.label, "description": s.case.description, "allocator": s.allocator.name,
-        "rotors": s.rotors, "s_max": [_num(x) for x in s.s_max], "omegas": [float(x) for x in s.omegas],
-        "status": [[int(v) for v in row] for row in s.status], "delta": _arr(s.delta), "t_break": _arr(s.t_break),
-        "saturation_fraction": _arr(s.saturation_fraction), "first_saturation": _arr(s.first_saturation),
-        "breaking": [_bp_json(b) for b in s.breaking], "wall_time_s": round(s.wall_time, 3),
+        "controller": s.case.label,
+        "description": s.case.description,
+        "allocator": s.allocator.name,
+        "rotors": s.rotors,
+        "s_max": [_num(x) for x in s.s_max],
+        "omegas": [float(x) for x in s.omegas],
+        "status": [[int(v) for v in row] for row in s.status],
+        "delta": _arr(s.delta),
+        "t_break": _arr(s.t_break),
+        "saturation_fraction": _arr(s.saturation_fraction),
+        "first_saturation": _arr(s.first_saturation),
+        "breaking": [_bp_json(b) for b in s.breaking],
+        "wall_time_s": round(s.wall_time, 3),
     }
 
 
@@ -554,24 +631,47 @@ def _data(study: SaturationStudy) -> dict:
     return {
         "format": "flatctl saturation study v1",
         "command": COMMAND,
-        "units": {"omega": "rad/s", "s_max": "rad/s", "delta": "m", "t_break": "s", "first_saturation": "s",
-                  "saturation_fraction": "-", "wall_time_s": "s"},
+        "units": {
+            "omega": "rad/s",
+            "s_max": "rad/s",
+            "delta": "m",
+            "t_break": "s",
+            "first_saturation": "s",
+            "saturation_fraction": "-",
+            "wall_time_s": "s",
+        },
         "status_codes": {int(s): s.label for s in VehicleStatus},
         "spec": {
-            "omegas": list(spec.omegas), "s_max": list(spec.s_max),
+            "omegas": list(spec.omegas),
+            "s_max": list(spec.s_max),
             "thrust_to_weight": [round(spec.thrust_to_weight(s), 4) for s in spec.s_max],
-            "default_s_max": spec.base.s_max, "duration": spec.duration, "dt_control": spec.dt_control,
-            "dt_physics": spec.dt_physics, "max_position_error": spec.divergence.max_position_error,
-            "min_k_B_z": spec.divergence.min_k_B_z, "cases": [c.description for c in spec.cases],
-            "allocators": [a.name for a in spec.allocators], "rotor_kinds": list(spec.rotor_kinds),
-            "approach_omegas": list(spec.approach_omegas), "unbounded_omegas": list(spec.unbounded_omegas),
+            "default_s_max": spec.base.s_max,
+            "duration": spec.duration,
+            "dt_control": spec.dt_control,
+            "dt_physics": spec.dt_physics,
+            "max_position_error": spec.divergence.max_position_error,
+            "min_k_B_z": spec.divergence.min_k_B_z,
+            "cases": [c.description for c in spec.cases],
+            "allocators": [a.name for a in spec.allocators],
+            "rotor_kinds": list(spec.rotor_kinds),
+            "approach_omegas": list(spec.approach_omegas),
+            "unbounded_omegas": list(spec.unbounded_omegas),
         },
         "sweeps": [_sweep_json(s) for s in study.sweeps],
         "approach": [_sweep_json(s) for s in study.approach],
         "unbounded": [_sweep_json(s) for s in study.unbounded],
-        "traces": [{"controller": t.case.label, "allocator": t.allocator.name, "omega": t.omega, "s_max": t.s_max,
-                    "status": t.result.reason(0), "delta": _num(t.result.delta[0]),
-                    "saturation_fraction": _num(t.result.saturation_fraction[0])} for t in study.traces],
+        "traces": [
+            {
+                "controller": t.case.label,
+                "allocator": t.allocator.name,
+                "omega": t.omega,
+                "s_max": t.s_max,
+                "status": t.result.reason(0),
+                "delta": _num(t.result.delta[0]),
+                "saturation_fraction": _num(t.result.saturation_fraction[0]),
+            }
+            for t in study.traces
+        ],
         "wall_times_s": {k: round(v, 2) for k, v in study.wall_times.items()},
         "machine": machine(),
     }
@@ -587,46 +687,55 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
     n_runs = sum(s.status.size for s in study.sweeps + study.approach + study.unbounded) + len(study.traces)
     L: list[str] = []
     L += ["# Rotor saturation: allocation strategies, bidirectional rotors, Snap anti-windup", ""]
-    L += [f"Generated by `{COMMAND}` (or `python -m analysis.saturation_study`); do not edit by hand. "
-          f"Code: `flatctl/studies/saturation.py` (runs), `flatctl/studies/saturation_report.py` (this report), "
-          f"`flatctl/vehicle/allocation.py` (allocators), `flatctl/controllers/snap.py` (anti-windup).", ""]
-    L += [f"Wall time of the whole study: **{total_wall:.0f} s** ({n_runs} simulated flights; simulations "
-          + ", ".join(f"{k_} {v:.1f} s" for k_, v in study.wall_times.items() if k_ != "total")
-          + f"; figures and files {total_wall - study.wall_times['total']:.1f} s) on {info['cpu']} "
-          f"({info['cores']} cores, one used; Python {info['python']}, numpy {info['numpy']}, "
-          f"numba {info['numba']}).", ""]
+    L += [
+        f"Generated by `{COMMAND}` (or `python -m analysis.saturation_study`); do not edit by hand. "
+        f"Code: `flatctl/studies/saturation.py` (runs), `flatctl/studies/saturation_report.py` (this report), "
+        f"`flatctl/vehicle/allocation.py` (allocators), `flatctl/controllers/snap.py` (anti-windup).",
+        "",
+    ]
+    L += [
+        f"Wall time of the whole study: **{total_wall:.0f} s** ({n_runs} simulated flights; simulations "
+        + ", ".join(f"{k_} {v:.1f} s" for k_, v in study.wall_times.items() if k_ != "total")
+        + f"; figures and files {total_wall - study.wall_times['total']:.1f} s) on {info['cpu']} "
+        f"({info['cores']} cores, one used; Python {info['python']}, numpy {info['numpy']}, "
+        f"numba {info['numba']}).",
+        "",
+    ]
 
     # setup
     L += ["## Setup", ""]
-    L += ["- Vehicle: Table I of the paper; rotor bound s_max on the grid "
-          + ", ".join(f"{s:.4g}" for s in spec.s_max)
-          + " rad/s, i.e. thrust-to-weight " + ", ".join(f"{spec.thrust_to_weight(s):.2f}" for s in spec.s_max)
-          + f" (default s_max = {spec.base.s_max:g} rad/s, T/W {spec.thrust_to_weight(spec.base.s_max):.2f}).",
-          "- Rotor kinds: unidirectional (s in [0, s_max], the paper's) and bidirectional (s in [-s_max, s_max], "
-          "the paper's future-work vehicle; thrust and drag torque proportional to s|s|).",
-          f"- Reference: the paper's helix (radius 1 m, climb 0.1 m/s, T = {spec.duration:g} s, yaw 0), omega = "
-          f"{_fmt_omega(spec.omegas[0])}, {_fmt_omega(spec.omegas[1])}, ..., {_fmt_omega(spec.omegas[-1])} rad/s; "
-          f"controller period {spec.dt_control * 1e3:g} ms, RK4 step {spec.dt_physics * 1e3:g} ms.",
-          f"- Breaking point omega*: the smallest omega of the sweep whose run is not OK (|r - r_T| > "
-          f"{spec.divergence.max_position_error:g} m, k_B . k < {spec.divergence.min_k_B_z:g}, non-finite state, or "
-          "controller singular); `none`: every run of the sweep is OK; `*`: some run above omega* is OK again "
-          "(non-monotone).",
-          "- Allocation strategies (`flatctl.vehicle`):",
-          "  - `clamp` (`Clamp`, the paper's): exact inverse of eq. (rotors), each squared speed clipped to its "
-          "bounds;",
-          "  - `torque-priority` (`TorquePriority()`): roll and pitch torque exact whenever any rotor set within the "
-          "bounds realizes them (else scaled, direction kept), then yaw torque, then collective thrust "
-          "(thrust is given up first, as the issue specifies);",
-          "  - `torque-priority-thrust` (`TorquePriority(yaw_over_thrust=False)`): roll/pitch, then thrust, then yaw "
-          "(yaw is given up first);",
-          "  - `optimal` (`BoundedLeastSquares()`): min sum (w_k e_k / c_k)^2 over the rotor box, errors e in thrust "
-          "and torque scaled to accelerations (c = m, J_x, J_y, J_z), weights (1, 1, 1, 1), solved exactly by "
-          "active-set enumeration;",
-          "  - `optimal (weights 1, 1, 1, 0.1)`: the same with the yaw acceleration error weighted 0.1.",
-          "- Controllers: " + "; ".join(f"`{c.label}` = {c.description}" for c in spec.cases) + ".",
-          "- Snap anti-windup (`SnapController(anti_windup=...)`, acts only when the delivered thrust differs from "
-          "the commanded one): `thrust` sets the stored thrust p to the delivered thrust; `thrust-and-rate` also "
-          "sets the thrust rate to the back-calculated p'_cmd + 2 (p_delivered - p_cmd) / dt.", ""]
+    L += [
+        "- Vehicle: Table I of the paper; rotor bound s_max on the grid "
+        + ", ".join(f"{s:.4g}" for s in spec.s_max)
+        + " rad/s, i.e. thrust-to-weight "
+        + ", ".join(f"{spec.thrust_to_weight(s):.2f}" for s in spec.s_max)
+        + f" (default s_max = {spec.base.s_max:g} rad/s, T/W {spec.thrust_to_weight(spec.base.s_max):.2f}).",
+        "- Rotor kinds: unidirectional (s in [0, s_max], the paper's) and bidirectional (s in [-s_max, s_max], "
+        "the paper's future-work vehicle; thrust and drag torque proportional to s|s|).",
+        f"- Reference: the paper's helix (radius 1 m, climb 0.1 m/s, T = {spec.duration:g} s, yaw 0), omega = "
+        f"{_fmt_omega(spec.omegas[0])}, {_fmt_omega(spec.omegas[1])}, ..., {_fmt_omega(spec.omegas[-1])} rad/s; "
+        f"controller period {spec.dt_control * 1e3:g} ms, RK4 step {spec.dt_physics * 1e3:g} ms.",
+        f"- Breaking point omega*: the smallest omega of the sweep whose run is not OK (|r - r_T| > "
+        f"{spec.divergence.max_position_error:g} m, k_B . k < {spec.divergence.min_k_B_z:g}, non-finite state, or "
+        "controller singular); `none`: every run of the sweep is OK; `*`: some run above omega* is OK again "
+        "(non-monotone).",
+        "- Allocation strategies (`flatctl.vehicle`):",
+        "  - `clamp` (`Clamp`, the paper's): exact inverse of eq. (rotors), each squared speed clipped to its bounds;",
+        "  - `torque-priority` (`TorquePriority()`): roll and pitch torque exact whenever any rotor set within the "
+        "bounds realizes them (else scaled, direction kept), then yaw torque, then collective thrust "
+        "(thrust is given up first, as the issue specifies);",
+        "  - `torque-priority-thrust` (`TorquePriority(yaw_over_thrust=False)`): roll/pitch, then thrust, then yaw "
+        "(yaw is given up first);",
+        "  - `optimal` (`BoundedLeastSquares()`): min sum (w_k e_k / c_k)^2 over the rotor box, errors e in thrust "
+        "and torque scaled to accelerations (c = m, J_x, J_y, J_z), weights (1, 1, 1, 1), solved exactly by "
+        "active-set enumeration;",
+        "  - `optimal (weights 1, 1, 1, 0.1)`: the same with the yaw acceleration error weighted 0.1.",
+        "- Controllers: " + "; ".join(f"`{c.label}` = {c.description}" for c in spec.cases) + ".",
+        "- Snap anti-windup (`SnapController(anti_windup=...)`, acts only when the delivered thrust differs from "
+        "the commanded one): `thrust` sets the stored thrust p to the delivered thrust; `thrust-and-rate` also "
+        "sets the thrust rate to the back-calculated p'_cmd + 2 (p_delivered - p_cmd) / dt.",
+        "",
+    ]
 
     # closing note table
     L += ["## Breaking point at the default s_max: clamp versus the best strategy", ""]
@@ -635,18 +744,43 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
         best = study.best_allocator(case)
         bc = study.sweep(case, clamp).breaking[k]
         bb = study.sweep(case, best).breaking[k]
-        rows.append([case.label, _bp_cell(bc), _delta_text(study.sweep(case, clamp), k),
-                     _fmt_omega(_tracked_up_to(study, case, clamp)), best.name, _bp_cell(bb),
-                     _delta_text(study.sweep(case, best), k), _fmt_omega(_tracked_up_to(study, case, best))])
-    L += [f"s_max = {s_def:g} rad/s, unidirectional rotors; the best strategy has the largest omega* (ties: the "
-          "smallest delta at the largest omega all tied strategies track). omega* in rad/s.", ""]
+        rows.append(
+            [
+                case.label,
+                _bp_cell(bc),
+                _delta_text(study.sweep(case, clamp), k),
+                _fmt_omega(_tracked_up_to(study, case, clamp)),
+                best.name,
+                _bp_cell(bb),
+                _delta_text(study.sweep(case, best), k),
+                _fmt_omega(_tracked_up_to(study, case, best)),
+            ]
+        )
+    L += [
+        f"s_max = {s_def:g} rad/s, unidirectional rotors; the best strategy has the largest omega* (ties: the "
+        "smallest delta at the largest omega all tied strategies track). omega* in rad/s.",
+        "",
+    ]
     tol_cm = f"{TRACKING_TOLERANCE * 100:g} cm"
-    L += [f"'tracked to': the largest omega up to which every run is OK with delta <= {tol_cm} (on the fine "
-          f"sweep, step {spec.approach_omegas[1] - spec.approach_omegas[0]:g} rad/s, where it was run; else on the "
-          "0.1 grid). A run can stay OK (|r - r_T| <= 2 m) and still track poorly.", ""]
-    L += _table(["controller", "omega* clamp", "delta clamp (largest OK omega)", f"clamp tracked to ({tol_cm})",
-                 "best strategy", "omega* best", "delta best (largest OK omega)", f"best tracked to ({tol_cm})"],
-                rows)
+    L += [
+        f"'tracked to': the largest omega up to which every run is OK with delta <= {tol_cm} (on the fine "
+        f"sweep, step {spec.approach_omegas[1] - spec.approach_omegas[0]:g} rad/s, where it was run; else on the "
+        "0.1 grid). A run can stay OK (|r - r_T| <= 2 m) and still track poorly.",
+        "",
+    ]
+    L += _table(
+        [
+            "controller",
+            "omega* clamp",
+            "delta clamp (largest OK omega)",
+            f"clamp tracked to ({tol_cm})",
+            "best strategy",
+            "omega* best",
+            "delta best (largest OK omega)",
+            f"best tracked to ({tol_cm})",
+        ],
+        rows,
+    )
 
     # findings
     L += ["## Findings", ""]
@@ -654,9 +788,13 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
     L += [""]
 
     # pairwise
-    L += ["## Allocation strategies compared pairwise", "",
-          f"Number of configurations (controllers without anti-windup x rotor kinds x {len(spec.s_max)} s_max) in "
-          "which the row's omega* is higher than the column's ('none' counts as higher than any omega*).", ""]
+    L += [
+        "## Allocation strategies compared pairwise",
+        "",
+        f"Number of configurations (controllers without anti-windup x rotor kinds x {len(spec.s_max)} s_max) in "
+        "which the row's omega* is higher than the column's ('none' counts as higher than any omega*).",
+        "",
+    ]
     L += _pairwise(study)
 
     # default s_max, all allocations
@@ -669,16 +807,22 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
 
     # against s_max
     if "breaking_point_vs_s_max" in files:
-        L += ["## Breaking point against s_max", "",
-              f"![omega* versus thrust-to-weight]({files['breaking_point_vs_s_max']})", ""]
+        L += [
+            "## Breaking point against s_max",
+            "",
+            f"![omega* versus thrust-to-weight]({files['breaking_point_vs_s_max']})",
+            "",
+        ]
     for bi in spec.rotor_kinds:
         L += [f"### {'Bidirectional' if bi else 'Unidirectional'} rotors", ""]
         for case in spec.cases:
             header = ["s_max [rad/s]", "T/W"] + [a.name for a in spec.allocators]
             rows = []
             for j, s in enumerate(spec.s_max):
-                rows.append([f"{s:.4g}", f"{spec.thrust_to_weight(s):.2f}"]
-                            + [_bp_cell(study.sweep(case, a, bi).breaking[j]) for a in spec.allocators])
+                rows.append(
+                    [f"{s:.4g}", f"{spec.thrust_to_weight(s):.2f}"]
+                    + [_bp_cell(study.sweep(case, a, bi).breaking[j]) for a in spec.allocators]
+                )
             L += [f"**{case.label}** (omega* [rad/s])", ""]
             L += _table(header, rows)
 
@@ -687,8 +831,17 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
     L += ["## Non-monotone breaking", ""]
     if nm:
         L += [f"{len(nm)} sweeps have an OK run above omega*:", ""]
-        rows = [[s.case.label, s.allocator.name, s.rotors, f"{s.s_max[j]:.4g}", _fmt_omega(s.breaking[j].omega_star),
-                 ", ".join(_fmt_omega(w) for w in s.breaking[j].recovered)] for s, j in nm]
+        rows = [
+            [
+                s.case.label,
+                s.allocator.name,
+                s.rotors,
+                f"{s.s_max[j]:.4g}",
+                _fmt_omega(s.breaking[j].omega_star),
+                ", ".join(_fmt_omega(w) for w in s.breaking[j].recovered),
+            ]
+            for s, j in nm
+        ]
         L += _table(["controller", "allocation", "rotors", "s_max", "omega*", "OK again at"], rows)
     else:
         L += ["None: in every sweep all runs above omega* fail.", ""]
@@ -701,15 +854,21 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
         step = spec.approach_omegas[1] - spec.approach_omegas[0]
         offsets = [o for o in (0.5, 0.3, 0.2, 0.1, 2 * step, step) if o >= step - 1e-12]
         offsets = sorted(set(round(o, 10) for o in offsets), reverse=True)
-        L += [f"Fine sweep (step {step:g} rad/s) at s_max = {s_def:g} rad/s, unidirectional; omega*_f is its first "
-              "failing omega; delta [m] at omega*_f minus the offset (`-`: that run failed or is off the sweep).", ""]
+        L += [
+            f"Fine sweep (step {step:g} rad/s) at s_max = {s_def:g} rad/s, unidirectional; omega*_f is its first "
+            "failing omega; delta [m] at omega*_f minus the offset (`-`: that run failed or is off the sweep).",
+            "",
+        ]
         header = ["controller", "allocation", "omega*_f"] + [f"-{o:g}" for o in offsets] + ["growth last 0.2"]
         rows = []
         for s in study.approach:
             bp = s.breaking[0]
             if bp.omega_star is None:
-                rows.append([s.case.label, s.allocator.name, "none"] + ["-"] * len(offsets)
-                            + [f"delta({_fmt_omega(s.omegas[-1])}) = {s.delta[0, -1]:.3g}"])
+                rows.append(
+                    [s.case.label, s.allocator.name, "none"]
+                    + ["-"] * len(offsets)
+                    + [f"delta({_fmt_omega(s.omegas[-1])}) = {s.delta[0, -1]:.3g}"]
+                )
                 continue
             cells = []
             vals = {}
@@ -732,13 +891,29 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
         if "rotor_speeds_at_breaking_point" in files:
             L += [f"![rotor speeds]({files['rotor_speeds_at_breaking_point']})", ""]
         rows = [_trace_row(tr, spec.base) for tr in study.traces]
-        L += [f"Recorded runs at omega* (at {_fmt_omega(spec.omegas[-1])} rad/s when there is none), s_max = {s_def:g} "
-              "rad/s, unidirectional, up to the break. Saturated: share of control steps with a rotor on a bound; "
-              "s range: realized rotor speeds; the last three columns are shares of the saturated steps in which the "
-              "exact inverse of the command asks for a squared speed above s_max^2, below the lower bound, and in "
-              "which the command would be feasible if its yaw torque were zero.", ""]
-        L += _table(["controller", "allocation", "omega [rad/s]", "status", "saturated", "first saturation [s]",
-                     "s range [rad/s]", "above s_max", "below bound", "feasible without yaw"], rows)
+        L += [
+            f"Recorded runs at omega* (at {_fmt_omega(spec.omegas[-1])} rad/s when there is none), s_max = {s_def:g} "
+            "rad/s, unidirectional, up to the break. Saturated: share of control steps with a rotor on a bound; "
+            "s range: realized rotor speeds; the last three columns are shares of the saturated steps in which the "
+            "exact inverse of the command asks for a squared speed above s_max^2, below the lower bound, and in "
+            "which the command would be feasible if its yaw torque were zero.",
+            "",
+        ]
+        L += _table(
+            [
+                "controller",
+                "allocation",
+                "omega [rad/s]",
+                "status",
+                "saturated",
+                "first saturation [s]",
+                "s range [rad/s]",
+                "above s_max",
+                "below bound",
+                "feasible without yaw",
+            ],
+            rows,
+        )
 
     # unbounded
     if study.unbounded:
@@ -746,27 +921,41 @@ def _readme(study: SaturationStudy, files: dict[str, str], total_wall: float) ->
         if "unbounded_rotors" in files:
             L += [f"![unbounded rotors]({files['unbounded_rotors']})", ""]
         w_max = spec.omegas[-1]
-        header = ["controller", f"bidirectional, s_max = inf: omega* <= {w_max:g}?",
-                  f"first failure up to {spec.unbounded_omegas[-1]:g}"] + \
-                 [f"unidirectional, s_max = inf, {a.name}" for a in spec.allocators]
+        header = [
+            "controller",
+            f"bidirectional, s_max = inf: omega* <= {w_max:g}?",
+            f"first failure up to {spec.unbounded_omegas[-1]:g}",
+        ] + [f"unidirectional, s_max = inf, {a.name}" for a in spec.allocators]
         rows = []
         for case in spec.cases:
             ub = _unbounded(study, case, None)
             within = _first_fail_within(ub, w_max)
-            rows.append([case.label, "no" if within.omega_star is None else f"yes, {_bp_cell(within)}",
-                         f"{_bp_cell(ub.breaking[0])} ({ub.breaking[0].status.label})"
-                         if ub.breaking[0].omega_star is not None else "none"]
-                        + [_bp_cell(_unbounded(study, case, a.name).breaking[0]) for a in spec.allocators])
-        L += [f"omega* [rad/s] on the extended sweep {_fmt_omega(spec.unbounded_omegas[0])}, "
-              f"{_fmt_omega(spec.unbounded_omegas[1])}, ..., {_fmt_omega(spec.unbounded_omegas[-1])} rad/s. With "
-              "bidirectional rotors and s_max = inf every allocation is the exact inverse of eq. (rotors).", ""]
+            rows.append(
+                [
+                    case.label,
+                    "no" if within.omega_star is None else f"yes, {_bp_cell(within)}",
+                    f"{_bp_cell(ub.breaking[0])} ({ub.breaking[0].status.label})"
+                    if ub.breaking[0].omega_star is not None
+                    else "none",
+                ]
+                + [_bp_cell(_unbounded(study, case, a.name).breaking[0]) for a in spec.allocators]
+            )
+        L += [
+            f"omega* [rad/s] on the extended sweep {_fmt_omega(spec.unbounded_omegas[0])}, "
+            f"{_fmt_omega(spec.unbounded_omegas[1])}, ..., {_fmt_omega(spec.unbounded_omegas[-1])} rad/s. With "
+            "bidirectional rotors and s_max = inf every allocation is the exact inverse of eq. (rotors).",
+            "",
+        ]
         L += _table(header, rows)
 
-    L += ["## Data", "",
-          "`saturation.json`: the specification, every sweep (status codes, delta, t_break, saturation fraction, "
-          "first saturation per s_max x omega, breaking points), the fine and unbounded sweeps, the traces' summaries, "
-          "wall times and the machine. Status codes: "
-          + ", ".join(f"{int(s)} = {s.label}" for s in VehicleStatus) + ".", ""]
+    L += [
+        "## Data",
+        "",
+        "`saturation.json`: the specification, every sweep (status codes, delta, t_break, saturation fraction, "
+        "first saturation per s_max x omega, breaking points), the fine and unbounded sweeps, the traces' summaries, "
+        "wall times and the machine. Status codes: " + ", ".join(f"{int(s)} = {s.label}" for s in VehicleStatus) + ".",
+        "",
+    ]
     return "\n".join(L)
 
 

@@ -130,9 +130,9 @@ class _NLP:
         nx = 4 * nv + (M if self.free_times else 0) + 12 * K
         x = ca.MX.sym("x", nx)
         b = x[: 4 * nv]
-        tau = x[4 * nv: 4 * nv + M] if self.free_times else ca.DM.ones(M)
+        tau = x[4 * nv : 4 * nv + M] if self.free_times else ca.DM.ones(M)
         T = ca.DM(T0) * tau
-        bd = [b[d * nv:(d + 1) * nv] for d in range(4)]
+        bd = [b[d * nv : (d + 1) * nv] for d in range(4)]
         g, lbg, ubg = [], [], []
         self.blocks: list[_Block] = []
         row = 0
@@ -163,8 +163,12 @@ class _NLP:
                 rv = ca.DM(r)
                 tau_seg = _take(tau, seg) ** rv
                 tau_right = _take(tau, np.minimum(seg + 1, M - 1)) ** rv
-                expr = (expr + ca.DM(cL) * tau_right * ca.mtimes(AL, bd[d])
-                        - ca.DM(cR) * tau_seg * ca.mtimes(AR, bd[d]) - ca.DM(rhs) * tau_seg)
+                expr = (
+                    expr
+                    + ca.DM(cL) * tau_right * ca.mtimes(AL, bd[d])
+                    - ca.DM(cR) * tau_seg * ca.mtimes(AR, bd[d])
+                    - ca.DM(rhs) * tau_seg
+                )
                 add(expr, np.zeros(st.n_rows), np.zeros(st.n_rows), "eq", st)
             else:
                 aL, aR = st.row_factors(T0)
@@ -181,14 +185,19 @@ class _NLP:
             seg = np.repeat(np.arange(M), S.shape[0])
             E0 = _to_casadi(_sample_matrix(n, M, seg, np.tile(S, M), 0))
             for a in range(3):
-                add(ca.mtimes(E0, bd[a]), np.repeat(cor.lower[:, a], S.shape[0]),
-                    np.repeat(cor.upper[:, a], S.shape[0]), "corridor", (seg, np.tile(S, M), a))
+                add(
+                    ca.mtimes(E0, bd[a]),
+                    np.repeat(cor.lower[:, a], S.shape[0]),
+                    np.repeat(cor.upper[:, a], S.shape[0]),
+                    "corridor",
+                    (seg, np.tile(S, M), a),
+                )
         # rotor feasibility at the constraint points
         self.point_seg = self.point_s = None
         if lim is not None:
             seg, s = points
             self.point_seg, self.point_s = seg, s
-            w = x[nx - 12 * K:]
+            w = x[nx - 12 * K :]
             L = _lift_matrix(n, M, seg, s)
             add(w - ca.mtimes(_to_casadi(L), b), np.zeros(12 * K), np.zeros(12 * K), "lift")
             F, lo, hi, names = _point_function(lim, n)
@@ -219,13 +228,20 @@ class _NLP:
         lbx = np.full(nx, -np.inf)
         ubx = np.full(nx, np.inf)
         if self.free_times:
-            lbx[4 * nv: 4 * nv + M] = ta.min_duration / T0
-            ubx[4 * nv: 4 * nv + M] = ta.max_factor
+            lbx[4 * nv : 4 * nv + M] = ta.min_duration / T0
+            ubx[4 * nv : 4 * nv + M] = ta.max_factor
         self.lbx, self.ubx = lbx, ubx
         opts = {
             "print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10, "acceptable_tol": 1e-7, "max_iter": 3000,
-                      "constr_viol_tol": 1e-9, "mu_strategy": "adaptive"},
+            "ipopt": {
+                "print_level": 0,
+                "sb": "yes",
+                "tol": 1e-10,
+                "acceptable_tol": 1e-7,
+                "max_iter": 3000,
+                "constr_viol_tol": 1e-9,
+                "mu_strategy": "adaptive",
+            },
         }
         self.solver = ca.nlpsol("minsnap_nlp", "ipopt", {"x": x, "f": f, "g": self.g_all}, opts)
 
@@ -248,7 +264,7 @@ class _NLP:
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         M, nc = self.problem.n_segments, self.problem.degree + 1
         cp = x[: 4 * self.nv].reshape(4, M, nc).transpose(1, 0, 2).copy()
-        T = self.T0 * x[4 * self.nv: 4 * self.nv + M] if self.free_times else np.array(self.T0)
+        T = self.T0 * x[4 * self.nv : 4 * self.nv + M] if self.free_times else np.array(self.T0)
         return cp, T
 
     def most_violated(self, x: np.ndarray) -> tuple[str, float]:
@@ -263,11 +279,11 @@ class _NLP:
         viol = np.maximum(self.lbg - gv, gv - self.ubg)
         viol = np.where(np.isnan(viol), np.inf, viol)
         M = self.problem.n_segments
-        tv = np.maximum(self.lbx - x, x - self.ubx)[4 * self.nv: 4 * self.nv + M] if self.free_times else np.zeros(0)
+        tv = np.maximum(self.lbx - x, x - self.ubx)[4 * self.nv : 4 * self.nv + M] if self.free_times else np.zeros(0)
         inequality = np.zeros(viol.shape[0], dtype=bool)
         for blk in self.blocks:
             if blk.kind in ("limits", "corridor"):
-                inequality[blk.start: blk.start + blk.size] = True
+                inequality[blk.start : blk.start + blk.size] = True
         if np.any(inequality & (viol > 1e-6)):
             viol = np.where(inequality, viol, -np.inf)
             tv = np.zeros(0)
@@ -277,8 +293,11 @@ class _NLP:
         if tv.size and tv.max() > viol[i]:
             j = int(np.argmax(tv))
             ta = self.problem.time_allocation
-            return (f"duration of segment {j} in [{ta.min_duration:g}, {ta.max_factor * self.T0[j]:g}] s "
-                    f"(T = {T[j]:.4g} s)", float(tv[j]))
+            return (
+                f"duration of segment {j} in [{ta.min_duration:g}, {ta.max_factor * self.T0[j]:g}] s "
+                f"(T = {T[j]:.4g} s)",
+                float(tv[j]),
+            )
         blk = next(b for b in self.blocks if b.start <= i < b.start + b.size)
         off = i - blk.start
         if blk.kind == "eq":
@@ -292,8 +311,11 @@ class _NLP:
             j = int(seg[off])
             cor = self.problem.corridor
             t = t_nodes[j] + S[off] * T[j]
-            return (f"corridor of segment {j}: {'xyz'[a]} = {gv[i]:.4g} m outside [{cor.lower[j, a]:g}, "
-                    f"{cor.upper[j, a]:g}] m at t = {t:.4g} s", float(viol[i]))
+            return (
+                f"corridor of segment {j}: {'xyz'[a]} = {gv[i]:.4g} m outside [{cor.lower[j, a]:g}, "
+                f"{cor.upper[j, a]:g}] m at t = {t:.4g} s",
+                float(viol[i]),
+            )
         names = blk.info
         c, k = off % len(names), off // len(names)
         seg_k = int(self.point_seg[k])
@@ -331,10 +353,10 @@ def _point_function(lim, n: int):
     w = ca.SX.sym("w", 12)
     T = ca.SX.sym("T")
     fac = [float(ff(n, r)) for r in range(5)]
-    val = [fac[r] * w[q] / T ** r for q, (_, r) in enumerate(_LIFTED)]
+    val = [fac[r] * w[q] / T**r for q, (_, r) in enumerate(_LIFTED)]
     fmap = kernels.get("flat_output_map", kernels.casadi_namespace())
     out = fmap(*val, P.m, P.g, P.J_x, P.J_y, P.J_z, P.k_F, P.k_M, P.L)
-    uref = lim.speed_reference ** 2
+    uref = lim.speed_reference**2
     ulo, uhi = lim.u_bounds
     exprs, lo, hi, names = [], [], [], []
     for i in range(4):
@@ -372,21 +394,25 @@ def _point_function(lim, n: int):
 def _describe_limit(lim, name, value: float) -> str:
     kind, i = name
     if kind == "rotor":
-        u = value * lim.speed_reference ** 2
+        u = value * lim.speed_reference**2
         speed = math.copysign(math.sqrt(abs(u)), u)
         lo, hi = lim.speed_bounds
         side = f">= {lo:.4g}" if speed < lo else f"<= {hi:.4g}"
         return f"rotor {i + 1} speed {side} rad/s (it needs {speed:.4g} rad/s)"
     if kind == "thrust":
         tmin = lim.effective_thrust_min
-        return (f"thrust in [{tmin or 0:.4g}, {lim.thrust_max or math.inf:.4g}] N "
-                f"(it needs {value * lim.params.hover_thrust:.4g} N)")
+        return (
+            f"thrust in [{tmin or 0:.4g}, {lim.thrust_max or math.inf:.4g}] N "
+            f"(it needs {value * lim.params.hover_thrust:.4g} N)"
+        )
     if kind == "tilt":
         tilt = math.degrees(math.acos(max(-1.0, min(1.0, value))))
         return f"tilt <= {math.degrees(lim.tilt_max):.4g} deg (it needs {tilt:.4g} deg)"
     if kind == "heading":
-        return (f"|(k x h) x k_B| >= {lim.heading_margin:g}, the distance from the singularity of eq. (i_b) "
-                f"(it reaches {value:.3g}: the thrust axis turns towards k x h)")
+        return (
+            f"|(k x h) x k_B| >= {lim.heading_margin:g}, the distance from the singularity of eq. (i_b) "
+            f"(it reaches {value:.3g}: the thrust axis turns towards k x h)"
+        )
     return f"|omega_{'xyz'[i]}| <= {lim.body_rate_max:.4g} rad/s (it needs {value * lim.body_rate_max:.4g} rad/s)"
 
 
@@ -409,18 +435,25 @@ def _refine(problem: MinSnapProblem, check: FeasibilityCheck, points, T: np.ndar
 
 def _kind(problem: MinSnapProblem) -> str:
     ta = problem.time_allocation
-    what = {FixedTimes: "with fixed segment times", FixedTotalTime: "with the total time fixed",
-            SnapTimeTradeoff: "trading snap against time", MinimumTime: "in minimum time"}[type(ta)]
+    what = {
+        FixedTimes: "with fixed segment times",
+        FixedTotalTime: "with the total time fixed",
+        SnapTimeTradeoff: "trading snap against time",
+        MinimumTime: "in minimum time",
+    }[type(ta)]
     return f"minimum-snap NLP {what}"
 
 
 def _hint(problem: MinSnapProblem, label: str) -> str:
     if problem.feasibility is None:
         return ""
-    if isinstance(problem.time_allocation, (FixedTimes, FixedTotalTime)) and ("rotor" in label or "thrust" in label
-                                                                             or "tilt" in label or "omega" in label):
-        return ("; the course may be too fast for the vehicle in this time: lengthen the segment times, or let "
-                "the total time grow (MinimumTime / --min-time, SnapTimeTradeoff / --rho)")
+    if isinstance(problem.time_allocation, (FixedTimes, FixedTotalTime)) and (
+        "rotor" in label or "thrust" in label or "tilt" in label or "omega" in label
+    ):
+        return (
+            "; the course may be too fast for the vehicle in this time: lengthen the segment times, or let "
+            "the total time grow (MinimumTime / --min-time, SnapTimeTradeoff / --rho)"
+        )
     return ""
 
 
@@ -436,8 +469,11 @@ def solve_nlp(problem: MinSnapProblem, T0: np.ndarray) -> NLPOutcome:
     for m in range(1, ta.max_tries + 1):
         total = float(np.sum(first.durations)) * (1.0 + ta.slack) ** m
         T = first.durations * (total / np.sum(first.durations))
-        fixed = replace(problem, durations=T, time_allocation=FixedTotalTime(
-            total=None, min_duration=ta.min_duration, max_factor=ta.max_factor))
+        fixed = replace(
+            problem,
+            durations=T,
+            time_allocation=FixedTotalTime(total=None, min_duration=ta.min_duration, max_factor=ta.max_factor),
+        )
         try:
             out = _solve_one(fixed, np.array(fixed.initial_durations), refine=True)
         except InfeasibleProblemError as exc:
@@ -445,13 +481,22 @@ def solve_nlp(problem: MinSnapProblem, T0: np.ndarray) -> NLPOutcome:
             continue
         iterations += out.iterations
         if out.feasibility is not None and out.feasibility.ok:
-            return NLPOutcome(out.control_points, out.durations, out.status, iterations, out.refinements + m,
-                              out.points, out.feasibility)
+            return NLPOutcome(
+                out.control_points,
+                out.durations,
+                out.status,
+                iterations,
+                out.refinements + m,
+                out.points,
+                out.feasibility,
+            )
     raise InfeasibleProblemError(
         f"the minimum-time problem found a total time of {np.sum(first.durations):.4g} s at its constraint points, "
         f"but no trajectory up to {ta.max_tries} x {100 * ta.slack:g} % longer meets the limits on the dense grid"
-        + (f" (last: {last_error})" if last_error else "") + "; raise FeasibilityLimits.samples_per_segment or "
-        "MinimumTime.slack", constraint="feasibility limits between constraint points",
+        + (f" (last: {last_error})" if last_error else "")
+        + "; raise FeasibilityLimits.samples_per_segment or "
+        "MinimumTime.slack",
+        constraint="feasibility limits between constraint points",
     )
 
 
@@ -470,19 +515,24 @@ def _solve_one(problem: MinSnapProblem, T0: np.ndarray, refine: bool) -> NLPOutc
         iterations += it
         if status not in _IPOPT_OK:
             label, viol = nlp.most_violated(x)
-            if problem.feasibility is not None and not any(k in label for k in ("rotor", "thrust", "tilt", "omega",
-                                                                                 "k x h", "corridor")):
+            if problem.feasibility is not None and not any(
+                k in label for k in ("rotor", "thrust", "tilt", "omega", "k x h", "corridor")
+            ):
                 # the solver's last iterate met the limits by giving up an equality; the limits are the cause
                 t = problem.start_time + np.concatenate([[0.0], np.cumsum(T0)])
                 free = check_feasibility(PolynomialTrajectory(PiecewisePolynomial(t, cp0)), problem.feasibility)
                 if free.violation > 0:
-                    label = (f"{free.worst} (the minimum-snap reference without limits breaks it; no trajectory "
-                             f"through the waypoints meets the limits in this time, and IPOPT's last iterate "
-                             f"gives up {label} instead)")
+                    label = (
+                        f"{free.worst} (the minimum-snap reference without limits breaks it; no trajectory "
+                        f"through the waypoints meets the limits in this time, and IPOPT's last iterate "
+                        f"gives up {label} instead)"
+                    )
                     viol = free.violation
             raise InfeasibleProblemError(
                 f"the {_kind(problem)} has no solution (IPOPT: {status}); most violated constraint: {label}"
-                f"{_hint(problem, label)}", constraint=label, violation=viol,
+                f"{_hint(problem, label)}",
+                constraint=label,
+                violation=viol,
             )
         cp, T = nlp.split(x)
         if problem.feasibility is None:

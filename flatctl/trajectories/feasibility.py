@@ -146,8 +146,10 @@ class FeasibilityLimits:
 
     def describe(self) -> str:
         lo, hi = self.speed_bounds
-        parts = [f"rotor speeds in [{lo:.4g}, {hi:.4g}] rad/s (margin {self.margin:g} of s_max = "
-                 f"{self.params.s_max:g} rad/s)"]
+        parts = [
+            f"rotor speeds in [{lo:.4g}, {hi:.4g}] rad/s (margin {self.margin:g} of s_max = "
+            f"{self.params.s_max:g} rad/s)"
+        ]
         tmin = self.effective_thrust_min
         if tmin is not None or self.thrust_max is not None:
             parts.append(f"thrust in [{tmin or 0:.4g}, {self.thrust_max if self.thrust_max else math.inf:.4g}] N")
@@ -226,8 +228,9 @@ def _grid(traj: Trajectory, per_segment: int) -> np.ndarray:
     return np.concatenate([t, bp[-1:]])
 
 
-def violations(limits: FeasibilityLimits, s: np.ndarray, p: np.ndarray, tilt: np.ndarray, omega: np.ndarray,
-               norm_kxk: np.ndarray):
+def violations(
+    limits: FeasibilityLimits, s: np.ndarray, p: np.ndarray, tilt: np.ndarray, omega: np.ndarray, norm_kxk: np.ndarray
+):
     """Normalized violations (K, C) of each limit and their labels (C,)."""
     lo, hi = limits.speed_bounds
     cols, labels = [], []
@@ -259,8 +262,9 @@ def violations(limits: FeasibilityLimits, s: np.ndarray, p: np.ndarray, tilt: np
     return np.stack(cols, 1), labels
 
 
-def check_feasibility(trajectory: Trajectory, limits: FeasibilityLimits,
-                      points_per_segment: int | None = None) -> FeasibilityCheck:
+def check_feasibility(
+    trajectory: Trajectory, limits: FeasibilityLimits, points_per_segment: int | None = None
+) -> FeasibilityCheck:
     """Check a single (unbatched) reference against ``limits`` on a dense grid.
 
     Parameters
@@ -290,7 +294,15 @@ def check_feasibility(trajectory: Trajectory, limits: FeasibilityLimits,
     else:
         out = np.maximum(-ref.s, ref.s - limits.params.s_max)
     return FeasibilityCheck(
-        t=t, s=ref.s, p=ref.p, tilt=tilt, omega=ref.omega, norm_kxk=ref.norm_kxk, violation=float(V[k, c]),
-        worst=f"{labels[c]} at t = {t[k]:.4g} s", worst_time=float(t[k]),
-        rotor_range_violation=float(np.max(out)), limits=limits,
+        t=t,
+        s=ref.s,
+        p=ref.p,
+        tilt=tilt,
+        omega=ref.omega,
+        norm_kxk=ref.norm_kxk,
+        violation=float(V[k, c]),
+        worst=f"{labels[c]} at t = {t[k]:.4g} s",
+        worst_time=float(t[k]),
+        rotor_range_violation=float(np.max(out)),
+        limits=limits,
     )

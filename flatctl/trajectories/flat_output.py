@@ -83,8 +83,16 @@ class FlatOutput:
         if not isinstance(index, tuple):
             index = (index,)
         v = index + (slice(None),)
-        return FlatOutput._unchecked(self.r[v], self.r_dot[v], self.r_ddot[v], self.r_dddot[v], self.r_ddddot[v],
-                                     self.psi[index], self.psi_dot[index], self.psi_ddot[index])
+        return FlatOutput._unchecked(
+            self.r[v],
+            self.r_dot[v],
+            self.r_ddot[v],
+            self.r_dddot[v],
+            self.r_ddddot[v],
+            self.psi[index],
+            self.psi_dot[index],
+            self.psi_ddot[index],
+        )
 
     def check_finite(self, name: str = "reference") -> None:
         """Raise ValueError naming the first non-finite field."""

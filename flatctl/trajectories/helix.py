@@ -76,7 +76,7 @@ class Helix(Trajectory):
         out = kernels.get("helix")(tb, T, self.omega, self.radius, self.climb_rate)
         shape = np.broadcast_shapes(tb.shape, self.omega.shape)
         out = [np.broadcast_to(o, shape) for o in out]
-        vec = [np.stack(out[3 * k:3 * k + 3], -1) for k in range(5)]
+        vec = [np.stack(out[3 * k : 3 * k + 3], -1) for k in range(5)]
         theta, theta_dot, theta_ddot = out[15:18]
         # outside [0, T] the reference rests: derivatives vanish
         rest = ((t < 0.0) | (t > T)).reshape(tb.shape)

@@ -463,10 +463,10 @@ class _Structure:
     # per row
     node: np.ndarray
     is_cont: np.ndarray
-    seg: np.ndarray      # fix: the segment; continuity: the left segment
-    end: np.ndarray      # fix: 0 start, 1 end of seg; continuity: -1
+    seg: np.ndarray  # fix: the segment; continuity: the left segment
+    end: np.ndarray  # fix: 0 start, 1 end of seg; continuity: -1
     order: np.ndarray
-    value: np.ndarray    # fix rows (0 for continuity)
+    value: np.ndarray  # fix rows (0 for continuity)
     # nonzeros of A at T = 1: (row, col, value, side) with side 0 fix, 1 left, 2 right
     nz_row: np.ndarray
     nz_col: np.ndarray
@@ -485,8 +485,7 @@ class _Structure:
     @cached_property
     def pattern_key(self) -> tuple:
         """Channels with equal keys share A's pattern and values and H (one KKT factorization)."""
-        return (self.n, self.k, self.is_cont.tobytes(), self.seg.tobytes(), self.end.tobytes(),
-                self.order.tobytes())
+        return (self.n, self.k, self.is_cont.tobytes(), self.seg.tobytes(), self.end.tobytes(), self.order.tobytes())
 
     def label(self, i: int) -> str:
         """What row i of the constraints says, in words."""
@@ -508,8 +507,9 @@ class _Structure:
         wp = problem.waypoints
         n, M, c = problem.degree, wp.n_segments, problem.continuity
         R = 3 if d < 3 else 2  # highest order that can be fixed
-        fixed = np.column_stack([wp.position[:, d] if d < 3 else wp.psi]
-                                + [wp.fixed(d, r) for r in range(1, R + 1)])  # (P, R+1), order 0 = value
+        fixed = np.column_stack(
+            [wp.position[:, d] if d < 3 else wp.psi] + [wp.fixed(d, r) for r in range(1, R + 1)]
+        )  # (P, R+1), order 0 = value
         key = (R, np.isnan(fixed).tobytes())
         pat = None if shared is None else shared.get(key)
         if pat is None:
@@ -519,7 +519,12 @@ class _Structure:
                 shared[key] = pat
         value = np.where(pat["is_cont"], 0.0, fixed[pat["node"], pat["order"] * ~pat["is_cont"]])
         return _Structure(
-            channel=d, n=n, M=M, k=problem.cost_order(d), weight=problem.cost_weight(d), value=value,
+            channel=d,
+            n=n,
+            M=M,
+            k=problem.cost_order(d),
+            weight=problem.cost_weight(d),
+            value=value,
             **{f: pat[f] for f in ("node", "is_cont", "seg", "end", "order", "nz_row", "nz_col", "nz_val", "nz_side")},
         )
 
@@ -625,8 +630,17 @@ def _pattern(n: int, M: int, c: int, R: int, free: np.ndarray) -> dict:
     nz_val = np.concatenate([valA.reshape(-1), valB.reshape(-1)])
     nz_side = np.concatenate([np.repeat(is_cont.astype(np.intp), nc), np.full(ci.shape[0] * nc, 2)])
     keep = nz_val != 0
-    return {"node": node, "is_cont": is_cont, "seg": seg, "end": end, "order": order, "nz_row": nz_row[keep],
-            "nz_col": nz_col[keep], "nz_val": nz_val[keep], "nz_side": nz_side[keep]}
+    return {
+        "node": node,
+        "is_cont": is_cont,
+        "seg": seg,
+        "end": end,
+        "order": order,
+        "nz_row": nz_row[keep],
+        "nz_col": nz_col[keep],
+        "nz_val": nz_val[keep],
+        "nz_side": nz_side[keep],
+    }
 
 
 def _check_determined(problem: MinSnapProblem, d: int, node, is_cont, order) -> None:
@@ -733,8 +747,9 @@ def costs(problem: MinSnapProblem, control_points: np.ndarray, T: np.ndarray) ->
     return out[0] + out[1] + out[2], out[3]
 
 
-def _make_result(problem, cp, T, backend, solver, status, iterations, wall, refinements=0, points=0,
-                 feasibility=None) -> MinSnapResult:
+def _make_result(
+    problem, cp, T, backend, solver, status, iterations, wall, refinements=0, points=0, feasibility=None
+) -> MinSnapResult:
     t = problem.start_time + np.concatenate([[0.0], np.cumsum(T)])
     traj = PolynomialTrajectory(PiecewisePolynomial(t, cp))
     res = _check_equalities(problem, cp, T)
@@ -746,10 +761,22 @@ def _make_result(problem, cp, T, backend, solver, status, iterations, wall, refi
     T = np.array(T)
     T.setflags(write=False)
     return MinSnapResult(
-        trajectory=traj, control_points=cp, durations=T, cost=Jp + problem.yaw_weight * Jy, cost_position=Jp,
-        cost_yaw=Jy, backend=backend, solver=solver, status=status, iterations=iterations,
-        refinements=refinements, constraint_points=points, feasibility=feasibility, kkt_residual=res,
-        wall_time=wall, problem=problem,
+        trajectory=traj,
+        control_points=cp,
+        durations=T,
+        cost=Jp + problem.yaw_weight * Jy,
+        cost_position=Jp,
+        cost_yaw=Jy,
+        backend=backend,
+        solver=solver,
+        status=status,
+        iterations=iterations,
+        refinements=refinements,
+        constraint_points=points,
+        feasibility=feasibility,
+        kkt_residual=res,
+        wall_time=wall,
+        problem=problem,
     )
 
 
@@ -766,7 +793,7 @@ def _kkt_order(st: _Structure) -> tuple[np.ndarray, np.ndarray]:
     perm = np.argsort(key, kind="stable")  # perm[new] = old
     pos = np.empty_like(perm)
     pos[perm] = np.arange(perm.shape[0])  # pos[old] = new
-    return pos[: st.n_vars], pos[st.n_vars:]
+    return pos[: st.n_vars], pos[st.n_vars :]
 
 
 def _kkt_matrix(st: _Structure, T: np.ndarray) -> sp.csc_matrix:
@@ -807,7 +834,8 @@ def _solve_kkt(problem: MinSnapProblem, T: np.ndarray) -> tuple[np.ndarray, int]
             raise InfeasibleProblemError(
                 f"{', '.join(CHANNELS[d] for d in chans)}: the equality constraints are inconsistent or the KKT system "
                 f"is singular ({exc}); fixed derivatives over-determine the polynomials: raise the degree or free "
-                "some derivatives", constraint="equality constraints",
+                "some derivatives",
+                constraint="equality constraints",
             ) from exc
         x = lu.solve(rhs)
         x += lu.solve(rhs - K @ x)  # one step of iterative refinement
@@ -828,7 +856,8 @@ def _check_equalities(problem: MinSnapProblem, cp: np.ndarray, T: np.ndarray, to
             raise InfeasibleProblemError(
                 f"the equality constraints have no solution: {st.label(i)} is violated by {res[i]:.3g} (scaled); "
                 "fixed derivatives over-determine the polynomials: raise the degree or free some derivatives",
-                constraint=st.label(i), violation=float(res[i]),
+                constraint=st.label(i),
+                violation=float(res[i]),
             )
         worst = max(worst, float(abs(res[i])))
     return worst
@@ -849,8 +878,17 @@ def _to_casadi(A: sp.spmatrix):
 _QP_OPTIONS = {
     # polishing (a reduced KKT solve on the active set) with a small regularization delta and
     # iterative refinement: exact to ~1e-13 here, where the default delta = 1e-6 leaves ~1e-8
-    QPSolver.OSQP: {"osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polish": True, "verbose": False,
-                             "max_iter": 200000, "delta": 1e-10, "polish_refine_iter": 30}},
+    QPSolver.OSQP: {
+        "osqp": {
+            "eps_abs": 1e-10,
+            "eps_rel": 1e-10,
+            "polish": True,
+            "verbose": False,
+            "max_iter": 200000,
+            "delta": 1e-10,
+            "polish_refine_iter": 30,
+        }
+    },
     QPSolver.PROXQP: {"proxqp": {"eps_abs": 1e-11, "eps_rel": 0.0, "max_iter": 10000, "backend": "sparse"}},
     QPSolver.QRQP: {"print_iter": False, "print_header": False, "print_info": False},
     QPSolver.QPOASES: {"printLevel": "none", "sparse": True},
@@ -929,7 +967,9 @@ def _solve_casadi_qp(problem: MinSnapProblem, T: np.ndarray, qp_solver: QPSolver
         label = fn(arg)
         raise InfeasibleProblemError(
             f"the QP is infeasible or was not solved ({qp_solver.value}: {status}); most violated constraint: "
-            f"{label} (by {viol[i]:.3g})", constraint=label, violation=float(viol[i]),
+            f"{label} (by {viol[i]:.3g})",
+            constraint=label,
+            violation=float(viol[i]),
         )
     M, nc = problem.n_segments, problem.degree + 1
     cp = x.reshape(4, M, nc).transpose(1, 0, 2).copy()
@@ -977,23 +1017,31 @@ def solve(
             "use Backend.CASADI_QP for corridors or Backend.CASADI_NLP for limits and time allocation"
         )
     if backend is Backend.CASADI_QP and nonlinear:
-        raise ValueError(
-            "Backend.CASADI_QP needs fixed times and no feasibility limits; use Backend.CASADI_NLP"
-        )
+        raise ValueError("Backend.CASADI_QP needs fixed times and no feasibility limits; use Backend.CASADI_NLP")
     T = np.array(problem.initial_durations)
     t0 = time.perf_counter()
     if backend is Backend.KKT:
         cp, groups = _solve_kkt(problem, T)
-        return _make_result(problem, cp, T, backend, "scipy splu (banded KKT)", "solved", 0,
-                            time.perf_counter() - t0)
+        return _make_result(problem, cp, T, backend, "scipy splu (banded KKT)", "solved", 0, time.perf_counter() - t0)
     if backend is Backend.CASADI_QP:
         cp, status, iters = _solve_casadi_qp(problem, T, qp_solver)
         return _make_result(problem, cp, T, backend, qp_solver.value, status, iters, time.perf_counter() - t0)
     from ._minsnap_nlp import solve_nlp
 
     out = solve_nlp(problem, T)
-    return _make_result(problem, out.control_points, out.durations, backend, "ipopt", out.status, out.iterations,
-                        time.perf_counter() - t0, out.refinements, out.points, out.feasibility)
+    return _make_result(
+        problem,
+        out.control_points,
+        out.durations,
+        backend,
+        "ipopt",
+        out.status,
+        out.iterations,
+        time.perf_counter() - t0,
+        out.refinements,
+        out.points,
+        out.feasibility,
+    )
 
 
 def minimum_snap(

@@ -29,8 +29,9 @@ def reference_rotor_speeds(result: MinSnapResult, params: QuadParams, points_per
     return t, reference_inputs(traj.flat_output(t), params).s
 
 
-def plot_reference_rotor_speeds(ax, result: MinSnapResult, params: QuadParams, title: str = "",
-                                limits: FeasibilityLimits | None = None) -> None:
+def plot_reference_rotor_speeds(
+    ax, result: MinSnapResult, params: QuadParams, title: str = "", limits: FeasibilityLimits | None = None
+) -> None:
     """Rotor speeds the reference asks for, with the vehicle's range (and the limits' margin)."""
     t, s = reference_rotor_speeds(result, params)
     for i in range(4):
@@ -51,8 +52,13 @@ def plot_reference_rotor_speeds(ax, result: MinSnapResult, params: QuadParams, t
     ax.legend(loc="lower left", fontsize=7, ncol=3)
 
 
-def plot_minsnap(result: MinSnapResult, path: str | Path, params: QuadParams = QuadParams(),  # noqa: B008
-                 simulations: Sequence[tuple[str, object]] = (), title: str = "") -> list[Path]:
+def plot_minsnap(
+    result: MinSnapResult,
+    path: str | Path,
+    params: QuadParams = QuadParams(),
+    simulations: Sequence[tuple[str, object]] = (),
+    title: str = "",
+) -> list[Path]:
     """Summary figure: 3-D path and waypoints, components, reference rotor speeds, tracking errors.
 
     Parameters
@@ -105,8 +111,12 @@ def plot_minsnap(result: MinSnapResult, path: str | Path, params: QuadParams = Q
             rec = sim.recording
             err = np.linalg.norm(rec.r[:, 0] - rec.r_T[:, 0], axis=-1)
             n = err.shape[0] if np.isnan(sim.t_break[0]) else int(np.searchsorted(sim.t, sim.t_break[0], "right"))
-            axe.semilogy(sim.t[:n], np.maximum(err[:n], 1e-9), color=_COLORS[(k + 3) % len(_COLORS)],
-                         label=f"{label}: delta = {sim.delta[0]:.3g} m, {sim.reason(0)}")
+            axe.semilogy(
+                sim.t[:n],
+                np.maximum(err[:n], 1e-9),
+                color=_COLORS[(k + 3) % len(_COLORS)],
+                label=f"{label}: delta = {sim.delta[0]:.3g} m, {sim.reason(0)}",
+            )
         axe.set_ylabel("|r - r_T| [m]")
         axe.legend(loc="lower right", fontsize=7)
     else:
@@ -119,6 +129,7 @@ def plot_minsnap(result: MinSnapResult, path: str | Path, params: QuadParams = Q
     axe.grid(alpha=0.3)
     axr = fig.add_subplot(2, 2, 3)
     plot_reference_rotor_speeds(axr, result, params, limits=result.problem.feasibility)
-    fig.suptitle(title or f"minimum snap: {wp.n_segments} segments, T = {result.total_time:.3g} s, "
-                 f"J = {result.cost:.4g}")
+    fig.suptitle(
+        title or f"minimum snap: {wp.n_segments} segments, T = {result.total_time:.3g} s, J = {result.cost:.4g}"
+    )
     return save_figure(fig, path)

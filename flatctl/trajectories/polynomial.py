@@ -58,8 +58,9 @@ def falling_factorial(n: int, r: int) -> int:
 def _b2m_exact(n: int) -> tuple[tuple[Fraction, ...], ...]:
     # a_k = sum_i M[k][i] b_i with M[k][i] = C(n, i) C(n - i, k - i) (-1)^(k - i), k >= i
     return tuple(
-        tuple(Fraction(comb(n, i) * comb(n - i, k - i) * (-1) ** (k - i)) if k >= i else Fraction(0)
-              for i in range(n + 1))
+        tuple(
+            Fraction(comb(n, i) * comb(n - i, k - i) * (-1) ** (k - i)) if k >= i else Fraction(0) for i in range(n + 1)
+        )
         for k in range(n + 1)
     )
 
@@ -80,8 +81,7 @@ def _endpoint_rows(n: int) -> np.ndarray:
             for i in range(n + 1):
                 # d^r/ds^r s^k at s = e: k!/(k-r)! e^(k-r)
                 v = sum(
-                    (Fraction(falling_factorial(k, r)) * (Fraction(e) ** (k - r))) * M[k][i]
-                    for k in range(r, n + 1)
+                    (Fraction(falling_factorial(k, r)) * (Fraction(e) ** (k - r))) * M[k][i] for k in range(r, n + 1)
                 )
                 out[e, r, i] = float(v * scale)
     out.setflags(write=False)
@@ -103,8 +103,15 @@ def endpoint_rows(n: int) -> np.ndarray:
 def _cost_matrix(n: int, k: int) -> np.ndarray:
     M = _b2m_exact(n)
     # monomial Gram matrix of the k-th derivative on [0, 1]
-    Qm = [[Fraction(falling_factorial(i, k) * falling_factorial(j, k), i + j - 2 * k + 1)
-           if (i >= k and j >= k) else Fraction(0) for j in range(n + 1)] for i in range(n + 1)]
+    Qm = [
+        [
+            Fraction(falling_factorial(i, k) * falling_factorial(j, k), i + j - 2 * k + 1)
+            if (i >= k and j >= k)
+            else Fraction(0)
+            for j in range(n + 1)
+        ]
+        for i in range(n + 1)
+    ]
     scale = Fraction(1, falling_factorial(n, k) ** 2)
     Q = np.zeros((n + 1, n + 1))
     for a in range(n + 1):
@@ -246,7 +253,7 @@ class PiecewisePolynomial:
         basis = binom * s[:, None] ** i * (1.0 - s[:, None]) ** (m - i)  # (K, m+1)
         out = np.einsum("ki,kdi->kd", basis, diff) * float(falling_factorial(n, order))
         T = self.durations[seg]
-        return out / (T ** order)[:, None]
+        return out / (T**order)[:, None]
 
     def _differences(self, r: int) -> np.ndarray:
         cache = self._diff_cache
@@ -368,6 +375,7 @@ class PolynomialTrajectory(Trajectory):
 
     def __repr__(self) -> str:
         pp = self.polynomial
-        return (f"PolynomialTrajectory(segments={pp.n_segments}, degree={pp.degree}, "
-                f"t=[{pp.breakpoints[0]:g}, {pp.breakpoints[-1]:g}] s)")
-
+        return (
+            f"PolynomialTrajectory(segments={pp.n_segments}, degree={pp.degree}, "
+            f"t=[{pp.breakpoints[0]:g}, {pp.breakpoints[-1]:g}] s)"
+        )

@@ -52,8 +52,22 @@ __all__ = ["WAYPOINT_COLUMNS", "WaypointFileError", "Waypoints", "read_waypoints
 
 #: Columns the waypoint file may have (x, y, z required).
 WAYPOINT_COLUMNS = (
-    "t", "x", "y", "z", "psi",
-    "vx", "vy", "vz", "ax", "ay", "az", "jx", "jy", "jz", "psi_dot", "psi_ddot",
+    "t",
+    "x",
+    "y",
+    "z",
+    "psi",
+    "vx",
+    "vy",
+    "vz",
+    "ax",
+    "ay",
+    "az",
+    "jx",
+    "jy",
+    "jz",
+    "psi_dot",
+    "psi_ddot",
 )
 _DERIVATIVE_COLUMNS = ("vx", "vy", "vz", "ax", "ay", "az", "jx", "jy", "jz", "psi_dot", "psi_ddot")
 
@@ -203,15 +217,13 @@ class Waypoints:
 def _check_increasing(t: np.ndarray, position: np.ndarray, what: str, lines: list[int] | None = None) -> None:
     dt = np.diff(t)
     for j in np.flatnonzero(~(dt > 0)):
-        where = (f"lines {lines[j]} and {lines[j + 1]}" if lines else f"waypoints {j} and {j + 1}")
+        where = f"lines {lines[j]} and {lines[j + 1]}" if lines else f"waypoints {j} and {j + 1}"
         if dt[j] == 0 and np.array_equal(position[j], position[j + 1]):
             raise ValueError(
                 f"{what}: {where} repeat the same point at the same time t = {t[j]:g} s (a segment of zero "
                 "duration); remove the duplicate, or give it a later time to hover there"
             )
-        raise ValueError(
-            f"{what} must be strictly increasing: {where} have t = {t[j]:g} s then {t[j + 1]:g} s"
-        )
+        raise ValueError(f"{what} must be strictly increasing: {where} have t = {t[j]:g} s then {t[j + 1]:g} s")
 
 
 def read_waypoints(path: str | Path) -> Waypoints:

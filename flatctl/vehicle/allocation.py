@@ -57,6 +57,7 @@ __all__ = ["ALLOCATORS", "BoundedLeastSquares", "Clamp", "TorquePriority"]
 #: candidate may leave the box by this much before the candidate is discarded.
 BOX_RTOL = 1e-10
 
+
 @_jit.njit
 def _clip(x, lo, hi):
     """min(max(x, lo), hi); returns hi when rounding made lo > hi by an ulp."""
@@ -213,8 +214,21 @@ class TorquePriority(Allocator):
         return "torque-priority" if self.yaw_over_thrust else "torque-priority-thrust"
 
     def allocate_into(self, p, tau, params, u_requested, u, p_out, tau_out, saturated) -> None:
-        _torque_priority_kernel(p, tau, params.k_F, params.k_M, params.L, params.u_min, params.u_max,
-                                self.yaw_over_thrust, u_requested, u, p_out, tau_out, saturated)
+        _torque_priority_kernel(
+            p,
+            tau,
+            params.k_F,
+            params.k_M,
+            params.L,
+            params.u_min,
+            params.u_max,
+            self.yaw_over_thrust,
+            u_requested,
+            u,
+            p_out,
+            tau_out,
+            saturated,
+        )
 
 
 # --------------------------------------------------------------------------- least squares
@@ -242,8 +256,15 @@ def _bls_kernel(p, tau, k_F, k_M, L, m, J_x, J_y, J_z, u_min, u_max, weights, u_
             continue
         # mixer columns from the generated eq. (rotors), errors scaled to accelerations
         for j in range(4):
-            col = _jit.mixer(1.0 if j == 0 else 0.0, 1.0 if j == 1 else 0.0, 1.0 if j == 2 else 0.0,
-                             1.0 if j == 3 else 0.0, k_F[n], k_M[n], L[n])
+            col = _jit.mixer(
+                1.0 if j == 0 else 0.0,
+                1.0 if j == 1 else 0.0,
+                1.0 if j == 2 else 0.0,
+                1.0 if j == 3 else 0.0,
+                k_F[n],
+                k_M[n],
+                L[n],
+            )
             for i in range(4):
                 M[i, j] = col[i]
         sc[0] = weights[0] / m[n]
@@ -400,8 +421,25 @@ class BoundedLeastSquares(Allocator):
         return "optimal (weights " + ", ".join(f"{x:g}" for x in self.weights) + ")"
 
     def allocate_into(self, p, tau, params, u_requested, u, p_out, tau_out, saturated) -> None:
-        _bls_kernel(p, tau, params.k_F, params.k_M, params.L, params.m, params.J_x, params.J_y, params.J_z,
-                    params.u_min, params.u_max, self._w, u_requested, u, p_out, tau_out, saturated)
+        _bls_kernel(
+            p,
+            tau,
+            params.k_F,
+            params.k_M,
+            params.L,
+            params.m,
+            params.J_x,
+            params.J_y,
+            params.J_z,
+            params.u_min,
+            params.u_max,
+            self._w,
+            u_requested,
+            u,
+            p_out,
+            tau_out,
+            saturated,
+        )
 
 
 #: The allocation strategies with default settings, by name (for the CLI boundary).

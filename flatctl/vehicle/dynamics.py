@@ -57,9 +57,18 @@ def state_derivative(
     tau = np.asarray(tau, dtype=float)
     out = kernels.get("rigid_body_rhs")(
         *(R[..., i, j] for i in range(3) for j in range(3)),
-        w[..., 0], w[..., 1], w[..., 2], np.asarray(p, dtype=float),
-        tau[..., 0], tau[..., 1], tau[..., 2],
-        params.m, params.g, params.J_x, params.J_y, params.J_z,
+        w[..., 0],
+        w[..., 1],
+        w[..., 2],
+        np.asarray(p, dtype=float),
+        tau[..., 0],
+        tau[..., 1],
+        tau[..., 2],
+        params.m,
+        params.g,
+        params.J_x,
+        params.J_y,
+        params.J_z,
     )
     out = np.broadcast_arrays(*out)
     r_ddot = np.stack(out[0:3], -1)
@@ -71,8 +80,27 @@ def state_derivative(
 @_jit.njit
 def _rhs(x, p, tx, ty, tz, m, g, Jx, Jy, Jz, out):
     d = _jit.rigid_body_rhs(
-        x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14],
-        x[15], x[16], x[17], p, tx, ty, tz, m, g, Jx, Jy, Jz,
+        x[6],
+        x[7],
+        x[8],
+        x[9],
+        x[10],
+        x[11],
+        x[12],
+        x[13],
+        x[14],
+        x[15],
+        x[16],
+        x[17],
+        p,
+        tx,
+        ty,
+        tz,
+        m,
+        g,
+        Jx,
+        Jy,
+        Jz,
     )
     out[0] = x[3]
     out[1] = x[4]
@@ -134,8 +162,25 @@ def advance_serial(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active):
     xt = np.empty(18)
     for n in range(x.shape[0]):
         if active[n]:
-            _rk4_vehicle(x[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], m[n], g[n], Jx[n], Jy[n], Jz[n],
-                         dt, n_steps, k1, k2, k3, k4, xt)
+            _rk4_vehicle(
+                x[n],
+                p[n],
+                tau[n, 0],
+                tau[n, 1],
+                tau[n, 2],
+                m[n],
+                g[n],
+                Jx[n],
+                Jy[n],
+                Jz[n],
+                dt,
+                n_steps,
+                k1,
+                k2,
+                k3,
+                k4,
+                xt,
+            )
 
 
 @_jit.njit(parallel=True)
@@ -148,15 +193,33 @@ def advance_parallel(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active):
             k3 = np.empty(18)
             k4 = np.empty(18)
             xt = np.empty(18)
-            _rk4_vehicle(x[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], m[n], g[n], Jx[n], Jy[n], Jz[n],
-                         dt, n_steps, k1, k2, k3, k4, xt)
+            _rk4_vehicle(
+                x[n],
+                p[n],
+                tau[n, 0],
+                tau[n, 1],
+                tau[n, 2],
+                m[n],
+                g[n],
+                Jx[n],
+                Jy[n],
+                Jz[n],
+                dt,
+                n_steps,
+                k1,
+                k2,
+                k3,
+                k4,
+                xt,
+            )
 
 
 PARALLEL_THRESHOLD = 256  # vehicles; below this the serial loop is faster
 
 
-def advance(x: np.ndarray, p: np.ndarray, tau: np.ndarray, params: ParamArrays, dt: float,
-            n_steps: int, active: np.ndarray) -> None:
+def advance(
+    x: np.ndarray, p: np.ndarray, tau: np.ndarray, params: ParamArrays, dt: float, n_steps: int, active: np.ndarray
+) -> None:
     """In place: RK4-advance the state array x (N, 18) by ``n_steps`` steps of ``dt`` [s]."""
     kernel = advance_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_serial
     kernel(x, p, tau, params.m, params.g, params.J_x, params.J_y, params.J_z, float(dt), int(n_steps), active)

@@ -71,19 +71,12 @@ class QuadParams:
     def __post_init__(self) -> None:
         for name in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(
-                value, bool
-            ):
+            if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"QuadParams.{name} must be a real number, got {value!r}")
             if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(
-                    f"QuadParams.{name} must be finite and > 0 (allowed range (0, inf)), "
-                    f"got {value!r}"
-                )
+                raise ValueError(f"QuadParams.{name} must be finite and > 0 (allowed range (0, inf)), got {value!r}")
         if not isinstance(self.bidirectional, bool):
-            raise TypeError(
-                f"QuadParams.bidirectional must be a bool, got {self.bidirectional!r}"
-            )
+            raise TypeError(f"QuadParams.bidirectional must be a bool, got {self.bidirectional!r}")
         J = (self.J_x, self.J_y, self.J_z)
         for i, name in enumerate(("J_x", "J_y", "J_z")):
             others = J[(i + 1) % 3] + J[(i + 2) % 3]
@@ -94,14 +87,10 @@ class QuadParams:
                     f"other two moments ({others!r})"
                 )
         s_max = self.s_max
-        if isinstance(s_max, bool) or not isinstance(
-            s_max, (int, float, np.floating, np.integer)
-        ):
+        if isinstance(s_max, bool) or not isinstance(s_max, (int, float, np.floating, np.integer)):
             raise TypeError(f"QuadParams.s_max must be a real number, got {s_max!r}")
         if math.isnan(s_max) or s_max <= 0.0:
-            raise ValueError(
-                f"QuadParams.s_max must be > 0 (allowed range (s_hover, inf]), got {s_max!r}"
-            )
+            raise ValueError(f"QuadParams.s_max must be > 0 (allowed range (s_hover, inf]), got {s_max!r}")
         if not s_max > self.s_hover:
             raise ValueError(
                 f"QuadParams.s_max = {s_max!r} rad/s cannot hold hover: it must exceed the "
@@ -138,9 +127,7 @@ class QuadParams:
     def with_thrust_to_weight(self, ratio: float) -> QuadParams:
         """Return a copy whose s_max gives the thrust-to-weight ``ratio`` (> 1)."""
         if not (ratio > 1.0):
-            raise ValueError(
-                f"thrust-to-weight ratio must be > 1 (allowed range (1, inf]), got {ratio!r}"
-            )
+            raise ValueError(f"thrust-to-weight ratio must be > 1 (allowed range (1, inf]), got {ratio!r}")
         s_max = math.inf if math.isinf(ratio) else math.sqrt(ratio * self.hover_thrust / (4 * self.k_F))
         return self.replace(s_max=s_max)
 
@@ -229,6 +216,15 @@ def stack_params(params: QuadParams | Sequence[QuadParams], n: int) -> ParamArra
     u_max = s_max**2
     u_min = np.where(np.array([p.bidirectional for p in plist]), -u_max, 0.0)
     return ParamArrays(
-        m=col("m"), g=col("g"), L=col("L"), J_x=col("J_x"), J_y=col("J_y"), J_z=col("J_z"),
-        k_F=col("k_F"), k_M=col("k_M"), s_max=s_max, u_min=u_min, u_max=u_max,
+        m=col("m"),
+        g=col("g"),
+        L=col("L"),
+        J_x=col("J_x"),
+        J_y=col("J_y"),
+        J_z=col("J_z"),
+        k_F=col("k_F"),
+        k_M=col("k_M"),
+        s_max=s_max,
+        u_min=u_min,
+        u_max=u_max,
     )

@@ -172,5 +172,17 @@ class Clamp(Allocator):
     name: str = "clamp"
 
     def allocate_into(self, p, tau, params, u_requested, u, p_out, tau_out, saturated) -> None:
-        _clamp_kernel(p, tau, params.k_F, params.k_M, params.L, params.u_min, params.u_max,
-                      u_requested, u, p_out, tau_out, saturated)
+        _clamp_kernel(
+            p,
+            tau,
+            params.k_F,
+            params.k_M,
+            params.L,
+            params.u_min,
+            params.u_max,
+            u_requested,
+            u,
+            p_out,
+            tau_out,
+            saturated,
+        )

@@ -11,7 +11,7 @@ __all__ = ["VehicleState"]
 
 def _as_float_array(name: str, value: object, tail: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
-    if arr.shape[arr.ndim - len(tail):] != tail or arr.ndim > len(tail) + 1:
+    if arr.shape[arr.ndim - len(tail) :] != tail or arr.ndim > len(tail) + 1:
         raise ValueError(
             f"VehicleState.{name} must have shape {tail} (one vehicle) or (N, {', '.join(map(str, tail))}) "
             f"(a batch), got {arr.shape}"
@@ -87,9 +87,7 @@ class VehicleState:
             arr = getattr(self, name)
             if not np.all(np.isfinite(arr)):
                 bad = np.argwhere(~np.isfinite(arr.reshape(self.n, -1)))[0, 0]
-                raise ValueError(
-                    f"state.{name} is not finite (vehicle {bad}); every entry must be a finite float"
-                )
+                raise ValueError(f"state.{name} is not finite (vehicle {bad}); every entry must be a finite float")
 
     @classmethod
     def hover(cls, position: np.ndarray | None = None, n: int | None = None) -> VehicleState:
