@@ -1,7 +1,12 @@
-"""Matplotlib figures of simulation runs (Agg backend; PNG and SVG)."""
+"""The figures a user asks for (``simulate --plot``, ``minsnap --plot``) and the figure style of every report.
+
+The only module of flatctl that imports matplotlib (Agg backend; PNG and SVG, deterministic
+bytes).  ``analysis/`` draws the reports' figures with these helpers and :data:`STYLE`.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -11,10 +16,23 @@ matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # deterministic SVG ids: same r
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ._io import atomic_file  # noqa: E402
+from .flatness import reference_inputs  # noqa: E402
+from .io import atomic_file  # noqa: E402
 from .simulation.simulator import SimResult  # noqa: E402
+from .trajectories.feasibility import FeasibilityLimits  # noqa: E402
+from .trajectories.minsnap import MinSnapResult  # noqa: E402
+from .vehicle.params import QuadParams  # noqa: E402
 
-__all__ = ["plot_components", "plot_rotor_speeds", "plot_run", "plot_trajectory_3d", "save_figure"]
+__all__ = [
+    "plot_components",
+    "plot_minsnap",
+    "plot_reference_rotor_speeds",
+    "plot_rotor_speeds",
+    "plot_run",
+    "plot_trajectory_3d",
+    "reference_rotor_speeds",
+    "save_figure",
+]
 
 REAL = "tab:red"
 DESIRED = "tab:green"
@@ -104,4 +122,116 @@ def plot_run(
     axr = fig.add_subplot(2, 2, 3)
     plot_rotor_speeds(axr, result, i, s_max, bidirectional)
     fig.suptitle(f"{title}: delta = {result.delta[i]:.3g} m, {result.reason(i)}")
+    return save_figure(fig, path)
+
+
+# ----------------------------------------------------------------------- minimum snap
+_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+
+
+def reference_rotor_speeds(result: MinSnapResult, params: QuadParams, points_per_segment: int = 100):
+    """(t (K,), s (K, 4)): the rotor speeds of the flat-output map along a result [s, rad/s]."""
+    traj = result.trajectory
+    bp = traj.waypoint_times
+    s = np.linspace(0.0, 1.0, points_per_segment + 1)[:-1]
+    t = np.concatenate([(bp[:-1, None] + np.diff(bp)[:, None] * s).reshape(-1), bp[-1:]])
+    return t, reference_inputs(traj.flat_output(t), params).s
+
+
+def plot_reference_rotor_speeds(
+    ax, result: MinSnapResult, params: QuadParams, title: str = "", limits: FeasibilityLimits | None = None
+) -> None:
+    """Rotor speeds the reference asks for, with the vehicle's range (and the limits' margin)."""
+    t, s = reference_rotor_speeds(result, params)
+    for i in range(4):
+        ax.plot(t, s[:, i], lw=1.2, color=_COLORS[i], label=f"rotor {i + 1}")
+    lo = -params.s_max if params.bidirectional else 0.0
+    ax.axhline(params.s_max, color="k", ls="--", lw=1, label="s_max")
+    ax.axhline(lo, color="k", ls=":", lw=1, label="-s_max" if params.bidirectional else "0")
+    if limits is not None:
+        a, b = limits.speed_bounds
+        ax.axhspan(b, params.s_max, color="tab:gray", alpha=0.15, lw=0)
+        ax.axhspan(lo, a, color="tab:gray", alpha=0.15, lw=0, label=f"margin {limits.margin:g}")
+    for tw in result.trajectory.waypoint_times:
+        ax.axvline(tw, color="tab:gray", lw=0.5, alpha=0.5)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("reference rotor speed [rad/s]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower left", fontsize=7, ncol=3)
+
+
+def plot_minsnap(
+    result: MinSnapResult,
+    path: str | Path,
+    params: QuadParams = QuadParams(),
+    simulations: Sequence[tuple[str, object]] = (),
+    title: str = "",
+) -> list[Path]:
+    """Summary figure: 3-D path and waypoints, components, reference rotor speeds, tracking errors.
+
+    Parameters
+    ----------
+    result : MinSnapResult
+    path : path
+        Figure path (PNG and SVG are written beside it).
+    params : QuadParams
+    simulations : sequence of (label, SimResult)
+        Recorded closed-loop runs on this trajectory (vehicle 0 of each).
+    """
+    traj = result.trajectory
+    wp = result.problem.waypoints
+    t = np.linspace(0.0, traj.duration, 1200)
+    fo = traj.flat_output(t)
+    fig = plt.figure(figsize=(13, 8.5))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    ax3.plot(*fo.r.T, color="tab:green", lw=2.0, label="reference")
+    ax3.scatter(*wp.position.T, color="k", s=18, label="waypoints", depthshade=False)
+    for k, (label, sim) in enumerate(simulations):
+        rec = sim.recording
+        n = rec.r.shape[0] if np.isnan(sim.t_break[0]) else int(np.searchsorted(sim.t, sim.t_break[0], "right"))
+        ax3.plot(*rec.r[:n, 0].T, lw=1.0, color=_COLORS[(k + 3) % len(_COLORS)], label=label)
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax3.legend(loc="upper left", fontsize=7)
+    gs = fig.add_gridspec(8, 2)
+    comp = [fig.add_subplot(gs[a, 1]) for a in range(4)]
+    for a in range(3):
+        comp[a].plot(t, fo.r[:, a], color="tab:green", lw=1.5)
+        comp[a].scatter(traj.waypoint_times, wp.position[:, a], color="k", s=10, zorder=3)
+        comp[a].set_ylabel(f"{'xyz'[a]} [m]")
+        comp[a].grid(alpha=0.3)
+        comp[a].tick_params(labelbottom=False)
+    comp[3].plot(t, traj.yaw_unwrapped(t), color="tab:green", lw=1.5)
+    comp[3].scatter(traj.waypoint_times, wp.psi, color="k", s=10, zorder=3)
+    comp[3].set_ylabel("psi [rad]")
+    comp[3].grid(alpha=0.3)
+    axe = fig.add_subplot(gs[5:, 1])
+    if simulations:
+        for k, (label, sim) in enumerate(simulations):
+            rec = sim.recording
+            err = np.linalg.norm(rec.r[:, 0] - rec.r_T[:, 0], axis=-1)
+            n = err.shape[0] if np.isnan(sim.t_break[0]) else int(np.searchsorted(sim.t, sim.t_break[0], "right"))
+            axe.semilogy(
+                sim.t[:n],
+                np.maximum(err[:n], 1e-9),
+                color=_COLORS[(k + 3) % len(_COLORS)],
+                label=f"{label}: delta = {sim.delta[0]:.3g} m, {sim.reason(0)}",
+            )
+        axe.set_ylabel("|r - r_T| [m]")
+        axe.legend(loc="lower right", fontsize=7)
+    else:
+        speed = np.linalg.norm(fo.r_dot, axis=-1)
+        acc = np.linalg.norm(fo.r_ddot, axis=-1)
+        axe.plot(t, speed, label="|v| [m/s]")
+        axe.plot(t, acc, label="|a| [m/s^2]")
+        axe.legend(loc="upper right", fontsize=7)
+    axe.set_xlabel("t [s]")
+    axe.grid(alpha=0.3)
+    axr = fig.add_subplot(2, 2, 3)
+    plot_reference_rotor_speeds(axr, result, params, limits=result.problem.feasibility)
+    fig.suptitle(
+        title or f"minimum snap: {wp.n_segments} segments, T = {result.total_time:.3g} s, J = {result.cost:.4g}"
+    )
     return save_figure(fig, path)

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from flatctl import QuadParams, VehicleState, so3
-from flatctl.analysis.study import pole_pair
 from flatctl.controllers import (
     ControllerStatus,
     GainConvention,
@@ -17,6 +16,7 @@ from flatctl.controllers import (
 from flatctl.controllers.specs import LeeSpec, MellingerSpec
 from flatctl.flatness import reference_inputs
 from flatctl.simulation import DivergenceCriteria, SimConfig, initial_state_on, simulate
+from flatctl.studies.poles import pole_pair
 from flatctl.trajectories import FlatOutput, Helix, TangentYaw
 from flatctl.vehicle.params import stack_params
 

@@ -9,11 +9,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from flatctl import QuadParams, VehicleState, so3
-from flatctl.analysis import BreakPoint, OperatingPoint, closed_loop_model, linearize, minimal_realization
-from flatctl.analysis.study import pole_pair
 from flatctl.controllers import SnapLaw, SnapMemory
 from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from flatctl.flatness import reference_inputs
+from flatctl.linearization import BreakPoint, OperatingPoint, closed_loop_model, linearize, minimal_realization
+from flatctl.studies.poles import pole_pair
 from flatctl.trajectories import FlatOutput, Helix, TangentYaw
 from flatctl.vehicle import dynamics
 from tests.helpers import random_rotations

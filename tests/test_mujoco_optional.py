@@ -20,16 +20,17 @@ def test_flatctl_imports_and_reports_the_missing_extra(no_mujoco):
 
     assert not mujoco_available()
     assert "<freejoint" in quad_mjcf()  # the MJCF generator is pure Python
-    with pytest.raises(ImportError, match=r"flatctl\[mujoco\]"):
+    with pytest.raises(ImportError, match=r"mujoco extra.*\.\[mujoco\]"):
         MuJoCoPlant()
     assert flatctl.plants.__all__
 
 
-@pytest.mark.parametrize("args", [["reproduce", "--quick", "--plant", "mujoco"], ["validate", "--quick"]])
-def test_cli_names_the_extra(no_mujoco, tmp_path, args):
-    from flatctl.cli import main
+@pytest.mark.parametrize("args", [["paper", "--quick", "--plant", "mujoco"], ["validation", "--quick"]])
+def test_report_commands_name_the_extra(no_mujoco, tmp_path, args):
+    from analysis.__main__ import main
 
     result = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
-    assert 'pip install "flatctl[mujoco]"' in result.output
+    assert '.venv/bin/python -m pip install -c .ci/constraints.txt -e ".[mujoco]"' in result.output
+    assert "Traceback" not in result.output
     assert not (tmp_path / "out").exists()

@@ -14,21 +14,21 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco", reason="optional extra flatctl[mujoco] (the mujoco package) is not installed")
 
+from analysis.validation import validate  # noqa: E402
 from flatctl import QuadParams, so3  # noqa: E402
-from flatctl.cli._options import PLANTS  # noqa: E402
-from flatctl.experiments.paper import paper_configurations  # noqa: E402
-from flatctl.experiments.sweep import run_sweep  # noqa: E402
-from flatctl.experiments.validation import (  # noqa: E402
+from flatctl.cli.options import PLANTS  # noqa: E402
+from flatctl.plants import MuJoCoIntegrator, MuJoCoPlant, quad_mjcf  # noqa: E402
+from flatctl.simulation import RK4Plant, SimConfig, VehicleStatus, simulate  # noqa: E402
+from flatctl.studies.paper import paper_configurations  # noqa: E402
+from flatctl.studies.sweep import run_sweep  # noqa: E402
+from flatctl.studies.validation import (  # noqa: E402
     BUILTIN,
     MUJOCO,
     ValidationExperiment,
     compare,
     headline,
     order_study,
-    validate,
 )
-from flatctl.plants import MuJoCoIntegrator, MuJoCoPlant, quad_mjcf  # noqa: E402
-from flatctl.simulation import RK4Plant, SimConfig, VehicleStatus, simulate  # noqa: E402
 from flatctl.trajectories import Helix  # noqa: E402
 from flatctl.vehicle.params import stack_params  # noqa: E402
 from flatctl.vehicle.rotors import mix, unmix  # noqa: E402

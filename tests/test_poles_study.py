@@ -9,24 +9,22 @@ import pytest
 from click.testing import CliRunner
 
 from flatctl import QuadParams
-from flatctl.analysis import (
-    DaskExecutor,
+from flatctl.cli import main
+from flatctl.controllers import PAPER_POLES
+from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
+from flatctl.simulation import SimConfig, simulate
+from flatctl.studies.cascade import Matching, real_partner, settling_time
+from flatctl.studies.executors import DaskExecutor
+from flatctl.studies.poles import (
     HelixSweep,
-    Matching,
     PoleGrid,
     PoleStudy,
     StudyLoop,
     StudyResult,
     pole_pair,
     run_study,
-    settling_time,
     sweep_specs,
 )
-from flatctl.analysis.hypothesis import real_partner
-from flatctl.cli import main
-from flatctl.controllers import PAPER_POLES
-from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
-from flatctl.simulation import SimConfig, simulate
 from flatctl.trajectories import Helix
 
 P = QuadParams()
@@ -204,7 +202,7 @@ def test_cli_study_writes_a_loadable_result(tmp_path):
 
 def test_report_pipeline_writes_readme_and_data(tmp_path):
     """The smoke report: every section is produced, numbers are consistent with the stored data."""
-    from flatctl.analysis.report import ReportConfig, build_report
+    from analysis.poles import ReportConfig, build_report
 
     out = tmp_path / "poles"
     readme = build_report(out, ReportConfig.smoke(), log=lambda s: None, figures=False)

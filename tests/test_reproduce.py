@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from flatctl.cli import main
-from flatctl.experiments.claims import check_claims
-from flatctl.experiments.paper import PaperExperiment, run_paper
-from flatctl.experiments.paper_report import FIGURES
+from analysis.paper import FIGURES
+from analysis.paper import command as paper_command
+from flatctl.studies.claims import check_claims
+from flatctl.studies.paper import PaperExperiment, run_paper
 
 
 @pytest.fixture(scope="module")
 def quick_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "paper"
-    result = CliRunner().invoke(main, ["reproduce", "--quick", "--out", str(out)])
+    result = CliRunner().invoke(paper_command, ["--quick", "--quiet", "--out", str(out)])
     assert result.exit_code == 0, result.output
     return out
 
@@ -44,7 +44,7 @@ def test_report_data_and_figures_exist_and_agree(quick_report):
     # the claims table shows each computed verdict
     for claim in data["claims"]:
         assert f"**{claim['verdict']}**" in readme
-    assert not list(out.parent.glob(".tmp-*")), "temporary folders left behind"
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".") and p.name != ".flatctl-report.json"]
 
 
 def test_a_diverging_configuration_gives_a_breaking_point(quick_report):

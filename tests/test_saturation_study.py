@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from analysis.saturation import render
 from flatctl import QuadParams
 from flatctl.controllers.gains import GainConvention
 from flatctl.controllers.snap import SnapAntiWindup
@@ -14,7 +15,6 @@ from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, VehicleStatus, simulate
 from flatctl.studies import saturation
 from flatctl.studies.saturation import ControllerCase, SaturationStudySpec, breaking_point
-from flatctl.studies.saturation_report import write_report
 from flatctl.trajectories import Helix
 from flatctl.vehicle import BoundedLeastSquares, Clamp
 
@@ -145,13 +145,10 @@ def test_traces_are_recorded_at_the_breaking_point(study):
     assert study.sweep(SNAP, best).at(300.0).sort_key() >= study.sweep(SNAP, Clamp()).at(300.0).sort_key()
 
 
-def test_report_is_written_whole_from_the_data(study, tmp_path):
+def test_report_is_rendered_from_the_data(study, tmp_path):
     out = tmp_path / "saturation"
     out.mkdir()
-    (out / "stale.txt").write_text("old")
-    readme = write_report(study, out)
-    assert not (out / "stale.txt").exists()  # replaced whole
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
+    readme = render(study, out)
     text = readme.read_text()
     for fig in (
         "breaking_point_vs_s_max.png",
@@ -166,16 +163,20 @@ def test_report_is_written_whole_from_the_data(study, tmp_path):
         assert js["controller"] == sw.case.label and js["allocator"] == sw.allocator.name
         assert [b["omega_star"] for b in js["breaking"]] == [b.omega_star for b in sw.breaking]
         assert js["status"] == sw.status.tolist()
-    row = next(line for line in text.splitlines() if line.startswith("| Snap | 1.4 |"))
-    assert "1.4" in row
-    assert "Wall time of the whole study" in text
+    # the breaking-point table shows each sweep's computed omega* at the default s_max
+    k = study.spec.default_index
+    for sw in study.sweeps:
+        if sw.allocator == Clamp() and not sw.bidirectional:
+            cell = sw.breaking[k].text
+            assert any(line.startswith(f"| {sw.case.label} |") and f"| {cell} |" in line for line in text.splitlines())
+    assert "wall_time" not in json.dumps(data) and " s on " not in text  # no timings in reports
 
 
 def test_cli_runs_the_study_and_writes_the_report(tmp_path, monkeypatch):
-    from flatctl.cli import main
+    from analysis.saturation import command
 
     monkeypatch.setattr(saturation, "quick_spec", tiny_spec)
-    res = CliRunner().invoke(main, ["saturation", "--quick", "--quiet", "--out", str(tmp_path / "r")])
+    res = CliRunner().invoke(command, ["--quick", "--quiet", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
     assert "Snap" in res.output and "clamp:   1.4" in res.output
     assert (tmp_path / "r" / "README.md").exists()

@@ -9,7 +9,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from flatctl._machine import machine
+from flatctl.machine import machine
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "reports" / "benchmarks"

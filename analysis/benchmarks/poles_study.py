@@ -21,7 +21,9 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flatctl import QuadParams  # noqa: E402
-from flatctl.analysis.study import (  # noqa: E402
+from flatctl.controllers.specs import MellingerSpec  # noqa: E402
+from flatctl.simulation import SimConfig, simulate  # noqa: E402
+from flatctl.studies.poles import (  # noqa: E402
     DEFAULT_DAMPING,
     PoleGrid,
     PoleStudy,
@@ -29,8 +31,6 @@ from flatctl.analysis.study import (  # noqa: E402
     hover_linearization,
     run_study,
 )
-from flatctl.controllers.specs import MellingerSpec  # noqa: E402
-from flatctl.simulation import SimConfig, simulate  # noqa: E402
 
 TARGET_S = 300.0
 N_SAMPLE = 84  # 1 % of the runs

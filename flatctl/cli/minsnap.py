@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from ._options import build_params, params_options
+from .options import build_params, params_options
 
 FORMAT_HELP = """\b
 Waypoint file (CSV, header row, one row per waypoint, SI units, radians):
@@ -356,7 +356,7 @@ def command(
     if save is not None:
         click.echo(f"saved      : {traj.save(save)}")
     if plot is not None:
-        from ..trajectories.minsnap_plots import plot_minsnap
+        from ..plots import plot_minsnap
 
         paths = plot_minsnap(result, plot, params, sims)
         click.echo(f"plot       : {', '.join(map(str, paths))}")

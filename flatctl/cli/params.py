@@ -6,7 +6,7 @@ import json
 
 import click
 
-from ._options import build_params, params_options
+from .options import build_params, params_options
 
 
 @click.command("params")

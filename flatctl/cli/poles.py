@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from ._options import build_params, params_options, parse_poles
+from .options import build_params, params_options, parse_poles
+from .reports import report_verb
 
 CONTROLLERS = ("mellinger", "lee", "snap")
 VARIANTS = ("corrected", "corrected-midpoint", "paper", "paper-fixed-sign")
@@ -113,9 +114,9 @@ def analyze(
     """Linearize one configuration: eigenvalues (requested, realized), separation, margins."""
     import numpy as np
 
-    from ..analysis.linearize import OperatingPoint, linearize, time_scales
-    from ..analysis.symbolic import BreakPoint
     from ..controllers.specs import SnapSpec
+    from ..linearization.closed_loop import BreakPoint
+    from ..linearization.linearize import OperatingPoint, linearize, time_scales
     from ..trajectories import Helix
 
     params = build_params(s_max, thrust_to_weight, bidirectional)
@@ -210,7 +211,7 @@ def _parse_list(text: str, name: str) -> tuple[float, ...]:
     "--out",
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
-    help="Write the result (.npz; flatctl.analysis.StudyResult.load).",
+    help="Write the result (.npz; flatctl.studies.poles.StudyResult.load).",
 )
 @params_options
 def study(
@@ -240,8 +241,8 @@ def study(
 
     import numpy as np
 
-    from ..analysis.executors import DaskExecutor, LocalExecutor
-    from ..analysis.study import DEFAULT_DAMPING, HelixSweep, PoleGrid, PoleStudy, StudyLoop, run_study
+    from ..studies.executors import DaskExecutor, LocalExecutor
+    from ..studies.poles import DEFAULT_DAMPING, HelixSweep, PoleGrid, PoleStudy, StudyLoop, run_study
 
     params = build_params(s_max, thrust_to_weight, bidirectional)
     try:
@@ -278,33 +279,4 @@ def study(
         click.echo(f"saved      : {res.save(out)}")
 
 
-@command.command("report")
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("reports/poles"),
-    show_default=True,
-    help="Report folder (replaced whole at the end).",
-)
-@click.option(
-    "--dask",
-    "dask_address",
-    default=None,
-    metavar="ADDRESS",
-    help="Run the studies' chunks on a Dask scheduler (e.g. tcp://host:8786).",
-)
-@click.option("--chunk-size", type=int, default=2048, show_default=True, help="Runs per batched simulate call.")
-@click.option("--reuse", is_flag=True, help="Reuse OUT/data/<study>.npz whose stored study is the same.")
-@click.option("--smoke", is_flag=True, help="Tiny grids (a test of the pipeline, not the study).")
-def report(out, dask_address, chunk_size, reuse, smoke) -> None:
-    """Regenerate reports/poles/ (README with figures and the computed verdict)."""
-    from dataclasses import replace
-
-    from ..analysis.executors import DaskExecutor, LocalExecutor
-    from ..analysis.report import ReportConfig, build_report
-
-    if chunk_size < 1:
-        raise click.BadParameter(f"must be >= 1, got {chunk_size}", param_hint="--chunk-size")
-    config = ReportConfig.smoke() if smoke else replace(ReportConfig(), chunk_size=chunk_size)
-    executor = DaskExecutor(dask_address) if dask_address else LocalExecutor()
-    build_report(out, config, executor, reuse, log=click.echo)
+command.add_command(report_verb("report", "poles", "Regenerate reports/poles/: studies, linearizations, the verdict."))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ._options import PLANTS, build_params, params_options, parse_poles, plant_option
+from .options import PLANTS, build_params, params_options, parse_poles, plant_option
 
 VARIANTS = ("corrected", "paper", "paper-fixed-sign")
 

@@ -1,6 +1,6 @@
 """Plants backed by third-party physics engines (optional extras).
 
-:mod:`flatctl.plants.mujoco` — the quadcopter of Table I in MuJoCo (``pip install "flatctl[mujoco]"``).
+:mod:`flatctl.plants.mujoco` — the quadcopter of Table I in MuJoCo (the ``mujoco`` extra, :func:`flatctl.extras.install_hint`).
 The engines are imported lazily: importing this package never needs them.
 """
 

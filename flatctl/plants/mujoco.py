@@ -66,6 +66,7 @@ from types import ModuleType
 import numpy as np
 
 from .. import kernels
+from ..extras import install_hint
 from ..simulation.plant import Plant
 from ..vehicle.params import ParamArrays, QuadParams
 
@@ -74,7 +75,7 @@ __all__ = ["MuJoCoIntegrator", "MuJoCoPlant", "mujoco_available", "quad_mjcf", "
 #: MuJoCo's bound on qpos, qvel, qacc and ctrl (``mjMAXVAL``); beyond it MuJoCo declares instability.
 MJ_MAXVAL = 1e10
 
-_HINT = 'the MuJoCo plant needs the optional extra: pip install "flatctl[mujoco]" (the mujoco package)'
+_HINT = f"the MuJoCo plant needs the mujoco extra; install it {install_hint('mujoco')}"
 
 
 def _mujoco() -> ModuleType:

@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import _jit, kernels
-from .._io import atomic_file
 from ..controllers.base import Controller, ControllerStatus
+from ..io import atomic_file
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle import dynamics
 from ..vehicle.params import ParamArrays, QuadParams, stack_params

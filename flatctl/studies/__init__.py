@@ -1,6 +1,19 @@
-"""Studies: batched simulation campaigns whose reports live under ``reports/``.
+"""Studies: batched simulation campaigns that return typed results (rendered by ``analysis/``).
 
-Each study is a module with a typed specification, a ``run`` function returning a typed
-result, and a report writer; the ``flatctl`` CLI and the thin ``analysis/`` scripts call
-them.  Import the study module you need (``flatctl.studies.saturation``).
+==================  ======================================================================
+module              what it computes
+==================  ======================================================================
+``sweep``           the helix sweep: one configuration flown over helix speeds, batched;
+                    breaking points
+``executors``       where batches run: this process (all cores) or a Dask cluster
+``paper``           the paper's experiment (every configuration of its Table "Used poles")
+``claims``          the paper's claims checked against a run of its experiment
+``poles``           pole grids (natural frequency x damping ratio) x the helix sweep
+``cascade``         the paper's cascade hypothesis: complex vs real attitude poles at
+                    matched bandwidth
+``saturation``      the breaking point against s_max, allocation and rotor kind
+``validation``      flatctl's plant against MuJoCo
+==================  ======================================================================
+
+Import the study module you need (``from flatctl.studies import saturation``).
 """

@@ -26,7 +26,7 @@ whole (s_max x omega) grid (per-vehicle parameters), ``SimConfig(record=False)``
 only the plotted runs are recorded.
 
 Run: ``flatctl saturation`` (or ``python -m analysis.saturation_study``); the report is
-written by :func:`flatctl.studies.saturation_report.write_report`.
+written by :func:`analysis.saturation.write_report`.
 """
 
 from __future__ import annotations

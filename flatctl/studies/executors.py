@@ -5,7 +5,7 @@ chunk); an :class:`Executor` maps a picklable function over the chunks and retur
 results in order.  :class:`LocalExecutor` (default) runs them one after the other in this
 process, each on all cores (numba ``prange`` above 256 vehicles); :class:`DaskExecutor`
 sends them to an existing ``dask.distributed`` scheduler so that a study can outgrow one
-machine (install the ``dask`` extra: ``pip install "flatctl[dask]"``).
+machine (the ``dask`` extra, see :func:`flatctl.extras.install_hint`).
 
 The arithmetic per vehicle does not depend on the batch, so the same chunks give the same
 numbers bit for bit wherever they run.
@@ -22,6 +22,8 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from typing import Any
+
+from ..extras import install_hint
 
 __all__ = ["DaskExecutor", "Executor", "LocalExecutor"]
 
@@ -84,7 +86,7 @@ class DaskExecutor(Executor):
         try:
             from distributed import Client
         except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise ImportError("DaskExecutor needs dask.distributed: pip install 'flatctl[dask]'") from exc
+            raise ImportError(f"DaskExecutor needs the dask extra; install it {install_hint('dask')}") from exc
         t0 = time.perf_counter()
         with Client(self.address, timeout=self.timeout, set_as_default=False) as client:
             futures = client.map(fn, list(items), pure=False)

@@ -4,7 +4,7 @@ The helix of eq. (sigma) with T = 10 s is flown for w = 0, 0.1, ..., 2 rad/s by 
 configuration of Table "Used poles", under both readings of the Mellinger gains and for
 the Snap controller both as printed and corrected; the maximum tracking error delta and the
 breaking point of each configuration are recorded, every figure of the paper is redrawn
-and each claim of the paper is checked against the data (:mod:`flatctl.experiments.claims`).
+and each claim of the paper is checked against the data (:mod:`flatctl.studies.claims`).
 
 The same configurations are also flown by a vehicle without rotor bounds (s_max = inf,
 bidirectional rotors) to test the paper's explanation of the breaking points.

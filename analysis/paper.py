@@ -1,8 +1,9 @@
-"""``flatctl reproduce``: run the paper's experiment and write ``reports/paper/`` whole.
+"""The paper reproduction's report (``reports/paper/``): renders :mod:`flatctl.studies.paper`.
 
-The folder holds ``README.md`` (the report), ``results.json`` and ``results.csv`` (every
-number of the report, machine-readable) and ``figures/`` (PNG and SVG).  It is built in a
-temporary folder beside the target and moved into place only when complete.
+Run: ``python -m analysis paper`` (or ``flatctl reproduce``).  The folder holds ``README.md``
+(the report), ``results.json`` and ``results.csv`` (every number of the report,
+machine-readable) and ``figures/`` (PNG and SVG); see :mod:`analysis._report` for how it is
+written (never over foreign files, complete or absent).
 """
 
 from __future__ import annotations
@@ -11,19 +12,23 @@ import csv
 import io
 import json
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._io import atomic_dir
-from ..controllers.base import ControllerStatus
-from ..simulation.simulator import VehicleStatus
-from . import figures
-from .claims import Claim, check_claims, growth_exponent
-from .paper import PaperExperiment, PaperRun, run_paper
+import click
 
-__all__ = ["ReproduceSummary", "reproduce", "render_readme"]
+from analysis import paper_figures as figures
+from analysis._report import default_out, json_number, progress, report_options, run_command, write_report
+from flatctl.controllers.base import ControllerStatus
+from flatctl.simulation.simulator import VehicleStatus
+from flatctl.studies.claims import Claim, check_claims, growth_exponent
+from flatctl.studies.paper import PaperExperiment, PaperRun, run_paper
+
+__all__ = ["COMMAND", "ReproduceSummary", "command", "render_readme", "reproduce"]
+
+#: The command that regenerates the committed report (options that differ from the defaults are appended).
+COMMAND = "flatctl reproduce"
 
 FIGURES = {
     "pole_types": "Convergence from 1 to 0 with real and complex poles, with cumulative averages (Fig. pole_types).",
@@ -44,7 +49,6 @@ class ReproduceSummary:
     out_dir: Path
     run: PaperRun
     claims: list[Claim]
-    seconds: float
 
 
 def _status_text(sw, i: int) -> str:
@@ -57,25 +61,19 @@ def _status_text(sw, i: int) -> str:
 
 
 def _yaw_text(yaw) -> str:
-    from ..trajectories.yaw import ConstantYaw
+    from flatctl.trajectories.yaw import ConstantYaw
 
     if isinstance(yaw, ConstantYaw):
         return f"constant, psi_T = {yaw.psi:g} rad"
     return "facing the horizontal direction of travel (psi_T = w sigma_T + pi/2, through +-pi)"
 
 
-def _num(v: float) -> float | None:
-    """JSON number, or null for nan."""
-    return None if math.isnan(v) else float(v)
-
-
-def _results_json(run: PaperRun, claims: list[Claim], seconds: float, command: str) -> dict:
+def _results_json(run: PaperRun, claims: list[Claim], command: str) -> dict:
     e = run.experiment
     p = e.params
     out = {
         "format": "flatctl paper reproduction v1",
         "command": command,
-        "wall_time_s": seconds,
         "experiment": {
             "omegas_rad_s": list(e.omegas),
             "duration_s": e.duration,
@@ -109,15 +107,15 @@ def _results_json(run: PaperRun, claims: list[Claim], seconds: float, command: s
                     }
                     for d in gains.designs
                 ],
-                "breaking_point_rad_s": _num(sw.breaking_point),
+                "breaking_point_rad_s": json_number(sw.breaking_point),
                 "breaking_monotone": sw.monotone,
-                "breaking_point_without_rotor_bounds_rad_s": _num(free.breaking_point),
-                "delta_growth_exponent": _num(growth_exponent(sw.omegas, sw.delta, sw.ok)),
+                "breaking_point_without_rotor_bounds_rad_s": json_number(free.breaking_point),
+                "delta_growth_exponent": json_number(growth_exponent(sw.omegas, sw.delta, sw.ok)),
                 "delta_m": sw.delta.tolist(),
                 "status": [_status_text(sw, i) for i in range(len(sw.omegas))],
-                "t_break_s": [_num(v) for v in sw.result.t_break],
+                "t_break_s": [json_number(v) for v in sw.result.t_break],
                 "saturation_fraction": sw.result.saturation_fraction.tolist(),
-                "first_saturation_s": [_num(v) for v in sw.result.first_saturation],
+                "first_saturation_s": [json_number(v) for v in sw.result.first_saturation],
                 "without_rotor_bounds": {
                     "delta_m": free.delta.tolist(),
                     "status": [_status_text(free, i) for i in range(len(free.omegas))],
@@ -185,7 +183,7 @@ def _poles(designs) -> str:
     return "<br>".join(rows)
 
 
-def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: str) -> str:
+def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
     """The report text (figures referenced from ``figures/``)."""
     e = run.experiment
     p = e.params
@@ -193,8 +191,7 @@ def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: s
     lines = [
         "# Reproduction of the paper's experiment",
         "",
-        f"Generated by `{command}` — do not edit; rerun the command.  Numbers: `results.json`, `results.csv`.  "
-        f"This run took {seconds:.1f} s (simulation and figures).",
+        f"Generated by `{command}` — do not edit; rerun the command.  Numbers: `results.json`, `results.csv`.",
         "",
         "El Asslouj and Rastgoftar flew helices of angular speed w = 0 ... 2 rad/s (step 0.1) for T = 10 s in "
         "Gazebo with the Snap and Mellinger controllers at Delta t = 10 ms, with the poles of their Table "
@@ -211,7 +208,7 @@ def render_readme(run: PaperRun, claims: list[Claim], seconds: float, command: s
         lines.append(f"| {c.number} | {c.claim} ({c.where}) | {c.evidence} | **{c.verdict}** |")
     lines += [
         "",
-        "Verdicts are computed by `flatctl/experiments/claims.py` from the data of this run.",
+        "Verdicts are computed by `flatctl/studies/claims.py` from the data of this run.",
         "",
         "## Set-up",
         "",
@@ -316,23 +313,85 @@ def _write_figures(run: PaperRun, fig_dir: Path) -> None:
 def reproduce(
     out_dir: Path,
     experiment: PaperExperiment = PaperExperiment(),
-    command: str = "flatctl reproduce",
+    command: str = COMMAND,
     progress: Callable[[str], None] | None = None,
 ) -> ReproduceSummary:
-    """Run the experiment and write the report folder ``out_dir`` (replaced whole)."""
+    """Run the experiment and write the report folder ``out_dir`` (claimed before the run starts)."""
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    run = run_paper(experiment, progress=progress)
-    claims = check_claims(run)
-    with atomic_dir(out_dir) as tmp:
-        _write_figures(run, tmp / "figures")
-        if progress:
-            progress("figures")
-        seconds = time.perf_counter() - start
-        (tmp / "results.json").write_text(
-            json.dumps(_results_json(run, claims, seconds, command), indent=1, allow_nan=False) + "\n"
+    with write_report(out_dir, "paper") as staging:
+        run = run_paper(experiment, progress=progress)
+        claims = check_claims(run)
+        with staging() as tmp:
+            _write_figures(run, tmp / "figures")
+            if progress:
+                progress("figures")
+            (tmp / "results.json").write_text(
+                json.dumps(_results_json(run, claims, command), indent=1, allow_nan=False) + "\n"
+            )
+            (tmp / "results.csv").write_text(_results_csv(run))
+            (tmp / "README.md").write_text(render_readme(run, claims, command))
+    return ReproduceSummary(out_dir, run, claims)
+
+
+@click.command("paper")
+@report_options("paper", "paper-quick")
+@click.option("--quick", is_flag=True, help="A few helix speeds (0, 0.5, 1, 1.5) instead of the paper's 21.")
+@click.option(
+    "--yaw",
+    type=click.Choice(["constant", "tangent"]),
+    default="constant",
+    show_default=True,
+    help="Helix yaw reference: psi_T = 0, or facing the direction of travel.",
+)
+@click.option(
+    "--max-error",
+    type=click.FloatRange(min=0, min_open=True),
+    default=2.0,
+    show_default=True,
+    help="Divergence threshold on |r - r_T| [m] (a run beyond it has broken).",
+)
+@click.option(
+    "--plant",
+    "plant_name",
+    type=click.Choice(["builtin", "mujoco"]),
+    default="builtin",
+    show_default=True,
+    help="Physics engine: flatctl's RK4 (builtin) or MuJoCo (the mujoco extra).",
+)
+def command(out, quiet, debug, quick, yaw, max_error, plant_name) -> None:
+    """Reproduce the paper: helix sweep, breaking points, figures and the claims table."""
+    import dataclasses
+
+    from flatctl.simulation import DivergenceCriteria, SimConfig
+    from flatctl.studies.paper import paper_configurations
+    from flatctl.trajectories import ConstantYaw, TangentYaw
+
+    def build():
+        from flatctl.cli.options import make_plant
+
+        base = PaperExperiment.quick() if quick else PaperExperiment()
+        config = SimConfig(
+            plant=make_plant(plant_name), divergence=DivergenceCriteria(max_position_error=max_error), record=True
         )
-        (tmp / "results.csv").write_text(_results_csv(run))
-        (tmp / "README.md").write_text(render_readme(run, claims, seconds, command))
-    return ReproduceSummary(out_dir, run, claims, seconds)
+        return dataclasses.replace(base, config=config, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
+
+    experiment = run_command(debug, build)
+    target = out if out is not None else default_out("paper-quick" if quick else "paper")
+    cmd = COMMAND + (" --quick" if quick else "")
+    if out is not None and Path(out).resolve() != default_out("paper-quick" if quick else "paper").resolve():
+        cmd += f" --out {out}"
+    cmd += f" --plant {plant_name}" if plant_name != "builtin" else ""
+    cmd += f" --yaw {yaw}" if yaw != "constant" else ""
+    cmd += f" --max-error {max_error:g}" if max_error != 2.0 else ""
+    n_steps = 2 * len(paper_configurations()) + 1
+    with progress(
+        n_steps, f"{len(experiment.omegas)} helix speeds x {len(paper_configurations())} configurations", quiet
+    ) as step:
+        summary = run_command(debug, lambda: reproduce(target, experiment, command=cmd, progress=step))
+    for c in summary.claims:
+        click.echo(f"claim {c.number}: {c.verdict} — {c.claim}")
+    click.echo(f"report: {summary.out_dir / 'README.md'}")
+
+
+if __name__ == "__main__":
+    command(prog_name="python -m analysis.paper")

@@ -25,7 +25,7 @@ import numpy as np
 from ..controllers.specs import LeeSpec, MellingerSpec
 from ..vehicle.params import QuadParams
 from .executors import Executor
-from .study import HelixSweep, pole_pair, sweep_specs
+from .poles import HelixSweep, pole_pair, sweep_specs
 
 __all__ = [
     "Matching",
@@ -224,7 +224,7 @@ def run_hypothesis(
 ) -> HypothesisResult:
     """Fly the sweep with every pair's complex and real attitude poles (one kind, batched).
 
-    ``sim`` goes to :func:`~flatctl.analysis.study.sweep_specs` (dt_control, dt_physics,
+    ``sim`` goes to :func:`~flatctl.studies.poles.sweep_specs` (dt_control, dt_physics,
     max_position_error).
     """
     if not isinstance(base, (MellingerSpec, LeeSpec)):

@@ -528,7 +528,7 @@ class ClosedLoopModel:
     def jacobians(
         self, ref_vec: np.ndarray, K_vec: np.ndarray, cut: np.ndarray | None = None, sampled: bool = False
     ) -> dict[str, np.ndarray]:
-        """Plant and law Jacobians at zero error (see :mod:`flatctl.analysis.linearize`)."""
+        """Plant and law Jacobians at zero error (see :mod:`flatctl.linearization.linearize`)."""
         cut = np.zeros(self.n_d) if cut is None else np.asarray(cut, float)
         zx, zm, zd = np.zeros(self.n_x), np.zeros(self.n_m), np.zeros(self.n_d)
         fn = self.law_sampled if sampled else self.law_continuous

@@ -1,4 +1,4 @@
-"""The paper's claims, each checked against a :class:`~flatctl.experiments.paper.PaperRun`.
+"""The paper's claims, each checked against a :class:`~flatctl.studies.paper.PaperRun`.
 
 Every verdict is computed from the data by the functions below (nothing is written by
 hand): *reproduced*, *reproduced only under a stated reading*, or *not reproduced*.

@@ -2,7 +2,7 @@
 
 :func:`linearize` linearizes plant + controller (rotor limits inactive) about an
 :class:`OperatingPoint` (hover, or one instant of a trajectory such as the helix) by
-automatic differentiation of the CasADi closed loop of :mod:`flatctl.analysis.symbolic`
+automatic differentiation of the CasADi closed loop of :mod:`flatctl.linearization.closed_loop`
 (numerically exact: no finite differences).  Two loops come out:
 
 * **continuous** — the controller evaluated continuously (the Snap controller's memory p,
@@ -13,7 +13,7 @@ automatic differentiation of the CasADi closed loop of :mod:`flatctl.analysis.sy
   (the Snap controller's p <- p + p' Delta t + p'' Delta t^2 / 2, ...).
 
 Both are ``control.StateSpace`` objects whose inputs are additive injections at every
-loop-breaking point (:class:`~flatctl.analysis.symbolic.BreakPoint`) and whose outputs are the
+loop-breaking point (:class:`~flatctl.linearization.closed_loop.BreakPoint`) and whose outputs are the
 error states followed by the signals computed at the breaking points.  Loop margins
 (gain, phase, delay) are computed by ``control.stability_margins`` on the loop transfer
 function with the loop broken at one channel and every other loop closed.
@@ -38,7 +38,7 @@ from scipy.optimize import brentq
 from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle.params import QuadParams
-from .symbolic import BreakPoint, ClosedLoopModel, closed_loop_model, gain_vector, reference_vector
+from .closed_loop import BreakPoint, ClosedLoopModel, closed_loop_model, gain_vector, reference_vector
 
 __all__ = [
     "ClosedLoop",
@@ -208,7 +208,7 @@ class ClosedLoop:
     dt : float
         Control period of the sampled loop [s].
     state_names : tuple of str
-        Error states (see :mod:`flatctl.analysis.symbolic`).
+        Error states (see :mod:`flatctl.linearization.closed_loop`).
     channel_names : tuple of str
         Injection inputs / computed-signal outputs at the loop-breaking points.
     continuous : control.StateSpace

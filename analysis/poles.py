@@ -1,36 +1,34 @@
 """``reports/poles/``: linearized loops, pole-placement studies and the cascade hypothesis.
 
-Generated whole by ``flatctl poles report`` (equivalently ``python -m analysis.poles_study``):
-every number and sentence of the README, verdict included, is computed here from the runs and
-linearizations this module makes.  The folder is built in a temporary directory and swapped
-in at the end, so a failed run leaves the previous report intact.
+Run: ``python -m analysis poles`` (or ``flatctl poles report``): every number and sentence of
+the README, verdict included, is computed from the runs and linearizations this module asks
+of :mod:`flatctl.studies.poles`, :mod:`flatctl.studies.cascade` and
+:mod:`flatctl.linearization`.  A failed run leaves the previous report intact.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import platform
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import click
 import numpy as np
 
-from .._io import atomic_dir, atomic_write_text
-from ..controllers import PAPER_POLES, GainConvention
-from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec, pole_label
-from ..flatness import reference_inputs
-from ..simulation import SimConfig, simulate
-from ..trajectories import Helix
-from ..vehicle.params import QuadParams
-from ..vehicle.state import VehicleState
-from .executors import Executor, LocalExecutor
-from .hypothesis import HypothesisResult, Matching, matched_pairs, run_hypothesis
-from .linearize import OperatingPoint, linearize, time_scales
-from .study import (
+from analysis._report import default_out, report_options, run_command, write_report
+from flatctl.controllers import PAPER_POLES, GainConvention
+from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec, pole_label
+from flatctl.flatness import reference_inputs
+from flatctl.io import atomic_write_text
+from flatctl.linearization.closed_loop import BreakPoint
+from flatctl.linearization.linearize import OperatingPoint, linearize, time_scales
+from flatctl.simulation import SimConfig, simulate
+from flatctl.studies.cascade import HypothesisResult, Matching, matched_pairs, run_hypothesis
+from flatctl.studies.executors import Executor, LocalExecutor
+from flatctl.studies.poles import (
     DEFAULT_DAMPING,
     HelixSweep,
     PoleGrid,
@@ -42,7 +40,9 @@ from .study import (
     study_to_dict,
     sweep_specs,
 )
-from .symbolic import BreakPoint
+from flatctl.trajectories import Helix
+from flatctl.vehicle.params import QuadParams
+from flatctl.vehicle.state import VehicleState
 
 __all__ = ["ReportConfig", "build_report"]
 
@@ -194,14 +194,11 @@ def _eig_text(ev: np.ndarray, digits: int = 3) -> str:
 class _Data:
     config: ReportConfig
     studies: dict[str, StudyResult]
-    study_seconds: dict[str, float]
     reused: dict[str, bool]
     paper: dict[str, dict]
     hypothesis: dict[str, HypothesisResult]
     linear: dict[str, dict]
     feasible_limit: float
-    hypothesis_seconds: float
-    executor: str
     lee_equals_mellinger_at_hover: float
 
 
@@ -265,14 +262,14 @@ def _linear_summary(spec, params: QuadParams, sweep: HelixSweep) -> dict:
 
 def _compute(config: ReportConfig, executor: Executor, previous: Path | None, log: Callable[[str], None]) -> _Data:
     params = config.params
-    studies, seconds, reused = {}, {}, {}
+    studies, reused = {}, {}
     for name, study in config.studies().items():
         old = previous / "data" / f"{name}.npz" if previous is not None else None
         if old is not None and old.exists():
             try:
                 res = StudyResult.load(old)
                 if study_to_dict(res.study) == study_to_dict(study):
-                    studies[name], seconds[name], reused[name] = res, res.wall_time, True
+                    studies[name], reused[name] = res, True
                     log(f"  {name}: reused {old}")
                     continue
             except (ValueError, KeyError, OSError):
@@ -280,9 +277,8 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
         t0 = time.perf_counter()
         log(f"  {name}: {study.n_runs} runs ...")
         studies[name] = run_study(study, executor, config.chunk_size)
-        seconds[name] = time.perf_counter() - t0
         reused[name] = False
-        log(f"  {name}: {seconds[name]:.1f} s (simulations {studies[name].wall_time:.1f} s)")
+        log(f"  {name}: {time.perf_counter() - t0:.1f} s (simulations {studies[name].wall_time:.1f} s)")
     log("  paper pole sets ...")
     paper = {}
     specs = {**_paper_specs(), **_example_specs()}
@@ -297,13 +293,11 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
         for k, lab in enumerate(labels):
             paper[lab] = {key: out[key][k].tolist() for key in ("delta", "status", "t_break")}
     log("  matched-bandwidth comparisons ...")
-    t0 = time.perf_counter()
     pairs = matched_pairs(config.hypothesis_wn, config.hypothesis_zeta)
     hyp = {
         kind: run_hypothesis(base, pairs, config.sweep, params, executor, config.chunk_size)
         for kind, base in (("Mellinger", MellingerSpec()), ("Lee", LeeSpec()))
     }
-    hyp_s = time.perf_counter() - t0
     log("  linearizations ...")
     linear = {label: _linear_summary(spec, params, config.sweep) for label, spec in specs.items()}
     diffs = []
@@ -315,14 +309,11 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
     return _Data(
         config,
         studies,
-        seconds,
         reused,
         paper,
         hyp,
         linear,
         _feasibility_limit(config.sweep, params),
-        hyp_s,
-        executor.describe(),
         max(diffs),
     )
 
@@ -393,7 +384,7 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
     import matplotlib.pyplot as plt
     from matplotlib import colors
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     g = res.study.grid
     wn = np.asarray(g.natural_frequencies)
@@ -457,7 +448,7 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
 def _fig_paper_sets(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     om = np.asarray(data.config.sweep.omegas)
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True, sharey=True)
@@ -480,7 +471,7 @@ def _fig_paper_sets(data: _Data, path: Path):
 def _fig_eigenvalues(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     labels = [lab for lab in data.linear if lab.startswith("Mellinger")] + ["Snap (corrected), paper poles"]
     n = len(labels)
@@ -514,7 +505,7 @@ def _fig_bode(data: _Data, path: Path):
     import control
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     params = data.config.params
     cases = [
@@ -553,7 +544,7 @@ def _fig_bode(data: _Data, path: Path):
 
 def _nonlinear_response(spec, params: QuadParams, x0: dict[str, float], duration: float):
     """Nonlinear simulation from hover with an initial error (same coordinates as the linear loop)."""
-    from .. import so3
+    from flatctl import so3
 
     ref = Helix(0.0, 1.0, 0.0, duration)
     r0 = np.array([1.0, 0.0, 0.0])
@@ -571,7 +562,7 @@ def _nonlinear_response(spec, params: QuadParams, x0: dict[str, float], duration
 def _fig_responses(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     params = data.config.params
     cases = [
@@ -625,7 +616,7 @@ def _fig_responses(data: _Data, path: Path):
 def _fig_hypothesis(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     limit = data.feasible_limit
     fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), constrained_layout=True)
@@ -665,7 +656,7 @@ def _fig_hypothesis(data: _Data, path: Path):
 def _fig_separation(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from ..plots import save_figure
+    from flatctl.plots import save_figure
 
     limit = data.feasible_limit
     fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
@@ -709,7 +700,7 @@ def _margin_cells(m: dict) -> str:
     )
 
 
-def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
+def _readme(data: _Data, fig: dict[str, str]) -> str:
     cfg = data.config
     P = cfg.params
     limit = data.feasible_limit
@@ -719,21 +710,19 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("# Pole placement, linearized loops and the paper's cascade hypothesis")
     add("")
     add(
-        f"Generated by `{COMMAND}` (equivalently `python -m analysis.poles_study`); do not edit by hand. "
+        f"Generated by `{COMMAND}` (equivalently `python -m analysis poles`); do not edit by hand. "
         f"Every number and sentence below is computed from the runs and linearizations of that command "
-        f"(`flatctl/analysis/report.py`)."
+        f"(`analysis/poles.py`)."
     )
     if cfg.quick:
         add("")
         add("**Smoke-test report (tiny grids): not the study.**")
     add("")
     n_runs = sum(r.study.n_runs for r in data.studies.values())
-    per_study = ", ".join(
-        f"{k} {v:.0f} s" + (" (reused)" if data.reused[k] else "") for k, v in data.study_seconds.items()
-    )
+    per_study = ", ".join(f"{k} {r.study.n_runs}" for k, r in data.studies.items())
     add(
-        f"Wall time of this run: {wall:.0f} s on {_cpu()} ({os.cpu_count()} cores), executor: {data.executor}.  "
-        f"Studies: {n_runs} runs of {cfg.sweep.duration:g} s ({per_study})."
+        f"Studies: {n_runs} runs of {cfg.sweep.duration:g} s ({per_study}); their wall time is measured by "
+        "`python -m analysis.benchmarks.poles_study`."
     )
     add("")
     add(
@@ -761,7 +750,7 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("")
     add(
         "Plant + controller linearized about hover by automatic differentiation (CasADi) of the closed loop "
-        "(`flatctl.analysis.linearize`), rotor limits inactive, in error coordinates (dr, dv, theta with "
+        "(`flatctl.linearization.linearize`), rotor limits inactive, in error coordinates (dr, dv, theta with "
         "R = R_T exp(theta^), dw; Snap adds its memory p, p').  *Design loops*: the per-axis models the gains "
         "are placed on (m e'' = F, J_i theta'' = tau_i); *closed loop*: all 12 (Snap 14) eigenvalues of the "
         "coupled loop, continuous, and sampled (10 ms ZOH, mapped to s = log z / dt)."
@@ -895,7 +884,7 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
             f"Reached by {s['complex_reach']} of {s['complex_n']} complex points "
             f"(w_n {_range(s['complex_wn_range'])}) and {s['real_reach']} of {s['real_n']} real points "
             f"(w_n {_range(s['real_wn_range'])}).  Linear hover prediction vs simulation: "
-            f"{_agreement(res, limit)}.  Simulations: {res.wall_time:.1f} s."
+            f"{_agreement(res, limit)}."
         )
         add("")
         add(f"![{name}]({fig[name]})")
@@ -946,7 +935,7 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("")
     add(
         "- **Linearization**: the control laws are restated on CasADi symbols with every model term from the "
-        "generated kernels (`flatctl/analysis/symbolic.py`); `tests/test_linearize.py` checks the restated laws "
+        "generated kernels (`flatctl/linearization/closed_loop.py`); `tests/test_linearize.py` checks the restated laws "
         "against the numba step kernels at random states (to ~1e-13) and the Jacobians against finite "
         "differences of the numba closed loop (continuous) and of one simulator step (sampled)."
     )
@@ -973,7 +962,7 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("## Reproduce")
     add("")
     add("```")
-    add(f"{COMMAND}                          # this folder (about {wall / 60:.0f} min here)")
+    add(f"{COMMAND}                          # this folder")
     add(f"{COMMAND} --reuse                  # reuse data/*.npz of the same studies, redo the rest")
     add(f"{COMMAND} --dask tcp://HOST:8786   # the studies' chunks on a Dask cluster")
     add("flatctl poles study --controller mellinger --loop attitude --n-wn 20   # one study")
@@ -982,22 +971,11 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("```")
     add("")
     add(
-        "Data: `data/<study>.npz` (`flatctl.analysis.StudyResult.load`), `data/summary.json` (paper sets, "
+        "Data: `data/<study>.npz` (`flatctl.studies.poles.StudyResult.load`), `data/summary.json` (paper sets, "
         "matched comparisons, linear summaries)."
     )
     add("")
     return "\n".join(L)
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _range(r) -> str:
@@ -1232,8 +1210,6 @@ def _summary_json(data: _Data) -> dict:
             for kind, h in data.hypothesis.items()
         },
         "grids": {name: _grid_summary(res, limit) for name, res in data.studies.items()},
-        "study_seconds": data.study_seconds,
-        "hypothesis_seconds": data.hypothesis_seconds,
     }
 
 
@@ -1266,52 +1242,88 @@ def build_report(
     config = ReportConfig() if config is None else config
     executor = LocalExecutor() if executor is None else executor
     out = Path(out)
-    with atomic_dir(out) as tmp:
+    with write_report(out, "poles") as staging:
         log(f"computing ({executor.describe()}) ...")
         data = _compute(config, executor, out if (reuse and out.exists()) else None, log)
-        (tmp / "data").mkdir()
-        for name, res in data.studies.items():
-            res.save(tmp / "data" / f"{name}.npz")
-        log("figures ...")
-        fig = {}
-        limit = data.feasible_limit
-        P = PAPER_POLES
-        marks_att = [
-            (1.0, 1.0, "paper real"),
-            (
-                abs(P.mellinger_attitude_complex[0]),
-                -P.mellinger_attitude_complex[0].real / abs(P.mellinger_attitude_complex[0]),
-                "paper complex",
-            ),
-        ]
-        marks = {
-            "mellinger_attitude": marks_att,
-            "lee_attitude": marks_att,
-            "mellinger_position_real": [(5.0, 1.0, "paper")],
-            "mellinger_position_complex": [(5.0, 1.0, "paper")],
-            "snap_position": [(10.0, 1.0, "paper")],
-            "snap_yaw": [(10.0, 1.0, "paper")],
-        }
-        for name, res in data.studies.items():
-            if figures:
-                _heatmaps(res, STUDY_TITLES[name], tmp / f"study_{name}.png", limit, marks[name])
-            fig[name] = f"study_{name}.png"
-        for key, fn in (
-            ("eigenvalues", _fig_eigenvalues),
-            ("bode", _fig_bode),
-            ("responses", _fig_responses),
-            ("paper_sets", _fig_paper_sets),
-            ("hypothesis", _fig_hypothesis),
-            ("separation", _fig_separation),
-        ):
-            if figures:
-                fn(data, tmp / f"{key}.png")
-            fig[key] = f"{key}.png"
-        atomic_write_text(
-            tmp / "data" / "summary.json",
-            json.dumps(_summary_json(data), indent=1, sort_keys=True, default=float) + "\n",
-        )
-        wall = time.perf_counter() - t0
-        atomic_write_text(tmp / "README.md", _readme(data, wall, fig))
+        with staging() as tmp:
+            _write(data, tmp, figures, log)
     log(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.0f} s")
     return out / "README.md"
+
+
+def _write(data: _Data, tmp: Path, figures: bool, log: Callable[[str], None]) -> None:
+    (tmp / "data").mkdir()
+    for name, res in data.studies.items():
+        res.save(tmp / "data" / f"{name}.npz")
+    log("figures ...")
+    fig = {}
+    limit = data.feasible_limit
+    P = PAPER_POLES
+    marks_att = [
+        (1.0, 1.0, "paper real"),
+        (
+            abs(P.mellinger_attitude_complex[0]),
+            -P.mellinger_attitude_complex[0].real / abs(P.mellinger_attitude_complex[0]),
+            "paper complex",
+        ),
+    ]
+    marks = {
+        "mellinger_attitude": marks_att,
+        "lee_attitude": marks_att,
+        "mellinger_position_real": [(5.0, 1.0, "paper")],
+        "mellinger_position_complex": [(5.0, 1.0, "paper")],
+        "snap_position": [(10.0, 1.0, "paper")],
+        "snap_yaw": [(10.0, 1.0, "paper")],
+    }
+    for name, res in data.studies.items():
+        if figures:
+            _heatmaps(res, STUDY_TITLES[name], tmp / f"study_{name}.png", limit, marks[name])
+        fig[name] = f"study_{name}.png"
+    for key, fn in (
+        ("eigenvalues", _fig_eigenvalues),
+        ("bode", _fig_bode),
+        ("responses", _fig_responses),
+        ("paper_sets", _fig_paper_sets),
+        ("hypothesis", _fig_hypothesis),
+        ("separation", _fig_separation),
+    ):
+        if figures:
+            fn(data, tmp / f"{key}.png")
+        fig[key] = f"{key}.png"
+    atomic_write_text(
+        tmp / "data" / "summary.json",
+        json.dumps(_summary_json(data), indent=1, sort_keys=True, default=float) + "\n",
+    )
+    atomic_write_text(tmp / "README.md", _readme(data, fig))
+
+
+@click.command("poles")
+@report_options("poles", "poles-smoke")
+@click.option(
+    "--dask",
+    "dask_address",
+    default=None,
+    metavar="ADDRESS",
+    help="Run the studies' chunks on a Dask scheduler (e.g. tcp://host:8786).",
+)
+@click.option(
+    "--chunk-size", type=click.IntRange(min=1), default=2048, show_default=True, help="Runs per batched simulate call."
+)
+@click.option("--reuse", is_flag=True, help="Reuse OUT/data/<study>.npz whose stored study is the same.")
+@click.option("--smoke", "--quick", "smoke", is_flag=True, help="Tiny grids (a test of the pipeline, not the study).")
+def command(out, quiet, debug, dask_address, chunk_size, reuse, smoke) -> None:
+    """Regenerate reports/poles/ (README with figures and the computed verdict)."""
+    from dataclasses import replace
+
+    from flatctl.studies.executors import DaskExecutor
+
+    config = ReportConfig.smoke() if smoke else replace(ReportConfig(), chunk_size=chunk_size)
+    executor = run_command(debug, lambda: DaskExecutor(dask_address) if dask_address else LocalExecutor())
+    target = out if out is not None else default_out("poles-smoke" if smoke else "poles")
+    run_command(
+        debug, lambda: build_report(target, config, executor, reuse, log=(lambda m: None) if quiet else click.echo)
+    )
+
+
+if __name__ == "__main__":
+    command(prog_name="python -m analysis.poles")

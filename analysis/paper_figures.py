@@ -1,4 +1,4 @@
-"""The paper's figures, redrawn from a :class:`~flatctl.experiments.paper.PaperRun`.
+"""The paper's figures, redrawn from a :class:`~flatctl.studies.paper.PaperRun`.
 
 Every function writes PNG and SVG (``flatctl.plots.save_figure``) and returns the paths.
 """
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plots import plot_components, plot_rotor_speeds, plot_trajectory_3d, plt, save_figure
-from .claims import pole_type_responses
-from .paper import PaperRun
+from flatctl.plots import plot_components, plot_rotor_speeds, plot_trajectory_3d, plt, save_figure
+from flatctl.studies.claims import pole_type_responses
+from flatctl.studies.paper import PaperRun
 
 __all__ = [
     "dataflow_mellinger",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from ..extras import install_hint
 from ..vehicle.params import QuadParams
 
 
@@ -64,12 +65,21 @@ def _mujoco_plant():
     from ..plants.mujoco import MuJoCoPlant, mujoco_available
 
     if not mujoco_available():
-        raise click.UsageError('--plant mujoco needs MuJoCo: pip install "flatctl[mujoco]"')
+        raise click.UsageError(f"--plant mujoco needs the mujoco extra; install it {install_hint('mujoco')}")
     return MuJoCoPlant()
 
 
 #: ``--plant`` choices: name -> factory of a :class:`~flatctl.simulation.plant.Plant`.
 PLANTS = {"builtin": _builtin_plant, "mujoco": _mujoco_plant}
+
+
+def make_plant(name: str):
+    """The plant named by ``--plant`` (raises click.UsageError when its extra is missing)."""
+    if name not in PLANTS:
+        raise click.BadParameter(
+            f"unknown plant {name!r}; choose from {', '.join(sorted(PLANTS))}", param_hint="--plant"
+        )
+    return PLANTS[name]()
 
 
 def plant_option(f):

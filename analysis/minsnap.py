@@ -6,19 +6,19 @@ controllers through rotor saturation; rotor-feasible references (CasADi NLP on t
 generated flat-output map) in the same segment times, or in the smallest feasible total
 time, are tracked.  Every number in the README is computed here.
 
-Run: python -m analysis.minsnap_report      (about a minute on 2 cores)
+Run: python -m analysis minsnap      (about a minute on 2 cores)
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import click
 import numpy as np
 
+from analysis._report import ROOT, default_out, report_options, run_command, write_report
 from flatctl import QuadParams
-from flatctl._io import atomic_dir
 from flatctl.controllers import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, SimResult, simulate
@@ -35,11 +35,9 @@ from flatctl.trajectories import (
 )
 from flatctl.trajectories.minsnap import solve
 
-ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "reports" / "minsnap"
 COURSE = ROOT / "analysis" / "courses" / "zigzag.csv"
 MODERATE = ROOT / "analysis" / "courses" / "moderate.csv"
-COMMAND = "python -m analysis.minsnap_report"
+COMMAND = "python -m analysis minsnap"
 HOLD = 0.5  # s simulated past the end of each reference
 
 P = QuadParams()
@@ -55,7 +53,6 @@ class Case:
     key: str
     title: str
     result: MinSnapResult
-    wall: float
     sims: dict
 
 
@@ -65,10 +62,8 @@ def fly(result: MinSnapResult) -> dict[str, SimResult]:
     return {name: simulate(spec.build(P), traj, P, config=cfg) for name, spec in CONTROLLERS}
 
 
-def timed(problem: MinSnapProblem, backend: Backend = Backend.AUTO) -> tuple[MinSnapResult, float]:
-    t0 = time.perf_counter()
-    res = solve(problem, backend)
-    return res, time.perf_counter() - t0
+def timed(problem: MinSnapProblem, backend: Backend = Backend.AUTO) -> MinSnapResult:
+    return solve(problem, backend)
 
 
 def outcome(sim: SimResult) -> str:
@@ -81,25 +76,25 @@ def fmt_t(x: float) -> str:
     return "-" if np.isnan(x) else f"{x:.2f} s"
 
 
-def main() -> None:
-    t_start = time.perf_counter()
+def compute_and_write(out: Path) -> str:
+    """Solve the course's references, fly them, write the report into ``out`` (a staging folder)."""
     wp = read_waypoints(COURSE)
     rng_margin = FeasibilityLimits(margin=0.0, heading_margin=0.0)  # the vehicle's own range, for checks
     cases: list[Case] = []
 
-    free, wall = timed(MinSnapProblem(wp))
-    cases.append(Case("A", "unconstrained minimum snap, the course's times", free, wall, fly(free)))
+    free = timed(MinSnapProblem(wp))
+    cases.append(Case("A", "unconstrained minimum snap, the course's times", free, fly(free)))
     lim5 = FeasibilityLimits(params=P, margin=0.05)
     lim15 = FeasibilityLimits(params=P, margin=0.15)
-    same, wall = timed(MinSnapProblem(wp, feasibility=lim5, time_allocation=FixedTimes()))
-    cases.append(Case("B", "rotor-feasible (margin 5 %), the same segment times", same, wall, fly(same)))
-    fast, wall = timed(MinSnapProblem(wp, feasibility=lim5, time_allocation=MinimumTime()))
-    cases.append(Case("C", "rotor-feasible (margin 5 %), minimum total time", fast, wall, fly(fast)))
-    safe, wall = timed(MinSnapProblem(wp, feasibility=lim15, time_allocation=MinimumTime()))
-    cases.append(Case("D", "rotor-feasible (margin 15 %), minimum total time", safe, wall, fly(safe)))
+    same = timed(MinSnapProblem(wp, feasibility=lim5, time_allocation=FixedTimes()))
+    cases.append(Case("B", "rotor-feasible (margin 5 %), the same segment times", same, fly(same)))
+    fast = timed(MinSnapProblem(wp, feasibility=lim5, time_allocation=MinimumTime()))
+    cases.append(Case("C", "rotor-feasible (margin 5 %), minimum total time", fast, fly(fast)))
+    safe = timed(MinSnapProblem(wp, feasibility=lim15, time_allocation=MinimumTime()))
+    cases.append(Case("D", "rotor-feasible (margin 15 %), minimum total time", safe, fly(safe)))
 
     # independent check of the closed form on this course
-    qp, wall_qp = timed(MinSnapProblem(wp), Backend.CASADI_QP)
+    qp = timed(MinSnapProblem(wp), Backend.CASADI_QP)
     d_cost = abs(qp.cost - free.cost) / free.cost
     d_coef = float(np.max(np.abs(qp.control_points - free.control_points)) / np.max(np.abs(free.control_points)))
 
@@ -108,13 +103,10 @@ def main() -> None:
     mod_sims = fly(mod)
     mod_check = check_feasibility(mod.trajectory, rng_margin)
 
-    with atomic_dir(OUT) as tmp:
-        figures(cases, tmp)
-        text = readme(
-            wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_check, time.perf_counter() - t_start
-        )
-        (tmp / "README.md").write_text(text)
-    print(text)
+    figures(cases, out)
+    text = readme(wp, cases, rng_margin, d_cost, d_coef, mod, mod_sims, mod_check)
+    (out / "README.md").write_text(text)
+    return text
 
 
 # ---------------------------------------------------------------------- figures
@@ -125,8 +117,7 @@ def figures(cases: list[Case], out: Path) -> None:
     matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # reproducible SVG element ids
     import matplotlib.pyplot as plt
 
-    from flatctl.plots import plot_rotor_speeds, save_figure
-    from flatctl.trajectories.minsnap_plots import plot_reference_rotor_speeds
+    from flatctl.plots import plot_reference_rotor_speeds, plot_rotor_speeds, save_figure
 
     # reference rotor speeds of every case
     fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), sharey=True)
@@ -193,16 +184,15 @@ def figures(cases: list[Case], out: Path) -> None:
 
 
 # ---------------------------------------------------------------------- README
-def readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_check, total_wall) -> str:
+def readme(wp, cases, rng_margin, d_cost, d_coef, mod, mod_sims, mod_check) -> str:
     A, B, C, D = cases
     chk = {c.key: check_feasibility(c.result.trajectory, rng_margin) for c in cases}
     lines = [
         "# Minimum-snap references that respect the rotor bounds",
         "",
-        f"Generated by `{COMMAND}` ({total_wall:.0f} s on this machine); every number and figure "
-        "below comes from that run.  Code: `flatctl/trajectories/minsnap.py` (problem, KKT, CasADi QP), "
-        "`flatctl/trajectories/_minsnap_nlp.py` (CasADi NLP), `flatctl/trajectories/feasibility.py` (limits, dense "
-        "re-check).",
+        f"Generated by `{COMMAND}`; every number and figure below comes from that run (solver wall times: "
+        "`python -m analysis.benchmarks.minsnap`).  Code: `flatctl/trajectories/minsnap/` (problem, KKT, CasADi QP "
+        "and NLP), `flatctl/trajectories/feasibility.py` (limits, dense re-check).",
         "",
         "The paper's main finding is that both controllers lose stability when the thrust and torques they ask for "
         "map to rotor speeds outside [0, s_max] and get clamped.  A reference whose own rotor speeds (its "
@@ -237,7 +227,7 @@ def readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_ch
         "## References",
         "",
         "| | reference | total time [s] | segment times [s] | J [m^2/s^7] | rotor speeds (dense) [rad/s] | "
-        "in [0, s_max] | solver, wall time |",
+        "in [0, s_max] | solver |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for c in cases:
@@ -246,7 +236,7 @@ def readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_ch
         lines.append(
             f"| {c.key} | {c.title} | {r.total_time:.3f} | {', '.join(f'{T:.3f}' for T in r.durations)} | "
             f"{r.cost:.4g} | {k.s_min:.1f} .. {k.s_max:.1f} | {'yes' if k.rotor_range_violation <= 0 else '**no**'}"
-            f" | {r.solver}, {c.wall:.2f} s |"
+            f" | {r.solver} |"
         )
     lines += [
         "",
@@ -285,7 +275,7 @@ def readme(wp, cases, rng_margin, d_cost, d_coef, wall_qp, mod, mod_sims, mod_ch
         "## Checks on the way",
         "",
         f"* Closed form against CasADi: on reference A the sparse KKT solution and the CasADi QP ({QPSolver.OSQP.value}"
-        f", {wall_qp * 1e3:.0f} ms) agree to {d_cost:.1e} relative in cost and {d_coef:.1e} in the control points "
+        f") agree to {d_cost:.1e} relative in cost and {d_coef:.1e} in the control points "
         "(`tests/test_minsnap.py` asserts 1e-8 on random courses).",
         f"* A moderate course (`{MODERATE.relative_to(ROOT)}`, 8 s, with yaw; rotor speeds {mod_check.s_min:.0f}.."
         f"{mod_check.s_max:.0f} rad/s): Snap delta = {snap_mod.delta[0]:.2e} m ({outcome(snap_mod)}), Mellinger "
@@ -368,5 +358,16 @@ def findings(cases, chk) -> list[str]:
     return out
 
 
+@click.command("minsnap")
+@report_options("minsnap")
+def command(out, quiet, debug) -> None:
+    """Minimum-snap references that respect the rotor bounds, flown by the controllers (reports/minsnap/)."""
+    target = out if out is not None else default_out("minsnap")
+    with write_report(target, "minsnap") as staging:
+        with staging() as tmp:
+            run_command(debug, lambda: compute_and_write(tmp))
+    click.echo(f"report: {Path(target) / 'README.md'}")
+
+
 if __name__ == "__main__":
-    main()
+    command(prog_name="python -m analysis.minsnap")

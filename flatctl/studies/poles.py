@@ -5,9 +5,9 @@ frequencies w_n and damping ratios zeta (:func:`pole_pair`: complex pairs for ze
 real pairs for zeta >= 1) and flies the paper's helix at every sweep value w (default
 0, 0.1, ..., 2 rad/s, 10 s) with each.  The runs are cut into chunks; each chunk is one
 batched :func:`~flatctl.simulation.simulate` call (per-vehicle gains, ``record=False``)
-executed by an :class:`~flatctl.analysis.executors.Executor` (this process, or a Dask
+executed by an :class:`~flatctl.studies.executors.Executor` (this process, or a Dask
 cluster).  Beside the simulations, every grid point is linearized at hover (continuous and
-sampled loops, :func:`~flatctl.analysis.linearize.linearize`).
+sampled loops, :func:`~flatctl.linearization.linearize.linearize`).
 
 ========================  ==============================  ==========================
 loop                      controller kinds                poles replaced
@@ -28,6 +28,7 @@ import json
 import math
 import threading
 import time
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 from enum import Enum
@@ -35,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_file
 from ..controllers import GainConvention, LeeController, MellingerController, SnapController, SnapLaw, stack_gains
 from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec, build_batch
+from ..io import atomic_file
 from ..simulation import DivergenceCriteria, SimConfig, VehicleStatus, simulate
 from ..trajectories import ConstantYaw, Helix, TangentYaw
 from ..vehicle.params import QuadParams
@@ -377,7 +378,7 @@ class StudyResult:
         Largest |z| of the sampled (10 ms ZOH) closed loop at hover [-].
     separation : ndarray, shape (n_wn, n_zeta)
         Time-scale separation of the design loops (Mellinger, Lee; NaN for Snap), see
-        :class:`~flatctl.analysis.linearize.TimeScales`.
+        :class:`~flatctl.linearization.linearize.TimeScales`.
     wall_time : float
         Wall time of the simulations [s].
     executor : str
@@ -435,9 +436,6 @@ class StudyResult:
         meta = {
             "format": "flatctl pole study v1",
             "study": study_to_dict(self.study),
-            "wall_time": self.wall_time,
-            "executor": self.executor,
-            "chunk_size": self.chunk_size,
             "units": {
                 "delta": "m",
                 "t_break": "s",
@@ -455,26 +453,33 @@ class StudyResult:
 
     @classmethod
     def load(cls, path: str | Path) -> StudyResult:
-        with np.load(Path(path), allow_pickle=False) as data:
-            meta = json.loads(str(data["metadata"]))
-            if meta.get("format") != "flatctl pole study v1":
-                raise ValueError(f"{path}: not a flatctl pole study file")
-            arrays = {name: data[name] for name in cls._ARRAYS}
-        return cls(
-            study_from_dict(meta["study"]),
-            **arrays,
-            wall_time=meta["wall_time"],
-            executor=meta["executor"],
-            chunk_size=meta["chunk_size"],
-        )
+        """Read a file written by :meth:`save` (wall time, executor and chunk size are not stored).
+
+        Raises
+        ------
+        ValueError
+            If the file is not a readable flatctl pole study (corrupt, truncated, another format).
+        """
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                meta = json.loads(str(data["metadata"]))
+                if meta.get("format") != "flatctl pole study v1":
+                    raise ValueError(f"{path}: not a flatctl pole study file")
+                arrays = {name: data[name] for name in cls._ARRAYS}
+            study = study_from_dict(meta["study"])
+        except ValueError:
+            raise
+        except (OSError, KeyError, TypeError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable flatctl pole study file ({type(exc).__name__}: {exc})") from None
+        return cls(study, **arrays)
 
 
 def hover_linearization(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per grid point: largest real part (continuous), largest |z| (sampled) at hover, separation.
 
-    Shapes (n_wn, n_zeta); separation NaN for Snap (see :class:`~flatctl.analysis.linearize.TimeScales`).
+    Shapes (n_wn, n_zeta); separation NaN for Snap (see :class:`~flatctl.linearization.linearize.TimeScales`).
     """
-    from .linearize import linearize, time_scales
+    from ..linearization.linearize import linearize, time_scales
 
     n_wn, n_z, _ = study.shape
     mr = np.empty((n_wn, n_z))

@@ -1,0 +1,160 @@
+"""What every report script shares: the output folder, progress, numbers, tables, the command line.
+
+* :func:`write_report` claims a report folder (:class:`flatctl.io.ReportFolder`: new, empty,
+  or one this report wrote; locked while it runs) *before* the work starts and installs
+  what the report function wrote into its staging folder at the end;
+* :func:`json_number` is the one encoding of floats in every report's JSON (NaN -> null,
+  +-inf -> "inf"/"-inf", so the files are strict JSON);
+* :func:`table` renders a Markdown table;
+* :func:`progress` is the rich progress bar of every long command (``--quiet``: none);
+* :func:`report_options` gives every report command the same ``--out``, ``--quiet`` and
+  ``--debug`` options, and :func:`run_command` turns an expected failure into one line and
+  exit status 2 (``--debug``: the traceback).
+
+Committed reports carry no timings and no machine description, so regenerating one on any
+machine leaves git clean; wall times are the business of ``reports/benchmarks/``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import AbstractContextManager, contextmanager
+from pathlib import Path
+
+import click
+
+from flatctl.io import OutputError, ReportFolder
+
+__all__ = [
+    "ROOT",
+    "EnvironmentFailure",
+    "UsageFailure",
+    "default_out",
+    "json_number",
+    "progress",
+    "report_options",
+    "run_command",
+    "table",
+    "write_report",
+]
+
+#: The repository root (analysis/ is not installed: it always lives in the checkout).
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class UsageFailure(click.ClickException):
+    """A failure the user can fix (bad input, an unusable path): one line, exit status 2."""
+
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        click.echo(f"Error: {self.format_message()}", err=True, file=file)
+
+
+class EnvironmentFailure(UsageFailure):
+    """A failure of the environment (disk, network, a missing program): one line, exit status 1."""
+
+    exit_code = 1
+
+
+def default_out(name: str) -> Path:
+    """``reports/<name>`` of this checkout."""
+    return ROOT / "reports" / name
+
+
+def json_number(x: float | None, digits: int | None = None) -> float | str | None:
+    """A float for strict JSON: NaN and None -> null, +-inf -> "inf" / "-inf"; ``digits``: round
+    to that many significant digits (default: every digit)."""
+    if x is None:
+        return None
+    x = float(x)
+    if math.isnan(x):
+        return None
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return float(f"{x:.{digits}g}") if digits else x
+
+
+def table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
+    """Lines of a Markdown table."""
+    lines = ["| " + " | ".join(str(h) for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+@contextmanager
+def write_report(out: Path, kind: str) -> Iterator[Callable[[], AbstractContextManager[Path]]]:
+    """Claim ``out`` for a ``kind`` report now; yield ``staging()`` to use when writing at the end.
+
+    Usage::
+
+        with write_report(out, "paper") as staging:
+            run = expensive_work()
+            with staging() as tmp:
+                write_files(tmp)         # installed into out when the block ends
+    """
+    try:
+        with ReportFolder.claim(out, kind) as folder:
+            yield folder.staging
+    except OutputError as exc:
+        raise UsageFailure(str(exc)) from None
+
+
+@contextmanager
+def progress(total: int, description: str, quiet: bool = False) -> Iterator[Callable[[str], None]]:
+    """A rich progress bar of ``total`` steps; yields ``step(message)`` (no bar with ``quiet``)."""
+    if quiet:
+        yield lambda message: None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=False
+    ) as bar:
+        task = bar.add_task(description, total=total)
+
+        def step(message: str) -> None:
+            bar.update(task, advance=1, description=f"done: {message}")
+
+        yield step
+
+
+def report_options(default: str, quick_default: str | None = None) -> Callable:
+    """``--out`` (default ``reports/<default>``; with ``--quick``, ``reports/<quick_default>``), ``--quiet``, ``--debug``."""
+
+    def decorate(f: Callable) -> Callable:
+        f = click.option("--debug", is_flag=True, help="Show the traceback of an error.")(f)
+        f = click.option("--quiet", is_flag=True, help="No progress bar.")(f)
+        text = f"Report folder [default: reports/{default}"
+        text += f", or reports/{quick_default} with --quick]" if quick_default else "]"
+        text += (
+            ". Written only if new, empty, or holding this report (flatctl's marker file); "
+            "only the report's own files are replaced."
+        )
+        return click.option("--out", type=click.Path(path_type=Path), default=None, help=text)(f)
+
+    return decorate
+
+
+def run_command(debug: bool, fn: Callable[[], object]) -> object:
+    """Run ``fn``; an expected failure (bad input, unusable path, environment) becomes one line, exit 2."""
+    try:
+        return fn()
+    except (click.ClickException, click.exceptions.Exit, click.Abort, KeyboardInterrupt):
+        raise
+    except (OutputError, ValueError, TypeError) as exc:
+        if debug:
+            traceback.print_exc(file=sys.stderr)
+        raise UsageFailure(_one_line(exc)) from None
+    except (OSError, RuntimeError, ImportError) as exc:
+        if debug:
+            traceback.print_exc(file=sys.stderr)
+        raise EnvironmentFailure(_one_line(exc)) from None
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
