@@ -6,10 +6,9 @@
 * :func:`json_number` is the one encoding of floats in every report's JSON (NaN -> null,
   +-inf -> "inf"/"-inf", so the files are strict JSON);
 * :func:`table` renders a Markdown table;
-* :func:`progress` is the rich progress bar of every long command (``--quiet``: none);
 * :func:`report_options` gives every report command the same ``--out``, ``--quiet`` and
-  ``--debug`` options, and :func:`run_command` turns an expected failure into one line and
-  exit status 2 (``--debug``: the traceback).
+  ``--debug`` options, and :func:`run_command` turns an expected failure into one line
+  (:mod:`flatctl.cli.errors`: exit 2 for bad input, 1 for a failed environment).
 
 Committed reports carry no timings and no machine description, so regenerating one on any
 machine leaves git clean; wall times are the business of ``reports/benchmarks/``.
@@ -18,23 +17,19 @@ machine leaves git clean; wall times are the business of ``reports/benchmarks/``
 from __future__ import annotations
 
 import math
-import sys
-import traceback
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
 
 import click
 
+from flatctl.cli.errors import BadInput, guarded
 from flatctl.io import OutputError, ReportFolder
 
 __all__ = [
     "ROOT",
-    "EnvironmentFailure",
-    "UsageFailure",
     "default_out",
     "json_number",
-    "progress",
     "report_options",
     "run_command",
     "table",
@@ -43,21 +38,6 @@ __all__ = [
 
 #: The repository root (analysis/ is not installed: it always lives in the checkout).
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class UsageFailure(click.ClickException):
-    """A failure the user can fix (bad input, an unusable path): one line, exit status 2."""
-
-    exit_code = 2
-
-    def show(self, file=None) -> None:
-        click.echo(f"Error: {self.format_message()}", err=True, file=file)
-
-
-class EnvironmentFailure(UsageFailure):
-    """A failure of the environment (disk, network, a missing program): one line, exit status 1."""
-
-    exit_code = 1
 
 
 def default_out(name: str) -> Path:
@@ -100,26 +80,7 @@ def write_report(out: Path, kind: str) -> Iterator[Callable[[], AbstractContextM
         with ReportFolder.claim(out, kind) as folder:
             yield folder.staging
     except OutputError as exc:
-        raise UsageFailure(str(exc)) from None
-
-
-@contextmanager
-def progress(total: int, description: str, quiet: bool = False) -> Iterator[Callable[[str], None]]:
-    """A rich progress bar of ``total`` steps; yields ``step(message)`` (no bar with ``quiet``)."""
-    if quiet:
-        yield lambda message: None
-        return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), transient=False
-    ) as bar:
-        task = bar.add_task(description, total=total)
-
-        def step(message: str) -> None:
-            bar.update(task, advance=1, description=f"done: {message}")
-
-        yield step
+        raise BadInput(str(exc)) from None
 
 
 def report_options(default: str, quick_default: str | None = None) -> Callable:
@@ -140,21 +101,5 @@ def report_options(default: str, quick_default: str | None = None) -> Callable:
 
 
 def run_command(debug: bool, fn: Callable[[], object]) -> object:
-    """Run ``fn``; an expected failure (bad input, unusable path, environment) becomes one line, exit 2."""
-    try:
-        return fn()
-    except (click.ClickException, click.exceptions.Exit, click.Abort, KeyboardInterrupt):
-        raise
-    except (OutputError, ValueError, TypeError) as exc:
-        if debug:
-            traceback.print_exc(file=sys.stderr)
-        raise UsageFailure(_one_line(exc)) from None
-    except (OSError, RuntimeError, ImportError) as exc:
-        if debug:
-            traceback.print_exc(file=sys.stderr)
-        raise EnvironmentFailure(_one_line(exc)) from None
-
-
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
+    """Run ``fn``; an expected failure becomes one line (:func:`flatctl.cli.errors.guarded`)."""
+    return guarded(debug, fn)

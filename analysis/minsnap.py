@@ -58,7 +58,7 @@ class Case:
 
 def fly(result: MinSnapResult) -> dict[str, SimResult]:
     traj = result.trajectory
-    cfg = SimConfig(duration=traj.duration + HOLD, record=True)
+    cfg = SimConfig(duration=round((traj.duration + HOLD) / 0.01) * 0.01, record=True)  # whole 10 ms periods
     return {name: simulate(spec.build(P), traj, P, config=cfg) for name, spec in CONTROLLERS}
 
 

@@ -19,11 +19,13 @@ from pathlib import Path
 import click
 
 from analysis import paper_figures as figures
-from analysis._report import default_out, json_number, progress, report_options, run_command, write_report
+from analysis._report import default_out, json_number, report_options, run_command, write_report
+from flatctl.cli.progress import progress_bar
 from flatctl.controllers.base import ControllerStatus
 from flatctl.simulation.simulator import VehicleStatus
 from flatctl.studies.claims import Claim, check_claims, growth_exponent
 from flatctl.studies.paper import PaperExperiment, PaperRun, run_paper
+from flatctl.studies.sweep import BreakingPoint
 
 __all__ = ["COMMAND", "ReproduceSummary", "command", "render_readme", "reproduce"]
 
@@ -68,6 +70,15 @@ def _yaw_text(yaw) -> str:
     return "facing the horizontal direction of travel (psi_T = w sigma_T + pi/2, through +-pi)"
 
 
+def _bp_json(bp: BreakingPoint) -> float | None:
+    """A breaking point for the JSON file: null when no run broke."""
+    return bp.omega_star if bp.broke else None
+
+
+def _fmt_w(bp: BreakingPoint) -> str:
+    return f"{bp.omega_star:g}" if bp.broke else "none"
+
+
 def _results_json(run: PaperRun, claims: list[Claim], command: str) -> dict:
     e = run.experiment
     p = e.params
@@ -107,9 +118,9 @@ def _results_json(run: PaperRun, claims: list[Claim], command: str) -> dict:
                     }
                     for d in gains.designs
                 ],
-                "breaking_point_rad_s": json_number(sw.breaking_point),
-                "breaking_monotone": sw.monotone,
-                "breaking_point_without_rotor_bounds_rad_s": json_number(free.breaking_point),
+                "breaking_point_rad_s": _bp_json(sw.breaking_point),
+                "breaking_monotone": sw.breaking_point.monotone,
+                "breaking_point_without_rotor_bounds_rad_s": _bp_json(free.breaking_point),
                 "delta_growth_exponent": json_number(growth_exponent(sw.omegas, sw.delta, sw.ok)),
                 "delta_m": sw.delta.tolist(),
                 "status": [_status_text(sw, i) for i in range(len(sw.omegas))],
@@ -267,20 +278,18 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
         sw, free = run.bounded[c.key], run.unbounded[c.key]
         bp = sw.breaking_point
         k = growth_exponent(sw.omegas, sw.delta, sw.ok)
-        if math.isnan(bp):
+        if not bp.broke:
             lines.append(
-                f"| {c.label} | none up to {sw.omegas.max():g} | - | - | - | "
-                f"{'none' if math.isnan(free.breaking_point) else f'{free.breaking_point:g}'} | "
+                f"| {c.label} | none up to {sw.omegas.max():g} | - | - | - | {_fmt_w(free.breaking_point)} | "
                 f"k = {k:.2f} | - |"
             )
             continue
-        i = sw.index(bp)
+        i = sw.index(bp.omega_star)
         fs = sw.result.first_saturation[i]
         below = sw.delta[i - 1] if i > 0 and sw.ok[i - 1] else float("nan")
         lines.append(
-            f"| {c.label} | {bp:g} | {'yes' if sw.monotone else 'no'} | {sw.result.reason(i)} | "
-            f"{'never' if math.isnan(fs) else f't = {fs:.2f} s'} | "
-            f"{'none' if math.isnan(free.breaking_point) else f'{free.breaking_point:g}'} | "
+            f"| {c.label} | {bp.omega_star:g} | {'yes' if bp.monotone else 'no'} | {sw.result.reason(i)} | "
+            f"{'never' if math.isnan(fs) else f't = {fs:.2f} s'} | {_fmt_w(free.breaking_point)} | "
             f"{'-' if math.isnan(k) else f'k = {k:.2f}'} | {'-' if math.isnan(below) else f'{below:.2e}'} |"
         )
     lines += [
@@ -384,7 +393,7 @@ def command(out, quiet, debug, quick, yaw, max_error, plant_name) -> None:
     cmd += f" --yaw {yaw}" if yaw != "constant" else ""
     cmd += f" --max-error {max_error:g}" if max_error != 2.0 else ""
     n_steps = 2 * len(paper_configurations()) + 1
-    with progress(
+    with progress_bar(
         n_steps, f"{len(experiment.omegas)} helix speeds x {len(paper_configurations())} configurations", quiet
     ) as step:
         summary = run_command(debug, lambda: reproduce(target, experiment, command=cmd, progress=step))

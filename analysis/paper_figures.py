@@ -71,8 +71,8 @@ def tracking_error(run: PaperRun, path: Path) -> list[Path]:
             ax.plot(sw.omegas[ok], d[ok], color=color, ls=ls, marker=marker, ms=4, label=c.label)
             if (~ok).any():
                 ax.plot(sw.omegas[~ok], d[~ok], color=color, ls="none", marker=marker, ms=5, mfc="none")
-            bp = sw.breaking_point
-            if not np.isnan(bp):
+            bp = sw.breaking_point.omega_star
+            if sw.breaking_point.broke:
                 ax.plot([bp], [d[sw.index(bp)]], color=color, marker="X", ms=11, mec="k", ls="none")
         ax.set_yscale("log")
         ax.set_xlabel("helix angular speed w [rad/s]")
@@ -111,7 +111,7 @@ def rotor_speeds_near_break(run: PaperRun, keys: Sequence[str], path: Path) -> l
     for row, key in enumerate(keys):
         sw = run.bounded[key]
         bp = sw.breaking_point
-        j = sw.index(bp) if not np.isnan(bp) else len(sw.omegas) - 1
+        j = sw.index(bp.omega_star) if bp.broke else len(sw.omegas) - 1
         for col, i in enumerate((max(j - 1, 0), j)):
             ax = axes[row, col]
             plot_rotor_speeds(ax, sw.result, i, p.s_max, p.bidirectional)

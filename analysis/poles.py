@@ -20,8 +20,7 @@ import numpy as np
 
 from analysis._report import default_out, report_options, run_command, write_report
 from flatctl.controllers import PAPER_POLES, GainConvention
-from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec, pole_label
-from flatctl.flatness import reference_inputs
+from flatctl.controllers.specs import LeeSpec, Loop, MellingerSpec, SnapSpec, pole_label
 from flatctl.io import atomic_write_text
 from flatctl.linearization.closed_loop import BreakPoint
 from flatctl.linearization.linearize import OperatingPoint, linearize, time_scales
@@ -30,16 +29,14 @@ from flatctl.studies.cascade import HypothesisResult, Matching, matched_pairs, r
 from flatctl.studies.executors import Executor, LocalExecutor
 from flatctl.studies.poles import (
     DEFAULT_DAMPING,
-    HelixSweep,
     PoleGrid,
     PoleStudy,
-    StudyLoop,
     StudyResult,
     pole_pair,
     run_study,
     study_to_dict,
-    sweep_specs,
 )
+from flatctl.studies.sweep import HelixSweep, breaking_points, run_sweep
 from flatctl.trajectories import Helix
 from flatctl.vehicle.params import QuadParams
 from flatctl.vehicle.state import VehicleState
@@ -101,16 +98,16 @@ class ReportConfig:
         kw = dict(sweep=self.sweep, params=self.params)
         P = PAPER_POLES
         return {
-            "mellinger_attitude": PoleStudy(MellingerSpec(), StudyLoop.ATTITUDE, self.attitude_grid, **kw),
-            "lee_attitude": PoleStudy(LeeSpec(), StudyLoop.ATTITUDE, self.attitude_grid, **kw),
+            "mellinger_attitude": PoleStudy(MellingerSpec(), Loop.ATTITUDE, self.attitude_grid, **kw),
+            "lee_attitude": PoleStudy(LeeSpec(), Loop.ATTITUDE, self.attitude_grid, **kw),
             "mellinger_position_real": PoleStudy(
-                MellingerSpec(P.mellinger_attitude_real), StudyLoop.POSITION, self.position_grid, **kw
+                MellingerSpec(P.mellinger_attitude_real), Loop.POSITION, self.position_grid, **kw
             ),
             "mellinger_position_complex": PoleStudy(
-                MellingerSpec(P.mellinger_attitude_complex), StudyLoop.POSITION, self.position_grid, **kw
+                MellingerSpec(P.mellinger_attitude_complex), Loop.POSITION, self.position_grid, **kw
             ),
-            "snap_position": PoleStudy(SnapSpec(), StudyLoop.POSITION, self.snap_position_grid, **kw),
-            "snap_yaw": PoleStudy(SnapSpec(), StudyLoop.YAW, self.snap_yaw_grid, **kw),
+            "snap_position": PoleStudy(SnapSpec(), Loop.POSITION, self.snap_position_grid, **kw),
+            "snap_yaw": PoleStudy(SnapSpec(), Loop.YAW, self.snap_yaw_grid, **kw),
         }
 
 
@@ -202,16 +199,6 @@ class _Data:
     lee_equals_mellinger_at_hover: float
 
 
-def _feasibility_limit(sweep: HelixSweep, params: QuadParams) -> float:
-    """Smallest sweep w whose reference needs rotor speeds outside the bounds (inf: none)."""
-    t = np.linspace(0.0, sweep.duration, int(round(sweep.duration / 0.01)) + 1)
-    for w in sorted(sweep.omegas):
-        ri = reference_inputs(sweep.helix(np.array([w])).flat_output(t)[:, 0], params)
-        if not np.all(ri.feasible(params)):
-            return float(w)
-    return math.inf
-
-
 def _linear_summary(spec, params: QuadParams, sweep: HelixSweep) -> dict:
     lin = linearize(spec, params)
     d: dict = {
@@ -282,16 +269,20 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
     log("  paper pole sets ...")
     paper = {}
     specs = {**_paper_specs(), **_example_specs()}
-    by_kind: dict[type, list[str]] = {}
+    by_kind: dict[tuple, list[str]] = {}
     for label, spec in specs.items():
-        key = (type(spec), spec.law) if isinstance(spec, SnapSpec) else type(spec)
-        by_kind.setdefault(key, []).append(label)
+        by_kind.setdefault(spec.batch_key, []).append(label)
     for labels in by_kind.values():
-        out = sweep_specs(
-            [specs[lab] for lab in labels], config.sweep, params, executor=executor, chunk_size=config.chunk_size
+        out = run_sweep(
+            [specs[lab] for lab in labels],
+            config.sweep,
+            params,
+            SimConfig(record=False),
+            executor=executor,
+            chunk_size=config.chunk_size,
         )
         for k, lab in enumerate(labels):
-            paper[lab] = {key: out[key][k].tolist() for key in ("delta", "status", "t_break")}
+            paper[lab] = {key: getattr(out, key)[k].tolist() for key in ("delta", "status", "t_break")}
     log("  matched-bandwidth comparisons ...")
     pairs = matched_pairs(config.hypothesis_wn, config.hypothesis_zeta)
     hyp = {
@@ -313,7 +304,7 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
         paper,
         hyp,
         linear,
-        _feasibility_limit(config.sweep, params),
+        config.sweep.feasibility_limit(params),
         max(diffs),
     )
 
@@ -322,8 +313,7 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
 
 
 def _breaking(status: Sequence[int], omegas: Sequence[float]) -> float:
-    s = np.asarray(status)
-    return float(np.asarray(omegas)[np.argmax(s != 0)]) if np.any(s != 0) else math.inf
+    return float(breaking_points(omegas, status))
 
 
 def _clip(bp: float, limit: float) -> float:
@@ -360,7 +350,7 @@ def _tally(h: HypothesisResult, m: Matching, limit: float) -> dict:
 
 
 def _grid_summary(res: StudyResult, limit: float) -> dict:
-    bp = np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point)
+    bp = res.breaking_point
     bp = np.minimum(bp, limit)
     z = np.asarray(res.study.grid.damping_ratios)
     wn = np.asarray(res.study.grid.natural_frequencies)
@@ -392,7 +382,7 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
     bp = res.breaking_point
     top = float(max(res.study.sweep.omegas))
     panels = [
-        ("breaking point w [rad/s]", np.where(np.isnan(bp), top + 1.0, bp), "viridis", top),
+        ("breaking point w [rad/s]", np.where(np.isinf(bp), top + 1.0, bp), "viridis", top),
         ("log10 delta at w = 0.5 [m]", np.log10(res.delta_at(0.5)), "magma_r", None),
         ("log10 delta at w = 1.0 [m]", np.log10(res.delta_at(1.0)), "magma_r", None),
     ]
@@ -664,7 +654,7 @@ def _fig_separation(data: _Data, path: Path):
         res = data.studies[name]
         z = np.asarray(res.study.grid.damping_ratios)
         sep = res.separation
-        bp = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
+        bp = np.minimum(res.breaking_point, limit)
         d1 = res.delta_at(1.0)
         ok = res.hover_spectral_radius < 1.0
         zz = np.broadcast_to(z, sep.shape)
@@ -1046,7 +1036,7 @@ def _verdict(data: _Data) -> list[str]:
         s = _grid_summary(data.studies[name], limit)
         grids[kind] = s
         res = data.studies[name]
-        bpg = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
+        bpg = np.minimum(res.breaking_point, limit)
         unstable_reach = int(np.sum((res.hover_spectral_radius >= 1.0) & (bpg >= s["best"] - 1e-9)))
         forcing = max(d["helix_forcing"] for lab, d in lin.items() if lab.startswith(kind))
         why = (
@@ -1066,7 +1056,7 @@ def _verdict(data: _Data) -> list[str]:
     slowed = {}
     for name, which in (("mellinger_position_real", "real"), ("mellinger_position_complex", "complex")):
         res = data.studies[name]
-        bpg = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), limit)
+        bpg = np.minimum(res.breaking_point, limit)
         i, j = np.unravel_index(int(np.argmax(bpg)), bpg.shape)
         g = res.study.grid
         slowed[which] = float(bpg[i, j])

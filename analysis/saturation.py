@@ -19,7 +19,8 @@ from analysis._report import default_out, json_number, report_options, run_comma
 from flatctl.controllers.gains import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import VehicleStatus
-from flatctl.studies.saturation import BreakingPoint, ControllerCase, SaturationStudy, Sweep
+from flatctl.studies.saturation import ControllerCase, SaturationStudy, Sweep
+from flatctl.studies.sweep import NO_BREAK, BreakingPoint
 
 __all__ = ["COMMAND", "command", "findings", "render"]
 
@@ -39,7 +40,7 @@ def _fmt_omega(x: float | None) -> str:
 
 
 def _bp_cell(bp: BreakingPoint) -> str:
-    if bp.omega_star is None:
+    if not bp.broke:
         return "none"
     return _fmt_omega(bp.omega_star) + ("" if bp.monotone else "*")
 
@@ -59,7 +60,7 @@ def _is_plant(case: ControllerCase) -> bool:
 
 
 def _key(bp: BreakingPoint) -> float:
-    return bp.sort_key()
+    return bp.omega_star
 
 
 def _unbounded(study: SaturationStudy, case: ControllerCase, allocator_name: str | None) -> Sweep:
@@ -76,16 +77,16 @@ def _unbounded(study: SaturationStudy, case: ControllerCase, allocator_name: str
 
 def _first_fail_within(sweep: Sweep, omega_max: float) -> BreakingPoint:
     bp = sweep.breaking[0]
-    if bp.omega_star is not None and bp.omega_star <= omega_max + 1e-12:
+    if bp.broke and bp.omega_star <= omega_max + 1e-12:
         return bp
-    return BreakingPoint(None, VehicleStatus.OK, math.nan, False, True, (), None)
+    return BreakingPoint(NO_BREAK, VehicleStatus.OK, math.nan, False, True, (), None)
 
 
 def _delta_last_ok(sweep: Sweep, j: int) -> tuple[float | None, float | None]:
     """(omega, delta [m]) of the largest OK omega below omega* (or of the sweep) at grid row j."""
     bp = sweep.breaking[j]
     ok = np.flatnonzero(sweep.status[j] == VehicleStatus.OK)
-    if bp.omega_star is not None:
+    if bp.broke:
         ok = ok[sweep.omegas[ok] < bp.omega_star]
     if ok.size == 0:
         return None, None
@@ -189,15 +190,15 @@ def findings(study: SaturationStudy) -> list[str]:
             for bi in spec.rotor_kinds
             for j in finite_grid
         }
-        finite = [x for x in stars if x is not None]
+        finite = [x for x in stars if x != NO_BREAK]
         at_default = study.sweep(case, clamp).breaking[k]
-        if ub.omega_star is None or at_default.omega_star is None or ub.omega_star > at_default.omega_star:
+        if not ub.broke or not at_default.broke or ub.omega_star > at_default.omega_star:
             continue
         sat = [
             study.sweep(case, a).breaking[j].saturated_before_break
             for a in spec.allocators
             for j in finite_grid
-            if study.sweep(case, a).breaking[j].omega_star is not None
+            if study.sweep(case, a).breaking[j].broke
         ]
         text = (
             f"{case.label} breaks at omega* in {{{', '.join(_fmt_omega(x) for x in sorted(finite))}}} rad/s over every "
@@ -216,7 +217,7 @@ def findings(study: SaturationStudy) -> list[str]:
     # 3b. omega* against s_max: non-monotone
     dec = []
     for sw in study.sweeps:
-        keys = [b.sort_key() for b in sw.breaking]
+        keys = [b.omega_star for b in sw.breaking]
         drops = [j for j in range(1, len(keys)) if keys[j] < keys[j - 1]]
         if drops:
             dec.append((sw, drops[0]))
@@ -288,20 +289,14 @@ def findings(study: SaturationStudy) -> list[str]:
         out.append(f"Breaking is monotone in omega in all {total} sweeps.")
 
     # 7. saturation involvement of the breaks (unidirectional, all cases and allocators)
-    brk = [
-        s.breaking[j]
-        for s in study.sweeps
-        if not s.bidirectional
-        for j in finite_grid
-        if s.breaking[j].omega_star is not None
-    ]
+    brk = [s.breaking[j] for s in study.sweeps if not s.bidirectional for j in finite_grid if s.breaking[j].broke]
     satb = sum(b.saturated_before_break for b in brk)
     non_plant = [
         s.breaking[j]
         for s in study.sweeps
         if not s.bidirectional and not _is_plant(s.case)
         for j in finite_grid
-        if s.breaking[j].omega_star is not None
+        if s.breaking[j].broke
     ]
     out.append(
         f"In {satb} of {len(brk)} unidirectional breaking runs a rotor sat on a bound at or before the break; "
@@ -317,13 +312,13 @@ def findings(study: SaturationStudy) -> list[str]:
         ext = ub.breaking[0]
         txt = (
             f"{case.label}: "
-            + ("no breaking point" if within.omega_star is None else f"breaks at {_bp_cell(within)}")
+            + ("no breaking point" if not within.broke else f"breaks at {_bp_cell(within)}")
             + f" within omega <= {w_max:g}"
         )
-        if within.omega_star is None:
+        if not within.broke:
             txt += (
                 f" (first failure of the extended sweep to {ub.omegas[-1]:g}: {_bp_cell(ext)})"
-                if ext.omega_star is not None
+                if ext.broke
                 else f" (none up to {ub.omegas[-1]:g} either)"
             )
         parts.append(txt)
@@ -436,7 +431,7 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
         for ai, alloc in enumerate(spec.allocators):
             for bi in spec.rotor_kinds:
                 sw = study.sweep(case, alloc, bi)
-                y = np.array([w_top if b.omega_star is None else b.omega_star for b in sw.breaking])
+                y = np.array([w_top if not b.broke else b.omega_star for b in sw.breaking])
                 jitter = (ai - (len(spec.allocators) - 1) / 2) * 0.012 * w_step / 0.1
                 ax.plot(
                     tw,
@@ -526,7 +521,7 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                 color = _COLORS[ai % len(_COLORS)]
                 ax.semilogy(s.omegas, d, ".-", color=color, lw=1.2, ms=2.5, label=alloc.name)
                 bp = s.breaking[0]
-                if bp.omega_star is not None:
+                if bp.broke:
                     ax.axvline(bp.omega_star, color=color, lw=0.8, ls=":")
             ax.set_title(case.label, fontsize=10)
             ax.set_xlim(spec.approach_omegas[0] - 0.05, spec.approach_omegas[-1] + 0.05)
@@ -565,7 +560,7 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
             for s, color, label, lw in series:
                 ok = s.status[0] == VehicleStatus.OK
                 ax.semilogy(s.omegas, np.where(ok, s.delta[0], np.nan), ".-", color=color, lw=lw, ms=3, label=label)
-                if s.breaking[0].omega_star is not None:
+                if s.breaking[0].broke:
                     ax.axvline(s.breaking[0].omega_star, color=color, lw=0.8, ls=":")
             ax.axvline(spec.omegas[-1], color="k", lw=0.5, alpha=0.5)
             ax.set_xlim(spec.unbounded_omegas[0] - 0.1, spec.unbounded_omegas[-1] + 0.1)
@@ -594,7 +589,7 @@ def _arr(a: np.ndarray):
 
 def _bp_json(bp: BreakingPoint) -> dict:
     return {
-        "omega_star": bp.omega_star,
+        "omega_star": bp.omega_star if bp.broke else None,
         "status": bp.status.label,
         "t_break": _num(bp.t_break),
         "saturated_before_break": bp.saturated_before_break,
@@ -847,7 +842,7 @@ def _readme(study: SaturationStudy, files: dict[str, str]) -> str:
         rows = []
         for s in study.approach:
             bp = s.breaking[0]
-            if bp.omega_star is None:
+            if not bp.broke:
                 rows.append(
                     [s.case.label, s.allocator.name, "none"]
                     + ["-"] * len(offsets)
@@ -917,10 +912,8 @@ def _readme(study: SaturationStudy, files: dict[str, str]) -> str:
             rows.append(
                 [
                     case.label,
-                    "no" if within.omega_star is None else f"yes, {_bp_cell(within)}",
-                    f"{_bp_cell(ub.breaking[0])} ({ub.breaking[0].status.label})"
-                    if ub.breaking[0].omega_star is not None
-                    else "none",
+                    "no" if not within.broke else f"yes, {_bp_cell(within)}",
+                    f"{_bp_cell(ub.breaking[0])} ({ub.breaking[0].status.label})" if ub.breaking[0].broke else "none",
                 ]
                 + [_bp_cell(_unbounded(study, case, a.name).breaking[0]) for a in spec.allocators]
             )

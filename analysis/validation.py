@@ -17,15 +17,16 @@ import click
 import numpy as np
 
 from analysis._report import (
-    UsageFailure,
     default_out,
     json_number,
-    progress,
     report_options,
     run_command,
     write_report,
 )
+from flatctl.cli.errors import BadInput
+from flatctl.cli.progress import progress_bar
 from flatctl.extras import install_hint
+from flatctl.studies.sweep import NO_BREAK
 from flatctl.studies.validation import (
     BUILTIN,
     BUILTIN_FINE,
@@ -68,7 +69,13 @@ def _e(v: float, fmt: str = ".2e") -> str:
 
 
 def _bp(v: float) -> str:
-    return "none" if math.isnan(v) else f"{v:g}"
+    return "none" if v == NO_BREAK else f"{v:g}"
+
+
+def _bp_json(sw) -> float | None:
+    """A sweep's breaking point for the JSON file: null when no run broke."""
+    bp = sw.breaking_point
+    return bp.omega_star if bp.broke else None
 
 
 def _cell(row: ComparisonRow, key: str) -> str:
@@ -104,7 +111,7 @@ def _results_json(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
             "mujoco_euler_breaking_points_within_one_step": head.euler_breaking_points_agree,
         },
         "breaking_points_rad_s": {
-            c.key: {k: _num(run.sweeps[k][c.key].breaking_point) for k in run.sweeps} for c in run.configurations
+            c.key: {k: _bp_json(run.sweeps[k][c.key]) for k in run.sweeps} for c in run.configurations
         },
         "order_study": {
             "steps_s": list(run.order.steps),
@@ -195,8 +202,8 @@ def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> No
             ax.plot(b.omegas[b.ok], d_b[b.ok], color=color, ls=ls, lw=1.2, label=c.label)
             ax.plot(m.omegas[m.ok], d_m[m.ok], color=color, ls="none", marker=marker, ms=5, mfc="none")
             for sw, d, mk in ((b, d_b, "X"), (m, d_m, "P")):
-                if not np.isnan(sw.breaking_point):
-                    i = sw.index(sw.breaking_point)
+                if sw.breaking_point.broke:
+                    i = sw.index(sw.breaking_point.omega_star)
                     ax.plot([sw.omegas[i]], [d[i]], color=color, marker=mk, ms=9, mec="k", ls="none")
         ax.set_yscale("log")
         ax.set_xlabel("helix angular speed w [rad/s]")
@@ -393,7 +400,7 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         "|---|" + "---|" * len(run.sweeps) + "---|",
     ]
     for c in cfgs:
-        bps = {k: run.sweeps[k][c.key].breaking_point for k in run.sweeps}
+        bps = {k: run.sweeps[k][c.key].breaking_point.omega_star for k in run.sweeps}
         lines.append(
             f"| {c.key} | "
             + " | ".join(_bp(bps[k]) for k in run.sweeps)
@@ -594,7 +601,7 @@ def command(out, quiet, debug, quick, configs, no_euler) -> None:
     from flatctl.studies.paper import paper_configurations
 
     if not mujoco_available():
-        raise UsageFailure(f"validation needs the mujoco extra; install it {install_hint('mujoco')}")
+        raise BadInput(f"validation needs the mujoco extra; install it {install_hint('mujoco')}")
     known = [c.key for c in paper_configurations()]
     bad = [k for k in configs if k not in known]
     if bad:
@@ -611,7 +618,7 @@ def command(out, quiet, debug, quick, configs, no_euler) -> None:
     )
     if out is not None and Path(out).resolve() != default_out("validation-quick" if quick else "validation").resolve():
         cmd += f" --out {out}"
-    with progress(
+    with progress_bar(
         n_steps,
         f"{len(experiment.omegas)} helix speeds x {len(experiment.selected())} configurations "
         f"x {len(experiment.plants())} plants",

@@ -24,6 +24,8 @@ from .trajectories.minsnap import MinSnapResult  # noqa: E402
 from .vehicle.params import QuadParams  # noqa: E402
 
 __all__ = [
+    "FIGURE_FORMATS",
+    "figure_format",
     "plot_components",
     "plot_minsnap",
     "plot_reference_rotor_speeds",
@@ -38,6 +40,18 @@ REAL = "tab:red"
 DESIRED = "tab:green"
 
 
+#: Formats a figure a user asks for may have (the extension of its path).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def figure_format(path: str | Path) -> str:
+    """The format named by the extension of ``path`` (raises ValueError for an unknown one)."""
+    fmt = Path(path).suffix.lstrip(".").lower()
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"{path}: unknown figure format {fmt or 'none'!r}; use .png, .pdf or .svg")
+    return fmt
+
+
 def save_figure(fig, path: str | Path, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """Save ``fig`` as ``path`` with each suffix in ``formats`` (atomic per file); close it."""
     path = Path(path)
@@ -45,7 +59,7 @@ def save_figure(fig, path: str | Path, formats: tuple[str, ...] = ("png", "svg")
     out = []
     for fmt in formats:
         target = path.with_suffix(f".{fmt}")
-        meta = {"Software": "flatctl"} if fmt == "png" else {"Date": None}
+        meta = {"Software": "flatctl"} if fmt == "png" else {"Date": None} if fmt == "svg" else {"CreationDate": None}
         with atomic_file(target) as tmp:
             fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight", metadata=meta)
         out.append(target)
@@ -122,7 +136,7 @@ def plot_run(
     axr = fig.add_subplot(2, 2, 3)
     plot_rotor_speeds(axr, result, i, s_max, bidirectional)
     fig.suptitle(f"{title}: delta = {result.delta[i]:.3g} m, {result.reason(i)}")
-    return save_figure(fig, path)
+    return save_figure(fig, path, formats=(figure_format(path),))
 
 
 # ----------------------------------------------------------------------- minimum snap

@@ -20,7 +20,7 @@ from flatctl.cli.options import PLANTS  # noqa: E402
 from flatctl.plants import MuJoCoIntegrator, MuJoCoPlant, quad_mjcf  # noqa: E402
 from flatctl.simulation import RK4Plant, SimConfig, VehicleStatus, simulate  # noqa: E402
 from flatctl.studies.paper import paper_configurations  # noqa: E402
-from flatctl.studies.sweep import run_sweep  # noqa: E402
+from flatctl.studies.sweep import HelixSweep, run_sweep  # noqa: E402
 from flatctl.studies.validation import (  # noqa: E402
     BUILTIN,
     MUJOCO,
@@ -236,7 +236,7 @@ def omega_half():
     for key in ("snap-corrected", "mellinger-complex-monic"):
         c = configs[key]
         out[key] = {
-            name: run_sweep(c.label, c.spec, (0.5, 1.5), config=SimConfig(plant=plant, record=False))
+            name: run_sweep(c.spec, HelixSweep((0.5, 1.5)), config=SimConfig(plant=plant, record=False))
             for name, plant in (
                 ("builtin", RK4Plant(1e-3)),
                 ("mujoco", MuJoCoPlant(1e-3)),

@@ -11,20 +11,12 @@ from click.testing import CliRunner
 from flatctl import QuadParams
 from flatctl.cli import main
 from flatctl.controllers import PAPER_POLES
-from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
+from flatctl.controllers.specs import LeeSpec, Loop, MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, simulate
 from flatctl.studies.cascade import Matching, real_partner, settling_time
 from flatctl.studies.executors import DaskExecutor
-from flatctl.studies.poles import (
-    HelixSweep,
-    PoleGrid,
-    PoleStudy,
-    StudyLoop,
-    StudyResult,
-    pole_pair,
-    run_study,
-    sweep_specs,
-)
+from flatctl.studies.poles import PoleGrid, PoleStudy, StudyResult, pole_pair, run_study
+from flatctl.studies.sweep import NO_BREAK, HelixSweep, run_sweep
 from flatctl.trajectories import Helix
 
 P = QuadParams()
@@ -49,24 +41,24 @@ def test_pole_pair_and_grids_reject_bad_values():
         pole_pair(1.0, -0.1)
     with pytest.raises(ValueError, match="damping_ratios must be finite and > 0"):
         PoleGrid((1.0,), (0.5, math.nan))
-    with pytest.raises(ValueError, match="loop YAW is for SnapSpec"):
-        PoleStudy(MellingerSpec(), StudyLoop.YAW, GRID)
-    with pytest.raises(ValueError, match="loop ATTITUDE is for MellingerSpec and LeeSpec"):
-        PoleStudy(SnapSpec(), StudyLoop.ATTITUDE, GRID)
+    with pytest.raises(ValueError, match="Mellinger controller has no YAW loop"):
+        PoleStudy(MellingerSpec(), Loop.YAW, GRID)
+    with pytest.raises(ValueError, match="Snap controller has no ATTITUDE loop"):
+        PoleStudy(SnapSpec(), Loop.ATTITUDE, GRID)
     with pytest.raises(ValueError, match="chunk_size must be >= 1"):
-        PoleStudy(MellingerSpec(), StudyLoop.ATTITUDE, GRID).chunks(0)
+        run_study(PoleStudy(MellingerSpec(), Loop.ATTITUDE, GRID), chunk_size=0)
 
 
 def test_spec_at_replaces_only_the_studied_loop():
-    st = PoleStudy(SnapSpec(), StudyLoop.POSITION, GRID)
+    st = PoleStudy(SnapSpec(), Loop.POSITION, GRID)
     s = st.spec_at(1, 0)
     assert s.position_poles == pole_pair(25.0, 0.4) * 2 and s.yaw_poles == PAPER_POLES.snap_yaw
-    m = PoleStudy(LeeSpec(), StudyLoop.POSITION, GRID).spec_at(0, 1)
+    m = PoleStudy(LeeSpec(), Loop.POSITION, GRID).spec_at(0, 1)
     assert m.position_poles == pole_pair(6.0, 1.5) and m.attitude_poles == PAPER_POLES.mellinger_attitude_complex
 
 
 def _study(kind=MellingerSpec):
-    return PoleStudy(kind(), StudyLoop.ATTITUDE, GRID, SHORT, P)
+    return PoleStudy(kind(), Loop.ATTITUDE, GRID, SHORT, P)
 
 
 def test_study_equals_one_simulation_per_run_and_does_not_depend_on_chunking():
@@ -104,7 +96,7 @@ def test_breaking_point_is_the_smallest_sweep_value_that_broke(tmp_path):
         res.hover_spectral_radius,
         res.separation,
     )
-    np.testing.assert_array_equal(fake.breaking_point, [[1.2, 0.6], [np.nan, 0.6]])
+    np.testing.assert_array_equal(fake.breaking_point, [[1.2, 0.6], [NO_BREAK, 0.6]])
     assert np.isnan(fake.delta_at(1.2)[0, 0]) and fake.delta_at(0.0)[0, 0] == res.delta[0, 0, 0]
     back = StudyResult.load(fake.save(tmp_path / "s.npz"))
     np.testing.assert_array_equal(back.status, status)
@@ -114,7 +106,7 @@ def test_breaking_point_is_the_smallest_sweep_value_that_broke(tmp_path):
 def test_hover_linearization_of_the_grid_matches_the_hurwitz_condition():
     """Mellinger, position -5, -5: hover is stable iff w_n > 5 (zeta + 1/zeta) (Routh-Hurwitz)."""
     grid = PoleGrid((8.0, 11.0, 30.0), (0.5, 1.0, 2.0))
-    res = run_study(PoleStudy(MellingerSpec(), StudyLoop.ATTITUDE, grid, HelixSweep((0.0,), duration=0.5)))
+    res = run_study(PoleStudy(MellingerSpec(), Loop.ATTITUDE, grid, HelixSweep((0.0,), duration=0.5)))
     wn = np.asarray(grid.natural_frequencies)[:, None]
     z = np.asarray(grid.damping_ratios)[None, :]
     np.testing.assert_array_equal(res.hover_max_real < 0, wn > 5 * (z + 1 / z))
@@ -132,12 +124,13 @@ def test_dask_cluster_gives_the_same_numbers_as_the_local_executor():
     ) as cluster:
         remote = run_study(st, DaskExecutor(cluster.scheduler_address), chunk_size=4, linear=False)
         specs = [MellingerSpec((-10.0, -30.0)), MellingerSpec(pole_pair(30.0, 0.6))]
-        sw_remote = sweep_specs(specs, SHORT, P, executor=DaskExecutor(cluster.scheduler_address), chunk_size=2)
+        cfg = SimConfig(record=False)
+        sw_remote = run_sweep(specs, SHORT, P, cfg, executor=DaskExecutor(cluster.scheduler_address), chunk_size=2)
     for name in ("delta", "status", "t_break", "saturation_fraction", "first_saturation", "controller_status"):
         np.testing.assert_array_equal(getattr(local, name), getattr(remote, name))
-    sw_local = sweep_specs(specs, SHORT, P)
-    for name in sw_local:
-        np.testing.assert_array_equal(sw_local[name], sw_remote[name])
+    sw_local = run_sweep(specs, SHORT, P, cfg)
+    for name in ("delta", "status", "t_break", "saturation_fraction", "first_saturation"):
+        np.testing.assert_array_equal(getattr(sw_local, name), getattr(sw_remote, name))
     assert remote.executor.startswith("dask")
     with pytest.raises(ValueError, match="scheduler address"):
         DaskExecutor("")
@@ -164,7 +157,7 @@ def test_cli_analyze_prints_eigenvalues_and_margins():
     assert out.exit_code == 0, out.output
     assert "separation : 4" in out.output and "torque_x" in out.output and "force_x" in out.output
     bad = CliRunner().invoke(main, ["poles", "analyze", "--controller", "snap", "--attitude-poles=-20,-20"])
-    assert bad.exit_code != 0 and "no attitude loop" in bad.output
+    assert bad.exit_code == 2 and "--attitude-poles does not apply to the Snap controller" in bad.output
 
 
 def test_cli_study_writes_a_loadable_result(tmp_path):
@@ -195,9 +188,9 @@ def test_cli_study_writes_a_loadable_result(tmp_path):
     out = CliRunner().invoke(main, args)
     assert out.exit_code == 0, out.output
     res = StudyResult.load(path)
-    assert res.delta.shape == (2, 2, 3) and res.study.loop is StudyLoop.YAW
+    assert res.delta.shape == (2, 2, 3) and res.study.loop is Loop.YAW
     bad = CliRunner().invoke(main, ["poles", "study", "--loop", "yaw"])
-    assert bad.exit_code != 0 and "loop YAW is for SnapSpec" in bad.output
+    assert bad.exit_code == 2 and "--loop yaw: the Mellinger controller has no such loop" in bad.output
 
 
 def test_report_pipeline_writes_readme_and_data(tmp_path):
@@ -211,7 +204,7 @@ def test_report_pipeline_writes_readme_and_data(tmp_path):
         assert heading in text
     summary = json.loads((out / "data" / "summary.json").read_text())
     res = StudyResult.load(out / "data" / "mellinger_attitude.npz")
-    bp = np.minimum(np.where(np.isnan(res.breaking_point), np.inf, res.breaking_point), summary["feasibility_limit"])
+    bp = np.minimum(res.breaking_point, summary["feasibility_limit"])
     assert summary["grids"]["mellinger_attitude"]["best"] == float(bp.max())
     assert f"best breaking point {summary['grids']['mellinger_attitude']['best']:.3g} rad/s" in text
     # the paper's complex poles in the monic reading realize real poles (as the table says)
@@ -222,15 +215,16 @@ def test_report_pipeline_writes_readme_and_data(tmp_path):
 def test_sweep_of_the_paper_sets_matches_the_known_behaviour():
     """Plant-scaled paper poles break at small w; monic complex poles track (brief's measurements)."""
     sweep = HelixSweep(omegas=(0.5,), duration=10.0)
-    out = sweep_specs([MellingerSpec(PAPER_POLES.mellinger_attitude_real), MellingerSpec()], sweep, P)
-    assert np.all(out["status"] != 0)
+    cfg = SimConfig(record=False)
+    out = run_sweep([MellingerSpec(PAPER_POLES.mellinger_attitude_real), MellingerSpec()], sweep, P, cfg)
+    assert np.all(out.status != 0)
     from flatctl.controllers import GainConvention
 
-    mon = sweep_specs([MellingerSpec(convention=GainConvention.MONIC)], sweep, P)
-    assert mon["status"][0, 0] == 0 and mon["delta"][0, 0] < 1e-3
+    mon = run_sweep(MellingerSpec(convention=GainConvention.MONIC), sweep, P, cfg)
+    assert mon.status[0] == 0 and mon.delta[0] < 1e-3
     assert (
         simulate(
             MellingerSpec(convention=GainConvention.MONIC).build(P), Helix(0.5), P, config=SimConfig(record=False)
         ).delta[0]
-        == mon["delta"][0, 0]
+        == mon.delta[0]
     )

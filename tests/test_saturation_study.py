@@ -11,10 +11,11 @@ from analysis.saturation import render
 from flatctl import QuadParams
 from flatctl.controllers.gains import GainConvention
 from flatctl.controllers.snap import SnapAntiWindup
-from flatctl.controllers.specs import MellingerSpec, SnapSpec
+from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, VehicleStatus, simulate
 from flatctl.studies import saturation
-from flatctl.studies.saturation import ControllerCase, SaturationStudySpec, breaking_point
+from flatctl.studies.saturation import ControllerCase, SaturationStudySpec
+from flatctl.studies.sweep import NO_BREAK, HelixSweep, breaking_point
 from flatctl.trajectories import Helix
 from flatctl.vehicle import BoundedLeastSquares, Clamp
 
@@ -26,14 +27,14 @@ W = [0.0, 0.1, 0.2, 0.3, 0.4]
 # --------------------------------------------------------------------------- breaking point
 def test_breaking_point_definitions():
     none = breaking_point(W, np.array([OK] * 5))
-    assert none.omega_star is None and none.monotone and none.text == "none" and none.sort_key() == math.inf
+    assert none.omega_star == NO_BREAK == math.inf and not none.broke and none.monotone and none.text == "none"
     bp = breaking_point(
         W,
         np.array([OK, OK, POS, FLIP, POS]),
         np.array([np.nan, np.nan, 4.0, 3.0, 2.0]),
         np.array([np.nan, 1.0, 3.5, 1.0, np.nan]),
     )
-    assert bp.omega_star == 0.2 and bp.status is POS and bp.t_break == 4.0 and bp.last_ok == 0.1
+    assert bp.broke and bp.omega_star == 0.2 and bp.status is POS and bp.t_break == 4.0 and bp.last_ok == 0.1
     assert bp.monotone and bp.recovered == () and bp.saturated_before_break
     nm = breaking_point(
         W,
@@ -59,10 +60,10 @@ def test_spec_rejects_bad_input():
         SaturationStudySpec(s_max=(150.0, 300.0))
     with pytest.raises(ValueError, match="distinct"):
         SaturationStudySpec(allocators=(Clamp(), Clamp()))
-    with pytest.raises(ValueError, match="Snap controller only"):
-        ControllerCase(MellingerSpec(), SnapAntiWindup.THRUST)
+    with pytest.raises(TypeError, match="SnapSpec or MellingerSpec"):
+        ControllerCase(LeeSpec())
     with pytest.raises(TypeError, match="SnapAntiWindup"):
-        ControllerCase(SnapSpec(), "thrust")
+        SnapSpec(anti_windup="thrust")
     assert saturation.s_max_grid((2.2, 5.0))[0] == pytest.approx(300.0, rel=1e-3)
     assert 300.0 in saturation.s_max_grid((1.3, 5.0))
 
@@ -90,7 +91,7 @@ def test_default_study_covers_the_issue():
 # --------------------------------------------------------------------------- a tiny study
 SNAP = ControllerCase(SnapSpec())
 MEL = ControllerCase(MellingerSpec(convention=GainConvention.MONIC))
-SNAP_AW = ControllerCase(SnapSpec(), SnapAntiWindup.THRUST)
+SNAP_AW = ControllerCase(SnapSpec(anti_windup=SnapAntiWindup.THRUST))
 
 
 def tiny_spec() -> SaturationStudySpec:
@@ -114,7 +115,7 @@ def test_grid_batch_equals_single_runs(study):
     for j, s_max in enumerate(sw.s_max):
         for i, om in enumerate(sw.omegas):
             single = simulate(
-                SNAP.build(P, 0.01),
+                SNAP.spec.build(P, 0.01),
                 Helix(om),
                 P.replace(s_max=s_max, bidirectional=True),
                 config=SimConfig(allocator=BoundedLeastSquares(), record=False),
@@ -124,25 +125,29 @@ def test_grid_batch_equals_single_runs(study):
 
 
 def test_the_papers_claim_on_the_tiny_grid(study):
-    # with the clamp at s_max = 300 the Snap controller tracks omega = 1.3 and breaks at 1.4, saturated;
-    # without rotor bounds it tracks 1.4
+    # the derived Snap law tracks its reference almost exactly, so with the clamp it breaks at the first
+    # sweep speed whose reference itself needs rotor speeds outside [0, s_max] (the flat-output map's
+    # feasibility limit), saturated first; without rotor bounds it tracks that speed
     clamp = study.sweep(SNAP, Clamp())
+    spec = study.spec
+    limit = HelixSweep(spec.omegas, duration=spec.duration).feasibility_limit(P)
     bp = clamp.at(300.0)
-    assert bp.omega_star == 1.4 and bp.last_ok == 1.3 and bp.saturated_before_break
+    assert bp.omega_star == limit and bp.saturated_before_break
+    assert bp.last_ok == max(w for w in spec.omegas if w < limit)
     ub = next(s for s in study.unbounded if s.case == SNAP and s.bidirectional)
-    assert math.isinf(ub.s_max[0]) and ub.breaking[0].omega_star is None
+    assert math.isinf(ub.s_max[0]) and not ub.breaking[0].broke
     assert np.all(ub.saturation_fraction == 0)
     # the smaller rotor bound never breaks later
-    assert clamp.breaking[0].sort_key() <= clamp.breaking[1].sort_key()
-    assert clamp.at(260.0).omega_star is not None
+    assert clamp.breaking[0].omega_star <= clamp.breaking[1].omega_star
+    assert clamp.at(260.0).broke
 
 
 def test_traces_are_recorded_at_the_breaking_point(study):
     tr = [t for t in study.traces if t.case == SNAP]
-    assert tr[0].allocator == Clamp() and tr[0].omega == 1.4
+    assert tr[0].allocator == Clamp() and tr[0].omega == study.sweep(SNAP, Clamp()).at(300.0).omega_star
     assert tr[0].result.recording is not None and tr[0].result.status[0] != VehicleStatus.OK
     best = study.best_allocator(SNAP)
-    assert study.sweep(SNAP, best).at(300.0).sort_key() >= study.sweep(SNAP, Clamp()).at(300.0).sort_key()
+    assert study.sweep(SNAP, best).at(300.0).omega_star >= study.sweep(SNAP, Clamp()).at(300.0).omega_star
 
 
 def test_report_is_rendered_from_the_data(study, tmp_path):
@@ -161,7 +166,7 @@ def test_report_is_rendered_from_the_data(study, tmp_path):
     assert len(data["sweeps"]) == len(study.sweeps)
     for js, sw in zip(data["sweeps"], study.sweeps, strict=True):
         assert js["controller"] == sw.case.label and js["allocator"] == sw.allocator.name
-        assert [b["omega_star"] for b in js["breaking"]] == [b.omega_star for b in sw.breaking]
+        assert [b["omega_star"] for b in js["breaking"]] == [b.omega_star if b.broke else None for b in sw.breaking]
         assert js["status"] == sw.status.tolist()
     # the breaking-point table shows each sweep's computed omega* at the default s_max
     k = study.spec.default_index

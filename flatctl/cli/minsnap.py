@@ -127,7 +127,7 @@ def _parse_times(text: str, n_segments: int) -> list[float]:
 @click.option(
     "--simulate",
     "controllers",
-    type=click.Choice(["snap", "mellinger"]),
+    type=click.Choice(["snap", "mellinger", "lee"]),
     multiple=True,
     help="Fly the reference in simulation (repeatable).",
 )
@@ -332,19 +332,16 @@ def command(
         )
     sims = []
     if controllers:
-        from ..controllers.specs import SnapSpec
+        from ..controllers.specs import spec_from_options
         from ..simulation import SimConfig, simulate
-        from .simulate import make_spec
 
         for name in controllers:
             try:
-                spec = (
-                    SnapSpec()
-                    if name == "snap"
-                    else make_spec("mellinger", "corrected", None, None, attitude_poles, convention)
-                )
+                cascade = {} if name == "snap" else {"attitude_poles": attitude_poles, "convention": convention}
+                spec = spec_from_options(name, **cascade)
                 ctrl = spec.build(params)
-                config = SimConfig(duration=traj.duration + hold, dt_physics=dt_physics, record=plot is not None)
+                duration = round((traj.duration + hold) / 0.01) * 0.01  # whole control periods
+                config = SimConfig(duration=duration, dt_physics=dt_physics, record=plot is not None)
             except (ValueError, TypeError) as exc:
                 raise click.BadParameter(str(exc)) from None
             sim = simulate(ctrl, traj, params, config=config)

@@ -2,79 +2,23 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
 
-from .options import build_params, params_options, parse_poles
+from .errors import BadInput, debug_option, guarded
+from .options import (
+    build_params,
+    controller_options,
+    controller_spec,
+    dask_option,
+    given,
+    make_executor,
+    params_options,
+    parse_float_list,
+)
 from .reports import report_verb
-
-CONTROLLERS = ("mellinger", "lee", "snap")
-VARIANTS = ("corrected", "corrected-midpoint", "paper", "paper-fixed-sign")
-
-
-def _spec(controller, variant, attitude_poles, position_poles, yaw_poles, convention):
-    """Typed spec from CLI strings (strings end here)."""
-    from ..controllers import PAPER_POLES, GainConvention, SnapLaw
-    from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec
-
-    if controller == "snap":
-        if attitude_poles:
-            raise click.BadParameter(
-                "the Snap controller has no attitude loop; use --position-poles/--yaw-poles",
-                param_hint="--attitude-poles",
-            )
-        law = {
-            "corrected": SnapLaw.CORRECTED,
-            "corrected-midpoint": SnapLaw(midpoint_hold=True),
-            "paper": SnapLaw.PAPER,
-            "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN,
-        }[variant]
-        pos = parse_poles(position_poles, "--position-poles") if position_poles else PAPER_POLES.snap_position
-        yaw = parse_poles(yaw_poles, "--yaw-poles") if yaw_poles else PAPER_POLES.snap_yaw
-        return SnapSpec(law, pos, yaw)
-    if yaw_poles:
-        raise click.BadParameter(
-            f"{controller} has no separate yaw loop; use --attitude-poles", param_hint="--yaw-poles"
-        )
-    if attitude_poles in (None, "complex"):
-        att = PAPER_POLES.mellinger_attitude_complex
-    elif attitude_poles == "real":
-        att = PAPER_POLES.mellinger_attitude_real
-    else:
-        att = parse_poles(attitude_poles, "--attitude-poles")
-    pos = parse_poles(position_poles, "--position-poles") if position_poles else PAPER_POLES.mellinger_position
-    cls = LeeSpec if controller == "lee" else MellingerSpec
-    return cls(att, pos, GainConvention(convention))
-
-
-def _controller_options(f):
-    f = click.option(
-        "--gains-convention",
-        "convention",
-        type=click.Choice(["plant", "monic"]),
-        default="plant",
-        show_default=True,
-        help="Mellinger/Lee gains scaled by m, J (plant) or monic coefficients.",
-    )(f)
-    f = click.option(
-        "--variant",
-        type=click.Choice(VARIANTS),
-        default="corrected",
-        show_default=True,
-        help="Snap law (see `flatctl simulate`; corrected-midpoint: the mid-step thrust hold).",
-    )(f)
-    f = click.option("--yaw-poles", default=None, help="Snap yaw poles, e.g. -10,-10.")(f)
-    f = click.option(
-        "--position-poles", default=None, help="Position poles: -5,-5 (Mellinger/Lee, default) or 4 poles (Snap)."
-    )(f)
-    f = click.option(
-        "--attitude-poles",
-        default=None,
-        help="Mellinger/Lee attitude poles: complex (-0.5±3j, default), real (-1,-1), or a list.",
-    )(f)
-    f = click.option("--controller", type=click.Choice(CONTROLLERS), default="mellinger", show_default=True)(f)
-    return f
 
 
 @click.group("poles")
@@ -82,8 +26,12 @@ def command() -> None:
     """Linearized loops, pole-placement studies and the cascade-hypothesis report."""
 
 
+def _fmt(x: float, fmt: str) -> str:
+    return format(x, fmt) if math.isfinite(x) else ("inf" if x > 0 else "-")
+
+
 @command.command("analyze")
-@_controller_options
+@controller_options(default="mellinger")
 @click.option(
     "--at",
     "where",
@@ -94,42 +42,44 @@ def command() -> None:
 )
 @click.option("--omega", type=float, default=1.0, show_default=True, help="Helix w [rad/s] (with --at helix).")
 @click.option("--t", "t", type=float, default=5.0, show_default=True, help="Helix instant [s] (with --at helix).")
-@click.option("--dt", type=float, default=0.01, show_default=True, help="Control period of the sampled loop [s].")
+@click.option(
+    "--dt-control", type=float, default=0.01, show_default=True, help="Control period of the sampled loop [s], (0, 1]."
+)
 @params_options
-def analyze(
-    controller,
-    attitude_poles,
-    position_poles,
-    yaw_poles,
-    variant,
-    convention,
-    where,
-    omega,
-    t,
-    dt,
-    s_max,
-    thrust_to_weight,
-    bidirectional,
-) -> None:
+@debug_option
+@click.pass_context
+def analyze(ctx: click.Context, **kwargs) -> None:
     """Linearize one configuration: eigenvalues (requested, realized), separation, margins."""
     import numpy as np
 
-    from ..controllers.specs import SnapSpec
+    from ..controllers.specs import Loop
     from ..linearization.closed_loop import BreakPoint
     from ..linearization.linearize import OperatingPoint, linearize, time_scales
     from ..trajectories import Helix
 
-    params = build_params(s_max, thrust_to_weight, bidirectional)
-    try:
-        spec = _spec(controller, variant, attitude_poles, position_poles, yaw_poles, convention)
+    debug = kwargs.pop("debug")
+    spec = controller_spec(ctx, kwargs)
+    params = build_params(kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional"))
+    where, omega, t, dt = kwargs.pop("where"), kwargs.pop("omega"), kwargs.pop("t"), kwargs.pop("dt_control")
+    if where == "hover" and given(ctx, ("omega", "t")):
+        raise BadInput("--omega and --t apply to --at helix only")
+    if not (math.isfinite(dt) and 0 < dt <= 1.0):
+        raise BadInput(f"--dt-control must be in (0, 1] s, got {dt!r}")
+    if where == "helix":
+        if not (math.isfinite(omega) and abs(omega) <= 100):
+            raise BadInput(f"--omega must be finite with |w| <= 100 rad/s, got {omega!r}")
+        if not (math.isfinite(t) and 0 <= t <= Helix(omega).duration):
+            raise BadInput(f"--t must be in [0, {Helix(omega).duration:g}] s (the helix), got {t!r}")
+
+    def run():
         at = (
             OperatingPoint.hover()
             if where == "hover"
             else OperatingPoint.on(Helix(omega), t, f"helix w={omega:g}, t={t:g} s")
         )
-        lin = linearize(spec, params, at, dt)
-    except (ValueError, TypeError) as exc:
-        raise click.BadParameter(str(exc)) from exc
+        return at, linearize(spec, params, at, dt)
+
+    at, lin = guarded(debug, run)
     click.echo(f"controller : {spec.label}")
     click.echo(f"at         : {at.label}")
     for d in spec.gains(params).designs:
@@ -144,7 +94,7 @@ def analyze(
     click.echo(f"  max |z| = {lin.spectral_radius:.6g} ({'stable' if lin.spectral_radius < 1 else 'UNSTABLE'})")
     if np.linalg.norm(lin.forcing) > 1e-9:
         click.echo(f"forcing    : |error derivative at zero error| = {np.linalg.norm(lin.forcing):.4g}")
-    cascaded = not isinstance(spec, SnapSpec)
+    cascaded = Loop.ATTITUDE in dict(spec.loops)
     if cascaded:
         ts = time_scales(spec, params)
         click.echo(
@@ -160,31 +110,19 @@ def analyze(
     for bp in breaks:
         for sampled in (False, True):
             m = lin.margins(bp, 0, sampled)
+            if math.isfinite(m.gain_crossover):
+                pm = f"PM {m.phase_margin:8.3g} deg @ {m.gain_crossover:8.4g} rad/s  DM {1e3 * m.delay_margin:8.3g} ms"
+            else:
+                pm = "no gain crossover (loop gain below 1 at every frequency: PM and DM undefined)"
             click.echo(
-                f"  {m.channel:18s} {'sampled   ' if sampled else 'continuous'}  PM {m.phase_margin:8.3g} deg"
-                f" @ {m.gain_crossover:8.4g} rad/s  DM {1e3 * m.delay_margin:8.3g} ms  "
-                f"GM x{m.gain_margin_down:.3g} .. x{m.gain_margin_up:.3g}"
+                f"  {m.channel:18s} {'sampled   ' if sampled else 'continuous'}  {pm}  "
+                f"GM x{_fmt(m.gain_margin_down, '.3g')} .. x{_fmt(m.gain_margin_up, '.3g')}"
                 f"{'' if m.closed_loop_stable else '  (closed loop unstable)'}"
             )
 
 
-def _parse_list(text: str, name: str) -> tuple[float, ...]:
-    try:
-        if ":" in text:
-            a, b, c = (float(x) for x in text.split(":"))
-            if c <= 0 or b < a:
-                raise ValueError
-            n = int(round((b - a) / c)) + 1
-            return tuple(round(a + k * c, 10) for k in range(n))
-        return tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError as exc:
-        raise click.BadParameter(
-            f"cannot read {text!r}: use a list 0.5,1,2 or start:stop:step", param_hint=name
-        ) from exc
-
-
 @command.command("study")
-@_controller_options
+@controller_options(default="mellinger")
 @click.option(
     "--loop",
     type=click.Choice(["attitude", "position", "yaw"]),
@@ -194,89 +132,86 @@ def _parse_list(text: str, name: str) -> tuple[float, ...]:
 )
 @click.option("--wn-min", type=float, default=1.0, show_default=True, help="Smallest natural frequency [rad/s].")
 @click.option("--wn-max", type=float, default=300.0, show_default=True, help="Largest natural frequency [rad/s].")
-@click.option("--n-wn", type=int, default=20, show_default=True, help="Number of natural frequencies (geometric).")
+@click.option(
+    "--n-wn", type=click.IntRange(1, 1000), default=20, show_default=True, help="Number of natural frequencies."
+)
 @click.option("--zetas", default=None, help="Damping ratios, e.g. 0.3,0.7,1,2 (default: 20 values 0.1 .. 5).")
 @click.option("--omegas", default="0:2:0.1", show_default=True, help="Helix sweep w [rad/s]: list or start:stop:step.")
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
-@click.option("--chunk-size", type=int, default=2048, show_default=True, help="Runs per batched simulate call.")
 @click.option(
-    "--dask",
-    "dask_address",
-    default=None,
-    metavar="ADDRESS",
-    help="Send the chunks to a Dask scheduler (e.g. tcp://host:8786) instead of this process.",
+    "--chunk-size", type=click.IntRange(min=1), default=2048, show_default=True, help="Runs per batched simulation."
 )
+@dask_option
 @click.option("--no-linear", is_flag=True, help="Skip the hover linearization of every grid point.")
 @click.option(
     "--out",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
-    help="Write the result (.npz; flatctl.studies.poles.StudyResult.load).",
+    help="Write the result (.npz; flatctl.studies.poles.StudyResult.load reads it back).",
 )
+@click.option("--quiet", is_flag=True, help="No progress bar.")
 @params_options
-def study(
-    controller,
-    attitude_poles,
-    position_poles,
-    yaw_poles,
-    variant,
-    convention,
-    loop,
-    wn_min,
-    wn_max,
-    n_wn,
-    zetas,
-    omegas,
-    duration,
-    chunk_size,
-    dask_address,
-    no_linear,
-    out,
-    s_max,
-    thrust_to_weight,
-    bidirectional,
-) -> None:
+@debug_option
+@click.pass_context
+def study(ctx: click.Context, **kwargs) -> None:
     """Grid of pole pairs (w_n x zeta) x the helix sweep: delta(w) and breaking points, batched."""
-    import time
-
     import numpy as np
 
-    from ..studies.executors import DaskExecutor, LocalExecutor
-    from ..studies.poles import DEFAULT_DAMPING, HelixSweep, PoleGrid, PoleStudy, StudyLoop, run_study
+    from ..controllers.specs import Loop
+    from ..io import check_output_file
+    from ..studies.poles import DEFAULT_DAMPING, PoleGrid, PoleStudy, run_study
+    from ..studies.sweep import HelixSweep
+    from .progress import progress_bar
 
-    params = build_params(s_max, thrust_to_weight, bidirectional)
-    try:
-        spec = _spec(controller, variant, attitude_poles, position_poles, yaw_poles, convention)
-        grid = PoleGrid.geometric(wn_min, wn_max, n_wn, _parse_list(zetas, "--zetas") if zetas else DEFAULT_DAMPING)
-        st = PoleStudy(
-            spec, StudyLoop(loop), grid, HelixSweep(_parse_list(omegas, "--omegas"), duration=duration), params
-        )
-        executor = DaskExecutor(dask_address) if dask_address else LocalExecutor()
-        if chunk_size < 1:
-            raise ValueError(f"--chunk-size must be >= 1, got {chunk_size}")
-    except (ValueError, TypeError) as exc:
-        raise click.BadParameter(str(exc)) from exc
+    debug, quiet, out = kwargs.pop("debug"), kwargs.pop("quiet"), kwargs.pop("out")
+    spec = controller_spec(ctx, kwargs)
+    params = build_params(kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional"))
+    loop = Loop(kwargs.pop("loop"))
+    zetas = parse_float_list(kwargs["zetas"], "--zetas") if kwargs["zetas"] is not None else DEFAULT_DAMPING
+    omegas = parse_float_list(kwargs["omegas"], "--omegas")
+    duration, chunk_size = kwargs["duration"], kwargs["chunk_size"]
+    if loop not in dict(spec.loops):
+        have = ", ".join(lp.value for lp, _ in spec.loops)
+        raise BadInput(f"--loop {loop.value}: the {spec.name} controller has no such loop (its loops: {have})")
+    wn_min, wn_max = kwargs["wn_min"], kwargs["wn_max"]
+    if not (math.isfinite(wn_min) and math.isfinite(wn_max) and 0 < wn_min <= wn_max):
+        raise BadInput(f"--wn-min and --wn-max must satisfy 0 < wn-min <= wn-max < inf rad/s, got {wn_min}, {wn_max}")
+    if not all(z > 0 for z in zetas):
+        raise BadInput(f"--zetas must all be > 0 (zeta >= 1 gives real pairs), got {zetas}")
+    if not all(0 <= w <= 100 for w in omegas):
+        raise BadInput(f"--omegas must lie in [0, 100] rad/s, got {omegas}")
+    if not (math.isfinite(duration) and duration >= 0.01):
+        raise BadInput(f"--duration must be at least one control period (0.01 s), got {duration!r}")
+    if out is not None:
+        guarded(debug, lambda: check_output_file(out, "--out", (".npz",)))
+    executor = make_executor(kwargs["dask_address"], kwargs["dask_timeout"])
+
+    def build():
+        grid = PoleGrid.geometric(wn_min, wn_max, kwargs["n_wn"], zetas)
+        return grid, PoleStudy(spec, loop, grid, HelixSweep(omegas, duration=duration), params)
+
+    grid, st = guarded(debug, build)
+    n_chunks = -(-st.n_runs // chunk_size)
     click.echo(
-        f"study      : {st.label} of {spec.label}: {st.n_runs} runs in chunks of {chunk_size} on {executor.describe()}"
+        f"study      : {st.label} of {spec.label}: {st.n_runs} runs in {n_chunks} chunk(s) on {executor.describe()}"
     )
-    t0 = time.perf_counter()
-    res = run_study(
-        st,
-        executor,
-        chunk_size,
-        progress=lambda d, n: click.echo(f"  chunk {d}/{n}  {time.perf_counter() - t0:6.1f} s"),
-        linear=not no_linear,
-    )
-    click.echo(f"wall time  : {time.perf_counter() - t0:.1f} s (simulations {res.wall_time:.1f} s)")
+    with progress_bar(n_chunks, "chunks", quiet) as advance:
+        res = guarded(
+            debug,
+            lambda: run_study(
+                st, executor, chunk_size, progress=lambda d, n: advance(), linear=not kwargs["no_linear"]
+            ),
+        )
+    click.echo(f"simulations: {res.wall_time:.1f} s")
     bp = res.breaking_point
     z = grid.damping_ratios
     click.echo("breaking point w [rad/s] ('-': none broke); rows w_n [rad/s], columns zeta:")
     click.echo("          " + " ".join(f"{v:>5g}" for v in z))
     for i, wn in enumerate(grid.natural_frequencies):
-        cells = " ".join("    -" if np.isnan(b) else f"{b:5.2g}" for b in bp[i])
+        cells = " ".join("    -" if np.isinf(b) else f"{b:5.2g}" for b in bp[i])
         click.echo(f"{wn:9.3g} {cells}")
     if out is not None:
-        click.echo(f"saved      : {res.save(out)}")
+        click.echo(f"saved      : {guarded(debug, lambda: res.save(out))}")
 
 
 command.add_command(report_verb("report", "poles", "Regenerate reports/poles/: studies, linearizations, the verdict."))

@@ -2,79 +2,42 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
 
-from .options import PLANTS, build_params, params_options, parse_poles, plant_option
+from .errors import BadInput, debug_option, guarded
+from .options import build_params, controller_options, controller_spec, params_options, sim_options, sim_settings
 
-VARIANTS = ("corrected", "paper", "paper-fixed-sign")
+#: ``--save`` formats (SimResult.save) and ``--plot`` formats (matplotlib).
+SAVE_FORMATS = (".npz", ".csv", ".json")
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+#: Largest memory a run may ask for before it starts [bytes] (a clear error instead of an OOM).
+MEMORY_LIMIT = 8 * 2**30
 
 
-def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention, midpoint_hold=False):
-    """Typed controller spec from CLI strings."""
-    from ..controllers import PAPER_POLES, GainConvention, SnapLaw
-    from ..controllers.specs import MellingerSpec, SnapSpec
-
-    if controller == "snap":
-        import dataclasses
-
-        laws = {"corrected": SnapLaw.CORRECTED, "paper": SnapLaw.PAPER, "paper-fixed-sign": SnapLaw.PAPER_FIXED_SIGN}
-        law = dataclasses.replace(laws[variant], midpoint_hold=midpoint_hold)
-        return SnapSpec(
-            law=law,
-            position_poles=parse_poles(position_poles, "--position-poles")
-            if position_poles
-            else PAPER_POLES.snap_position,
-            yaw_poles=parse_poles(yaw_poles, "--yaw-poles") if yaw_poles else PAPER_POLES.snap_yaw,
+def _check_run_size(duration: float, dt_control: float, record: bool) -> None:
+    """Refuse a run whose arrays would not fit: the reference at every control instant (and the recording)."""
+    steps = duration / dt_control
+    per_step = 8 * (3 * 5 + 3) + (8 * (3 * 4 + 9 + 3 * 4 + 1 + 4) + 4 + 1 if record else 0)
+    need = (steps + 1) * per_step
+    if not math.isfinite(need) or need > MEMORY_LIMIT:
+        raise BadInput(
+            f"--duration {duration:g} s needs about {need / 2**30:.3g} GiB at --dt-control {dt_control:g} s "
+            f"(the reference at every control instant{' and the recording' if record else ''}); the limit is "
+            f"{MEMORY_LIMIT / 2**30:g} GiB: shorten --duration"
         )
-    if attitude_poles in (None, "complex"):
-        att = PAPER_POLES.mellinger_attitude_complex
-    elif attitude_poles == "real":
-        att = PAPER_POLES.mellinger_attitude_real
-    else:
-        att = parse_poles(attitude_poles, "--attitude-poles")
-    return MellingerSpec(
-        attitude_poles=att,
-        position_poles=parse_poles(position_poles, "--position-poles")
-        if position_poles
-        else PAPER_POLES.mellinger_position,
-        convention=GainConvention(convention),
-    )
 
 
 @click.command("simulate")
-@click.option("--controller", type=click.Choice(["snap", "mellinger"]), default="snap", show_default=True)
-@click.option("--omega", type=float, default=0.5, show_default=True, help="Helix angular speed [rad/s].")
+@controller_options()
 @click.option(
-    "--variant",
-    type=click.Choice(VARIANTS),
-    default="corrected",
+    "--omega",
+    type=float,
+    default=0.5,
     show_default=True,
-    help="Snap law: corrected (derived), paper (as printed), paper-fixed-sign (printed, jerk sign fixed).",
-)
-@click.option(
-    "--midpoint-hold/--end-hold",
-    default=False,
-    show_default=True,
-    help="Snap: hold the thrust of the middle of the control step (default: of its end, the paper's reading).",
-)
-@click.option(
-    "--position-poles", default=None, help="Position poles, e.g. -10,-10,-10,-10 (Snap) or -5,-5 (Mellinger)."
-)
-@click.option("--yaw-poles", default=None, help="Snap yaw poles, e.g. -10,-10.")
-@click.option(
-    "--attitude-poles",
-    default=None,
-    help="Mellinger attitude poles: complex (-0.5±3j, default), real (-1,-1), or a list.",
-)
-@click.option(
-    "--gains-convention",
-    "convention",
-    type=click.Choice(["plant", "monic"]),
-    default="plant",
-    show_default=True,
-    help="Mellinger gains scaled by m, J (plant) or monic coefficients.",
+    help="Helix angular speed w [rad/s] (finite; |w| up to 100).",
 )
 @click.option(
     "--yaw",
@@ -84,85 +47,54 @@ def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, co
     help="Yaw reference: psi_T = 0, or facing the direction of travel.",
 )
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
-@click.option("--dt-physics", type=float, default=0.001, show_default=True, help="RK4 step [s].")
-@click.option("--max-error", type=float, default=2.0, show_default=True, help="Divergence threshold on |r - r_T| [m].")
-@click.option(
-    "--allocator",
-    "allocator_name",
-    type=click.Choice(["clamp", "torque-priority", "torque-priority-thrust", "optimal"]),
-    default="clamp",
-    show_default=True,
-    help="Rotor allocation strategy (clamp: the paper's).",
-)
-@click.option(
-    "--anti-windup",
-    type=click.Choice(["none", "thrust", "thrust-and-rate"]),
-    default="none",
-    show_default=True,
-    help="Snap: re-synchronize the stored thrust with what the rotors delivered.",
-)
-@plant_option
+@sim_options
 @params_options
 @click.option(
     "--save",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
-    help="Write the run to an .npz file (see SimResult.save for its keys).",
+    help="Write the run: .npz (everything; SimResult.load reads it back), .csv (per-vehicle summary) or .json.",
 )
 @click.option(
     "--plot",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
-    help="Write a summary figure (PNG and SVG beside it).",
+    help="Write a summary figure: .png, .pdf or .svg.",
 )
-def command(
-    controller,
-    omega,
-    variant,
-    midpoint_hold,
-    position_poles,
-    yaw_poles,
-    attitude_poles,
-    convention,
-    yaw,
-    duration,
-    dt_physics,
-    max_error,
-    allocator_name,
-    anti_windup,
-    plant_name,
-    s_max,
-    thrust_to_weight,
-    bidirectional,
-    save,
-    plot,
-) -> None:
+@debug_option
+@click.pass_context
+def command(ctx: click.Context, **kwargs) -> None:
     """Fly the paper's helix with one controller; print the max tracking error delta."""
-    from ..simulation import DivergenceCriteria, SimConfig, simulate
+    from ..io import check_output_file
+    from ..simulation import simulate
     from ..trajectories import ConstantYaw, Helix, TangentYaw
 
-    params = build_params(s_max, thrust_to_weight, bidirectional)
-    try:
-        spec = make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention, midpoint_hold)
-        ctrl = spec.build(params)
-        if controller == "snap" and anti_windup != "none":
-            from ..controllers import SnapAntiWindup, SnapController
-
-            ctrl = SnapController(ctrl.gains, params, ctrl.law, ctrl.dt, anti_windup=SnapAntiWindup(anti_windup))
-        reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
-        from ..vehicle.allocation import ALLOCATORS
-
-        plant = None if plant_name == "builtin" else PLANTS[plant_name]()
-        config = SimConfig(
-            dt_physics=dt_physics,
-            plant=plant,
-            allocator=ALLOCATORS[allocator_name],
-            divergence=DivergenceCriteria(max_position_error=max_error),
-            record=save is not None or plot is not None,
+    debug = kwargs.pop("debug")
+    save, plot = kwargs.pop("save"), kwargs.pop("plot")
+    omega, yaw, duration = kwargs.pop("omega"), kwargs.pop("yaw"), kwargs.pop("duration")
+    spec = controller_spec(ctx, kwargs)
+    params = build_params(kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional"))
+    record = save is not None or plot is not None
+    if not (math.isfinite(duration) and duration > 0):
+        raise BadInput(f"--duration must be finite and > 0 s, got {duration!r}")
+    config = sim_settings(kwargs, duration=duration, record=record)
+    if not (math.isfinite(omega) and abs(omega) <= 100.0):
+        raise BadInput(f"--omega must be finite with |w| <= 100 rad/s, got {omega!r}")
+    if duration < config.dt_control:
+        raise BadInput(
+            f"--duration must be at least one control period (--dt-control = {config.dt_control:g} s), got {duration!r}"
         )
-    except (ValueError, TypeError) as exc:
-        raise click.BadParameter(str(exc)) from exc
-    result = simulate(ctrl, reference, params, config=config)
+    _check_run_size(duration, config.dt_control, record)
+    for path, option, formats in ((save, "--save", SAVE_FORMATS), (plot, "--plot", PLOT_FORMATS)):
+        if path is not None:
+            guarded(debug, lambda p=path, o=option, f=formats: check_output_file(p, o, f))
+
+    def run():
+        ctrl = spec.build(params, config.dt_control)
+        reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
+        return ctrl, simulate(ctrl, reference, params, config=config)
+
+    ctrl, result = guarded(debug, run)
     click.echo(f"controller : {spec.label}")
     for d in ctrl.gains.designs:
         req = ", ".join(f"{z:.4g}" for z in d.requested)
@@ -173,6 +105,7 @@ def command(
         f"vehicle    : s_max = {params.s_max:g} rad/s (T/W {params.thrust_to_weight:.3g}), "
         f"{'bidirectional' if params.bidirectional else 'unidirectional'} rotors"
     )
+    click.echo(f"plant      : {config.physics.describe()}")
     click.echo(f"delta      : {result.delta[0]:.6e} m (max |r - r_T| over the control instants)")
     click.echo(f"status     : {result.reason(0)}")
     click.echo(
@@ -181,6 +114,7 @@ def command(
     )
     meta = {
         "controller": spec.label,
+        "spec": spec.to_dict(),
         "omega": omega,
         "yaw": yaw,
         "s_max": params.s_max,
@@ -188,9 +122,10 @@ def command(
         "command": "flatctl simulate",
     }
     if save is not None:
-        click.echo(f"saved      : {result.save(save, meta)}")
+        click.echo(f"saved      : {guarded(debug, lambda: result.save(save, meta))}")
     if plot is not None:
         from ..plots import plot_run
 
-        paths = plot_run(result, 0, plot, f"{spec.label}, omega = {omega:g} rad/s", params.s_max, params.bidirectional)
+        title = f"{spec.label}, omega = {omega:g} rad/s"
+        paths = guarded(debug, lambda: plot_run(result, 0, plot, title, params.s_max, params.bidirectional))
         click.echo(f"plot       : {', '.join(map(str, paths))}")

@@ -1,6 +1,11 @@
-"""Controllers: the Snap and Mellinger controllers and gains from poles."""
+"""Controllers: the Snap, Mellinger and Lee controllers, gains from poles, typed specs.
 
-from .base import Command, Controller, ControllerStatus
+A controller is ``command, memory = controller.step(state, reference, memory)`` with its
+gains fixed at construction (:class:`Controller`; subclass it to write your own).  A spec
+(:class:`ControllerSpec`) describes a configuration and builds it.
+"""
+
+from .base import Command, Controller, ControllerStatus, check_rows, model_arrays, model_table
 from .gains import (
     PAPER_POLES,
     GainConvention,
@@ -8,6 +13,8 @@ from .gains import (
     MellingerGains,
     PoleSet,
     SnapGains,
+    cascade_designs,
+    chain_design,
     mellinger_gains,
     snap_gains,
     stack_gains,
@@ -16,27 +23,54 @@ from .gains import (
 from .lee import LeeController, LeeGains, lee_gains
 from .mellinger import MellingerController
 from .snap import SnapAntiWindup, SnapController, SnapLaw, SnapMemory
+from .specs import (
+    ControllerSpec,
+    LeeSpec,
+    Loop,
+    MellingerSpec,
+    SnapSpec,
+    build_batch,
+    parse_poles,
+    pole_label,
+    spec_from_dict,
+    spec_from_options,
+)
 
 __all__ = [
     "PAPER_POLES",
     "Command",
     "Controller",
+    "ControllerSpec",
     "ControllerStatus",
     "GainConvention",
     "LeeController",
     "LeeGains",
+    "LeeSpec",
+    "Loop",
     "LoopDesign",
     "MellingerController",
     "MellingerGains",
+    "MellingerSpec",
     "PoleSet",
     "SnapAntiWindup",
     "SnapController",
     "SnapGains",
     "SnapLaw",
     "SnapMemory",
+    "SnapSpec",
+    "build_batch",
+    "cascade_designs",
+    "chain_design",
+    "check_rows",
     "lee_gains",
     "mellinger_gains",
+    "model_arrays",
+    "model_table",
+    "parse_poles",
+    "pole_label",
     "snap_gains",
+    "spec_from_dict",
+    "spec_from_options",
     "stack_gains",
     "validate_poles",
 ]

@@ -10,7 +10,18 @@ one vehicle (no batch axis) or on N vehicles (a leading axis on every array).
 
 Singular points (zero thrust, undefined heading, ...) do not produce NaN: the command
 carries a per-vehicle :class:`ControllerStatus` and a zero command for that vehicle.
-Non-finite inputs are bad input and raise ``ValueError``.
+Non-finite inputs are bad input: :meth:`Controller.step` raises ``ValueError`` on them, while
+the batched :meth:`Controller.step_into` reports them as statuses (``NONFINITE_*``).
+
+Writing a controller
+--------------------
+Subclass :class:`Controller` and implement :meth:`~Controller.initial_memory` and
+:meth:`~Controller.step_into` (numpy or numba, on a batch of N vehicles); set ``dt`` and
+``params`` (:func:`model_arrays`) in ``__init__``.  The simulator calls only
+:meth:`~Controller.step_into`, :meth:`~Controller.initial_memory` and
+:meth:`~Controller.observe_actuation`; ``step`` then works on one vehicle or a batch for free.
+``tests/test_custom_controller.py`` flies such a controller (a PD law on position with the
+flat-output map's attitude) in ``simulate`` and in a pole study.
 """
 
 from __future__ import annotations
@@ -26,13 +37,7 @@ from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.state import VehicleState
 
-__all__ = ["Command", "Controller", "ControllerStatus"]
-
-# Codes the compiled step kernels write for non-finite inputs; step() raises on them.
-NONFINITE_STATE = 100
-NONFINITE_REFERENCE = 101
-NONFINITE_MEMORY = 102
-_NONFINITE_NAMES = {NONFINITE_STATE: "state", NONFINITE_REFERENCE: "reference", NONFINITE_MEMORY: "memory"}
+__all__ = ["Command", "Controller", "ControllerStatus", "check_rows", "model_arrays", "model_table"]
 
 
 class ControllerStatus(IntEnum):
@@ -51,18 +56,41 @@ class ControllerStatus(IntEnum):
     SINGULAR_BODY_FRAME = 5
     #: The reference itself is singular (r''_T + g k = 0, or eq. (i_b) singular for R_T).
     SINGULAR_REFERENCE = 6
+    #: An entry of the measured state is not finite (bad input, not a singular point).
+    NONFINITE_STATE = 100
+    #: An entry of the reference is not finite.
+    NONFINITE_REFERENCE = 101
+    #: An entry of the controller's memory is not finite.
+    NONFINITE_MEMORY = 102
 
     @property
     def reason(self) -> str:
-        return {
-            0: "ok",
-            1: "zero thrust (Snap memory p <= 0)",
-            2: "singular heading (i_B vertical)",
-            3: "eq. (al_k) denominator (k x h) . j_B = 0",
-            4: "F_des = 0",
-            5: "eq. (i_b) denominator zero",
-            6: "reference singular",
-        }[int(self)]
+        """What the status means, in a few words."""
+        return _REASONS[self]
+
+    @property
+    def nonfinite_input(self) -> bool:
+        """True for the codes of non-finite inputs (>= 100)."""
+        return self.value >= 100
+
+
+_REASONS = {
+    ControllerStatus.OK: "ok",
+    ControllerStatus.ZERO_THRUST: "zero thrust (Snap memory p <= 0)",
+    ControllerStatus.SINGULAR_HEADING: "singular heading (i_B vertical)",
+    ControllerStatus.SINGULAR_YAW_MAP: "eq. (al_k) denominator (k x h) . j_B = 0",
+    ControllerStatus.ZERO_FORCE: "F_des = 0",
+    ControllerStatus.SINGULAR_BODY_FRAME: "eq. (i_b) denominator zero",
+    ControllerStatus.SINGULAR_REFERENCE: "reference singular",
+    ControllerStatus.NONFINITE_STATE: "non-finite state",
+    ControllerStatus.NONFINITE_REFERENCE: "non-finite reference",
+    ControllerStatus.NONFINITE_MEMORY: "non-finite controller memory",
+}
+
+# Integer codes for the compiled kernels (numba compares ints).
+NONFINITE_STATE = int(ControllerStatus.NONFINITE_STATE)
+NONFINITE_REFERENCE = int(ControllerStatus.NONFINITE_REFERENCE)
+NONFINITE_MEMORY = int(ControllerStatus.NONFINITE_MEMORY)
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,11 +111,23 @@ class Command:
     tau: np.ndarray
     status: np.ndarray
 
+    @classmethod
+    def empty(cls, n: int) -> Command:
+        """A command for N vehicles to be filled by :meth:`Controller.step_into`."""
+        return cls(np.empty(n), np.empty((n, 3)), np.empty(n, dtype=np.int8))
+
 
 class Controller(ABC):
-    """Base class: gains and vehicle model fixed at construction."""
+    """Base class of every controller: gains and vehicle model fixed at construction.
 
-    #: Control period Delta t [s] (the paper's 10 ms).
+    Attributes
+    ----------
+    dt : float
+        Control period Delta t [s] (the paper's 10 ms); the simulator checks it against its own.
+    params : ParamArrays
+        The controller's vehicle model (one row shared, or one per vehicle); see :func:`model_arrays`.
+    """
+
     dt: float
     params: ParamArrays
 
@@ -96,8 +136,27 @@ class Controller(ABC):
         """Memory for N vehicles at hover (``None`` for a stateless controller)."""
 
     @abstractmethod
-    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: Any, out_p, out_tau, out_status) -> Any:
-        """Batched step on validated, batched inputs; writes the command, returns new memory."""
+    def step_into(self, state: VehicleState, reference: FlatOutput, memory: Any, out: Command) -> Any:
+        """One batched step on N vehicles: write the command into ``out``, return the new memory.
+
+        Parameters
+        ----------
+        state : VehicleState
+            Measured state with batch shape (N,) (finite is not guaranteed: report a
+            non-finite input as ``ControllerStatus.NONFINITE_STATE``, never raise for it).
+        reference : FlatOutput
+            Reference flat outputs at the current instant, shape (N,).
+        memory
+            The memory of the previous step (or of :meth:`initial_memory`).
+        out : Command
+            Preallocated arrays, ``p`` (N,) [N], ``tau`` (N, 3) [N m, body axes], ``status``
+            (N,) int8, to fill for every vehicle (a zero command where the status is not OK).
+
+        Returns
+        -------
+        memory
+            The memory for the next step (the input must not be modified in place).
+        """
 
     def observe_actuation(
         self, memory: Any, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray, tau: np.ndarray
@@ -133,22 +192,19 @@ class Controller(ABC):
             ref = reference[None].broadcast_to((n,))
         else:
             raise ValueError(f"reference has leading shape {reference.shape}; expected () or ({n},)")
-        out_p = np.empty(n)
-        out_tau = np.empty((n, 3))
-        out_status = np.empty(n, dtype=np.int8)
-        new_memory = self._step_batch(bstate, ref, memory, out_p, out_tau, out_status)
-        worst = int(out_status[0]) if n == 1 else int(out_status.max())
+        out = Command.empty(n)
+        new_memory = self.step_into(bstate, ref, memory, out)
+        worst = int(out.status[0]) if n == 1 else int(out.status.max())
         if worst >= NONFINITE_STATE:
-            bad = np.flatnonzero(out_status >= NONFINITE_STATE)
+            bad = np.flatnonzero(out.status >= NONFINITE_STATE)
+            what = ControllerStatus(worst).name.removeprefix("NONFINITE_").lower()
             raise ValueError(
-                f"{_NONFINITE_NAMES[worst]} is not finite for vehicle(s) {bad.tolist()[:10]}; "
+                f"{what} is not finite for vehicle(s) {bad.tolist()[:10]}; "
                 "every entry of the state, reference and memory must be a finite float"
             )
         if single:
-            cmd = Command(out_p[0], out_tau[0], out_status[0])
-        else:
-            cmd = Command(out_p, out_tau, out_status)
-        return cmd, new_memory
+            return Command(out.p[0], out.tau[0], out.status[0]), new_memory
+        return out, new_memory
 
 
 class StatelessController(Controller):
@@ -191,7 +247,8 @@ class StatelessController(Controller):
         """A stateless controller has no memory."""
         return None
 
-    def _step_batch(self, state: VehicleState, reference: FlatOutput, memory: None, out_p, out_tau, out_status) -> None:
+    def step_into(self, state: VehicleState, reference: FlatOutput, memory: None, out: Command) -> None:
+        """Batched step (see :meth:`Controller.step_into`); the compiled kernel fills ``out``."""
         n = state.n
         check_rows(self._G, n, self._gains_name)
         check_rows(self._M, n, "params")
@@ -210,9 +267,9 @@ class StatelessController(Controller):
             reference.psi_ddot,
             self._G,
             self._M,
-            out_p,
-            out_tau,
-            out_status,
+            out.p,
+            out.tau,
+            out.status,
         )
         return None
 

@@ -49,6 +49,7 @@ __all__ = [
     "PAPER_POLES",
     "PoleSet",
     "SnapGains",
+    "cascade_designs",
     "chain_design",
     "mellinger_gains",
     "snap_gains",
@@ -249,6 +250,50 @@ def snap_gains(
     )
 
 
+def cascade_designs(
+    position_poles: Sequence[complex],
+    attitude_poles: Sequence[complex],
+    params: QuadParams | None,
+    convention: GainConvention,
+    name: str,
+) -> tuple[LoopDesign, tuple[LoopDesign, LoopDesign, LoopDesign]]:
+    """Designs of a cascaded controller: position (m e'' = F) and attitude (J_i theta'' = tau_i, i = x, y, z).
+
+    The one design of the Mellinger and Lee et al. controllers (their gains differ only in name).
+
+    Parameters
+    ----------
+    position_poles : 2 poles [1/s], the same on the three world axes
+    attitude_poles : 2 poles [1/s], the same on the three body axes
+    params : QuadParams or None
+        Vehicle model (m, J); None: Table I.
+    convention : GainConvention
+        PLANT (scaled by m and J_i: the design models realize the requested poles) or MONIC
+        (unscaled monic coefficients).
+    name : str
+        Controller name for the loop labels and messages (e.g. ``"Mellinger"``).
+
+    Returns
+    -------
+    position : LoopDesign
+        Gains (on e, on e') [N/m, N s/m].
+    attitude : tuple of 3 LoopDesign
+        Gains (on theta, on theta') per body axis [N m, N m s].
+    """
+    if not isinstance(convention, GainConvention):
+        raise TypeError(f"convention must be a GainConvention (PLANT or MONIC), got {convention!r}")
+    params = QuadParams() if params is None else params
+    pos = validate_poles(position_poles, 2, f"{name} position poles")
+    att = validate_poles(attitude_poles, 2, f"{name} attitude poles")
+    monic = convention is GainConvention.MONIC
+    dp = chain_design(pos, 1.0 / params.m, f"{name} position (each world axis)", monic)
+    da = tuple(
+        chain_design(att, 1.0 / J, f"{name} attitude, body {axis}", monic)
+        for axis, J in zip("xyz", (params.J_x, params.J_y, params.J_z), strict=True)
+    )
+    return dp, da  # type: ignore[return-value]
+
+
 def mellinger_gains(
     position_poles: Sequence[complex] = PAPER_POLES.mellinger_position,
     attitude_poles: Sequence[complex] = PAPER_POLES.mellinger_attitude_complex,
@@ -265,28 +310,20 @@ def mellinger_gains(
         Vehicle model (m, J); default Table I.
     convention : GainConvention
         PLANT (scaled by m and J_i) or MONIC (unscaled monic coefficients).
+
+    Returns
+    -------
+    MellingerGains
+        K_v on the position error and K_p on the velocity error (the paper's naming), K_R, K_omega.
     """
-    if not isinstance(convention, GainConvention):
-        raise TypeError(f"convention must be a GainConvention (PLANT or MONIC), got {convention!r}")
-    params = QuadParams() if params is None else params
-    pos = validate_poles(position_poles, 2, "Mellinger position poles")
-    att = validate_poles(attitude_poles, 2, "Mellinger attitude poles")
-    monic = convention is GainConvention.MONIC
-    dp = chain_design(pos, 1.0 / params.m, "Mellinger position (each world axis)", monic)
+    dp, da = cascade_designs(position_poles, attitude_poles, params, convention, "Mellinger")
     K_v, K_p = dp.gains
-    designs = [dp]
-    K_R, K_w = [], []
-    for axis, J in zip("xyz", (params.J_x, params.J_y, params.J_z), strict=True):
-        da = chain_design(att, 1.0 / J, f"Mellinger attitude, body {axis}", monic)
-        designs.append(da)
-        K_R.append(da.gains[0])
-        K_w.append(da.gains[1])
     return MellingerGains(
         K_p=np.full(3, K_p),
         K_v=np.full(3, K_v),
-        K_R=np.array(K_R),
-        K_omega=np.array(K_w),
-        designs=tuple(designs),
+        K_R=np.array([d.gains[0] for d in da]),
+        K_omega=np.array([d.gains[1] for d in da]),
+        designs=(dp, *da),
     )
 
 

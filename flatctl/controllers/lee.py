@@ -61,7 +61,7 @@ from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
 from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
 from .base import ControllerStatus, StatelessController
-from .gains import PAPER_POLES, GainConvention, LoopDesign, chain_design, validate_poles
+from .gains import PAPER_POLES, GainConvention, LoopDesign, cascade_designs
 
 __all__ = ["LeeController", "LeeGains", "lee_gains"]
 
@@ -114,6 +114,9 @@ def lee_gains(
 ) -> LeeGains:
     """Lee gains placing the poles of ``m e'' = F`` (position) and ``J_i theta'' = M_i`` (attitude).
 
+    The design is the Mellinger controller's (:func:`~flatctl.controllers.gains.cascade_designs`);
+    only the names follow [1]: k_x on the position error, k_v on the velocity error.
+
     Parameters
     ----------
     position_poles : 2 poles [1/s], the same on the three world axes.
@@ -124,23 +127,14 @@ def lee_gains(
         PLANT (scaled by m and J_i: the design models realize the requested poles) or MONIC
         (unscaled monic coefficients), as for the Mellinger gains.
     """
-    if not isinstance(convention, GainConvention):
-        raise TypeError(f"convention must be a GainConvention (PLANT or MONIC), got {convention!r}")
-    params = QuadParams() if params is None else params
-    pos = validate_poles(position_poles, 2, "Lee position poles")
-    att = validate_poles(attitude_poles, 2, "Lee attitude poles")
-    monic = convention is GainConvention.MONIC
-    dp = chain_design(pos, 1.0 / params.m, "Lee position (each world axis)", monic)
+    dp, da = cascade_designs(position_poles, attitude_poles, params, convention, "Lee")
     k_x, k_v = dp.gains
-    designs = [dp]
-    k_R, k_W = [], []
-    for axis, J in zip("xyz", (params.J_x, params.J_y, params.J_z), strict=True):
-        da = chain_design(att, 1.0 / J, f"Lee attitude, body {axis}", monic)
-        designs.append(da)
-        k_R.append(da.gains[0])
-        k_W.append(da.gains[1])
     return LeeGains(
-        k_x=np.full(3, k_x), k_v=np.full(3, k_v), k_R=np.array(k_R), k_Omega=np.array(k_W), designs=tuple(designs)
+        k_x=np.full(3, k_x),
+        k_v=np.full(3, k_v),
+        k_R=np.array([d.gains[0] for d in da]),
+        k_Omega=np.array([d.gains[1] for d in da]),
+        designs=(dp, *da),
     )
 
 

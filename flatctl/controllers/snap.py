@@ -63,7 +63,7 @@ from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
 from ..vehicle.state import VehicleState
 from ._common import input_status, wrap
-from .base import NONFINITE_MEMORY, Controller, ControllerStatus, check_rows, model_arrays, model_table
+from .base import NONFINITE_MEMORY, Command, Controller, ControllerStatus, check_rows, model_arrays, model_table
 from .gains import SnapGains, snap_gains
 
 __all__ = ["ANTIWINDUP_RTOL", "SnapAntiWindup", "SnapController", "SnapLaw", "SnapMemory"]
@@ -432,9 +432,8 @@ class SnapController(Controller):
         pa = self.params
         return SnapMemory(np.broadcast_to(pa.m * pa.g, (n,)).copy(), np.zeros(n))
 
-    def _step_batch(
-        self, state: VehicleState, reference: FlatOutput, memory: SnapMemory, out_p, out_tau, out_status
-    ) -> SnapMemory:
+    def step_into(self, state: VehicleState, reference: FlatOutput, memory: SnapMemory, out: Command) -> SnapMemory:
+        """Batched step (see :meth:`Controller.step_into`)."""
         n = state.n
         if not isinstance(memory, SnapMemory):
             raise TypeError(f"memory must be SnapMemory (from initial_memory), got {type(memory).__name__}")
@@ -466,9 +465,9 @@ class SnapController(Controller):
             self.law.yaw_feedforward,
             self.law.jerk_sign_as_printed,
             self.law.midpoint_hold,
-            out_p,
-            out_tau,
-            out_status,
+            out.p,
+            out.tau,
+            out.status,
             new_p,
             new_pd,
         )

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -26,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import _jit, kernels
-from ..controllers.base import Controller, ControllerStatus
-from ..io import atomic_file
+from ..controllers.base import Command, Controller, ControllerStatus
+from ..io import atomic_file, atomic_write_text
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle import dynamics
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
@@ -42,6 +43,7 @@ __all__ = [
     "SimResult",
     "VehicleStatus",
     "initial_state_on",
+    "load_metadata",
     "simulate",
 ]
 
@@ -95,7 +97,8 @@ class SimConfig:
     Attributes
     ----------
     duration : float or None
-        Simulated time [s]; None: the reference's duration.
+        Simulated time [s], a whole number of control periods; None: the reference's duration,
+        rounded to the nearest whole number of control periods.
     dt_control : float
         Controller period Delta t [s] (paper: 0.01).
     dt_physics : float
@@ -227,6 +230,50 @@ class SimResult:
     def n(self) -> int:
         return self.status.shape[0]
 
+    @classmethod
+    def concatenate(cls, results: Sequence[SimResult]) -> SimResult:
+        """One result of the vehicles of several results, in order (e.g. the chunks of a study).
+
+        The results must share their control instants and configuration; recordings are kept
+        only if every result has one.
+        """
+        results = list(results)
+        if not results:
+            raise ValueError("SimResult.concatenate: need at least one result")
+        if len(results) == 1:
+            return results[0]
+        first = results[0]
+        if any(r.t.shape != first.t.shape or not np.array_equal(r.t, first.t) for r in results):
+            raise ValueError("SimResult.concatenate: the results must share their control instants")
+
+        def cat(name: str, axis: int = 0) -> np.ndarray:
+            return np.concatenate([getattr(r, name) for r in results], axis=axis)
+
+        recording = None
+        if all(r.recording is not None for r in results):
+            recording = Recording(
+                **{
+                    f: np.concatenate([getattr(r.recording, f) for r in results], axis=1)
+                    for f in Recording.__dataclass_fields__
+                }
+            )
+        final = VehicleState._unchecked(
+            *(np.concatenate([getattr(r.final_state, f) for r in results]) for f in ("r", "r_dot", "R", "omega"))
+        )
+        return cls(
+            t=first.t,
+            status=cat("status"),
+            t_break=cat("t_break"),
+            controller_status=cat("controller_status"),
+            delta=cat("delta"),
+            yaw_error_max=cat("yaw_error_max"),
+            saturation_fraction=cat("saturation_fraction"),
+            first_saturation=cat("first_saturation"),
+            final_state=final,
+            recording=recording,
+            config=first.config,
+        )
+
     @property
     def ok(self) -> np.ndarray:
         return self.status == VehicleStatus.OK
@@ -241,34 +288,12 @@ class SimResult:
             text += f" ({ControllerStatus(int(self.controller_status[i])).reason})"
         return f"{text} at t = {self.t_break[i]:.2f} s"
 
-    def save(self, path: str | Path, metadata: dict | None = None) -> Path:
-        """Write the result to a compressed ``.npz`` file (whole or not at all).
+    _SUMMARY = ("delta", "status", "t_break", "controller_status", "yaw_error_max", "saturation_fraction",
+                "first_saturation")  # fmt: skip
 
-        Keys: ``t``, ``status``, ``t_break``, ``controller_status``, ``delta``,
-        ``yaw_error_max``, ``saturation_fraction``, ``first_saturation``, the final state
-        (``final_r``, ``final_r_dot``, ``final_R``, ``final_omega``), every
-        :class:`Recording` field prefixed ``rec_`` when recorded, and ``metadata`` (a
-        JSON string: configuration, status labels, units, and ``metadata``).
-        """
-        path = Path(path)
-        arrays = {
-            "t": self.t,
-            "status": self.status,
-            "t_break": self.t_break,
-            "controller_status": self.controller_status,
-            "delta": self.delta,
-            "yaw_error_max": self.yaw_error_max,
-            "saturation_fraction": self.saturation_fraction,
-            "first_saturation": self.first_saturation,
-            "final_r": self.final_state.r,
-            "final_r_dot": self.final_state.r_dot,
-            "final_R": self.final_state.R,
-            "final_omega": self.final_state.omega,
-        }
-        if self.recording is not None:
-            for name in Recording.__dataclass_fields__:
-                arrays[f"rec_{name}"] = getattr(self.recording, name)
-        meta = {
+    def _metadata(self, metadata: dict | None) -> dict:
+        cfg = self.config
+        return {
             "format": "flatctl simulation result v1",
             "units": {
                 "t": "s",
@@ -282,21 +307,137 @@ class SimResult:
                 "yaw_error_max": "rad",
             },
             "status_codes": {int(s): s.label for s in VehicleStatus},
+            "controller_status_codes": {int(s): s.reason for s in ControllerStatus},
             "config": {
-                "dt_control": self.config.dt_control,
-                "plant": self.config.physics.describe(),
+                "dt_control": cfg.dt_control,
+                "dt_physics": cfg.dt_physics,
+                "plant": cfg.physics.describe(),
+                "builtin_plant": cfg.plant is None or isinstance(cfg.plant, RK4Plant),
                 "duration": float(self.t[-1]),
-                "allocator": self.config.allocator.name,
-                "max_position_error": self.config.divergence.max_position_error,
-                "min_k_B_z": self.config.divergence.min_k_B_z,
+                "allocator": cfg.allocator.name,
+                "max_position_error": cfg.divergence.max_position_error,
+                "min_k_B_z": cfg.divergence.min_k_B_z,
             },
             "reasons": [self.reason(i) for i in range(self.n)],
             "user": metadata or {},
         }
-        arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
-        with atomic_file(path, ".npz") as tmp:
-            np.savez_compressed(tmp, **arrays)
+
+    def save(self, path: str | Path, metadata: dict | None = None) -> Path:
+        """Write the result in the format its extension names (whole or not at all).
+
+        * ``.npz``: everything, read back by :meth:`load`.  Keys: ``t``, ``status``, ``t_break``,
+          ``controller_status``, ``delta``, ``yaw_error_max``, ``saturation_fraction``,
+          ``first_saturation``, the final state (``final_r``, ``final_r_dot``, ``final_R``,
+          ``final_omega``), every :class:`Recording` field prefixed ``rec_`` when recorded, and
+          ``metadata`` (a JSON string: configuration, status labels, units, and ``metadata``);
+        * ``.csv``: one row per vehicle, the summaries (delta [m], status, t_break [s], ...);
+        * ``.json``: the summaries per vehicle and the metadata (no time series).
+
+        Raises
+        ------
+        ValueError
+            For another extension.
+        """
+        path = Path(path)
+        suffix = path.suffix.lower()
+        meta = self._metadata(metadata)
+        if suffix == ".npz":
+            arrays = {name: getattr(self, name) for name in self._SUMMARY}
+            arrays["t"] = self.t
+            for f in ("r", "r_dot", "R", "omega"):
+                arrays[f"final_{f}"] = getattr(self.final_state, f)
+            if self.recording is not None:
+                for name in Recording.__dataclass_fields__:
+                    arrays[f"rec_{name}"] = getattr(self.recording, name)
+            arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
+            with atomic_file(path, ".npz") as tmp:
+                np.savez_compressed(tmp, **arrays)
+        elif suffix == ".csv":
+            lines = ["vehicle,delta_m,status,reason,t_break_s,controller_status,yaw_error_max_rad,"
+                     "saturation_fraction,first_saturation_s"]  # fmt: skip
+            for i in range(self.n):
+                lines.append(
+                    f'{i},{self.delta[i]!r},{VehicleStatus(int(self.status[i])).label},"{self.reason(i)}",'
+                    f"{'' if math.isnan(self.t_break[i]) else repr(float(self.t_break[i]))},"
+                    f"{int(self.controller_status[i])},{float(self.yaw_error_max[i])!r},"
+                    f"{float(self.saturation_fraction[i])!r},"
+                    f"{'' if math.isnan(self.first_saturation[i]) else repr(float(self.first_saturation[i]))}"
+                )
+            atomic_write_text(path, "\n".join(lines) + "\n")
+        elif suffix == ".json":
+
+            def num(x: float):
+                return None if math.isnan(x) else float(x)
+
+            meta["vehicles"] = [
+                {
+                    "delta_m": float(self.delta[i]),
+                    "status": VehicleStatus(int(self.status[i])).label,
+                    "reason": self.reason(i),
+                    "t_break_s": num(self.t_break[i]),
+                    "controller_status": int(self.controller_status[i]),
+                    "yaw_error_max_rad": num(self.yaw_error_max[i]),
+                    "saturation_fraction": float(self.saturation_fraction[i]),
+                    "first_saturation_s": num(self.first_saturation[i]),
+                }
+                for i in range(self.n)
+            ]
+            atomic_write_text(path, json.dumps(meta, indent=1, sort_keys=True, allow_nan=False) + "\n")
+        else:
+            raise ValueError(f"{path}: unknown format {suffix or 'none'!r}; use .npz, .csv or .json")
         return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimResult:
+        """Read a result written by :meth:`save` as ``.npz``.
+
+        The configuration is rebuilt from the file (control period, duration, allocator by name,
+        divergence criteria, flatctl's RK4 plant at its step); a result of another plant gets the
+        built-in plant's description in ``config`` — :func:`load_metadata` gives the original.
+
+        Raises
+        ------
+        ValueError
+            If the file is not a readable flatctl simulation result.
+        """
+        from ..vehicle.allocation import ALLOCATORS
+
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                meta = json.loads(str(data["metadata"]))
+                if meta.get("format") != "flatctl simulation result v1":
+                    raise ValueError(f"{path}: not a flatctl simulation result")
+                arrays = {k: data[k] for k in data.files if k != "metadata"}
+        except ValueError:
+            raise
+        except (OSError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable flatctl simulation result ({type(exc).__name__})") from None
+        c = meta["config"]
+        config = SimConfig(
+            duration=c["duration"],
+            dt_control=c["dt_control"],
+            dt_physics=c.get("dt_physics", 0.001),
+            allocator=ALLOCATORS.get(c["allocator"], Clamp()),
+            divergence=DivergenceCriteria(c["max_position_error"], c["min_k_B_z"]),
+            record="rec_r" in arrays,
+        )
+        recording = None
+        if "rec_r" in arrays:
+            recording = Recording(**{f: arrays[f"rec_{f}"] for f in Recording.__dataclass_fields__})
+        final = VehicleState(arrays["final_r"], arrays["final_r_dot"], arrays["final_R"], arrays["final_omega"])
+        return cls(
+            t=arrays["t"],
+            **{name: arrays[name] for name in cls._SUMMARY},
+            final_state=final,
+            recording=recording,
+            config=config,
+        )
+
+
+def load_metadata(path: str | Path) -> dict:
+    """The metadata JSON of a result saved as ``.npz`` (configuration, plant, units, user's fields)."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        return json.loads(str(data["metadata"]))
 
 
 def initial_state_on(reference: FlatOutput, params: ParamArrays | None = None) -> VehicleState:
@@ -401,9 +542,15 @@ def simulate(
     N = sizes.pop() if sizes else 1
     pa = _as_params(params, N)
     duration = reference.duration if config.duration is None else config.duration
-    K = int(round(duration / config.dt_control))
+    periods = duration / config.dt_control
+    K = int(round(periods))
     if K < 1:
         raise ValueError(f"duration {duration} s is shorter than one control period {config.dt_control} s")
+    if config.duration is not None and abs(periods - K) > 1e-9 * max(1.0, periods):
+        raise ValueError(
+            f"duration {duration} s must be a whole number of control periods ({config.dt_control} s); "
+            f"the nearest are {K * config.dt_control:g} s and {(K + (1 if periods > K else -1)) * config.dt_control:g} s"
+        )
     t = np.arange(K + 1) * config.dt_control
     ref_all = reference.flat_output(t)
     if reference.batch_shape == ():
@@ -411,6 +558,13 @@ def simulate(
     ref_all.check_finite("reference")
     if initial_state is None:
         state0 = initial_state_on(ref_all[0], pa)
+        bad = np.flatnonzero(~np.isfinite(dynamics.pack(state0)).all(axis=1))
+        if bad.size:
+            raise ValueError(
+                f"the reference cannot be flown from t = 0 (vehicle(s) {bad.tolist()[:10]}): its attitude is "
+                "undefined there (zero thrust, r''_T + g k = 0, or i_B vertical); give initial_state or a "
+                "reference with r''_T(0) + g k != 0"
+            )
     else:
         state0 = initial_state.batched()
         if state0.n == 1 and N > 1:
@@ -418,6 +572,7 @@ def simulate(
                 *(np.broadcast_to(a, (N, *a.shape[1:])) for a in (state0.r, state0.r_dot, state0.R, state0.omega))
             )
         state0.check_finite()
+        state0.check_rotation()
     x = dynamics.pack(state0)
     memory = controller.initial_memory(N)
     active = np.ones(N, dtype=np.bool_)
@@ -446,9 +601,8 @@ def simulate(
             "controller_status": np.zeros((K, N), dtype=np.int8),
         }
 
-    cmd_p = np.empty(N)
-    cmd_tau = np.empty((N, 3))
-    cmd_status = np.empty(N, dtype=np.int8)
+    command = Command.empty(N)
+    cmd_p, cmd_tau, cmd_status = command.p, command.tau, command.status
     u_req = np.empty((N, 4))
     u = np.empty((N, 4))
     p_real = np.empty(N)
@@ -477,7 +631,7 @@ def simulate(
                     record_state(kk)
             break
         state = dynamics.unpack(x)
-        memory = controller._step_batch(state, ref_all[k], memory, cmd_p, cmd_tau, cmd_status)
+        memory = controller.step_into(state, ref_all[k], memory, command)
         singular = active & (cmd_status != ControllerStatus.OK)
         if singular.any():
             status[singular] = VehicleStatus.CONTROLLER_SINGULAR

@@ -15,17 +15,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 from functools import cache
 
 import control
 import numpy as np
 
-from ..controllers.specs import LeeSpec, MellingerSpec
+from ..controllers.specs import LeeSpec, Loop, MellingerSpec
+from ..simulation import SimConfig
 from ..vehicle.params import QuadParams
 from .executors import Executor
-from .poles import HelixSweep, pole_pair, sweep_specs
+from .poles import pole_pair
+from .sweep import HelixSweep, run_sweep
 
 __all__ = [
     "Matching",
@@ -208,11 +210,6 @@ class HypothesisResult:
         return float(np.exp(np.mean(np.log(ratios)))), len(ratios)
 
 
-def _breaking(status_row: np.ndarray, omegas: np.ndarray) -> float:
-    broke = status_row != 0
-    return float(omegas[np.argmax(broke)]) if broke.any() else math.inf
-
-
 def run_hypothesis(
     base: MellingerSpec | LeeSpec,
     pairs: Sequence[MatchedPair],
@@ -220,12 +217,12 @@ def run_hypothesis(
     params: QuadParams = QuadParams(),
     executor: Executor | None = None,
     chunk_size: int = 2048,
-    **sim,
+    config: SimConfig = SimConfig(record=False),
 ) -> HypothesisResult:
     """Fly the sweep with every pair's complex and real attitude poles (one kind, batched).
 
-    ``sim`` goes to :func:`~flatctl.studies.poles.sweep_specs` (dt_control, dt_physics,
-    max_position_error).
+    The runs go through :func:`~flatctl.studies.sweep.run_sweep` (``config``: control period,
+    physics, divergence criteria).
     """
     if not isinstance(base, (MellingerSpec, LeeSpec)):
         raise TypeError(f"run_hypothesis: base must be a MellingerSpec or LeeSpec, got {type(base).__name__}")
@@ -233,18 +230,18 @@ def run_hypothesis(
     for p in pairs:
         for pp in (p.complex_poles, p.real_poles):
             poles.setdefault(pp, len(poles))
-    specs = [replace(base, attitude_poles=pp) for pp in poles]
-    out = sweep_specs(specs, sweep, params, executor=executor, chunk_size=chunk_size, **sim)
-    om = np.asarray(sweep.omegas)
-    delta = np.where(out["status"] == 0, out["delta"], np.nan)
+    specs = [base.with_poles(Loop.ATTITUDE, pp) for pp in poles]
+    out = run_sweep(specs, sweep, params, config, executor=executor, chunk_size=chunk_size)
+    delta = np.where(out.ok, out.delta, np.nan)
+    bps = out.breaking_points
     outcomes = []
     for p in pairs:
         c, r = poles[p.complex_poles], poles[p.real_poles]
         outcomes.append(
             PairOutcome(
                 p,
-                _breaking(out["status"][c], om),
-                _breaking(out["status"][r], om),
+                float(bps[c]),
+                float(bps[r]),
                 tuple(float(x) for x in delta[c]),
                 tuple(float(x) for x in delta[r]),
             )

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..controllers.gains import PAPER_POLES, GainConvention
 from .paper import PaperRun
+from .sweep import NO_BREAK
 
 __all__ = ["Claim", "REPRODUCED", "NOT_REPRODUCED", "check_claims", "pole_type_responses", "growth_exponent"]
 
@@ -71,7 +72,7 @@ def growth_exponent(omegas: np.ndarray, delta: np.ndarray, ok: np.ndarray) -> fl
 
 
 def _fmt_bp(bp: float) -> str:
-    return "none up to the largest w" if np.isnan(bp) else f"{bp:g} rad/s"
+    return "none up to the largest w" if bp == NO_BREAK else f"{bp:g} rad/s"
 
 
 def _claim_pole_types() -> Claim:
@@ -113,8 +114,8 @@ def _claim_snap_beats_mellinger(run: PaperRun) -> Claim:
             mel = run.bounded[f"mellinger-complex-{conv.value}"]
             both = snap.ok & mel.ok
             lower = int(np.sum(snap.delta[both] < mel.delta[both]))
-            bp_s, bp_m = snap.breaking_point, mel.breaking_point
-            not_earlier = np.isnan(bp_s) or (not np.isnan(bp_m) and bp_s >= bp_m)
+            bp_s, bp_m = snap.breaking_point.omega_star, mel.breaking_point.omega_star
+            not_earlier = bp_s >= bp_m  # NO_BREAK (inf) is later than any w
             holds = bool(both.any() and lower >= LOWER_FRACTION * both.sum() and not_earlier)
             reading = f"{run.config(snap_key).spec.law.label} Snap with {conv.value} Mellinger gains"
             if holds:
@@ -126,7 +127,7 @@ def _claim_snap_beats_mellinger(run: PaperRun) -> Claim:
                 + f", breaking points Snap {_fmt_bp(bp_s)}, Mellinger complex {_fmt_bp(bp_m)}"
             )
     printed = run.bounded["snap-paper"]
-    parts.append(f"the Snap law as printed breaks at {_fmt_bp(printed.breaking_point)}")
+    parts.append(f"the Snap law as printed breaks at {_fmt_bp(printed.breaking_point.omega_star)}")
     total = 2 * len(_readings(run))
     verdict = REPRODUCED if len(good) == total else (_only_under(good) if good else NOT_REPRODUCED)
     return Claim(
@@ -146,9 +147,9 @@ def _claim_complex_needed(run: PaperRun) -> Claim:
         cplx = run.bounded[f"mellinger-complex-{conv.value}"]
         sel = cplx.ok & (cplx.omegas > 0)
         ratio = float(np.median(real.delta[sel] / np.maximum(cplx.delta[sel], 1e-300))) if sel.any() else float("nan")
-        bp_r, bp_c = real.breaking_point, cplx.breaking_point
+        bp_r, bp_c = real.breaking_point.omega_star, cplx.breaking_point.omega_star
         real_unusable = float(np.mean((~real.ok | (real.delta > 0.1))[real.omegas > 0]))
-        great = sel.any() and ratio >= 10 and (np.isnan(bp_c) or (not np.isnan(bp_r) and bp_c >= bp_r))
+        great = sel.any() and ratio >= 10 and bp_c >= bp_r
         required = real_unusable >= 0.5
         if great and required:
             good.append(f"{conv.value} gains")
@@ -172,13 +173,13 @@ def _claim_complex_needed(run: PaperRun) -> Claim:
 def _same_performance(a, b) -> tuple[bool, str]:
     both = a.ok & b.ok & (a.omegas > 0)
     ratio = b.delta[both] / np.maximum(a.delta[both], 1e-300)
-    bp_a, bp_b = a.breaking_point, b.breaking_point
-    same_bp = (np.isnan(bp_a) and np.isnan(bp_b)) or abs(bp_a - bp_b) <= 0.1 + 1e-9
+    bp_a, bp_b = a.breaking_point.omega_star, b.breaking_point.omega_star
+    same_bp = bp_a == bp_b or abs(bp_a - bp_b) <= 0.1 + 1e-9
     ok = bool(both.any() and np.all((ratio > 0.5) & (ratio < 2.0)) and same_bp)
     rng = f"{ratio.min():.3g}..{ratio.max():.3g}" if both.any() else "n/a"
     return ok, (
         f"delta ratio complex/real {rng} over {int(both.sum())} speeds; breaking points "
-        f"{_fmt_bp(a.breaking_point)} (real) and {_fmt_bp(b.breaking_point)} (complex)"
+        f"{_fmt_bp(bp_a)} (real) and {_fmt_bp(bp_b)} (complex)"
     )
 
 
@@ -251,8 +252,8 @@ def _claim_rotor_bounds(run: PaperRun) -> Claim:
     rows, caused = [], []
     for c in run.configurations:
         sw, free = run.bounded[c.key], run.unbounded[c.key]
-        bp = sw.breaking_point
-        if np.isnan(bp):
+        bp = sw.breaking_point.omega_star
+        if bp == NO_BREAK:
             rows.append(f"{c.key}: no breaking point up to w = {sw.omegas.max():g}")
             continue
         i = sw.index(bp)

@@ -20,9 +20,10 @@ from ..controllers.gains import PAPER_POLES, GainConvention
 from ..controllers.snap import SnapLaw
 from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec, pole_label
 from ..simulation.simulator import SimConfig
-from ..trajectories.yaw import ConstantYaw, YawReference
+from ..trajectories.yaw import ConstantYaw, TangentYaw
 from ..vehicle.params import QuadParams
-from .sweep import PAPER_OMEGAS, SweepResult, run_sweep
+from .executors import Executor
+from .sweep import PAPER_OMEGAS, HelixSweep, SweepResult, run_sweep
 
 __all__ = [
     "PaperConfiguration",
@@ -157,12 +158,17 @@ class PaperExperiment:
     params: QuadParams = field(default_factory=QuadParams)
     config: SimConfig = field(default_factory=lambda: SimConfig(record=True))
     duration: float = 10.0
-    yaw: YawReference = field(default_factory=ConstantYaw)
+    yaw: ConstantYaw | TangentYaw = field(default_factory=ConstantYaw)
 
     @classmethod
     def quick(cls) -> PaperExperiment:
         """A few helix speeds spanning the breaking points (for tests and previews)."""
         return cls(omegas=(0.0, 0.5, 1.0, 1.5))
+
+    @property
+    def sweep(self) -> HelixSweep:
+        """The helix sweep of the experiment (its speeds, duration and yaw reference)."""
+        return HelixSweep(self.omegas, duration=self.duration, yaw=self.yaw)
 
     @property
     def unbounded_params(self) -> QuadParams:
@@ -210,24 +216,27 @@ def run_paper(
     experiment: PaperExperiment = PaperExperiment(),
     configurations: Sequence[PaperConfiguration] | None = None,
     progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
 ) -> PaperRun:
-    """Fly every configuration over the sweep, on the vehicle and without rotor bounds."""
+    """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
+
+    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.run_sweep`) run by
+    ``executor`` (default: this process).
+    """
     configs = tuple(paper_configurations() if configurations is None else configurations)
+    sweep = experiment.sweep
     bounded, unbounded = {}, {}
     for c in configs:
-        bounded[c.key] = run_sweep(
-            c.label, c.spec, experiment.omegas, experiment.params, experiment.config, duration=experiment.duration
-        )
+        bounded[c.key] = run_sweep(c.spec, sweep, experiment.params, experiment.config, executor=executor)
         if progress:
             progress(c.key)
         unbounded[c.key] = run_sweep(
-            c.label,
             c.spec,
-            experiment.omegas,
+            sweep,
             experiment.unbounded_params,
             experiment.unbounded_config,
-            duration=experiment.duration,
             model=experiment.params,
+            executor=executor,
         )
         if progress:
             progress(c.key + " (no rotor bounds)")

@@ -9,68 +9,53 @@ executed by an :class:`~flatctl.studies.executors.Executor` (this process, or a 
 cluster).  Beside the simulations, every grid point is linearized at hover (continuous and
 sampled loops, :func:`~flatctl.linearization.linearize.linearize`).
 
-========================  ==============================  ==========================
-loop                      controller kinds                poles replaced
-========================  ==============================  ==========================
-``StudyLoop.ATTITUDE``    MellingerSpec, LeeSpec          attitude pair
-``StudyLoop.POSITION``    MellingerSpec, LeeSpec          position pair
-``StudyLoop.POSITION``    SnapSpec                        the pair twice (4 poles)
-``StudyLoop.YAW``         SnapSpec                        yaw pair
-========================  ==============================  ==========================
+===================  ==============================  ==========================
+loop                 controller kinds                poles replaced
+===================  ==============================  ==========================
+``Loop.ATTITUDE``    MellingerSpec, LeeSpec          attitude pair
+``Loop.POSITION``    MellingerSpec, LeeSpec          position pair
+``Loop.POSITION``    SnapSpec                        the pair twice (4 poles)
+``Loop.YAW``         SnapSpec                        yaw pair
+===================  ==============================  ==========================
 
-The **breaking point** of a grid point is the smallest sweep value w whose run broke
-(any :class:`~flatctl.simulation.VehicleStatus` but OK); NaN when no run broke.
+Any :class:`~flatctl.controllers.ControllerSpec` works, a user's included: the grid replaces
+the poles of ``loop`` through :meth:`~flatctl.controllers.ControllerSpec.with_poles`.  The
+runs go through the one runner :func:`~flatctl.studies.sweep.fly`; the **breaking point** of a
+grid point is :func:`~flatctl.studies.sweep.breaking_points` of its sweep (``NO_BREAK``, inf,
+when no run broke).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import threading
 import time
 import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields, replace
-from enum import Enum
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from ..controllers import GainConvention, LeeController, MellingerController, SnapController, SnapLaw, stack_gains
-from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec, build_batch
+from ..controllers.specs import ControllerSpec, Loop, spec_from_dict
 from ..io import atomic_file
-from ..simulation import DivergenceCriteria, SimConfig, VehicleStatus, simulate
-from ..trajectories import ConstantYaw, Helix, TangentYaw
+from ..simulation import DivergenceCriteria, SimConfig, VehicleStatus
+from ..trajectories import ConstantYaw, TangentYaw
 from ..vehicle.params import QuadParams
 from .executors import Executor, LocalExecutor
+from .sweep import HelixSweep, breaking_points, fly
 
 __all__ = [
-    "ChunkResult",
-    "HelixSweep",
+    "DEFAULT_DAMPING",
     "PoleGrid",
     "PoleStudy",
-    "StudyChunk",
-    "StudyLoop",
     "StudyResult",
-    "SweepChunk",
     "hover_linearization",
     "pole_pair",
-    "run_chunk",
     "run_study",
-    "run_sweep_chunk",
-    "sweep_specs",
+    "study_from_dict",
+    "study_to_dict",
 ]
-
-#: Paper sweep: w = 0, 0.1, ..., 2 rad/s.
-PAPER_OMEGAS = tuple(round(0.1 * k, 10) for k in range(21))
-
-
-class StudyLoop(Enum):
-    """Which loop's poles a study varies."""
-
-    ATTITUDE = "attitude"
-    POSITION = "position"
-    YAW = "yaw"
 
 
 def pole_pair(natural_frequency: float, damping_ratio: float) -> tuple[complex, complex]:
@@ -162,53 +147,15 @@ DEFAULT_DAMPING = (
 
 
 @dataclass(frozen=True)
-class HelixSweep:
-    """The paper's helix experiment (section "Simulation Results").
-
-    Attributes
-    ----------
-    omegas : tuple of float
-        Helix angular speeds w [rad/s] (default 0, 0.1, ..., 2).
-    radius : float
-        [m] (paper: 1).
-    climb_rate : float
-        Mean climb rate [m/s] (paper: 0.1).
-    duration : float
-        T [s] (paper: 10).
-    yaw : ConstantYaw or TangentYaw
-        Yaw reference (paper silent; default psi_T = 0).
-    """
-
-    omegas: tuple[float, ...] = PAPER_OMEGAS
-    radius: float = 1.0
-    climb_rate: float = 0.1
-    duration: float = 10.0
-    yaw: ConstantYaw | TangentYaw = field(default_factory=ConstantYaw)
-
-    def __post_init__(self) -> None:
-        om = tuple(float(w) for w in self.omegas)
-        if not om or not all(math.isfinite(w) for w in om):
-            raise ValueError(f"HelixSweep.omegas must be a non-empty list of finite rad/s, got {self.omegas!r}")
-        object.__setattr__(self, "omegas", om)
-        Helix(np.array(om), self.radius, self.climb_rate, self.duration, self.yaw)  # validates
-
-    def helix(self, omegas: np.ndarray) -> Helix:
-        return Helix(np.asarray(omegas, dtype=float), self.radius, self.climb_rate, self.duration, self.yaw)
-
-
-ControllerSpecT = MellingerSpec | LeeSpec | SnapSpec
-
-
-@dataclass(frozen=True)
 class PoleStudy:
     """One pole-placement study (see module docstring).
 
     Attributes
     ----------
-    base : MellingerSpec, LeeSpec or SnapSpec
+    base : ControllerSpec
         The configuration whose ``loop`` poles the grid replaces (its other poles, gain
         convention and law are kept).
-    loop : StudyLoop
+    loop : Loop
     grid : PoleGrid
     sweep : HelixSweep
     params : QuadParams
@@ -219,8 +166,8 @@ class PoleStudy:
         Divergence threshold on |r - r_T| [m].
     """
 
-    base: ControllerSpecT
-    loop: StudyLoop
+    base: ControllerSpec
+    loop: Loop
     grid: PoleGrid
     sweep: HelixSweep = field(default_factory=HelixSweep)
     params: QuadParams = field(default_factory=QuadParams)
@@ -229,15 +176,13 @@ class PoleStudy:
     max_position_error: float = 2.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.base, (MellingerSpec, LeeSpec, SnapSpec)):
-            raise TypeError(f"PoleStudy.base must be a MellingerSpec, LeeSpec or SnapSpec, got {self.base!r}")
-        if not isinstance(self.loop, StudyLoop):
-            raise TypeError(f"PoleStudy.loop must be a StudyLoop, got {self.loop!r}")
-        cascaded = isinstance(self.base, (MellingerSpec, LeeSpec))
-        if cascaded and self.loop is StudyLoop.YAW:
-            raise ValueError("PoleStudy: loop YAW is for SnapSpec; Mellinger and Lee have ATTITUDE and POSITION")
-        if not cascaded and self.loop is StudyLoop.ATTITUDE:
-            raise ValueError("PoleStudy: loop ATTITUDE is for MellingerSpec and LeeSpec; Snap has POSITION and YAW")
+        if not isinstance(self.base, ControllerSpec):
+            raise TypeError(f"PoleStudy.base must be a ControllerSpec, got {self.base!r}")
+        if not isinstance(self.loop, Loop):
+            raise TypeError(f"PoleStudy.loop must be a Loop, got {self.loop!r}")
+        if self.loop not in dict(self.base.loops):
+            have = ", ".join(lp.name for lp, _ in self.base.loops)
+            raise ValueError(f"PoleStudy: the {self.base.name} controller has no {self.loop.name} loop (it has {have})")
         SimConfig(
             dt_control=self.dt_control,
             dt_physics=self.dt_physics,
@@ -255,105 +200,30 @@ class PoleStudy:
 
     @property
     def kind(self) -> str:
-        return {MellingerSpec: "Mellinger", LeeSpec: "Lee", SnapSpec: "Snap"}[type(self.base)]
+        """The controller's name (``"Mellinger"``, ...)."""
+        return self.base.name
 
     @property
     def label(self) -> str:
         return f"{self.kind} {self.loop.value} poles"
 
-    def spec_at(self, i: int, j: int) -> ControllerSpecT:
+    def spec_at(self, i: int, j: int) -> ControllerSpec:
         """The configuration at grid point (w_n index i, zeta index j)."""
-        pair = self.grid.poles(i, j)
-        if self.loop is StudyLoop.ATTITUDE:
-            return replace(self.base, attitude_poles=pair)
-        if self.loop is StudyLoop.YAW:
-            return replace(self.base, yaw_poles=pair)
-        if isinstance(self.base, SnapSpec):
-            return replace(self.base, position_poles=pair + pair)
-        return replace(self.base, position_poles=pair)
+        return self.base.with_poles(self.loop, self.grid.poles(i, j))
+
+    def specs(self) -> list[ControllerSpec]:
+        """The configuration of every grid point, row-major (w_n index, then zeta index)."""
+        n_wn, n_z = self.grid.shape
+        return [self.spec_at(i, j) for i in range(n_wn) for j in range(n_z)]
 
     def config(self) -> SimConfig:
+        """The simulation settings of every run (no recording)."""
         return SimConfig(
             dt_control=self.dt_control,
             dt_physics=self.dt_physics,
             record=False,
             divergence=DivergenceCriteria(max_position_error=self.max_position_error),
         )
-
-    def chunks(self, chunk_size: int) -> list[StudyChunk]:
-        """Consecutive runs (flat index (i * n_zeta + j) * n_omega + k) in chunks of ``chunk_size``."""
-        if int(chunk_size) < 1:
-            raise ValueError(f"chunk_size must be >= 1 run, got {chunk_size!r}")
-        n = self.n_runs
-        return [StudyChunk(self, s, min(s + int(chunk_size), n)) for s in range(0, n, int(chunk_size))]
-
-
-@dataclass(frozen=True)
-class StudyChunk:
-    """Runs ``start <= index < stop`` of a study (picklable, for any executor)."""
-
-    study: PoleStudy
-    start: int
-    stop: int
-
-
-@dataclass(frozen=True, eq=False)
-class ChunkResult:
-    """Per-run outcomes of one chunk (arrays of shape (stop - start,))."""
-
-    start: int
-    stop: int
-    delta: np.ndarray
-    status: np.ndarray
-    t_break: np.ndarray
-    saturation_fraction: np.ndarray
-    first_saturation: np.ndarray
-    controller_status: np.ndarray
-    wall_time: float
-
-
-# numba's default threading layer must not be entered by two threads at once; a worker with
-# several threads runs its chunks one at a time (each already uses every core).
-_SIM_LOCK = threading.Lock()
-
-
-def run_chunk(chunk: StudyChunk) -> ChunkResult:
-    """Simulate one chunk: one batched ``simulate`` call over its runs."""
-    t0 = time.perf_counter()
-    study = chunk.study
-    n_wn, n_z, n_om = study.shape
-    idx = np.arange(chunk.start, chunk.stop)
-    k = idx % n_om
-    ij = idx // n_om
-    specs, cache = [], {}
-    for flat in ij:
-        if flat not in cache:
-            cache[flat] = study.spec_at(int(flat // n_z), int(flat % n_z))
-        specs.append(cache[flat])
-    # place gains once per grid point, then one batched controller
-    gains_of = {flat: spec.gains(study.params) for flat, spec in cache.items()}
-    gains = stack_gains([gains_of[f] for f in ij])
-    base = study.base
-    if isinstance(base, LeeSpec):
-        ctrl = LeeController(gains, study.params, study.dt_control)
-    elif isinstance(base, MellingerSpec):
-        ctrl = MellingerController(gains, study.params, study.dt_control)
-    else:
-        ctrl = SnapController(gains, study.params, base.law, study.dt_control)
-    omegas = np.asarray(study.sweep.omegas)[k]
-    with _SIM_LOCK:
-        res = simulate(ctrl, study.sweep.helix(omegas), study.params, config=study.config())
-    return ChunkResult(
-        chunk.start,
-        chunk.stop,
-        res.delta,
-        res.status,
-        res.t_break,
-        res.saturation_fraction,
-        res.first_saturation,
-        res.controller_status,
-        time.perf_counter() - t0,
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -405,11 +275,8 @@ class StudyResult:
 
     @property
     def breaking_point(self) -> np.ndarray:
-        """Smallest sweep w that broke, per grid point [rad/s] (NaN: none broke)."""
-        om = np.asarray(self.study.sweep.omegas)
-        broke = ~self.ok
-        first = np.argmax(broke, axis=-1)
-        return np.where(broke.any(axis=-1), om[first], np.nan)
+        """Breaking point per grid point [rad/s], shape (n_wn, n_zeta) (NO_BREAK, inf: none broke)."""
+        return breaking_points(self.study.sweep.omegas, self.status)
 
     def delta_at(self, omega: float) -> np.ndarray:
         """delta at the sweep value nearest ``omega`` (NaN where that run broke) [m]."""
@@ -491,7 +358,7 @@ def hover_linearization(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.nd
             lin = linearize(spec, study.params, dt=study.dt_control)
             mr[i, j] = lin.max_real
             rho[i, j] = lin.spectral_radius
-            if not isinstance(spec, SnapSpec):
+            if Loop.ATTITUDE in dict(spec.loops):  # cascaded: attitude loop under a position loop
                 sep[i, j] = time_scales(spec, study.params).separation
     return mr, rho, sep
 
@@ -523,12 +390,27 @@ def run_study(
     executor = LocalExecutor() if executor is None else executor
     if not isinstance(executor, Executor):
         raise TypeError(f"run_study: executor must be an Executor, got {type(executor).__name__}")
-    chunks = study.chunks(chunk_size)
+    if int(chunk_size) < 1:
+        raise ValueError(f"chunk_size must be >= 1 run, got {chunk_size!r}")
+    if linear:
+        from ..linearization.closed_loop import closed_loop_model
+
+        try:
+            closed_loop_model(study.base, study.params, study.dt_control)
+        except TypeError:
+            raise ValueError(
+                f"run_study: the {study.base.name} controller has no closed-loop model to linearize at hover "
+                "(flatctl linearizes its own controllers); run it with linear=False"
+            ) from None
+    n_om = len(study.sweep.omegas)
+    specs = [s for s in study.specs() for _ in range(n_om)]
     t0 = time.perf_counter()
-    results = executor.map(run_chunk, chunks, progress)
+    res = fly(specs, study.sweep.omegas * (len(specs) // n_om), study.sweep, study.params, study.config(),
+              executor=executor, chunk_size=chunk_size, progress=progress)  # fmt: skip
     wall = time.perf_counter() - t0
     shape = study.shape
-    out = _gather(results, study.n_runs)
+    out = {name: getattr(res, name) for name in ("delta", "status", "t_break", "saturation_fraction",
+                                                 "first_saturation", "controller_status")}  # fmt: skip
     if linear:
         mr, rho, sep = hover_linearization(study)
     else:
@@ -545,140 +427,11 @@ def run_study(
     )
 
 
-@dataclass(frozen=True)
-class SweepChunk:
-    """Runs ``start <= index < stop`` of a list of specs x a sweep (flat index spec * n_omega + k)."""
-
-    specs: tuple
-    sweep: HelixSweep
-    params: QuadParams
-    dt_control: float
-    dt_physics: float
-    max_position_error: float
-    start: int
-    stop: int
-
-
-def run_sweep_chunk(chunk: SweepChunk) -> ChunkResult:
-    """Simulate one chunk of :func:`sweep_specs` (one batched ``simulate`` call)."""
-    t0 = time.perf_counter()
-    n_om = len(chunk.sweep.omegas)
-    idx = np.arange(chunk.start, chunk.stop)
-    runs = [chunk.specs[i] for i in idx // n_om]
-    ctrl = build_batch(runs, chunk.params, chunk.dt_control)
-    omegas = np.asarray(chunk.sweep.omegas)[idx % n_om]
-    cfg = SimConfig(
-        dt_control=chunk.dt_control,
-        dt_physics=chunk.dt_physics,
-        record=False,
-        divergence=DivergenceCriteria(max_position_error=chunk.max_position_error),
-    )
-    with _SIM_LOCK:
-        res = simulate(ctrl, chunk.sweep.helix(omegas), chunk.params, config=cfg)
-    return ChunkResult(
-        chunk.start,
-        chunk.stop,
-        res.delta,
-        res.status,
-        res.t_break,
-        res.saturation_fraction,
-        res.first_saturation,
-        res.controller_status,
-        time.perf_counter() - t0,
-    )
-
-
-def _gather(results: Sequence[ChunkResult], n: int) -> dict[str, np.ndarray]:
-    out = {
-        name: np.empty(n, dtype=dt)
-        for name, dt in (
-            ("delta", float),
-            ("status", np.int8),
-            ("t_break", float),
-            ("saturation_fraction", float),
-            ("first_saturation", float),
-            ("controller_status", np.int8),
-        )
-    }
-    for r in sorted(results, key=lambda r: r.start):
-        for name in out:
-            out[name][r.start : r.stop] = getattr(r, name)
-    return out
-
-
-def sweep_specs(
-    specs: Sequence[ControllerSpecT],
-    sweep: HelixSweep = HelixSweep(),
-    params: QuadParams = QuadParams(),
-    dt_control: float = 0.01,
-    dt_physics: float = 0.001,
-    max_position_error: float = 2.0,
-    executor: Executor | None = None,
-    chunk_size: int = 2048,
-) -> dict[str, np.ndarray]:
-    """Fly the sweep with a list of configurations of one kind, chunked through an executor.
-
-    Returns arrays of shape (len(specs), n_omega): ``delta`` [m], ``status``, ``t_break`` [s],
-    ``saturation_fraction``, ``first_saturation`` [s], ``controller_status``.
-    """
-    specs = tuple(specs)
-    if not specs:
-        raise ValueError("sweep_specs: need at least one spec")
-    if int(chunk_size) < 1:
-        raise ValueError(f"chunk_size must be >= 1 run, got {chunk_size!r}")
-    n_om = len(sweep.omegas)
-    n = len(specs) * n_om
-    chunks = [
-        SweepChunk(specs, sweep, params, dt_control, dt_physics, max_position_error, s, min(s + int(chunk_size), n))
-        for s in range(0, n, int(chunk_size))
-    ]
-    executor = LocalExecutor() if executor is None else executor
-    out = _gather(executor.map(run_sweep_chunk, chunks), n)
-    return {k: v.reshape(len(specs), n_om) for k, v in out.items()}
-
-
-# ----------------------------------------------------------------------------- JSON round trip
-
-
-def _poles_to_json(poles) -> list[list[float]]:
-    return [[complex(p).real, complex(p).imag] for p in poles]
-
-
-def _poles_from_json(items) -> tuple[complex, ...]:
-    return tuple(complex(a, b) for a, b in items)
-
-
-def spec_to_dict(spec: ControllerSpecT) -> dict:
-    if isinstance(spec, SnapSpec):
-        return {
-            "kind": "snap",
-            "law": {f.name: getattr(spec.law, f.name) for f in fields(SnapLaw)},
-            "position_poles": _poles_to_json(spec.position_poles),
-            "yaw_poles": _poles_to_json(spec.yaw_poles),
-        }
-    kind = "lee" if isinstance(spec, LeeSpec) else "mellinger"
-    return {
-        "kind": kind,
-        "attitude_poles": _poles_to_json(spec.attitude_poles),
-        "position_poles": _poles_to_json(spec.position_poles),
-        "convention": spec.convention.value,
-    }
-
-
-def spec_from_dict(d: dict) -> ControllerSpecT:
-    if d["kind"] == "snap":
-        return SnapSpec(SnapLaw(**d["law"]), _poles_from_json(d["position_poles"]), _poles_from_json(d["yaw_poles"]))
-    cls = LeeSpec if d["kind"] == "lee" else MellingerSpec
-    return cls(
-        _poles_from_json(d["attitude_poles"]), _poles_from_json(d["position_poles"]), GainConvention(d["convention"])
-    )
-
-
 def study_to_dict(study: PoleStudy) -> dict:
     sw = study.sweep
     yaw = {"type": "tangent"} if isinstance(sw.yaw, TangentYaw) else {"type": "constant", "psi": sw.yaw.psi}
     return {
-        "base": spec_to_dict(study.base),
+        "base": study.base.to_dict(),
         "loop": study.loop.value,
         "grid": {
             "natural_frequencies": list(study.grid.natural_frequencies),
@@ -703,7 +456,7 @@ def study_from_dict(d: dict) -> PoleStudy:
     yaw = TangentYaw() if sw["yaw"]["type"] == "tangent" else ConstantYaw(sw["yaw"]["psi"])
     return PoleStudy(
         base=spec_from_dict(d["base"]),
-        loop=StudyLoop(d["loop"]),
+        loop=Loop(d["loop"]),
         grid=PoleGrid(tuple(d["grid"]["natural_frequencies"]), tuple(d["grid"]["damping_ratios"])),
         sweep=HelixSweep(tuple(sw["omegas"]), sw["radius"], sw["climb_rate"], sw["duration"], yaw),
         params=QuadParams(**d["params"]),

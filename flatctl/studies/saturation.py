@@ -33,24 +33,24 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from ..controllers.base import Controller
 from ..controllers.gains import PAPER_POLES, GainConvention
-from ..controllers.snap import SnapAntiWindup, SnapController
+from ..controllers.snap import SnapAntiWindup
 from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec
-from ..simulation import DivergenceCriteria, SimConfig, SimResult, VehicleStatus, simulate
-from ..trajectories import Helix
+from ..simulation import DivergenceCriteria, SimConfig, SimResult, VehicleStatus
 from ..vehicle.allocation import BoundedLeastSquares, TorquePriority
 from ..vehicle.params import QuadParams
 from ..vehicle.rotors import Allocator, Clamp
+from .executors import Executor
+from .sweep import BreakingPoint, HelixSweep, SweepResult, fly, run_sweep
 
 __all__ = [
     "APPROACH_OMEGAS",
-    "BreakingPoint",
     "ControllerCase",
     "DEFAULT_ALLOCATORS",
     "DEFAULT_CASES",
@@ -61,7 +61,6 @@ __all__ = [
     "Sweep",
     "Trace",
     "UNBOUNDED_OMEGAS",
-    "breaking_point",
     "quick_spec",
     "run",
     "s_max_grid",
@@ -93,26 +92,24 @@ def s_max_grid(thrust_to_weight: Sequence[float], base: QuadParams = QuadParams(
 
 @dataclass(frozen=True)
 class ControllerCase:
-    """One controller configuration of the study.
+    """One controller configuration of the study, with the study's short labels.
 
     Attributes
     ----------
     spec : SnapSpec or MellingerSpec
-        Poles, gain convention, law.
-    anti_windup : SnapAntiWindup
-        Snap only: re-synchronization of the stored thrust (default NONE).
+        Poles, gain convention, law and (Snap) anti-windup.
     """
 
     spec: ControllerSpec
-    anti_windup: SnapAntiWindup = SnapAntiWindup.NONE
 
     def __post_init__(self) -> None:
         if not isinstance(self.spec, (SnapSpec, MellingerSpec)):
             raise TypeError(f"ControllerCase.spec must be a SnapSpec or MellingerSpec, got {self.spec!r}")
-        if not isinstance(self.anti_windup, SnapAntiWindup):
-            raise TypeError(f"ControllerCase.anti_windup must be a SnapAntiWindup, got {self.anti_windup!r}")
-        if isinstance(self.spec, MellingerSpec) and self.anti_windup is not SnapAntiWindup.NONE:
-            raise ValueError("ControllerCase.anti_windup applies to the Snap controller only (Mellinger has no memory)")
+
+    @property
+    def anti_windup(self) -> SnapAntiWindup:
+        """The Snap anti-windup mode (NONE for Mellinger, which has no memory)."""
+        return self.spec.anti_windup if isinstance(self.spec, SnapSpec) else SnapAntiWindup.NONE
 
     @property
     def controller(self) -> str:
@@ -130,17 +127,8 @@ class ControllerCase:
 
     @property
     def description(self) -> str:
-        """Long label: poles, gains and law."""
-        text = self.spec.label
-        if self.anti_windup is not SnapAntiWindup.NONE:
-            text += f", anti-windup {self.anti_windup.value}"
-        return text
-
-    def build(self, params: QuadParams, dt: float) -> Controller:
-        """The controller with model ``params`` (m, g, J) and period ``dt`` [s]."""
-        if isinstance(self.spec, SnapSpec):
-            return SnapController(self.spec.gains(params), params, self.spec.law, dt, anti_windup=self.anti_windup)
-        return self.spec.build(params, dt)
+        """Long label: poles, gains, law and anti-windup (the spec's label)."""
+        return self.spec.label
 
 
 #: The study's controllers: Snap (corrected), the four Mellinger variants, Snap with anti-windup.
@@ -150,8 +138,8 @@ DEFAULT_CASES: tuple[ControllerCase, ...] = (
     ControllerCase(MellingerSpec(PAPER_POLES.mellinger_attitude_complex, convention=GainConvention.MONIC)),
     ControllerCase(MellingerSpec(PAPER_POLES.mellinger_attitude_real, convention=GainConvention.PLANT)),
     ControllerCase(MellingerSpec(PAPER_POLES.mellinger_attitude_real, convention=GainConvention.MONIC)),
-    ControllerCase(SnapSpec(), SnapAntiWindup.THRUST),
-    ControllerCase(SnapSpec(), SnapAntiWindup.THRUST_AND_RATE),
+    ControllerCase(SnapSpec(anti_windup=SnapAntiWindup.THRUST)),
+    ControllerCase(SnapSpec(anti_windup=SnapAntiWindup.THRUST_AND_RATE)),
 )
 
 #: The study's allocation strategies: the paper's clamp, torque priority in both orders
@@ -269,89 +257,6 @@ def quick_spec() -> SaturationStudySpec:
     )
 
 
-@dataclass(frozen=True)
-class BreakingPoint:
-    """The breaking point of one omega sweep.
-
-    Attributes
-    ----------
-    omega_star : float or None
-        Smallest omega [rad/s] whose run is not OK; None if every run is OK.
-    status : VehicleStatus
-        How the run at omega* ended (OK when there is no breaking point).
-    t_break : float
-        When the run at omega* broke [s] (nan without a breaking point).
-    saturated_before_break : bool
-        A rotor was on a bound at or before t_break in the run at omega*.
-    monotone : bool
-        Every run with omega >= omega* fails (True without a breaking point).
-    recovered : tuple of float
-        The omegas > omega* whose runs are OK [rad/s] (empty when monotone).
-    last_ok : float or None
-        Largest omega < omega* [rad/s] (None if omega* is the first of the sweep or absent).
-    """
-
-    omega_star: float | None
-    status: VehicleStatus
-    t_break: float
-    saturated_before_break: bool
-    monotone: bool
-    recovered: tuple[float, ...]
-    last_ok: float | None
-
-    @property
-    def text(self) -> str:
-        """``1.4``; ``none`` (no break within the sweep); a trailing ``*`` when non-monotone."""
-        if self.omega_star is None:
-            return "none"
-        return f"{self.omega_star:.2g}" + ("" if self.monotone else "*")
-
-    def sort_key(self) -> float:
-        """omega* with 'no breaking point' as +inf (larger is better)."""
-        return math.inf if self.omega_star is None else self.omega_star
-
-
-def breaking_point(
-    omegas: Sequence[float],
-    status: np.ndarray,
-    t_break: np.ndarray | None = None,
-    first_saturation: np.ndarray | None = None,
-) -> BreakingPoint:
-    """Breaking point of one sweep (see :class:`BreakingPoint`).
-
-    Parameters
-    ----------
-    omegas : sequence of float, shape (W,)
-        Increasing helix angular speeds [rad/s].
-    status : ndarray of int, shape (W,)
-        :class:`VehicleStatus` per run.
-    t_break, first_saturation : ndarray, shape (W,), optional
-        From the :class:`SimResult` (time of breaking, first saturated instant) [s].
-    """
-    om = np.asarray(omegas, dtype=float)
-    st = np.asarray(status)
-    if om.shape != st.shape or om.ndim != 1:
-        raise ValueError(f"omegas and status must have the same shape (W,), got {om.shape} and {st.shape}")
-    bad = np.flatnonzero(st != VehicleStatus.OK)
-    if bad.size == 0:
-        return BreakingPoint(None, VehicleStatus.OK, math.nan, False, True, (), None)
-    i = int(bad[0])
-    above_ok = np.flatnonzero(st[i:] == VehicleStatus.OK) + i
-    tb = math.nan if t_break is None else float(t_break[i])
-    sat = False
-    if first_saturation is not None and math.isfinite(float(first_saturation[i])):
-        sat = not math.isfinite(tb) or float(first_saturation[i]) <= tb
-    return BreakingPoint(
-        omega_star=float(om[i]),
-        status=VehicleStatus(int(st[i])),
-        t_break=tb,
-        saturated_before_break=sat,
-        monotone=above_ok.size == 0,
-        recovered=tuple(float(om[j]) for j in above_ok),
-        last_ok=float(om[i - 1]) if i > 0 else None,
-    )
-
-
 @dataclass(frozen=True, eq=False)
 class Sweep:
     """One configuration (controller case, allocator, rotor kind) over an (s_max x omega) grid.
@@ -363,35 +268,53 @@ class Sweep:
     bidirectional : bool
     s_max : ndarray, shape (S,)
         Rotor bounds [rad/s] (inf: unbounded).
-    omegas : ndarray, shape (W,)
-        Helix angular speeds [rad/s].
-    status : ndarray of int8, shape (S, W)
-        :class:`VehicleStatus` per run.
-    t_break : ndarray, shape (S, W)
-        Time of breaking [s] (nan: did not break).
-    delta : ndarray, shape (S, W)
-        Maximum tracking error max |r - r_T| [m] (up to the break).
-    saturation_fraction : ndarray, shape (S, W)
-        Fraction of control steps with a rotor on a bound [-].
-    first_saturation : ndarray, shape (S, W)
-        First saturated control instant [s] (nan: never).
-    breaking : tuple of BreakingPoint, length S
+    result : SweepResult
+        The runs, one row per s_max (shape (S, W)).
     wall_time : float
-        Wall time of the batched simulation [s].
+        Wall time of the batched simulation [s] (for benchmarks; reports do not show it).
     """
 
     case: ControllerCase
     allocator: Allocator
     bidirectional: bool
     s_max: np.ndarray
-    omegas: np.ndarray
-    status: np.ndarray
-    t_break: np.ndarray
-    delta: np.ndarray
-    saturation_fraction: np.ndarray
-    first_saturation: np.ndarray
-    breaking: tuple[BreakingPoint, ...]
+    result: SweepResult
     wall_time: float
+
+    @property
+    def omegas(self) -> np.ndarray:
+        """Helix angular speeds [rad/s], shape (W,)."""
+        return self.result.omegas
+
+    @property
+    def status(self) -> np.ndarray:
+        """:class:`VehicleStatus` per run, shape (S, W)."""
+        return self.result.status
+
+    @property
+    def t_break(self) -> np.ndarray:
+        """Time of breaking [s] (nan: did not break), shape (S, W)."""
+        return self.result.t_break
+
+    @property
+    def delta(self) -> np.ndarray:
+        """Maximum tracking error max |r - r_T| [m] (up to the break), shape (S, W)."""
+        return self.result.delta
+
+    @property
+    def saturation_fraction(self) -> np.ndarray:
+        """Fraction of control steps with a rotor on a bound [-], shape (S, W)."""
+        return self.result.saturation_fraction
+
+    @property
+    def first_saturation(self) -> np.ndarray:
+        """First saturated control instant [s] (nan: never), shape (S, W)."""
+        return self.result.first_saturation
+
+    @cached_property
+    def breaking(self) -> tuple[BreakingPoint, ...]:
+        """The breaking point at each s_max (length S)."""
+        return tuple(self.result.breaking(k) for k in range(len(self.s_max)))
 
     @property
     def rotors(self) -> str:
@@ -473,8 +396,8 @@ class SaturationStudy:
         """
         k = self.spec.default_index
         sweeps = [self.sweep(case, a, bidirectional) for a in self.spec.allocators]
-        top = max(s.breaking[k].sort_key() for s in sweeps)
-        tied = [s for s in sweeps if s.breaking[k].sort_key() == top]
+        top = max(s.breaking[k].omega_star for s in sweeps)
+        tied = [s for s in sweeps if s.breaking[k].omega_star == top]
         if len(tied) == 1:
             return tied[0].allocator
         ok = np.all([s.status[k] == VehicleStatus.OK for s in tied], axis=0)
@@ -503,35 +426,21 @@ def _run_sweep(
     bidirectional: bool,
     s_max: Sequence[float],
     omegas: Sequence[float],
+    executor: Executor | None,
 ) -> Sweep:
-    """One batched simulation over the (s_max x omega) grid."""
-    S, W = len(s_max), len(omegas)
-    controller = case.build(spec.base, spec.dt_control)
-    reference = Helix(np.tile(np.asarray(omegas, dtype=float), S), duration=spec.duration)
+    """One batched simulation over the (s_max x omega) grid (one row per s_max)."""
+    params = [spec.base.replace(s_max=float(s), bidirectional=bidirectional) for s in s_max]
     t0 = time.perf_counter()
-    res = simulate(
-        controller, reference, _params_grid(spec, s_max, bidirectional, W), config=spec.config(allocator, record=False)
+    res = run_sweep(
+        case.spec,
+        HelixSweep(tuple(omegas), duration=spec.duration),
+        params,
+        spec.config(allocator, record=False),
+        model=spec.base,
+        executor=executor,
     )
     wall = time.perf_counter() - t0
-
-    def grid(a: np.ndarray) -> np.ndarray:
-        return np.asarray(a).reshape(S, W).copy()
-
-    status, t_break, first_sat = grid(res.status), grid(res.t_break), grid(res.first_saturation)
-    return Sweep(
-        case=case,
-        allocator=allocator,
-        bidirectional=bidirectional,
-        s_max=np.asarray(s_max, dtype=float),
-        omegas=np.asarray(omegas, dtype=float),
-        status=status,
-        t_break=t_break,
-        delta=grid(res.delta),
-        saturation_fraction=grid(res.saturation_fraction),
-        first_saturation=first_sat,
-        breaking=tuple(breaking_point(omegas, status[k], t_break[k], first_sat[k]) for k in range(S)),
-        wall_time=wall,
-    )
+    return Sweep(case, allocator, bidirectional, np.asarray(s_max, dtype=float), res, wall)
 
 
 def _record(
@@ -541,18 +450,26 @@ def _record(
     omega: float,
     s_max: float,
     bidirectional: bool,
+    executor: Executor | None,
 ) -> Trace:
     params = spec.base.replace(s_max=s_max, bidirectional=bidirectional)
-    res = simulate(
-        case.build(spec.base, spec.dt_control),
-        Helix(omega, duration=spec.duration),
+    res = fly(
+        case.spec,
+        (float(omega),),
+        HelixSweep(duration=spec.duration),
         params,
-        config=spec.config(allocator, record=True),
+        spec.config(allocator, record=True),
+        model=spec.base,
+        executor=executor,
     )
     return Trace(case, allocator, float(omega), float(s_max), bidirectional, res)
 
 
-def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStudy:
+def run(
+    spec: SaturationStudySpec | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+) -> SaturationStudy:
     """Run the saturation study.
 
     Parameters
@@ -561,6 +478,8 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
         Default: the full study (about 25 000 simulated flights).
     progress : callable, optional
         Called with a one-line message after each batch (e.g. ``print``).
+    executor : Executor, optional
+        Where the batches run (default: this process).
 
     Returns
     -------
@@ -576,7 +495,7 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
     for case in spec.cases:
         for allocator in spec.allocators:
             for bi in spec.rotor_kinds:
-                sw = _run_sweep(spec, case, allocator, bi, spec.s_max, spec.omegas)
+                sw = _run_sweep(spec, case, allocator, bi, spec.s_max, spec.omegas, executor)
                 sweeps.append(sw)
                 k = spec.default_index
                 say(
@@ -591,7 +510,7 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
         if case.anti_windup is not SnapAntiWindup.NONE:
             continue
         for allocator in spec.allocators:
-            sw = _run_sweep(spec, case, allocator, False, (spec.base.s_max,), spec.approach_omegas)
+            sw = _run_sweep(spec, case, allocator, False, (spec.base.s_max,), spec.approach_omegas, executor)
             approach.append(sw)
             say(
                 f"approach {case.label:<31} {allocator.name:<32} fine omega* {sw.breaking[0].text:>5}  "
@@ -602,11 +521,11 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
     t0 = time.perf_counter()
     unbounded = []
     for case in spec.cases:
-        sw = _run_sweep(spec, case, Clamp(), True, (math.inf,), spec.unbounded_omegas)
+        sw = _run_sweep(spec, case, Clamp(), True, (math.inf,), spec.unbounded_omegas, executor)
         unbounded.append(sw)
         say(f"unbounded {case.label:<30} bidirectional, s_max = inf: omega* {sw.breaking[0].text:>5}")
         for allocator in spec.allocators:
-            sw = _run_sweep(spec, case, allocator, False, (math.inf,), spec.unbounded_omegas)
+            sw = _run_sweep(spec, case, allocator, False, (math.inf,), spec.unbounded_omegas, executor)
             unbounded.append(sw)
             say(
                 f"unbounded {case.label:<30} {allocator.name:<32} unidirectional, s_max = inf: "
@@ -626,8 +545,8 @@ def run(spec: SaturationStudySpec | None = None, progress=None) -> SaturationStu
             chosen.append(best)
         for allocator in chosen:
             bp = partial.sweep(case, allocator).breaking[k]
-            omega = spec.omegas[-1] if bp.omega_star is None else bp.omega_star
-            traces.append(_record(spec, case, allocator, omega, s_default, False))
+            omega = bp.omega_star if bp.broke else spec.omegas[-1]
+            traces.append(_record(spec, case, allocator, omega, s_default, False, executor))
     walls["traces"] = time.perf_counter() - t0
     walls["total"] = time.perf_counter() - t_start
     return SaturationStudy(spec, tuple(sweeps), tuple(approach), tuple(unbounded), tuple(traces), walls)

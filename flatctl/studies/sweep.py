@@ -1,109 +1,458 @@
-"""Helix sweeps: one controller configuration flown over a range of helix speeds, batched.
+"""The helix sweep: the one runner, result type and breaking-point definition of every study.
 
-The paper's experiment flies the helix for w = 0, 0.1, ..., 2 rad/s and records the maximum
-tracking error delta of each run and the *breaking point*: the smallest w at which the
-vehicle diverges.  :func:`run_sweep` runs a configuration's whole sweep as one batch of
-vehicles.
+The paper's experiment flies the helix of eq. (sigma) for w = 0, 0.1, ..., 2 rad/s and records
+the maximum tracking error delta of each run and the **breaking point**: the smallest w whose
+run did not end OK (:func:`breaking_point`).  Every study of flatctl (the paper's, pole grids,
+the cascade hypothesis, rotor saturation, plant validation) is a set of such runs:
+
+* :class:`HelixSweep` — the helix (radius, climb rate, duration, yaw) and its speeds w;
+* :func:`fly` — the one runner: N runs (a spec, a helix speed and a plant per run), cut into
+  chunks of one batched :func:`~flatctl.simulation.simulate` call each, executed by an
+  :class:`~flatctl.studies.executors.Executor` (this process or a Dask cluster), merged into one
+  :class:`~flatctl.simulation.SimResult`;
+* :func:`run_sweep` — a sweep of one or more configurations over the helix speeds, as a
+  :class:`SweepResult` with grid-shaped outcomes and breaking points.
+
+The arithmetic per vehicle does not depend on the batch, so a study gives the same numbers bit
+for bit whatever its chunking or executor.
+
+**Breaking point.**  ``omega_star`` is the smallest sweep value whose run is not
+:attr:`~flatctl.simulation.VehicleStatus.OK`; when every run is OK it is :data:`NO_BREAK`
+(``math.inf``: no run up to the sweep's largest w broke).  The breaking point of a sweep whose
+loop is linearly unstable is a finite-horizon quantity (the run breaks once the error reaches
+the threshold within T), see the claims of :mod:`flatctl.studies.claims`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+import math
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..controllers.specs import ControllerSpec, build_batch
 from ..simulation.simulator import SimConfig, SimResult, VehicleStatus, simulate
 from ..trajectories.helix import Helix
-from ..trajectories.yaw import ConstantYaw, YawReference
+from ..trajectories.yaw import ConstantYaw, TangentYaw
 from ..vehicle.params import QuadParams
+from .executors import Executor, LocalExecutor
 
-__all__ = ["SweepResult", "breaking_point", "run_sweep", "PAPER_OMEGAS"]
+__all__ = [
+    "NO_BREAK",
+    "PAPER_OMEGAS",
+    "BreakingPoint",
+    "HelixSweep",
+    "RunChunk",
+    "SweepResult",
+    "breaking_point",
+    "breaking_points",
+    "fly",
+    "fly_chunk",
+    "run_sweep",
+]
 
 #: The paper's sweep: w from 0 to 2 rad/s in steps of 0.1.
 PAPER_OMEGAS = tuple(round(0.1 * k, 10) for k in range(21))
 
+#: The breaking point of a sweep in which no run broke [rad/s].
+NO_BREAK = math.inf
 
-def breaking_point(omegas: np.ndarray, ok: np.ndarray) -> float:
-    """Smallest w whose run did not end OK (nan if every run is OK)."""
-    broken = np.flatnonzero(~np.asarray(ok, dtype=bool))
-    return float(np.asarray(omegas)[broken[0]]) if broken.size else float("nan")
+
+@dataclass(frozen=True)
+class HelixSweep:
+    """The paper's helix experiment (section "Simulation Results").
+
+    Attributes
+    ----------
+    omegas : tuple of float
+        Helix angular speeds w [rad/s] (default 0, 0.1, ..., 2).
+    radius : float
+        [m] (paper: 1).
+    climb_rate : float
+        Mean climb rate [m/s] (paper: 0.1).
+    duration : float
+        T [s] (paper: 10).
+    yaw : ConstantYaw or TangentYaw
+        Yaw reference (paper silent; default psi_T = 0).
+    """
+
+    omegas: tuple[float, ...] = PAPER_OMEGAS
+    radius: float = 1.0
+    climb_rate: float = 0.1
+    duration: float = 10.0
+    yaw: ConstantYaw | TangentYaw = field(default_factory=ConstantYaw)
+
+    def __post_init__(self) -> None:
+        om = tuple(float(w) for w in self.omegas)
+        if not om or not all(math.isfinite(w) for w in om):
+            raise ValueError(f"HelixSweep.omegas must be a non-empty list of finite rad/s, got {self.omegas!r}")
+        object.__setattr__(self, "omegas", om)
+        Helix(np.array(om), self.radius, self.climb_rate, self.duration, self.yaw)  # validates
+
+    def helix(self, omegas: Sequence[float] | np.ndarray) -> Helix:
+        """The helices of this sweep's geometry at the angular speeds ``omegas`` [rad/s] (a batch)."""
+        return Helix(np.asarray(omegas, dtype=float), self.radius, self.climb_rate, self.duration, self.yaw)
+
+    def feasibility_limit(self, params: QuadParams, dt: float = 0.01) -> float:
+        """Smallest w of the sweep whose reference needs rotor speeds outside the bounds [rad/s].
+
+        The flat-output map (:func:`flatctl.flatness.reference_inputs`) of each helix, checked at
+        every control instant (step ``dt``) against ``params``' rotor range: no controller can
+        fly such a reference exactly, so a controller that tracks exactly below it breaks (or
+        saturates) from it on.  :data:`NO_BREAK` (inf) when every reference of the sweep is feasible.
+        """
+        from ..flatness import reference_inputs
+
+        t = np.linspace(0.0, self.duration, int(round(self.duration / dt)) + 1)
+        for w in sorted(self.omegas):
+            ri = reference_inputs(self.helix(np.array([w])).flat_output(t)[:, 0], params)
+            if not np.all(ri.feasible(params)):
+                return float(w)
+        return NO_BREAK
+
+
+# ----------------------------------------------------------------------------- breaking points
+@dataclass(frozen=True)
+class BreakingPoint:
+    """The breaking point of one sweep of helix speeds (the one definition; module docstring).
+
+    Attributes
+    ----------
+    omega_star : float
+        Smallest w [rad/s] whose run is not OK; :data:`NO_BREAK` (inf) when every run is OK.
+    status : VehicleStatus
+        How the run at omega* ended (OK when there is no breaking point).
+    t_break : float
+        When the run at omega* broke [s] (nan without a breaking point).
+    saturated_before_break : bool
+        A rotor was on a bound at or before t_break in the run at omega*.
+    monotone : bool
+        Every run with w >= omega* fails (True without a breaking point).
+    recovered : tuple of float
+        The w > omega* whose runs are OK [rad/s] (empty when monotone).
+    last_ok : float or None
+        Largest w < omega* [rad/s] (None if omega* is the first of the sweep or absent).
+    """
+
+    omega_star: float
+    status: VehicleStatus
+    t_break: float
+    saturated_before_break: bool
+    monotone: bool
+    recovered: tuple[float, ...]
+    last_ok: float | None
+
+    @property
+    def broke(self) -> bool:
+        """A run of the sweep broke (``omega_star`` is finite)."""
+        return not math.isinf(self.omega_star)
+
+    @property
+    def text(self) -> str:
+        """``1.4``; ``none`` (no break within the sweep); a trailing ``*`` when non-monotone."""
+        if not self.broke:
+            return "none"
+        return f"{self.omega_star:.2g}" + ("" if self.monotone else "*")
+
+
+def breaking_points(omegas: Sequence[float], status: np.ndarray) -> np.ndarray:
+    """omega* of every sweep of a grid: ``status`` (..., W) -> (...) [rad/s], NO_BREAK where none broke."""
+    om = np.asarray(omegas, dtype=float)
+    broke = np.asarray(status) != VehicleStatus.OK
+    if broke.shape[-1:] != om.shape:
+        raise ValueError(f"status must end with the sweep's {om.size} helix speeds, got shape {broke.shape}")
+    first = np.argmax(broke, axis=-1)
+    return np.where(broke.any(axis=-1), om[first], NO_BREAK)
+
+
+def breaking_point(
+    omegas: Sequence[float],
+    status: np.ndarray,
+    t_break: np.ndarray | None = None,
+    first_saturation: np.ndarray | None = None,
+) -> BreakingPoint:
+    """Breaking point of one sweep (see :class:`BreakingPoint`).
+
+    Parameters
+    ----------
+    omegas : sequence of float, shape (W,)
+        Increasing helix angular speeds [rad/s].
+    status : ndarray of int, shape (W,)
+        :class:`VehicleStatus` per run.
+    t_break, first_saturation : ndarray, shape (W,), optional
+        From the :class:`SimResult` (time of breaking, first saturated instant) [s].
+    """
+    om = np.asarray(omegas, dtype=float)
+    st = np.asarray(status)
+    if om.shape != st.shape or om.ndim != 1:
+        raise ValueError(f"omegas and status must have the same shape (W,), got {om.shape} and {st.shape}")
+    bad = np.flatnonzero(st != VehicleStatus.OK)
+    if bad.size == 0:
+        return BreakingPoint(NO_BREAK, VehicleStatus.OK, math.nan, False, True, (), None)
+    i = int(bad[0])
+    above_ok = np.flatnonzero(st[i:] == VehicleStatus.OK) + i
+    tb = math.nan if t_break is None else float(t_break[i])
+    sat = False
+    if first_saturation is not None and math.isfinite(float(first_saturation[i])):
+        sat = not math.isfinite(tb) or float(first_saturation[i]) <= tb
+    return BreakingPoint(
+        omega_star=float(om[i]),
+        status=VehicleStatus(int(st[i])),
+        t_break=tb,
+        saturated_before_break=sat,
+        monotone=above_ok.size == 0,
+        recovered=tuple(float(om[j]) for j in above_ok),
+        last_ok=float(om[i - 1]) if i > 0 else None,
+    )
+
+
+# ----------------------------------------------------------------------------- the runner
+@dataclass(frozen=True)
+class RunChunk:
+    """Runs ``start <= i < stop`` of a set of runs: one batched simulation (picklable, for any executor).
+
+    Attributes
+    ----------
+    specs : tuple of ControllerSpec
+        One per run of the chunk, or one for all (same :attr:`~ControllerSpec.batch_key`).
+    omegas : tuple of float
+        Helix angular speed of each run [rad/s].
+    params : tuple of QuadParams
+        The plant of each run, or one for all.
+    model : QuadParams
+        The controllers' vehicle model.
+    sweep : HelixSweep
+        The helix geometry (its own ``omegas`` are not used).
+    config : SimConfig
+    start, stop : int
+        Position of the chunk in the whole set.
+    """
+
+    specs: tuple[ControllerSpec, ...]
+    omegas: tuple[float, ...]
+    params: tuple[QuadParams, ...]
+    model: QuadParams
+    sweep: HelixSweep
+    config: SimConfig
+    start: int
+    stop: int
+
+
+# numba's default threading layer must not be entered by two threads at once; a Dask worker with
+# several threads runs its chunks one at a time (each already uses every core).
+_SIM_LOCK = threading.Lock()
+
+
+def fly_chunk(chunk: RunChunk) -> SimResult:
+    """Simulate one chunk: one batched controller, one ``simulate`` call."""
+    n = chunk.stop - chunk.start
+    specs = chunk.specs if len(chunk.specs) == n else chunk.specs * n
+    controller = build_batch(specs, chunk.model, chunk.config.dt_control)
+    params = chunk.params[0] if len(chunk.params) == 1 else list(chunk.params)
+    with _SIM_LOCK:
+        return simulate(controller, chunk.sweep.helix(chunk.omegas), params, config=chunk.config, n=n)
+
+
+def fly(
+    specs: ControllerSpec | Sequence[ControllerSpec],
+    omegas: Sequence[float],
+    sweep: HelixSweep = HelixSweep(),
+    params: QuadParams | Sequence[QuadParams] = QuadParams(),
+    config: SimConfig = SimConfig(),
+    model: QuadParams | None = None,
+    executor: Executor | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimResult:
+    """Fly N helix runs (run i: ``specs[i]``, speed ``omegas[i]``, plant ``params[i]``) through an executor.
+
+    Parameters
+    ----------
+    specs : ControllerSpec or sequence of N
+        Configurations of one controller kind (equal :attr:`~ControllerSpec.batch_key`).
+    omegas : sequence of N float
+        Helix angular speeds [rad/s].
+    sweep : HelixSweep
+        The helix geometry.
+    params : QuadParams or sequence of N
+        The plant of each run.
+    config : SimConfig
+    model : QuadParams, optional
+        The controllers' vehicle model (default: ``params`` when it is one set, else Table I).
+    executor : Executor, optional
+        Default :class:`~flatctl.studies.executors.LocalExecutor` (this process, all cores).
+    chunk_size : int, optional
+        Runs per batched simulation (default: all in one).  Memory per chunk grows with it
+        (the reference's flat outputs at every control instant, about 0.35 MB per 10 s run).
+    progress : callable(done, total), optional
+        Called after each chunk.
+
+    Returns
+    -------
+    SimResult
+        The N runs, in order.
+    """
+    om = tuple(float(w) for w in omegas)
+    n = len(om)
+    if n < 1:
+        raise ValueError("fly: need at least one run (omegas is empty)")
+    spec_list = (specs,) if isinstance(specs, ControllerSpec) else tuple(specs)
+    param_list = (params,) if isinstance(params, QuadParams) else tuple(params)
+    for name, items in (("specs", spec_list), ("params", param_list)):
+        if len(items) not in (1, n):
+            raise ValueError(f"fly: {len(items)} {name} for {n} runs (give one, or one per run)")
+    if len({s.batch_key for s in spec_list}) != 1:
+        raise TypeError("fly: the specs of one call must be of one controller kind (equal batch_key)")
+    if model is None:
+        model = params if isinstance(params, QuadParams) else QuadParams()
+    size = n if chunk_size is None else int(chunk_size)
+    if size < 1:
+        raise ValueError(f"chunk_size must be >= 1 run, got {chunk_size!r}")
+
+    def part(items: tuple, s: int, e: int) -> tuple:
+        return items if len(items) == 1 else items[s:e]
+
+    chunks = [
+        RunChunk(part(spec_list, s, min(s + size, n)), om[s : s + size], part(param_list, s, min(s + size, n)),
+                 model, sweep, config, s, min(s + size, n))
+        for s in range(0, n, size)
+    ]  # fmt: skip
+    executor = LocalExecutor() if executor is None else executor
+    return SimResult.concatenate(executor.map(fly_chunk, chunks, progress))
 
 
 @dataclass(frozen=True, eq=False)
 class SweepResult:
-    """A configuration flown over a sweep of helix speeds.
+    """Configurations flown over a sweep of helix speeds (the result type of every study).
 
     Attributes
     ----------
     label : str
-        The configuration's label.
+        The configuration's label (the first one's, for a grid of configurations).
     omegas : ndarray, shape (W,)
         Helix angular speeds [rad/s].
     result : SimResult
-        The batched simulation (vehicle i flew omegas[i]).
+        The batched simulation: run ``row * W + k`` flew ``omegas[k]`` (row 0 only for one row).
+    rows : int or None
+        Number of configurations (rows of the grid), None for a single sweep (shape (W,)).
     """
 
     label: str
     omegas: np.ndarray
     result: SimResult
+    rows: int | None = None
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """(W,) for one configuration, (rows, W) for several."""
+        w = self.omegas.shape[0]
+        return (w,) if self.rows is None else (self.rows, w)
+
+    def _grid(self, a: np.ndarray) -> np.ndarray:
+        return np.asarray(a).reshape(self.shape)
 
     @property
     def delta(self) -> np.ndarray:
-        """Maximum tracking error per w [m] (up to the break for broken runs)."""
-        return self.result.delta
+        """Maximum tracking error per run [m] (up to the break for broken runs)."""
+        return self._grid(self.result.delta)
+
+    @property
+    def status(self) -> np.ndarray:
+        """:class:`VehicleStatus` per run."""
+        return self._grid(self.result.status)
 
     @property
     def ok(self) -> np.ndarray:
-        return self.result.status == VehicleStatus.OK
+        """Runs that ended OK."""
+        return self.status == VehicleStatus.OK
 
     @property
-    def breaking_point(self) -> float:
-        """Smallest w that broke [rad/s] (nan: none broke)."""
-        return breaking_point(self.omegas, self.ok)
+    def t_break(self) -> np.ndarray:
+        """Time of breaking per run [s] (nan: did not break)."""
+        return self._grid(self.result.t_break)
 
     @property
-    def monotone(self) -> bool:
-        """True if every w at and above the breaking point broke (no recovery at higher w)."""
-        bp = self.breaking_point
-        if np.isnan(bp):
-            return True
-        return bool(np.all(~self.ok[self.omegas >= bp]))
+    def first_saturation(self) -> np.ndarray:
+        """First control instant with a rotor on a bound [s] (nan: never)."""
+        return self._grid(self.result.first_saturation)
+
+    @property
+    def saturation_fraction(self) -> np.ndarray:
+        """Fraction of control steps with a rotor on a bound [-]."""
+        return self._grid(self.result.saturation_fraction)
+
+    def breaking(self, row: int | None = None) -> BreakingPoint:
+        """The breaking point of one configuration (``row``; None for a single sweep)."""
+        if (row is None) != (self.rows is None):
+            raise ValueError("breaking: give row for a grid of configurations, none for a single sweep")
+        sl = slice(None) if row is None else row
+        return breaking_point(self.omegas, self.status[sl], self.t_break[sl], self.first_saturation[sl])
+
+    @property
+    def breaking_point(self) -> BreakingPoint:
+        """The breaking point of a single sweep."""
+        return self.breaking()
+
+    @property
+    def breaking_points(self) -> np.ndarray:
+        """omega* of every configuration [rad/s] (shape () or (rows,)); NO_BREAK where none broke."""
+        return breaking_points(self.omegas, self.status)
 
     def index(self, omega: float) -> int:
-        """Index of the run nearest to ``omega``."""
+        """Index of the helix speed nearest to ``omega``."""
         return int(np.argmin(np.abs(self.omegas - omega)))
 
 
 def run_sweep(
-    label: str,
     specs: ControllerSpec | Sequence[ControllerSpec],
-    omegas: Sequence[float] = PAPER_OMEGAS,
+    sweep: HelixSweep = HelixSweep(),
     params: QuadParams | Sequence[QuadParams] = QuadParams(),
     config: SimConfig = SimConfig(),
-    yaw: YawReference = ConstantYaw(),
-    duration: float = 10.0,
     model: QuadParams | None = None,
+    executor: Executor | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    label: str | None = None,
 ) -> SweepResult:
-    """Fly the helix at every ``omegas`` value with one configuration (one batch).
+    """Fly the helix at every speed of ``sweep`` with one configuration, or a grid of them.
 
     Parameters
     ----------
-    specs : ControllerSpec or one spec per w
-        The controller configuration (or per-vehicle configurations of one kind).
-    params : QuadParams or one per w
-        The plant.
-    model : QuadParams, optional
-        The controller's vehicle model (default: ``params`` when it is one set, else Table I).
+    specs : ControllerSpec or sequence of M specs
+        One configuration, or M rows of one kind.
+    sweep : HelixSweep
+    params : QuadParams or sequence of M
+        The plant (one, or one per row).  The result has shape (W,) when both ``specs`` and
+        ``params`` are single objects, else (M, W) (a sequence of one gives M = 1).
+    config, model, executor, chunk_size, progress
+        As for :func:`fly`.
+    label : str, optional
+        Default: the (first) spec's label.
+
+    Returns
+    -------
+    SweepResult
     """
-    om = np.asarray(omegas, dtype=float)
-    spec_list = [specs] * len(om) if not isinstance(specs, Sequence) else list(specs)
-    if len(spec_list) != len(om):
-        raise ValueError(f"run_sweep: {len(spec_list)} specs for {len(om)} helix speeds")
+    one = isinstance(specs, ControllerSpec)
+    spec_rows = [specs] if one else list(specs)
+    param_rows = [params] if isinstance(params, QuadParams) else list(params)
+    if not spec_rows:
+        raise ValueError("run_sweep: need at least one spec")
+    rows = max(len(spec_rows), len(param_rows))
+    for name, items in (("specs", spec_rows), ("params", param_rows)):
+        if len(items) not in (1, rows):
+            raise ValueError(f"run_sweep: {len(items)} {name} for {rows} rows")
     if model is None:
-        model = params if isinstance(params, QuadParams) else QuadParams()
-    controller = build_batch(spec_list, model, config.dt_control)
-    reference = Helix(om, duration=duration, yaw=yaw)
-    result = simulate(controller, reference, params, config=config)
-    return SweepResult(label, om, result)
+        model = param_rows[0] if len(param_rows) == 1 else QuadParams()
+    W = len(sweep.omegas)
+    run_specs = spec_rows if len(spec_rows) == 1 else [s for s in spec_rows for _ in range(W)]
+    run_params = param_rows if len(param_rows) == 1 else [p for p in param_rows for _ in range(W)]
+    result = fly(run_specs, sweep.omegas * rows, sweep, run_params, config, model, executor, chunk_size, progress)
+    return SweepResult(
+        spec_rows[0].label if label is None else label,
+        np.asarray(sweep.omegas, dtype=float),
+        result,
+        None if (one and isinstance(params, QuadParams)) else rows,
+    )

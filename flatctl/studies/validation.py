@@ -33,8 +33,9 @@ from ..simulation.plant import Plant, RK4Plant
 from ..simulation.simulator import SimConfig, VehicleStatus
 from ..so3 import exp_map, hat
 from ..vehicle.params import QuadParams, stack_params
+from .executors import Executor
 from .paper import PaperConfiguration, paper_configurations
-from .sweep import PAPER_OMEGAS, SweepResult, run_sweep
+from .sweep import NO_BREAK, PAPER_OMEGAS, HelixSweep, SweepResult, run_sweep
 
 __all__ = [
     "BUILTIN",
@@ -277,6 +278,7 @@ def _periods(sw: SweepResult, dt_control: float, K: int) -> int:
 def run_validation(
     experiment: ValidationExperiment = ValidationExperiment(),
     progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
 ) -> ValidationRun:
     """Fly the selected configurations over the sweep on every plant of ``experiment``."""
     e = experiment
@@ -286,12 +288,10 @@ def run_validation(
     # warm-up (numba compilation of the built-in plant, MuJoCo model compilation) outside the timings
     for plant in plants.values():
         run_sweep(
-            "warm-up",
             configs[0].spec,
-            (0.5,),
+            HelixSweep((0.5,), duration=5 * e.dt_control),
             e.params,
             SimConfig(dt_control=e.dt_control, plant=plant, record=False),
-            duration=5 * e.dt_control,
         )
     sweeps: dict[str, dict[str, SweepResult]] = {k: {} for k in plants}
     seconds = dict.fromkeys(plants, 0.0)
@@ -300,7 +300,7 @@ def run_validation(
         for key, plant in plants.items():
             cfg = SimConfig(dt_control=e.dt_control, plant=plant, record=False)
             t0 = time.perf_counter()
-            sw = run_sweep(c.label, c.spec, e.omegas, e.params, cfg, duration=e.duration)
+            sw = run_sweep(c.spec, HelixSweep(e.omegas, duration=e.duration), e.params, cfg, executor=executor)
             seconds[key] += time.perf_counter() - t0
             steps[key] += _periods(sw, e.dt_control, K)
             sweeps[key][c.key] = sw
@@ -417,9 +417,9 @@ def omega_step(omegas: Sequence[float]) -> float:
 
 
 def breaking_points_agree(a: float, b: float, step: float) -> bool:
-    """Two breaking points [rad/s] within ``step`` of each other (NaN, no breaking point, agrees only with NaN)."""
-    if math.isnan(a) or math.isnan(b):
-        return math.isnan(a) and math.isnan(b)
+    """Two breaking points [rad/s] within ``step`` of each other (NO_BREAK agrees only with NO_BREAK)."""
+    if a == NO_BREAK or b == NO_BREAK:
+        return a == b
     return abs(a - b) <= step * (1 + 1e-9)
 
 
@@ -446,12 +446,12 @@ def headline(run: ValidationRun, rows: list[ComparisonRow] | None = None) -> Hea
     step = omega_step(run.experiment.omegas)
     agree = equal = euler_agree = True
     for c in run.configurations:
-        bb = run.sweeps[BUILTIN][c.key].breaking_point
-        bm = run.sweeps[MUJOCO][c.key].breaking_point
+        bb = run.sweeps[BUILTIN][c.key].breaking_point.omega_star
+        bm = run.sweeps[MUJOCO][c.key].breaking_point.omega_star
         agree &= breaking_points_agree(bb, bm, step)
         equal &= breaking_points_agree(bb, bm, 0.0)
         if MUJOCO_EULER in run.sweeps:
-            euler_agree &= breaking_points_agree(bb, run.sweeps[MUJOCO_EULER][c.key].breaking_point, step)
+            euler_agree &= breaking_points_agree(bb, run.sweeps[MUJOCO_EULER][c.key].breaking_point.omega_star, step)
     tb = [
         abs(r.t_break[MUJOCO] - r.t_break[BUILTIN])
         for r in rows

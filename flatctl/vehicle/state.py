@@ -89,6 +89,27 @@ class VehicleState:
                 bad = np.argwhere(~np.isfinite(arr.reshape(self.n, -1)))[0, 0]
                 raise ValueError(f"state.{name} is not finite (vehicle {bad}); every entry must be a finite float")
 
+    #: Tolerance of :meth:`check_rotation` on |R^T R - I| (max entry) and |det R - 1| [-].
+    ROTATION_TOL = 1e-6
+
+    def check_rotation(self, tol: float | None = None) -> None:
+        """Raise ValueError unless every R is a rotation: orthonormal and det +1 within ``tol``.
+
+        ``tol`` defaults to :attr:`ROTATION_TOL` (1e-6): well above rounding, far below any
+        attitude error that matters; a reflection (det -1) or a scaled matrix is refused.
+        """
+        tol = self.ROTATION_TOL if tol is None else float(tol)
+        R = self.R.reshape(-1, 3, 3)
+        ortho = np.abs(np.einsum("nki,nkj->nij", R, R) - np.eye(3)).max(axis=(1, 2))
+        det = np.linalg.det(R)
+        bad = np.flatnonzero((ortho > tol) | (np.abs(det - 1.0) > tol))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(
+                f"state.R of vehicle {i} is not a rotation matrix: |R^T R - I| = {ortho[i]:.3g}, det R = "
+                f"{det[i]:.6g}; R must be orthonormal with det +1 (tolerance {tol:g})"
+            )
+
     @classmethod
     def hover(cls, position: np.ndarray | None = None, n: int | None = None) -> VehicleState:
         """At rest, level (R = I), at ``position`` (shape (3,) or (N, 3); default origin)."""
