@@ -4,6 +4,13 @@ The simulator holds the realized thrust and body torque over one control period 
 its plant to advance the state array ``x`` (N, 18) = [r, r_dot, R row-major, omega_B].
 :class:`RK4Plant` is flatctl's own integrator; other physics engines (e.g. MuJoCo) plug in
 by implementing :meth:`Plant.advance` on the same state layout.
+
+Plant effects (:mod:`flatctl.vehicle.effects`): sensing and model error act in the simulator and
+work with every plant.  Rotor dynamics, aerodynamics and wind act in the plant: a plant that
+carries them lists their types in :meth:`Plant.carries` and implements :meth:`Plant.advance_rotors`
+(rotor commands instead of a held wrench, the rotor speeds as a second state array).  The
+simulator refuses, before any work, an effect the chosen plant does not carry
+(:meth:`Plant.check_effects`).
 """
 
 from __future__ import annotations
@@ -38,6 +45,40 @@ class Plant(ABC):
     def describe(self) -> str:
         """One line: integrator, step and its error order, for reports."""
 
+    def carries(self) -> frozenset[type]:
+        """The plant-level effect types (RotorDynamics, Aerodynamics, Wind) this plant integrates."""
+        return frozenset()
+
+    def why_not(self, kind: type) -> str:
+        """Why this plant cannot carry the effect ``kind`` (for the error message)."""
+        return "not implemented by this plant"
+
+    def check_effects(self, kinds) -> None:
+        """Raise ValueError naming the first effect type in ``kinds`` that this plant cannot carry."""
+        for kind in kinds:
+            if kind not in self.carries():
+                raise ValueError(f"the {self.name} plant cannot carry {kind.__name__}: {self.why_not(kind)}")
+
+    def advance_rotors(
+        self,
+        x: np.ndarray,
+        s: np.ndarray,
+        s_cmd: np.ndarray,
+        table: np.ndarray,
+        positions: np.ndarray,
+        signs: np.ndarray,
+        wind: np.ndarray,
+        duration: float,
+        active: np.ndarray,
+    ) -> None:
+        """In place: advance the active rows of ``x`` (N, 18) and rotor speeds ``s`` (N, 4) by ``duration``.
+
+        ``s_cmd`` (N, 4) [rad/s]: commanded rotor speeds, held; ``table``: per-vehicle constants
+        (:data:`flatctl.vehicle.dynamics.PLANT_TABLE_COLUMNS`); ``positions`` (N, 4, 3) [m] and
+        ``signs`` (4,): rotor geometry; ``wind`` (N, 3) [m/s, world], held.
+        """
+        raise NotImplementedError(f"the {self.name} plant does not carry rotor dynamics or aerodynamics")
+
 
 @dataclass(frozen=True)
 class RK4Plant(Plant):
@@ -64,6 +105,16 @@ class RK4Plant(Plant):
 
     def advance(self, x, p, tau, params, duration, active) -> None:
         dynamics.advance(x, p, tau, params, self.dt, self.substeps(duration), active)
+
+    def carries(self) -> frozenset[type]:
+        from ..vehicle.aero import Aerodynamics
+        from ..vehicle.motors import RotorDynamics
+        from ..wind import Wind
+
+        return frozenset({RotorDynamics, Aerodynamics, Wind})
+
+    def advance_rotors(self, x, s, s_cmd, table, positions, signs, wind, duration, active) -> None:
+        dynamics.advance_rotors(x, s, s_cmd, table, positions, signs, wind, self.dt, self.substeps(duration), active)
 
     def describe(self) -> str:
         return (

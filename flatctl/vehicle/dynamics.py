@@ -14,18 +14,43 @@ stays in SO(3) to rounding while the method keeps order 4.
 Batched: N vehicles advance together in one compiled loop (state array (N, 18):
 r, r_dot, R row-major, omega), each with its own parameters; the arithmetic per vehicle
 is independent of N, so a batch equals N single runs bit for bit.
+
+Two kernels advance the state array:
+
+* :func:`advance` - the paper's plant: the realized wrench (thrust ``p`` along k_B, body torque
+  ``tau``) held over the control period (zero-order hold).  It is the plant of every run without
+  plant effects, unchanged by them.
+* :func:`advance_rotors` - the plant with rotor dynamics and aerodynamics
+  (:mod:`flatctl.vehicle.motors`, :mod:`flatctl.vehicle.aero`): the rotor speeds ``s`` (N, 4)
+  [rad/s] are a separate state array beside ``x`` (the (N, 18) layout is unchanged), advanced
+  exactly towards the held command, and the body wrench of rotors and air is evaluated at every
+  RK4 stage (same RK4 and projection).  Its right-hand side is plain numba, not a generated
+  kernel: the aerodynamic terms are RotorPy's model, not a derived equation of the paper; with no
+  air and instantaneous rotors it equals eq. (rotors) (tested).
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
 
 from .. import _jit, kernels
+from .aero import rotor_wrench
 from .params import ParamArrays, QuadParams, stack_params
 from .state import VehicleState
 
-__all__ = ["STATE_SIZE", "integrate", "pack", "state_derivative", "unpack"]
+__all__ = [
+    "PLANT_TABLE_COLUMNS",
+    "STATE_SIZE",
+    "advance",
+    "advance_rotors",
+    "integrate",
+    "pack",
+    "state_derivative",
+    "unpack",
+]
 
 STATE_SIZE = 18
 
@@ -223,6 +248,145 @@ def advance(
     """In place: RK4-advance the state array x (N, 18) by ``n_steps`` steps of ``dt`` [s]."""
     kernel = advance_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_serial
     kernel(x, p, tau, params.m, params.g, params.J_x, params.J_y, params.J_z, float(dt), int(n_steps), active)
+
+
+# ----------------------------------------------------------------- rotors and air
+#: Columns of the per-vehicle table of :func:`advance_rotors` (units as in QuadParams,
+#: RotorDynamics and Aerodynamics; s_lo, s_hi: rotor speed bounds [rad/s]).
+PLANT_TABLE_COLUMNS = (
+    "m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "tau_up", "tau_down",
+    "c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap", "s_lo", "s_hi",
+)  # fmt: skip
+
+
+@_jit.njit
+def _rhs_body(x, F, m, g, Jx, Jy, Jz, out):
+    """State derivative under a body force F[0:3] [N] and body moment F[3:6] [N m].
+
+    m r'' = R F_B - m g k;  R' = R hat(omega);  J omega' = M_B - omega x (J omega)
+    (eqs. translation, rotational with a general body force; plain numba, see the module docstring).
+    """
+    R = x[6:15]
+    wx = x[15]
+    wy = x[16]
+    wz = x[17]
+    out[0] = x[3]
+    out[1] = x[4]
+    out[2] = x[5]
+    out[3] = (R[0] * F[0] + R[1] * F[1] + R[2] * F[2]) / m
+    out[4] = (R[3] * F[0] + R[4] * F[1] + R[5] * F[2]) / m
+    out[5] = (R[6] * F[0] + R[7] * F[1] + R[8] * F[2]) / m - g
+    for i in range(3):
+        a = R[3 * i]
+        b = R[3 * i + 1]
+        c = R[3 * i + 2]
+        # row i of R hat(omega), hat(omega) = [[0, -wz, wy], [wz, 0, -wx], [-wy, wx, 0]]
+        out[6 + 3 * i] = b * wz - c * wy
+        out[7 + 3 * i] = c * wx - a * wz
+        out[8 + 3 * i] = a * wy - b * wx
+    out[15] = (F[3] - (wy * Jz * wz - wz * Jy * wy)) / Jx
+    out[16] = (F[4] - (wz * Jx * wx - wx * Jz * wz)) / Jy
+    out[17] = (F[5] - (wx * Jy * wy - wy * Jx * wx)) / Jz
+
+
+@_jit.njit
+def _rhs_rotors(x, s, P, d, sig, wind, F, out):
+    rotor_wrench(x[6:15], x[3:6], x[15:18], s, P[5], P[6], d, sig, P[9:12], P[12], P[13], P[14], P[15], wind, F)
+    _rhs_body(x, F, P[0], P[1], P[2], P[3], P[4], out)
+
+
+@_jit.njit
+def _rk4_rotors_vehicle(x, s, s_cmd, P, d, sig, wind, dt, n_steps, k1, k2, k3, k4, xt, F, sa, sb, sc, decay):
+    """n_steps RK4 steps of one vehicle with rotor speeds s(t) exact under the held command."""
+    for i in range(4):
+        c = min(max(s_cmd[i], P[16]), P[17])
+        sc[i] = c
+        tau = P[7] if abs(c) > abs(s[i]) else P[8]
+        if tau > 0.0:
+            decay[i] = math.exp(-0.5 * dt / tau)  # over half an RK4 step
+        else:
+            decay[i] = 0.0
+            s[i] = c  # instantaneous rotor
+    for _ in range(n_steps):
+        for i in range(4):
+            sa[i] = s[i]
+            sb[i] = sc[i] + (s[i] - sc[i]) * decay[i]  # t + dt/2
+            s[i] = sc[i] + (sb[i] - sc[i]) * decay[i]  # t + dt
+        _rhs_rotors(x, sa, P, d, sig, wind, F, k1)
+        for i in range(18):
+            xt[i] = x[i] + 0.5 * dt * k1[i]
+        _rhs_rotors(xt, sb, P, d, sig, wind, F, k2)
+        for i in range(18):
+            xt[i] = x[i] + 0.5 * dt * k2[i]
+        _rhs_rotors(xt, sb, P, d, sig, wind, F, k3)
+        for i in range(18):
+            xt[i] = x[i] + dt * k3[i]
+        _rhs_rotors(xt, s, P, d, sig, wind, F, k4)
+        for i in range(18):
+            x[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        _project_rotation(x)
+
+
+@_jit.njit
+def _rotors_one(x, s, s_cmd, P, d, sig, wind, dt, n_steps):
+    k1 = np.empty(18)
+    k2 = np.empty(18)
+    k3 = np.empty(18)
+    k4 = np.empty(18)
+    xt = np.empty(18)
+    F = np.empty(6)
+    sa = np.empty(4)
+    sb = np.empty(4)
+    sc = np.empty(4)
+    decay = np.empty(4)
+    _rk4_rotors_vehicle(x, s, s_cmd, P, d, sig, wind, dt, n_steps, k1, k2, k3, k4, xt, F, sa, sb, sc, decay)
+
+
+@_jit.njit
+def advance_rotors_serial(x, s, s_cmd, P, d, sig, wind, dt, n_steps, active):
+    """Advance the active vehicles of x (N, 18) and their rotor speeds s (N, 4) by n_steps RK4 steps."""
+    for n in range(x.shape[0]):
+        if active[n]:
+            _rotors_one(x[n], s[n], s_cmd[n], P[n], d[n], sig, wind[n], dt, n_steps)
+
+
+@_jit.njit(parallel=True)
+def advance_rotors_parallel(x, s, s_cmd, P, d, sig, wind, dt, n_steps, active):
+    """As :func:`advance_rotors_serial`, vehicles spread over threads (same arithmetic per vehicle)."""
+    for n in numba.prange(x.shape[0]):
+        if active[n]:
+            _rotors_one(x[n], s[n], s_cmd[n], P[n], d[n], sig, wind[n], dt, n_steps)
+
+
+def advance_rotors(
+    x: np.ndarray,
+    s: np.ndarray,
+    s_cmd: np.ndarray,
+    table: np.ndarray,
+    positions: np.ndarray,
+    signs: np.ndarray,
+    wind: np.ndarray,
+    dt: float,
+    n_steps: int,
+    active: np.ndarray,
+) -> None:
+    """In place: RK4-advance x (N, 18) and the rotor speeds s (N, 4) [rad/s] by ``n_steps`` steps of ``dt``.
+
+    Parameters
+    ----------
+    s_cmd : (N, 4)
+        Commanded rotor speeds [rad/s], held; clipped to [s_lo, s_hi].
+    table : (N, len(PLANT_TABLE_COLUMNS))
+        Per-vehicle constants, columns :data:`PLANT_TABLE_COLUMNS`.
+    positions : (N, 4, 3)
+        Rotor positions, body frame [m] (:func:`flatctl.vehicle.aero.rotor_positions`).
+    signs : (4,)
+        Drag-torque signs of the rotors (:data:`flatctl.vehicle.aero.ROTOR_DRAG_SIGNS`).
+    wind : (N, 3)
+        World wind velocity [m/s], held.
+    """
+    kernel = advance_rotors_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_rotors_serial
+    kernel(x, s, s_cmd, table, positions, signs, wind, float(dt), int(n_steps), active)
 
 
 def integrate(
