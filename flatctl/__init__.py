@@ -2,7 +2,9 @@
 
 Rooms
 -----
-vehicle        parameters (Table I), state, rotor mixing and allocation, dynamics
+vehicle        parameters (Table I) and presets, state, rotor mixing and allocation, dynamics,
+               plant effects (rotor lag, aerodynamics, sensing, model error)
+wind           mean wind and Dryden turbulence
 so3            rotation matrices, hat/vee, heading and yaw (no Euler angles)
 trajectories   flat outputs, the paper's helix, minimum-snap trajectories
 controllers    Snap and Mellinger controllers, gains from poles

@@ -47,6 +47,20 @@ Frozen and non-finite vehicles (so that the simulator's divergence logic works u
 The simulator then records ``NON_FINITE`` for a NaN row and keeps the last finite state, exactly as for
 the built-in plant.  The ``Plant`` interface is unchanged.
 
+Plant effects (:mod:`flatctl.vehicle.effects`).  Carried: sensing (noise, delay) and model error - they
+act in the simulator, before the plant, so the MuJoCo plant flies them as the built-in one does.  Not
+carried, and refused with a ValueError before the run (never ignored):
+
+* rotor dynamics - MuJoCo's actuator dynamics (``dyntype="filterexact"``) filter the actuator's
+  *control* exactly, but its force is linear in the activation; the rotor speed lag of
+  :mod:`flatctl.vehicle.motors` has thrust ``k_F s^2`` of a lagged ``s``, which no built-in gain
+  expresses.  Emulating it by rewriting ``ctrl`` every MuJoCo step would hold the thrust constant over
+  each step and cost the integrator its order;
+* aerodynamics and wind - MuJoCo's fluid models (inertia box, ellipsoid) give component-wise
+  quadratic drag on shapes derived from the body, not RotorPy's ``-|v| C_D v`` frame drag, and have no
+  rotor drag, induced inflow, translational lift or flapping (they need the rotor speeds).  Carrying
+  them exactly would take a Python callback at every RK4 stage (``mjcb_passive``).
+
 References
 ----------
 .. [1] A. El Asslouj and H. Rastgoftar, "Quadcopter Tracking Using Euler-Angle-Free Flatness-Based
@@ -355,6 +369,16 @@ class MuJoCoPlant(Plant):
                 e = engines[key] = self._engine(_row_params(params, n))
             if not e.step(x[n], u[j], n_steps):
                 x[n] = np.nan
+
+    def why_not(self, kind: type) -> str:
+        reasons = {
+            "RotorDynamics": "MuJoCo's actuator dynamics filter the control linearly; a lag of the rotor speed "
+            "with thrust k_F s^2 is not expressible (use --plant builtin)",
+            "Aerodynamics": "MuJoCo's fluid models are not RotorPy's frame drag and have no rotor aerodynamics "
+            "(use --plant builtin)",
+            "Wind": "the wind acts through the aerodynamics, which MuJoCo does not carry (use --plant builtin)",
+        }
+        return reasons.get(kind.__name__, "not implemented by the MuJoCo plant")
 
     def describe(self) -> str:
         return (

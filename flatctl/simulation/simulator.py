@@ -12,6 +12,12 @@ Per control step k (time t_k = k Delta t):
 The paper's Delta t = 10 ms; the physics step defaults to 1 ms.  The maximum tracking
 error delta is the largest |r(t_k) - r_T(t_k)| over the control instants (up to the
 break for a vehicle that breaks).
+
+Plant effects (``effects=``, :mod:`flatctl.vehicle.effects`): the controller reads the *sensed*
+state (noise, delay) and carries the model of the model error, the allocator inverts eq. (rotors)
+with that model, and vehicles with rotor dynamics, aerodynamics or wind go through the plant's
+rotor-level step (:mod:`flatctl.simulation.effects`).  delta, the divergence checks and the
+recorded state are always the *true* state.  With every effect off the loop is the paper's.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from ..vehicle import dynamics
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.rotors import Allocator, Clamp, rotor_speeds
 from ..vehicle.state import VehicleState
+from .effects import EffectsRun
 from .plant import Plant, RK4Plant
 
 __all__ = [
@@ -162,10 +169,18 @@ class Recording:
     p, tau : ndarray, shapes (K, N), (K, N, 3)
         Realized thrust and body torque after allocation.
     s : ndarray, shape (K, N, 4)
-        Rotor speeds [rad/s].
+        Rotor speeds the allocator commanded [rad/s] (the rotors' speeds without rotor dynamics).
     saturated : ndarray of bool, shape (K, N, 4)
         Rotor on a bound it was pushed against.
     controller_status : ndarray of int8, shape (K, N)
+    s_rotor : ndarray, shape (K+1, N, 4), or None
+        With rotor dynamics, aerodynamics or wind: the rotor speed state at the control instants
+        [rad/s] (NaN for vehicles without those effects).
+    wind : ndarray, shape (K, N, 3), or None
+        With plant-level effects: the wind [m/s, world] held over [t_k, t_k+1).
+    r_sensed, r_dot_sensed, R_sensed, omega_sensed : ndarray or None
+        With sensing effects: what the controller read at t_k, shapes (K, N, 3), (K, N, 3),
+        (K, N, 3, 3), (K, N, 3).
     """
 
     r: np.ndarray
@@ -181,6 +196,12 @@ class Recording:
     s: np.ndarray
     saturated: np.ndarray
     controller_status: np.ndarray
+    s_rotor: np.ndarray | None = None
+    wind: np.ndarray | None = None
+    r_sensed: np.ndarray | None = None
+    r_dot_sensed: np.ndarray | None = None
+    R_sensed: np.ndarray | None = None
+    omega_sensed: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,6 +230,10 @@ class SimResult:
         State at the end (or, for a broken vehicle, when it broke).
     recording : Recording or None
     config : SimConfig
+    effects : tuple of Effects, or None
+        The per-vehicle effects when any was on (None: the paper's plant).
+    final_rotor_speeds : ndarray, shape (N, 4), or None
+        The rotor speed state at the end [rad/s], with plant-level effects.
     """
 
     t: np.ndarray
@@ -222,6 +247,8 @@ class SimResult:
     final_state: VehicleState
     recording: Recording | None
     config: SimConfig
+    effects: tuple | None = None
+    final_rotor_speeds: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -267,7 +294,10 @@ class SimResult:
         }
         if self.recording is not None:
             for name in Recording.__dataclass_fields__:
-                arrays[f"rec_{name}"] = getattr(self.recording, name)
+                if getattr(self.recording, name) is not None:
+                    arrays[f"rec_{name}"] = getattr(self.recording, name)
+        if self.final_rotor_speeds is not None:
+            arrays["final_rotor_speeds"] = self.final_rotor_speeds
         meta = {
             "format": "flatctl simulation result v1",
             "units": {
@@ -293,6 +323,8 @@ class SimResult:
             "reasons": [self.reason(i) for i in range(self.n)],
             "user": metadata or {},
         }
+        if self.effects is not None:
+            meta["effects"] = [e.to_dict() for e in self.effects]
         arrays["metadata"] = np.array(json.dumps(meta, sort_keys=True))
         with atomic_file(path, ".npz") as tmp:
             np.savez_compressed(tmp, **arrays)
@@ -361,6 +393,7 @@ def simulate(
     initial_state: VehicleState | None = None,
     config: SimConfig = SimConfig(),
     n: int | None = None,
+    effects=None,
 ) -> SimResult:
     """Simulate N vehicles tracking their references.
 
@@ -377,6 +410,11 @@ def simulate(
     config : SimConfig
     n : int, optional
         Number of vehicles when neither the reference nor the parameters say it.
+    effects : Effects or sequence of N Effects, optional
+        Plant effects (:mod:`flatctl.vehicle.effects`), one for all or one per vehicle; default
+        none (the paper's plant).  With a ModelError the controller must be built with
+        :func:`flatctl.vehicle.effects.model_params`; an effect the plant cannot carry is a
+        ValueError before the run starts.
 
     Returns
     -------
@@ -391,13 +429,16 @@ def simulate(
         for s in (
             reference.batch_shape[0] if reference.batch_shape else None,
             None if isinstance(params, QuadParams) else len(params),
+            None if effects is None or not isinstance(effects, Sequence) else len(effects),
             n,
             initial_state.n if (initial_state is not None and initial_state.batch_shape) else None,
         )
         if s is not None
     }
     if len(sizes) > 1:
-        raise ValueError(f"inconsistent numbers of vehicles among reference, params, initial_state, n: {sorted(sizes)}")
+        raise ValueError(
+            f"inconsistent numbers of vehicles among reference, params, initial_state, effects, n: {sorted(sizes)}"
+        )
     N = sizes.pop() if sizes else 1
     pa = _as_params(params, N)
     duration = reference.duration if config.duration is None else config.duration
@@ -458,6 +499,8 @@ def simulate(
     max_err = float(config.divergence.max_position_error)
     min_kz = float(config.divergence.min_k_B_z)
     plant = config.physics
+    fx = EffectsRun.start(effects, params, pa, plant, controller, config.dt_control, K, config.record)
+    alloc_pa = pa if fx is None else fx.allocation_params
     rT_all = ref_all.r
     psiT_all = ref_all.psi
 
@@ -476,7 +519,7 @@ def simulate(
                 for kk in range(k + 1, K + 1):
                     record_state(kk)
             break
-        state = dynamics.unpack(x)
+        state = dynamics.unpack(x) if fx is None else fx.sensed(x)
         memory = controller._step_batch(state, ref_all[k], memory, cmd_p, cmd_tau, cmd_status)
         singular = active & (cmd_status != ControllerStatus.OK)
         if singular.any():
@@ -484,7 +527,7 @@ def simulate(
             ctrl_status_final[singular] = cmd_status[singular]
             t_break[singular] = t[k]
             active &= ~singular
-        config.allocator.allocate_into(cmd_p, cmd_tau, pa, u_req, u, p_real, tau_real, sat)
+        config.allocator.allocate_into(cmd_p, cmd_tau, alloc_pa, u_req, u, p_real, tau_real, sat)
         any_sat = sat.any(axis=1) & active
         sat_steps += any_sat
         steps_run += active
@@ -501,7 +544,10 @@ def simulate(
             rec["controller_status"][k] = cmd_status
         memory = controller.observe_actuation(memory, cmd_p, cmd_tau, p_real, tau_real)
         np.copyto(x_prev, x)
-        plant.advance(x, p_real, tau_real, pa, config.dt_control, active)
+        if fx is None:
+            plant.advance(x, p_real, tau_real, pa, config.dt_control, active)
+        else:
+            fx.advance(plant, x, u, p_real, tau_real, pa, config.dt_control, active)
         bad = active & ~np.isfinite(x).all(axis=1)
         if bad.any():
             x[bad] = x_prev[bad]
@@ -528,6 +574,7 @@ def simulate(
             s=rotor_speeds(rec["u"]),
             saturated=rec["saturated"],
             controller_status=rec["controller_status"],
+            **({} if fx is None else fx.recording(K)),
         )
     with np.errstate(invalid="ignore", divide="ignore"):
         sat_frac = np.where(steps_run > 0, sat_steps / np.maximum(steps_run, 1), 0.0)
@@ -543,4 +590,6 @@ def simulate(
         final_state=dynamics.unpack(x.copy()),
         recording=recording,
         config=config,
+        effects=None if fx is None else tuple(fx.effects),
+        final_rotor_speeds=None if fx is None else fx.rotor_state,
     )
