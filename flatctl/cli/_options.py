@@ -40,11 +40,14 @@ def params_options(f):
     return f
 
 
-def build_params(s_max: float | None, thrust_to_weight: float | None, bidirectional: bool) -> QuadParams:
+def build_params(
+    s_max: float | None, thrust_to_weight: float | None, bidirectional: bool, base: QuadParams | None = None
+) -> QuadParams:
+    """The vehicle: ``base`` (default Table I) with the rotor options applied."""
     if s_max is not None and thrust_to_weight is not None:
         raise click.UsageError("give either --s-max or --thrust-to-weight, not both")
     try:
-        params = QuadParams(bidirectional=bidirectional)
+        params = QuadParams(bidirectional=bidirectional) if base is None else base.replace(bidirectional=bidirectional)
         if s_max is not None:
             params = params.replace(s_max=s_max)
         if thrust_to_weight is not None:

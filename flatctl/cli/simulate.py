@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from ._options import PLANTS, build_params, params_options, parse_poles, plant_option
+from ._effects import build_effects, effects_options
+from ._options import PLANTS, params_options, parse_poles, plant_option
 
 VARIANTS = ("corrected", "paper", "paper-fixed-sign")
 
@@ -103,6 +104,7 @@ def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, co
 )
 @plant_option
 @params_options
+@effects_options
 @click.option(
     "--save",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -136,19 +138,21 @@ def command(
     bidirectional,
     save,
     plot,
+    **effect_options,
 ) -> None:
     """Fly the paper's helix with one controller; print the max tracking error delta."""
     from ..simulation import DivergenceCriteria, SimConfig, simulate
     from ..trajectories import ConstantYaw, Helix, TangentYaw
 
-    params = build_params(s_max, thrust_to_weight, bidirectional)
+    setup = build_effects(effect_options, s_max, thrust_to_weight, bidirectional, plant_name)
+    params, model = setup.params, setup.model_params
     try:
         spec = make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, convention, midpoint_hold)
-        ctrl = spec.build(params)
+        ctrl = spec.build(model)
         if controller == "snap" and anti_windup != "none":
             from ..controllers import SnapAntiWindup, SnapController
 
-            ctrl = SnapController(ctrl.gains, params, ctrl.law, ctrl.dt, anti_windup=SnapAntiWindup(anti_windup))
+            ctrl = SnapController(ctrl.gains, model, ctrl.law, ctrl.dt, anti_windup=SnapAntiWindup(anti_windup))
         reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
         from ..vehicle.allocation import ALLOCATORS
 
@@ -162,7 +166,7 @@ def command(
         )
     except (ValueError, TypeError) as exc:
         raise click.BadParameter(str(exc)) from exc
-    result = simulate(ctrl, reference, params, config=config)
+    result = simulate(ctrl, reference, params, config=config, effects=setup.effects)
     click.echo(f"controller : {spec.label}")
     for d in ctrl.gains.designs:
         req = ", ".join(f"{z:.4g}" for z in d.requested)
@@ -170,9 +174,11 @@ def command(
         click.echo(f"  {d.loop}: requested [{req}] realized [{got}]")
     click.echo(f"helix      : omega = {omega:g} rad/s, T = {duration:g} s, yaw {yaw}")
     click.echo(
-        f"vehicle    : s_max = {params.s_max:g} rad/s (T/W {params.thrust_to_weight:.3g}), "
+        f"vehicle    : {setup.vehicle}, s_max = {params.s_max:g} rad/s (T/W {params.thrust_to_weight:.3g}), "
         f"{'bidirectional' if params.bidirectional else 'unidirectional'} rotors"
     )
+    for line in setup.describe():
+        click.echo(f"effect     : {line}")
     click.echo(f"delta      : {result.delta[0]:.6e} m (max |r - r_T| over the control instants)")
     click.echo(f"status     : {result.reason(0)}")
     click.echo(
@@ -187,6 +193,8 @@ def command(
         "bidirectional": params.bidirectional,
         "command": "flatctl simulate",
     }
+    if setup.effects.active or setup.vehicle != "paper":
+        meta.update(vehicle=setup.vehicle, effects=setup.effects.to_dict())
     if save is not None:
         click.echo(f"saved      : {result.save(save, meta)}")
     if plot is not None:
