@@ -18,6 +18,7 @@ from flatctl.vehicle.motors import RotorDynamics
 from flatctl.vehicle.rotors import mix
 from flatctl.vehicle.sensing import Sensing, SensorBank
 from flatctl.wind import Dryden, Wind
+from tests.helpers import random_rotations
 
 P = QuadParams()
 SHORT = SimConfig(duration=3.0)
@@ -88,6 +89,20 @@ def test_attitude_noise_is_a_rotation_of_the_stated_size():
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-15)
     angle = np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1))
     assert np.mean(angle**2) == pytest.approx(3 * sigma**2, rel=0.05)
+
+
+def test_the_attitude_measurement_is_r_times_the_exponential_of_the_drawn_rotation_vector(rng):
+    from flatctl.noise import STREAM_SENSING, NoiseStream
+    from flatctl.so3 import exp_map
+
+    n, sigma = 50, 0.3
+    x = np.tile(dynamics.pack(__import__("flatctl").VehicleState.hover(n=1)), (n, 1))
+    x[:, 6:15] = random_rotations(rng, n).reshape(n, 9)
+    seeds = np.arange(n)
+    e = NoiseStream(seeds, STREAM_SENSING, 12, np.ones(n, bool)).next()
+    bank = SensorBank([Sensing(attitude_std=sigma)] * n, NoiseStream(seeds, STREAM_SENSING, 12, np.ones(n, bool)).next)
+    expected = x[:, 6:15].reshape(n, 3, 3) @ exp_map(sigma * e[:, 6:9])
+    np.testing.assert_allclose(bank.sensed(x)[:, 6:15].reshape(n, 3, 3), expected, rtol=0, atol=1e-15)
 
 
 def test_the_controller_reads_the_delayed_noisy_measurement_and_delta_is_on_the_truth():

@@ -22,19 +22,20 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .. import _jit
 from ..controllers.base import Controller
 from ..noise import STREAM_MOTOR, STREAM_SENSING, NoiseStream
 from ..vehicle import dynamics
 from ..vehicle.aero import ROTOR_DRAG_SIGNS, rotor_positions
 from ..vehicle.effects import Effects
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
-from ..vehicle.rotors import mix, rotor_speeds
+from ..vehicle.rotors import rotor_speeds
 from ..vehicle.sensing import SensorBank
 from ..vehicle.state import VehicleState
 from ..wind import WindField
 from .plant import Plant
 
-__all__ = ["EffectsRun", "stack_effects"]
+__all__ = ["EffectsRun", "plant_table", "stack_effects"]
 
 _MODEL_FIELDS = ("m", "J_x", "J_y", "J_z", "k_F", "k_M")
 
@@ -49,6 +50,29 @@ def stack_effects(effects: Effects | Sequence[Effects], n: int) -> list[Effects]
             f"effects must be one Effects or a sequence of exactly {n} Effects (one per vehicle), got {len(elist)} item(s)"
         )
     return elist
+
+
+def plant_table(pa: ParamArrays, effects: Sequence[Effects]) -> np.ndarray:
+    """The per-vehicle constants of :func:`flatctl.vehicle.dynamics.advance_rotors`, shape (N, columns).
+
+    Columns :data:`~flatctl.vehicle.dynamics.PLANT_TABLE_COLUMNS`: the plant's parameters, the rotor
+    time constants (0: instantaneous), the aerodynamic coefficients (0: no air) and the rotor speed
+    bounds [rad/s] of each vehicle.
+    """
+    n = pa.n
+    cols = {c: np.zeros(n) for c in dynamics.PLANT_TABLE_COLUMNS}
+    for c in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M"):
+        cols[c] = np.asarray(getattr(pa, c), dtype=float)
+    cols["s_hi"] = np.asarray(pa.s_max, dtype=float)
+    cols["s_lo"] = np.where(pa.u_min < 0, -pa.s_max, 0.0)
+    for i, e in enumerate(effects):
+        if e.rotor_on:
+            cols["tau_up"][i], cols["tau_down"][i] = e.rotor.up, e.rotor.down
+        if e.aero_on:
+            a = e.aero
+            cols["c_Dx"][i], cols["c_Dy"][i], cols["c_Dz"][i] = a.c_D
+            cols["k_d"][i], cols["k_z"][i], cols["k_h"][i], cols["k_flap"][i] = a.k_d, a.k_z, a.k_h, a.k_flap
+    return np.ascontiguousarray(np.stack([cols[c] for c in dynamics.PLANT_TABLE_COLUMNS], axis=1))
 
 
 class EffectsRun:
@@ -121,29 +145,18 @@ class EffectsRun:
         # plant-level: rotor dynamics, aerodynamics, wind
         self.s = None
         if self.plant_mask.any():
-            cols = {c: np.zeros(n) for c in dynamics.PLANT_TABLE_COLUMNS}
-            for c in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M"):
-                cols[c] = getattr(pa, c)
-            cols["s_hi"] = pa.s_max
-            cols["s_lo"] = np.where(pa.u_min < 0, -pa.s_max, 0.0)
-            noise_std = np.zeros(n)
             for i, e in enumerate(elist):
-                if e.rotor_on:
-                    r = e.rotor
-                    if r.up != r.down and pa.u_min[i] < 0:
-                        raise ValueError(
-                            "RotorDynamics.tau_up != tau_down needs unidirectional rotors: spinning up or down "
-                            f"is not defined across zero speed (vehicle {i} has bidirectional rotors)"
-                        )
-                    cols["tau_up"][i], cols["tau_down"][i], noise_std[i] = r.up, r.down, r.noise_std
-                if e.aero_on:
-                    a = e.aero
-                    cols["c_Dx"][i], cols["c_Dy"][i], cols["c_Dz"][i] = a.c_D
-                    cols["k_d"][i], cols["k_z"][i], cols["k_h"][i], cols["k_flap"][i] = a.k_d, a.k_z, a.k_h, a.k_flap
-            self.table = np.ascontiguousarray(np.stack([cols[c] for c in dynamics.PLANT_TABLE_COLUMNS], axis=1))
+                if e.rotor_on and e.rotor.up != e.rotor.down and pa.u_min[i] < 0:
+                    raise ValueError(
+                        "RotorDynamics.tau_up != tau_down needs unidirectional rotors: spinning up or down "
+                        f"is not defined across zero speed (vehicle {i} has bidirectional rotors)"
+                    )
+            self.table = plant_table(pa, elist)
+            cols = dict(zip(dynamics.PLANT_TABLE_COLUMNS, self.table.T, strict=True))
+            noise_std = np.array([e.rotor.noise_std if e.rotor_on else 0.0 for e in elist])
             self.positions = np.ascontiguousarray(rotor_positions(pa.L))
             self.signs = ROTOR_DRAG_SIGNS.copy()
-            self.s_lo, self.s_hi = cols["s_lo"], cols["s_hi"]
+            self.s_lo, self.s_hi = cols["s_lo"].copy(), cols["s_hi"].copy()
             noisy = noise_std > 0
             self.motor_noise = (NoiseStream(seeds, STREAM_MOTOR, 4, noisy), noise_std[:, None]) if noisy.any() else None
             self.wind = WindField([e.wind if e.wind_on else None for e in elist], seeds, dt_control)
@@ -191,9 +204,9 @@ class EffectsRun:
         ideal = active & ~self.plant_mask
         if ideal.any():
             if self.model_error.any():
-                p_true, tau_true = mix(u, pa)  # what the plant's k_F, k_M make of the allocated speeds
-                p_real = np.where(self.model_error, p_true, p_real)
-                tau_real = np.where(self.model_error[:, None], tau_true, tau_real)
+                # what the plant's k_F, k_M make of the allocated speeds (eq. rotors, generated mixer)
+                p_real, tau_real = p_real.copy(), tau_real.copy()
+                _true_wrench(u, pa.k_F, pa.k_M, pa.L, self.model_error, p_real, tau_real)
             plant.advance(x, p_real, tau_real, pa, duration, ideal)
         if self.s is not None:
             s_cmd = rotor_speeds(u)
@@ -233,3 +246,15 @@ class EffectsRun:
     def describe(self) -> list[dict]:
         """Per-vehicle effect configurations (plain data, for saved results)."""
         return [e.to_dict() for e in self.effects]
+
+
+@_jit.njit
+def _true_wrench(u, k_F, k_M, L, rows, p, tau):
+    """p, tau <- eq. (rotors) of the plant's k_F, k_M for the allocated u, on the vehicles in ``rows``."""
+    for n in range(u.shape[0]):
+        if rows[n]:
+            w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
+            p[n] = w[0]
+            tau[n, 0] = w[1]
+            tau[n, 1] = w[2]
+            tau[n, 2] = w[3]

@@ -36,6 +36,7 @@ from .._io import atomic_file
 from ..controllers.base import Controller, ControllerStatus
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle import dynamics
+from ..vehicle.effects import Effects
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.rotors import Allocator, Clamp, rotor_speeds
 from ..vehicle.state import VehicleState
@@ -393,7 +394,7 @@ def simulate(
     initial_state: VehicleState | None = None,
     config: SimConfig = SimConfig(),
     n: int | None = None,
-    effects=None,
+    effects: Effects | Sequence[Effects] | None = None,
 ) -> SimResult:
     """Simulate N vehicles tracking their references.
 
@@ -446,6 +447,7 @@ def simulate(
     if K < 1:
         raise ValueError(f"duration {duration} s is shorter than one control period {config.dt_control} s")
     t = np.arange(K + 1) * config.dt_control
+    fx = EffectsRun.start(effects, params, pa, config.physics, controller, config.dt_control, K, config.record)
     ref_all = reference.flat_output(t)
     if reference.batch_shape == ():
         ref_all = ref_all[:, None].broadcast_to((K + 1, N))
@@ -499,7 +501,6 @@ def simulate(
     max_err = float(config.divergence.max_position_error)
     min_kz = float(config.divergence.min_k_B_z)
     plant = config.physics
-    fx = EffectsRun.start(effects, params, pa, plant, controller, config.dt_control, K, config.record)
     alloc_pa = pa if fx is None else fx.allocation_params
     rT_all = ref_all.r
     psiT_all = ref_all.psi

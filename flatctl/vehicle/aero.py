@@ -47,7 +47,7 @@ import numpy as np
 from .. import _jit
 from .params import ParamArrays, QuadParams
 
-__all__ = ["ROTOR_DRAG_SIGNS", "Aerodynamics", "body_wrench", "rotor_positions", "rotor_wrench"]
+__all__ = ["PLANT_TABLE_COLUMNS", "ROTOR_DRAG_SIGNS", "Aerodynamics", "body_wrench", "rotor_positions", "rotor_wrench"]
 
 #: Sign sigma_i of rotor i's drag torque about k_B (eq. rotors: -k_M, +k_M, -k_M, +k_M).
 ROTOR_DRAG_SIGNS = np.array([-1.0, 1.0, -1.0, 1.0])
@@ -116,43 +116,61 @@ class Aerodynamics:
         return f"aerodynamics c_D = ({c}) kg/m, k_d = {self.k_d:g}, k_z = {self.k_z:g}, k_h = {self.k_h:g}, k_flap = {self.k_flap:g}"
 
 
-@_jit.njit
-def rotor_wrench(R, v, w, s, k_F, k_M, d, sig, c_D, k_d, k_z, k_h, k_flap, wind, out):
+#: Columns of the per-vehicle table of the rotor-level plant (:func:`rotor_wrench`,
+#: :func:`flatctl.vehicle.dynamics.advance_rotors`); units as in QuadParams, RotorDynamics and
+#: Aerodynamics; s_lo, s_hi: the rotor speed bounds [rad/s].
+PLANT_TABLE_COLUMNS = (
+    "m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "tau_up", "tau_down",
+    "c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap", "s_lo", "s_hi",
+)  # fmt: skip
+
+
+@_jit.njit(inline="always")
+def rotor_wrench(x, s, P, d, sig, wind, out):
     """Body force and moment of the rotors and the air (module docstring), compiled.
 
     Plain numba rather than a generated kernel: the aerodynamic terms are RotorPy's model, not
-    one of the paper's equations (no derivation in ``derivations/``).
+    one of the paper's equations (no derivation in ``derivations/``).  Scalars are read from the
+    rows in place (slicing them costs more than the arithmetic).
 
     Parameters
     ----------
-    R : (9,) row-major attitude; v : (3,) world velocity [m/s]; w : (3,) body rates [rad/s];
-    s : (4,) rotor speeds [rad/s]; k_F [N s^2/rad^2], k_M [N m s^2/rad^2];
-    d : (4, 3) rotor positions, body frame [m]; sig : (4,) drag-torque signs;
-    c_D : (3,); k_d, k_z, k_h, k_flap (module docstring); wind : (3,) world wind [m/s].
+    x : (18,) state row [r, r_dot, R row-major, omega]; s : (4,) rotor speeds [rad/s];
+    P : (len(PLANT_TABLE_COLUMNS),) the vehicle's table row; d : (4, 3) rotor positions, body
+    frame [m]; sig : (4,) drag-torque signs; wind : (3,) world wind [m/s].
     out : (6,) receives (F_B, M_B) [N, N m].
     """
-    # body airspeed v_B = R^T (v - wind)
-    ax = v[0] - wind[0]
-    ay = v[1] - wind[1]
-    az = v[2] - wind[2]
-    bx = R[0] * ax + R[3] * ay + R[6] * az
-    by = R[1] * ax + R[4] * ay + R[7] * az
-    bz = R[2] * ax + R[5] * ay + R[8] * az
+    k_F = P[5]
+    k_M = P[6]
+    k_d = P[12]
+    k_z = P[13]
+    k_h = P[14]
+    k_flap = P[15]
+    # body airspeed v_B = R^T (r_dot - wind)
+    ax = x[3] - wind[0]
+    ay = x[4] - wind[1]
+    az = x[5] - wind[2]
+    bx = x[6] * ax + x[9] * ay + x[12] * az
+    by = x[7] * ax + x[10] * ay + x[13] * az
+    bz = x[8] * ax + x[11] * ay + x[14] * az
     speed = math.sqrt(bx * bx + by * by + bz * bz)
-    Fx = -speed * c_D[0] * bx
-    Fy = -speed * c_D[1] * by
-    Fz = -speed * c_D[2] * bz
+    Fx = -speed * P[9] * bx
+    Fy = -speed * P[10] * by
+    Fz = -speed * P[11] * bz
     Mx = 0.0
     My = 0.0
     Mz = 0.0
+    wx = x[15]
+    wy = x[16]
+    wz = x[17]
     for i in range(4):
         dx = d[i, 0]
         dy = d[i, 1]
         dz = d[i, 2]
         # local airspeed v_i = v_B + omega x d_i
-        vx = bx + w[1] * dz - w[2] * dy
-        vy = by + w[2] * dx - w[0] * dz
-        vz = bz + w[0] * dy - w[1] * dx
+        vx = bx + wy * dz - wz * dy
+        vy = by + wz * dx - wx * dz
+        vz = bz + wx * dy - wy * dx
         si = s[i]
         sa = abs(si)
         u = si * sa
@@ -177,6 +195,12 @@ def rotor_wrench(R, v, w, s, k_F, k_M, d, sig, c_D, k_d, k_z, k_h, k_flap, wind,
     out[3] = Mx
     out[4] = My
     out[5] = Mz
+
+
+@_jit.njit
+def _wrench_batch(x, s, P, d, sig, wind, out):
+    for n in range(x.shape[0]):
+        rotor_wrench(x[n], s[n], P[n], d[n], sig, wind[n], out[n])
 
 
 def body_wrench(
@@ -206,13 +230,20 @@ def body_wrench(
     def col(name):
         return np.broadcast_to(np.asarray(getattr(params, name), dtype=float), (n,))
 
-    k_F, k_M = col("k_F"), col("k_M")
-    d = rotor_positions(col("L"))
-    c_D = np.asarray(aero.c_D)
+    table = {c: np.zeros(n) for c in PLANT_TABLE_COLUMNS}
+    for c in ("m", "k_F", "k_M"):
+        table[c] = col(c)
+    table["c_Dx"], table["c_Dy"], table["c_Dz"] = (np.full(n, c) for c in aero.c_D)
+    for c in ("k_d", "k_z", "k_h", "k_flap"):
+        table[c] = np.full(n, getattr(aero, c))
+    P = np.ascontiguousarray(np.stack([table[c] for c in PLANT_TABLE_COLUMNS], axis=1))
+    x = np.zeros((n, 18))
+    x[:, 3:6] = v
+    x[:, 6:15] = R
+    x[:, 15:18] = w
+    d = np.ascontiguousarray(rotor_positions(col("L")))
+    s = np.ascontiguousarray(s)
+    wind = np.ascontiguousarray(wind)
     out = np.empty((n, 6))
-    for i in range(n):
-        rotor_wrench(
-            R[i], v[i], w[i], s[i], k_F[i], k_M[i], d[i], ROTOR_DRAG_SIGNS, c_D, aero.k_d, aero.k_z, aero.k_h,
-            aero.k_flap, wind[i], out[i],
-        )  # fmt: skip
+    _wrench_batch(x, s, P, d, ROTOR_DRAG_SIGNS, wind, out)
     return out[:, :3], out[:, 3:]

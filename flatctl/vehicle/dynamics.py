@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from .. import _jit, kernels
-from .aero import rotor_wrench
+from .aero import PLANT_TABLE_COLUMNS, rotor_wrench
 from .params import ParamArrays, QuadParams, stack_params
 from .state import VehicleState
 
@@ -251,35 +251,26 @@ def advance(
 
 
 # ----------------------------------------------------------------- rotors and air
-#: Columns of the per-vehicle table of :func:`advance_rotors` (units as in QuadParams,
-#: RotorDynamics and Aerodynamics; s_lo, s_hi: rotor speed bounds [rad/s]).
-PLANT_TABLE_COLUMNS = (
-    "m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "tau_up", "tau_down",
-    "c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_h", "k_flap", "s_lo", "s_hi",
-)  # fmt: skip
-
-
-@_jit.njit
+@_jit.njit(inline="always")
 def _rhs_body(x, F, m, g, Jx, Jy, Jz, out):
     """State derivative under a body force F[0:3] [N] and body moment F[3:6] [N m].
 
     m r'' = R F_B - m g k;  R' = R hat(omega);  J omega' = M_B - omega x (J omega)
     (eqs. translation, rotational with a general body force; plain numba, see the module docstring).
     """
-    R = x[6:15]
     wx = x[15]
     wy = x[16]
     wz = x[17]
     out[0] = x[3]
     out[1] = x[4]
     out[2] = x[5]
-    out[3] = (R[0] * F[0] + R[1] * F[1] + R[2] * F[2]) / m
-    out[4] = (R[3] * F[0] + R[4] * F[1] + R[5] * F[2]) / m
-    out[5] = (R[6] * F[0] + R[7] * F[1] + R[8] * F[2]) / m - g
+    out[3] = (x[6] * F[0] + x[7] * F[1] + x[8] * F[2]) / m
+    out[4] = (x[9] * F[0] + x[10] * F[1] + x[11] * F[2]) / m
+    out[5] = (x[12] * F[0] + x[13] * F[1] + x[14] * F[2]) / m - g
     for i in range(3):
-        a = R[3 * i]
-        b = R[3 * i + 1]
-        c = R[3 * i + 2]
+        a = x[6 + 3 * i]
+        b = x[7 + 3 * i]
+        c = x[8 + 3 * i]
         # row i of R hat(omega), hat(omega) = [[0, -wz, wy], [wz, 0, -wx], [-wy, wx, 0]]
         out[6 + 3 * i] = b * wz - c * wy
         out[7 + 3 * i] = c * wx - a * wz
@@ -289,9 +280,9 @@ def _rhs_body(x, F, m, g, Jx, Jy, Jz, out):
     out[17] = (F[5] - (wx * Jy * wy - wy * Jx * wx)) / Jz
 
 
-@_jit.njit
+@_jit.njit(inline="always")
 def _rhs_rotors(x, s, P, d, sig, wind, F, out):
-    rotor_wrench(x[6:15], x[3:6], x[15:18], s, P[5], P[6], d, sig, P[9:12], P[12], P[13], P[14], P[15], wind, F)
+    rotor_wrench(x, s, P, d, sig, wind, F)
     _rhs_body(x, F, P[0], P[1], P[2], P[3], P[4], out)
 
 

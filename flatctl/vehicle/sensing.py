@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..so3 import exp_map
+from .. import _jit
 
 __all__ = ["SensorBank", "Sensing"]
 
@@ -122,23 +122,12 @@ class SensorBank:
         self._line = None  # (depth, N, 18) ring of measurements
         self._k = 0
         self._rows = np.arange(n)
-        self._channels = [np.flatnonzero(self.std[:, c] > 0) for c in range(4)]
 
     def measure(self, x: np.ndarray) -> np.ndarray:
         """The measurement (N, 18) of the true state array x (N, 18) at the current instant."""
         z = x.copy()
         if self.noise is not None:
-            e = self.noise()
-            pos, vel, att, rate = self._channels
-            if pos.size:
-                z[pos, 0:3] = x[pos, 0:3] + self.std[pos, 0:1] * e[pos, 0:3]
-            if vel.size:
-                z[vel, 3:6] = x[vel, 3:6] + self.std[vel, 1:2] * e[vel, 3:6]
-            if att.size:
-                R = x[att, 6:15].reshape(-1, 3, 3)
-                z[att, 6:15] = (R @ exp_map(self.std[att, 2:3] * e[att, 6:9])).reshape(-1, 9)
-            if rate.size:
-                z[rate, 15:18] = x[rate, 15:18] + self.std[rate, 3:4] * e[rate, 9:12]
+            _perturb(x, self.std, np.ascontiguousarray(self.noise()), z)
         return z
 
     def sensed(self, x: np.ndarray) -> np.ndarray:
@@ -154,3 +143,45 @@ class SensorBank:
         j = np.maximum(k - self.delay, 0) % self.depth
         self._k += 1
         return self._line[j, self._rows]
+
+
+@_jit.njit
+def _perturb(x, std, e, z):
+    """z <- the noisy measurement of x (channels with zero standard deviation left as copied).
+
+    Attitude: z_R = R exp(hat(n)), n = attitude_std e[6:9] (Rodrigues' formula, as
+    :func:`flatctl.so3.exp_map`, with its series below 1e-8 rad).
+    """
+    for n in range(x.shape[0]):
+        for ch in range(3):  # position (x 0:3, std 0, e 0:3), velocity (3:6, 1, 3:6), rates (15:18, 3, 9:12)
+            if ch == 0:
+                lo, col, e0 = 0, 0, 0
+            elif ch == 1:
+                lo, col, e0 = 3, 1, 3
+            else:
+                lo, col, e0 = 15, 3, 9
+            sd = std[n, col]
+            if sd > 0.0:
+                for k in range(3):
+                    z[n, lo + k] = x[n, lo + k] + sd * e[n, e0 + k]
+        sd = std[n, 2]
+        if sd > 0.0:
+            t0 = sd * e[n, 6]
+            t1 = sd * e[n, 7]
+            t2 = sd * e[n, 8]
+            angle = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            if angle < 1e-8:
+                a = 1.0 - angle * angle / 6.0
+                b = 0.5 - angle * angle / 24.0
+            else:
+                a = math.sin(angle) / angle
+                b = (1.0 - math.cos(angle)) / (angle * angle)
+            # E = I + a K + b K^2, K = hat(t)
+            K = np.array([[0.0, -t2, t1], [t2, 0.0, -t0], [-t1, t0, 0.0]])
+            E = np.eye(3) + a * K + b * (K @ K)
+            for i in range(3):
+                for j in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc += x[n, 6 + 3 * i + k] * E[k, j]
+                    z[n, 6 + 3 * i + j] = acc
