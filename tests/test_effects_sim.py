@@ -222,3 +222,23 @@ def test_mujoco_refuses_plant_level_effects_and_flies_the_simulator_level_ones()
     assert mj.ok.all()
     # the two plants integrate the same model: agreement at their integrators' accuracy
     assert abs(mj.delta[0] - rk.delta[0]) < 1e-6 * rk.delta[0] + 1e-9
+
+
+def test_motor_noise_is_gaussian_on_top_of_the_exact_lag():
+    """Between control instants the rotor state follows the lag exactly; the motor noise adds
+    N(0, noise_std^2) per period: s_{k+1} = s_c,k + (s_k - s_c,k) exp(-dt/tau) + noise_std e_k.
+    1200 residuals (4 rotors x 300 periods): std within 6 % (3 standard errors), mean within 4 standard errors."""
+    tau, sigma = 0.03, 4.0
+    res = simulate(
+        SnapController(),
+        Helix(0.5),
+        P,
+        config=SHORT,
+        effects=Effects(rotor=RotorDynamics(tau, noise_std=sigma), seed=9),
+    )
+    rec = res.recording
+    s, s_c = rec.s_rotor[:, 0], rec.s[:, 0]
+    predicted = s_c + (s[:-1] - s_c) * np.exp(-0.01 / tau)
+    e = (s[1:] - predicted).ravel()
+    assert e.std() == pytest.approx(sigma, rel=0.06)
+    assert abs(e.mean()) < 4 * sigma / np.sqrt(e.size)
