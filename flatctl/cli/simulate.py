@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from ._effects import build_effects, effects_options
-from ._options import PLANTS, params_options, parse_poles, plant_option
+from .effects import build_effects, effects_options
+from .options import PLANTS, params_options, parse_poles, plant_option
 
 VARIANTS = ("corrected", "paper", "paper-fixed-sign")
 

@@ -53,7 +53,7 @@ import click
 from ..vehicle.effects import Effects
 from ..vehicle.params import QuadParams
 from ..vehicle.presets import VEHICLES
-from ._options import PLANTS, build_params
+from .options import PLANTS, build_params
 
 __all__ = ["EffectsSetup", "build_effects", "effects_options"]
 
