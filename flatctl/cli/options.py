@@ -156,12 +156,14 @@ def params_options(f: Callable) -> Callable:
     return f
 
 
-def build_params(s_max: float | None, thrust_to_weight: float | None, bidirectional: bool) -> QuadParams:
-    """The vehicle of :func:`params_options` (raises :class:`BadInput`)."""
+def build_params(
+    s_max: float | None, thrust_to_weight: float | None, bidirectional: bool, base: QuadParams | None = None
+) -> QuadParams:
+    """The vehicle: ``base`` (default Table I) with the rotor options applied (raises :class:`BadInput`)."""
     if s_max is not None and thrust_to_weight is not None:
         raise BadInput("give either --s-max or --thrust-to-weight, not both")
     try:
-        params = QuadParams(bidirectional=bidirectional)
+        params = QuadParams(bidirectional=bidirectional) if base is None else base.replace(bidirectional=bidirectional)
         if s_max is not None:
             params = params.replace(s_max=s_max)
         if thrust_to_weight is not None:

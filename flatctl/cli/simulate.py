@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
+from .effects import build_effects, effects_options
 from .errors import BadInput, debug_option, guarded
-from .options import build_params, controller_options, controller_spec, params_options, sim_options, sim_settings
+from .options import controller_options, controller_spec, params_options, sim_options, sim_settings
 
 #: ``--save`` formats (SimResult.save) and ``--plot`` formats (matplotlib).
 SAVE_FORMATS = (".npz", ".csv", ".json")
@@ -49,6 +50,7 @@ def _check_run_size(duration: float, dt_control: float, record: bool) -> None:
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
 @sim_options
 @params_options
+@effects_options
 @click.option(
     "--save",
     type=click.Path(path_type=Path),
@@ -73,11 +75,14 @@ def command(ctx: click.Context, **kwargs) -> None:
     save, plot = kwargs.pop("save"), kwargs.pop("plot")
     omega, yaw, duration = kwargs.pop("omega"), kwargs.pop("yaw"), kwargs.pop("duration")
     spec = controller_spec(ctx, kwargs)
-    params = build_params(kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional"))
+    rotors = kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional")
+    plant_name = kwargs["plant_name"]
     record = save is not None or plot is not None
     if not (math.isfinite(duration) and duration > 0):
         raise BadInput(f"--duration must be finite and > 0 s, got {duration!r}")
     config = sim_settings(kwargs, duration=duration, record=record)
+    setup = build_effects(kwargs, *rotors, plant_name)  # the effect options are what is left
+    params, model = setup.params, setup.model_params
     if not (math.isfinite(omega) and abs(omega) <= 100.0):
         raise BadInput(f"--omega must be finite with |w| <= 100 rad/s, got {omega!r}")
     if duration < config.dt_control:
@@ -90,9 +95,9 @@ def command(ctx: click.Context, **kwargs) -> None:
             guarded(debug, lambda p=path, o=option, f=formats: check_output_file(p, o, f))
 
     def run():
-        ctrl = spec.build(params, config.dt_control)
+        ctrl = spec.build(model, config.dt_control)
         reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
-        return ctrl, simulate(ctrl, reference, params, config=config)
+        return ctrl, simulate(ctrl, reference, params, config=config, effects=setup.effects)
 
     ctrl, result = guarded(debug, run)
     click.echo(f"controller : {spec.label}")
@@ -102,10 +107,12 @@ def command(ctx: click.Context, **kwargs) -> None:
         click.echo(f"  {d.loop}: requested [{req}] realized [{got}]")
     click.echo(f"helix      : omega = {omega:g} rad/s, T = {duration:g} s, yaw {yaw}")
     click.echo(
-        f"vehicle    : s_max = {params.s_max:g} rad/s (T/W {params.thrust_to_weight:.3g}), "
+        f"vehicle    : {setup.vehicle}, s_max = {params.s_max:g} rad/s (T/W {params.thrust_to_weight:.3g}), "
         f"{'bidirectional' if params.bidirectional else 'unidirectional'} rotors"
     )
     click.echo(f"plant      : {config.physics.describe()}")
+    for line in setup.describe():
+        click.echo(f"effect     : {line}")
     click.echo(f"delta      : {result.delta[0]:.6e} m (max |r - r_T| over the control instants)")
     click.echo(f"status     : {result.reason(0)}")
     click.echo(
@@ -121,6 +128,8 @@ def command(ctx: click.Context, **kwargs) -> None:
         "bidirectional": params.bidirectional,
         "command": "flatctl simulate",
     }
+    if setup.effects.active or setup.vehicle != "paper":
+        meta.update(vehicle=setup.vehicle, effects=setup.effects.to_dict())
     if save is not None:
         click.echo(f"saved      : {guarded(debug, lambda: result.save(save, meta))}")
     if plot is not None:
