@@ -13,19 +13,29 @@ from pathlib import Path
 from . import GENERATED_DIR, REPORT_DIR, generate_all
 from .report import write_report
 
+#: Generated files: Python modules at the top, the C sources (and their README) in c/.
+PATTERNS = ("*.py", "c/*.h", "c/*.c", "c/*.md")
+
+
+def generated_files(folder: Path) -> list[str]:
+    """Relative names of the generated files in ``folder`` (the ones ``python -m derivations`` owns)."""
+    return sorted(str(p.relative_to(folder)) for pat in PATTERNS for p in folder.glob(pat))
+
 
 def _install(tmp: Path, dest: Path) -> list[str]:
-    """Replace the .py files of ``dest`` by those of ``tmp``; return the changed names."""
+    """Replace the generated files of ``dest`` by those of ``tmp``; return the changed names."""
     dest.mkdir(parents=True, exist_ok=True)
-    new = {p.name for p in tmp.glob("*.py")}
-    old = {p.name for p in dest.glob("*.py")}
+    new = set(generated_files(tmp))
+    old = set(generated_files(dest))
     changed = []
     for name in sorted(new):
         target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
         if not target.exists() or not filecmp.cmp(tmp / name, target, shallow=False):
             changed.append(name)
-        shutil.copyfile(tmp / name, target.with_suffix(".py.tmp"))
-        (target.with_suffix(".py.tmp")).replace(target)
+        part = target.with_name(target.name + ".tmp")
+        shutil.copyfile(tmp / name, part)
+        part.replace(target)
     for name in sorted(old - new):
         (dest / name).unlink()
         changed.append(f"{name} (removed)")

@@ -192,6 +192,10 @@ class TopicResult:
     files: list[str] = field(default_factory=list)
     checks: list[Check] = field(default_factory=list)
     summary: str = ""
+    #: Generated control laws (``derivations.lawgen.Law``) and their operation counts
+    #: ``(law, variant, counts)``, for the report's section on them.
+    laws: tuple = ()
+    operation_counts: list = field(default_factory=list)
 
 
 def exact_difference_at_points(

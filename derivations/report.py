@@ -18,6 +18,62 @@ def _math(latex: str) -> str:
     return block
 
 
+def _building_blocks(statements) -> list[str]:
+    from .lawgen import Choose, Inline
+
+    out: list[str] = []
+    for st in statements:
+        if isinstance(st, Inline):
+            out.append(f"`{st.kernel.name}` ({st.source})")
+        elif isinstance(st, Choose):
+            out += _building_blocks(st.if_true) + _building_blocks(st.if_false)
+    return out
+
+
+def _laws_section(results: list[TopicResult]) -> list[str]:
+    """The generated control laws: where they are, what they are made of, their operation counts."""
+    laws = [law for r in results for law in r.laws]
+    if not laws:
+        return []
+    counts = [row for r in results for row in r.operation_counts]
+    out = [
+        "## Generated control laws",
+        "",
+        "Each control law is defined once, in `derivations/control_laws.py`, from the building blocks "
+        "checked above (inlined with their own common-subexpression elimination) and the law arithmetic "
+        "as ordered expressions; the same definition generates the numba/CasADi functions of "
+        "`flatctl/_generated/control_laws.py` and the C99 controllers of `flatctl/_generated/c/` "
+        "(`flatctl export c` copies them).",
+        "",
+        "| law | Python (numba, CasADi) | sections (loop-breaking points between them) | C step | options | building blocks |",
+        "|---|---|---|---|---|---|",
+    ]
+    for law in laws:
+        blocks = []
+        for sec in law.sections:
+            blocks += [b for b in _building_blocks(sec.statements) if b not in blocks]
+        options = ", ".join(f"`{o.name}`" for o in law.options) or "none"
+        sections = ", ".join(f"`{sec.name}`" for sec in law.sections)
+        out.append(
+            f"| {law.title} | `{law.function}` | {sections} | `flatctl_{law.name}_step` | {options} | {', '.join(blocks)} |"
+        )
+    out += [
+        "",
+        "Operation counts: sympy `count_ops` of the statements the law executes (after common-subexpression "
+        "elimination and dead-code removal; the input unpacking, status tests and allocation are not "
+        "counted).  `div`: divisions; `pow`: integer powers and square roots (sympy counts both as POW); "
+        "`func`: cos, sin, atan2 and the angle wrap; `other`: additions, subtractions, multiplications, "
+        "negations.",
+        "",
+        "| law | variant | operations | div | pow | func | other |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, variant, c in counts:
+        out.append(f"| {name} | {variant} | {c['total']} | {c['div']} | {c['pow']} | {c['func']} | {c['other']} |")
+    out.append("")
+    return out
+
+
 def render(results: list[TopicResult]) -> str:
     checks = [(r, c) for r in results for c in r.checks]
     differs = [c for _, c in checks if c.verdict != "agrees"]
@@ -40,6 +96,7 @@ def render(results: list[TopicResult]) -> str:
         finding = c.finding.replace("|", "\\|").replace("\n", " ")
         out.append(f"| {k} | {c.label} | **{c.verdict}** | {finding} | {c.code_uses} |")
     out.append("")
+    out += _laws_section(results)
     for r in results:
         out += [
             f"## {r.topic}",

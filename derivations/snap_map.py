@@ -68,6 +68,21 @@ def _sampler(seed: int):
     return sample
 
 
+def position_feedback(K, e_3, e_2, e_1, e_0) -> sp.Expr:
+    """The Snap position law as printed, one axis: -K_1 e_3 - K_2 e_2 - K_3 e_1 - K_4 e_0.
+
+    e_k is the k-th derivative of the position error r - r_T.  The derived law adds the
+    reference's snap (see :func:`_law_checks`); the generated controller
+    (``derivations/control_laws.py``) is checked against this expression.
+    """
+    return -K[0] * e_3 - K[1] * e_2 - K[2] * e_1 - K[3] * e_0
+
+
+def yaw_feedback(K_5, K_6, e_rate, e_angle) -> sp.Expr:
+    """The Snap yaw law as printed: -K_5 (psi_dot - psi_dot_T) - K_6 (psi - psi_T)."""
+    return -K_5 * e_rate - K_6 * e_angle
+
+
 def _law_checks() -> list[Check]:
     """The printed Snap position and yaw laws against their intended error dynamics."""
     t = sp.Symbol("t", real=True)
@@ -75,11 +90,8 @@ def _law_checks() -> list[Check]:
     e = sp.Function("e")(t)  # position error component, e = r - r_T
     rT = sp.Function("r_T")(t)
     r = e + rT
-    printed = (
-        -K[0] * (r.diff(t, 3) - rT.diff(t, 3))
-        - K[1] * (r.diff(t, 2) - rT.diff(t, 2))
-        - K[2] * (r.diff(t) - rT.diff(t))
-        - K[3] * (r - rT)
+    printed = position_feedback(
+        K[:4], r.diff(t, 3) - rT.diff(t, 3), r.diff(t, 2) - rT.diff(t, 2), r.diff(t) - rT.diff(t), r - rT
     )
     # exact snap tracking: r'''' = r''''_des  =>  residual of the homogeneous error ODE
     homogeneous = e.diff(t, 4) + K[0] * e.diff(t, 3) + K[1] * e.diff(t, 2) + K[2] * e.diff(t) + K[3] * e
@@ -89,7 +101,7 @@ def _law_checks() -> list[Check]:
     psi_e = sp.Function("e_psi")(t)
     psiT = sp.Function("psi_T")(t)
     psi = psi_e + psiT
-    printed_y = -K[4] * (psi.diff(t) - psiT.diff(t)) - K[5] * (psi - psiT)
+    printed_y = yaw_feedback(K[4], K[5], psi.diff(t) - psiT.diff(t), psi - psiT)
     hom_y = psi_e.diff(t, 2) + K[4] * psi_e.diff(t) + K[5] * psi_e
     res_y = sp.simplify((printed_y - psi.diff(t, 2)) + hom_y)
     res_yc = sp.simplify((printed_y + psiT.diff(t, 2) - psi.diff(t, 2)) + hom_y)

@@ -8,12 +8,13 @@ points into statuses; no fast-math, so results are IEEE-reproducible.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numba
 
 from ._backends import MATH
-from ._generated import dynamics, flat_outputs, heading, snap_map, translational
+from ._generated import control_laws, dynamics, flat_outputs, heading, snap_map, translational
 
 JIT_OPTIONS = {"cache": True, "error_model": "numpy", "fastmath": False, "nogil": True}
 
@@ -26,8 +27,21 @@ def njit(fn=None, **extra):
     return numba.njit(**options)(fn)
 
 
+@njit
+def wrap(a):
+    """Angle wrapped to (-pi, pi] [rad] (compiled; numpy twin: ``flatctl.so3.wrap_angle``)."""
+    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    if w <= -math.pi:
+        w += 2.0 * math.pi
+    return w
+
+
+#: What numba compiles the generated kernels with: math's functions and the compiled wrap.
+NUMBA = dataclasses.replace(MATH, name="numba", wrap=wrap)
+
+
 def _compile(module, name: str):
-    return njit(module.build(MATH)[name])
+    return njit(module.build(NUMBA)[name])
 
 
 rigid_body_rhs = _compile(dynamics, "rigid_body_rhs")
@@ -41,12 +55,7 @@ snap_map_kernel = _compile(snap_map, "snap_map")
 body_frame = _compile(flat_outputs, "body_frame")
 flat_output_rates = _compile(flat_outputs, "flat_output_rates")
 flat_output_map = _compile(flat_outputs, "flat_output_map")
-
-
-@njit
-def wrap(a):
-    """Angle wrapped to (-pi, pi] [rad] (compiled; numpy twin: ``flatctl.so3.wrap_angle``)."""
-    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-    if w <= -math.pi:
-        w += 2.0 * math.pi
-    return w
+#: The control laws (``derivations/control_laws.py``); the controllers' batch loops call them.
+snap_law = _compile(control_laws, "snap_law")
+mellinger_law = _compile(control_laws, "mellinger_law")
+lee_law = _compile(control_laws, "lee_law")

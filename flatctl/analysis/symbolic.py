@@ -1,12 +1,11 @@
 """The closed loop (plant + controller, rotor limits inactive) as CasADi expressions.
 
-The controllers' step kernels are numba; for exact linearization flatctl restates each
-control law here on CasADi symbols, with every model term taken from the *generated*
-kernels bound to CasADi (``kernels.get(name, casadi_namespace())``): the rigid-body right-hand
-side, the body-frame construction of eq. (i_b), the flat-output map, the heading kinematics
-and the Snap map.  Only the short control laws themselves are restated (Mellinger, Lee et
-al., Snap); ``tests/test_linearize.py`` checks at random states that they equal the numba
-step kernels to ~1e-12, so the two cannot drift apart.
+Every term comes from the *generated* kernels bound to CasADi
+(``kernels.get(name, casadi_namespace())``): the rigid-body right-hand side, the reference's
+flat-output map, and the control laws themselves, generated from the same definition as the
+numba kernels the controllers run (``derivations/control_laws.py``).  A law is evaluated
+section by section (its sub-controllers, ``SECTIONS`` of ``flatctl/_generated/control_laws.py``)
+so that its loop-breaking points sit between them; nothing of a law is restated here.
 
 Coordinates
 -----------
@@ -42,7 +41,6 @@ the computed signal is the (negated) loop transfer function at that point.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from functools import cache
@@ -50,9 +48,9 @@ from functools import cache
 import numpy as np
 
 from .. import kernels
+from .._generated.control_laws import GAINS, SECTIONS
 from ..controllers.gains import MellingerGains, SnapGains
 from ..controllers.lee import LeeGains
-from ..controllers.snap import SnapLaw
 from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from ..vehicle.params import QuadParams
 
@@ -130,18 +128,31 @@ def reference_vector(reference) -> np.ndarray:
     ).astype(float)
 
 
+#: The generated law of each gains type (its gain groups give the order of the gain vector).
+_LAW_OF_GAINS = {MellingerGains: "mellinger", LeeGains: "lee", SnapGains: "snap"}
+
+#: The law's signals at each loop-breaking point inside a law (generated names).
+_BREAK_SIGNALS = {
+    BreakPoint.FORCE: ("F_des_x", "F_des_y", "F_des_z"),
+    BreakPoint.SNAP: ("snap_des_x", "snap_des_y", "snap_des_z"),
+    BreakPoint.YAW_ACCELERATION: ("psi_ddot_des",),
+}
+
+
 def gain_vector(gains) -> np.ndarray:
-    """Gains of one (unbatched) gain set as the flat vector the symbolic laws take."""
-    if isinstance(gains, MellingerGains):
-        parts = [gains.K_p, gains.K_v, gains.K_R, gains.K_omega]
-    elif isinstance(gains, LeeGains):
-        parts = [gains.k_x, gains.k_v, gains.k_R, gains.k_Omega]
-    elif isinstance(gains, SnapGains):
-        parts = [gains.K_1, gains.K_2, gains.K_3, gains.K_4, np.atleast_1d(gains.K_5), np.atleast_1d(gains.K_6)]
-    else:
+    """Gains of one (unbatched) gain set as the flat vector the symbolic laws take.
+
+    The order is the generated law's gain groups (``GAINS`` of ``flatctl/_generated/control_laws.py``).
+    """
+    law = _LAW_OF_GAINS.get(type(gains))
+    if law is None:
         raise TypeError(f"gain_vector: unsupported gains {type(gains).__name__}")
-    out = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
-    return out
+    return np.concatenate([np.asarray(getattr(gains, name), dtype=float).ravel() for name, _ in GAINS[law]])
+
+
+def _gain_names(law: str) -> list[str]:
+    """Scalar names of the gain vector's entries (``K_1_x``, ..., ``K_6``)."""
+    return [f"{name}_{a}" if size == 3 else name for name, size in GAINS[law] for a in ("xyz" if size == 3 else "-")]
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -176,27 +187,6 @@ class _Breaks:
         for bp in self.offset:
             out += self.computed[bp]
         return out
-
-
-def _cols(R, j):
-    return [R[0][j], R[1][j], R[2][j]]
-
-
-def _dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross(a, b):
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _attitude_error(Rd, R):
-    """e_R = 1/2 (R_d^T R - R^T R_d)^vee (paper's vee); same expression as the numba helper."""
-    return [
-        0.5 * (_dot(_cols(Rd, 2), _cols(R, 1)) - _dot(_cols(Rd, 1), _cols(R, 2))),
-        0.5 * (_dot(_cols(Rd, 0), _cols(R, 2)) - _dot(_cols(Rd, 2), _cols(R, 0))),
-        0.5 * (_dot(_cols(Rd, 1), _cols(R, 0)) - _dot(_cols(Rd, 0), _cols(R, 1))),
-    ]
 
 
 def _matmul(A, B):
@@ -257,94 +247,6 @@ def _reference_map(ca, xp, ref, P: QuadParams) -> _RefMap:
     return _RefMap(R, fo[9], fo[10], fo[11], list(fo[12:15]), list(fo[15:18]), list(fo[18:21]))
 
 
-# ----------------------------------------------------------------------------- control laws
-
-
-@dataclass(frozen=True)
-class _LawOut:
-    p: object  # thrust that the law computes from its inputs (Snap: p'' below instead)
-    tau: list  # body torque
-    p_ddot: object  # Snap: desired thrust second derivative, else None
-
-
-def _mellinger_law(ca, xp, r, v, R, w, mem, ref, K, P: QuadParams, brk: _Breaks) -> _LawOut:
-    """Mellinger (as flatctl.controllers.mellinger.mellinger_step_kernel)."""
-    rT, vT, aT, jT, _sT, psiT, psidT, _psiddT = _flat(ref)
-    Kp, Kv, KR, Kw = K[0:3], K[3:6], K[6:9], K[9:12]
-    m, g = P.m, P.g
-    F = [-Kp[i] * (v[i] - vT[i]) - Kv[i] * (r[i] - rT[i]) + m * aT[i] for i in range(3)]
-    F[2] = F[2] + m * g
-    F = brk(BreakPoint.FORCE, F)
-    p = _dot(F, _cols(R, 2))
-    bf = kernels.get("body_frame", xp)(F[0], F[1], F[2], ca.cos(psiT), ca.sin(psiT))
-    Rd = [[bf[3 * i + k] for k in range(3)] for i in range(3)]
-    eR = _attitude_error(Rd, R)
-    fr = kernels.get("flat_output_rates", xp)(*aT, *jT, psiT, psidT, m, g)
-    wT = fr[11:14]
-    tau = [-KR[i] * eR[i] - Kw[i] * (w[i] - wT[i]) for i in range(3)]
-    return _LawOut(p, tau, None)
-
-
-def _lee_law(ca, xp, r, v, R, w, mem, ref, K, P: QuadParams, brk: _Breaks) -> _LawOut:
-    """Lee et al. (as flatctl.controllers.lee.lee_step_kernel)."""
-    rT, vT, aT, jT, sT, psiT, psidT, psiddT = _flat(ref)
-    kx, kv, kR, kW = K[0:3], K[3:6], K[6:9], K[9:12]
-    m, g = P.m, P.g
-    F = [-kx[i] * (r[i] - rT[i]) - kv[i] * (v[i] - vT[i]) + m * aT[i] for i in range(3)]
-    F[2] = F[2] + m * g
-    F = brk(BreakPoint.FORCE, F)
-    f = _dot(F, _cols(R, 2))
-    bf = kernels.get("body_frame", xp)(F[0], F[1], F[2], ca.cos(psiT), ca.sin(psiT))
-    Rc = [[bf[3 * i + k] for k in range(3)] for i in range(3)]
-    eR = _attitude_error(Rc, R)
-    fo = kernels.get("flat_output_map", xp)(
-        *aT, *jT, *sT, psiT, psidT, psiddT, m, g, P.J_x, P.J_y, P.J_z, P.k_F, P.k_M, P.L
-    )
-    Wc = fo[12:15]
-    Ac = fo[15:18]
-    q = _matTvec(R, _matvec(Rc, Wc))
-    qa = _matTvec(R, _matvec(Rc, Ac))
-    J = (P.J_x, P.J_y, P.J_z)
-    Jw = [J[i] * w[i] for i in range(3)]
-    gyro = _cross(w, Jw)
-    h = _cross(w, q)
-    tau = [-kR[i] * eR[i] - kW[i] * (w[i] - q[i]) + gyro[i] - J[i] * (h[i] - qa[i]) for i in range(3)]
-    return _LawOut(f, tau, None)
-
-
-def _snap_law(law: SnapLaw):
-    def snap(ca, xp, r, v, R, w, mem, ref, K, P: QuadParams, brk: _Breaks) -> _LawOut:
-        """Snap (as flatctl.controllers.snap.snap_step_kernel), given the memory p, p'."""
-        rT, vT, aT, jT, sT, psiT, psidT, psiddT = _flat(ref)
-        K1, K2, K3, K4, K5, K6 = K[0:3], K[3:6], K[6:9], K[9:12], K[12], K[13]
-        p, pd = mem[0], mem[1]
-        Rf = [R[i][k] for i in range(3) for k in range(3)]
-        psi, psi_dot, c_psi, s_psi, _n_h = kernels.get("yaw_and_rate", xp)(*Rf, *w)
-        name = "acceleration_jerk_as_printed" if law.jerk_sign_as_printed else "acceleration_jerk"
-        aj = kernels.get(name, xp)(p, pd, *Rf, *w, P.m, P.g)
-        snap_des = []
-        for i in range(3):
-            s_i = (
-                -K1[i] * (aj[3 + i] - jT[i]) - K2[i] * (aj[i] - aT[i]) - K3[i] * (v[i] - vT[i]) - K4[i] * (r[i] - rT[i])
-            )
-            if law.snap_feedforward:
-                s_i = s_i + sT[i]
-            snap_des.append(s_i)
-        snap_des = brk(BreakPoint.SNAP, snap_des)
-        e = psi - psiT
-        e_psi = e - 2.0 * np.pi * ca.floor((e + np.pi) / (2.0 * np.pi))
-        psi_dd = -K5 * (psi_dot - psidT) - K6 * e_psi
-        if law.yaw_feedforward:
-            psi_dd = psi_dd + psiddT
-        (psi_dd,) = brk(BreakPoint.YAW_ACCELERATION, [psi_dd])
-        res = kernels.get("snap_map", xp)(
-            *snap_des, psi_dd, p, pd, *Rf, *w, c_psi, s_psi, psi_dot, P.m, P.J_x, P.J_y, P.J_z
-        )
-        return _LawOut(None, [res[4], res[5], res[6]], res[0])
-
-    return snap
-
-
 # ----------------------------------------------------------------------------- the model
 
 
@@ -376,20 +278,25 @@ class ClosedLoopModel:
         self.xp = kernels.casadi_namespace()
         self.params = params
         self.dt = float(dt)
+        self._options: dict[str, bool] = {}
         if isinstance(spec, MellingerSpec):
             self.kind = "mellinger"
-            self._law: Callable = _mellinger_law
             self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.FORCE)
             self.n_m, self.n_K = 0, 12
         elif isinstance(spec, LeeSpec):
             self.kind = "lee"
-            self._law = _lee_law
             self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.FORCE)
             self.n_m, self.n_K = 0, 12
         elif isinstance(spec, SnapSpec):
             self.kind = "snap"
-            self._law = _snap_law(spec.law)
-            self.midpoint_hold = spec.law.midpoint_hold
+            law = spec.law
+            self.midpoint_hold = law.midpoint_hold
+            self._options = {
+                "snap_feedforward": law.snap_feedforward,
+                "yaw_feedforward": law.yaw_feedforward,
+                "jerk_sign_as_printed": law.jerk_sign_as_printed,
+                "midpoint_hold": law.midpoint_hold,
+            }
             self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.SNAP, BreakPoint.YAW_ACCELERATION)
             self.n_m, self.n_K = 2, 14
         else:
@@ -412,24 +319,42 @@ class ClosedLoopModel:
         w = [rm.omega[i] + x[9 + i] for i in range(3)]
         return r, v, R, w, theta, E
 
+    def _law_inputs(self, r, v, R, w, mem_abs, ref, K) -> dict:
+        """The generated law's scalar inputs by name."""
+        P = self.params
+        rT, vT, aT, jT, sT, psiT, psidT, psiddT = _flat(ref)
+        env = {}
+        for base, vec in (("r", r), ("r_dot", v), ("omega", w), ("r_T", rT), ("r_dot_T", vT)):
+            env |= {f"{base}_{a}": vec[i] for i, a in enumerate("xyz")}
+        for base, vec in (("r_ddot_T", aT), ("r_dddot_T", jT), ("r_ddddot_T", sT)):
+            env |= {f"{base}_{a}": vec[i] for i, a in enumerate("xyz")}
+        env |= {f"R_{i}{k}": R[i][k] for i in range(3) for k in range(3)}
+        env |= {"psi_T": psiT, "psi_dot_T": psidT, "psi_ddot_T": psiddT}
+        env |= dict(zip(_gain_names(self.kind), (K[i] for i in range(self.n_K)), strict=True))
+        env |= {"m": P.m, "g": P.g, "J_x": P.J_x, "J_y": P.J_y, "J_z": P.J_z, "dt": self.dt}
+        if self.n_m:
+            env |= {"p": mem_abs[0], "p_dot": mem_abs[1]}
+        return env | self._options
+
     def _controller(self, r, v, R, w, mem_abs, ref, K, brk: _Breaks, sampled: bool):
-        """(u = [p, tau], memory update, computed break signals) of the law."""
-        out = self._law(self.ca, self.xp, r, v, R, w, mem_abs, ref, K, self.params, brk)
+        """(u = [p, tau], memory update, computed break signals) of the generated law."""
+        env = self._law_inputs(r, v, R, w, mem_abs, ref, K)
+        for section, inputs, outputs in SECTIONS[f"{self.kind}_law"]:
+            result = kernels.get(section, self.xp)(**{name: env[name] for name in inputs})
+            env |= result._asdict()
+            for bp, names in _BREAK_SIGNALS.items():
+                if set(names) <= set(outputs):
+                    env |= dict(zip(names, brk(bp, [env[n] for n in names]), strict=True))
+        tau = brk(BreakPoint.TORQUE, [env["tau_x"], env["tau_y"], env["tau_z"]])
         if self.n_m == 0:
-            (p,) = brk(BreakPoint.THRUST, [out.p])
-            tau = brk(BreakPoint.TORQUE, out.tau)
+            (p,) = brk(BreakPoint.THRUST, [env["p_cmd"]])
             return [p, *tau], [], brk.signals()
-        p_mem, pd_mem = mem_abs[0], mem_abs[1]
         if sampled:  # flatctl.controllers.snap: p'' integrated over Delta t, p_next (or mid-step p) commanded
-            dt = self.dt
-            p_next = p_mem + pd_mem * dt + 0.5 * out.p_ddot * dt * dt
-            mem_next = [p_next, pd_mem + out.p_ddot * dt]
-            p_cmd = p_mem + 0.5 * pd_mem * dt + 0.125 * out.p_ddot * dt * dt if self.midpoint_hold else p_next
-            (p,) = brk(BreakPoint.THRUST, [p_cmd])
+            mem_next = [env["p_next"], env["p_dot_next"]]
+            (p,) = brk(BreakPoint.THRUST, [env["p_cmd"]])
         else:  # continuous: p is a state with p' = p_dot, p_dot' = p''_des
-            mem_next = [pd_mem, out.p_ddot]
-            (p,) = brk(BreakPoint.THRUST, [p_mem])
-        tau = brk(BreakPoint.TORQUE, out.tau)
+            mem_next = [mem_abs[1], env["p_ddot"]]
+            (p,) = brk(BreakPoint.THRUST, [mem_abs[0]])
         return [p, *tau], mem_next, brk.signals()
 
     def _build(self) -> None:

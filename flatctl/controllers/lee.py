@@ -44,6 +44,9 @@ Where flatctl follows the paper and where it departs from it
 Singular points give statuses: ``ZERO_FORCE`` (F_des = 0), ``SINGULAR_BODY_FRAME``
 (eq. (i_b) undefined), ``SINGULAR_REFERENCE`` (the reference's flat-output map undefined).
 
+The law is generated (``derivations/control_laws.py``, ``lee_law``); this module holds the
+gains and the batch loop around the law (input checks, statuses).
+
 References
 ----------
 .. [1] T. Lee, M. Leok and N. H. McClamroch, "Geometric tracking control of a quadrotor UAV
@@ -59,17 +62,28 @@ import numpy as np
 
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
-from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
-from .base import ControllerStatus, StatelessController
+from ._common import (
+    GRAVITY,
+    J_X,
+    J_Y,
+    J_Z,
+    MASS,
+    OK,
+    REF_YAW_EPS,
+    SINGULAR_REFERENCE,
+    cascade_status,
+    gain_columns,
+    gain_fields,
+    input_status,
+)
+from .base import StatelessController
 from .gains import PAPER_POLES, GainConvention, LoopDesign, chain_design, validate_poles
 
 __all__ = ["LeeController", "LeeGains", "lee_gains"]
 
-_OK = int(ControllerStatus.OK)
-_SING_REF = int(ControllerStatus.SINGULAR_REFERENCE)
-#: Smallest |(k x h_T) . j_B,T| of the reference (denominator of eq. om_k) before the
-#: reference counts as singular.
-REF_YAW_EPS = 1e-9
+#: First column of each gain in the gain table (the generated law's order).
+_COL = gain_columns("lee")
+_K_X, _K_V, _K_R, _K_OMEGA = _COL["k_x"], _COL["k_v"], _COL["k_R"], _COL["k_Omega"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,12 +178,11 @@ def lee_step_kernel(
     out_tau,
     out_status,
 ):
-    """Batched Lee et al. step over N vehicles (see module docstring).
+    """Batched Lee et al. step over N vehicles: input checks, the generated law, its statuses.
 
-    G : (1 or N, 12) gains [k_x (3), k_v (3), k_R (3), k_Omega (3)]; M : (1 or N, 8) model
-    [m, g, J_x, J_y, J_z, k_F, k_M, L].  A table with one row is shared by every vehicle.
+    G : (1 or N, 12) gain table (columns ``gain_columns("lee")``); M : (1 or N, 8) model table
+    (``_common.MODEL_COLUMNS``).  A table with one row is shared by every vehicle.
     """
-    Rd = np.empty((3, 3))
     for n in range(r.shape[0]):
         gi = n if G.shape[0] > 1 else 0
         mi = n if M.shape[0] > 1 else 0
@@ -178,86 +191,43 @@ def lee_step_kernel(
         out_tau[n, 1] = 0.0
         out_tau[n, 2] = 0.0
         code = input_status(n, r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT)
-        if code != _OK:
+        if code != OK:
             out_status[n] = code
             continue
-        mn = M[mi, 0]
-        gn = M[mi, 1]
-        # [1, eq. 15]: F_des = -k_x e_x - k_v e_v + m g k + m r''_T, f = F_des . k_B; [1, eq. 10]: e_R
-        code, f, eR0, eR1, eR2 = cascade_attitude(n, r, rT, v, vT, aT, psiT, R, G, gi, mn, gn, Rd)
-        if code != _OK:
-            out_status[n] = code
-            continue
-        Rn = R[n]
-        fo = _jit.flat_output_map(
-            aT[n, 0],
-            aT[n, 1],
-            aT[n, 2],
-            jT[n, 0],
-            jT[n, 1],
-            jT[n, 2],
-            sT[n, 0],
-            sT[n, 1],
-            sT[n, 2],
+        law = _jit.lee_law(
+            r[n],
+            v[n],
+            R[n],
+            w[n],
+            rT[n],
+            vT[n],
+            aT[n],
+            jT[n],
+            sT[n],
             psiT[n],
             psidT[n],
             psiddT[n],
-            mn,
-            gn,
-            M[mi, 2],
-            M[mi, 3],
-            M[mi, 4],
-            M[mi, 5],
-            M[mi, 6],
-            M[mi, 7],
+            G[gi, _K_X : _K_X + 3],
+            G[gi, _K_V : _K_V + 3],
+            G[gi, _K_R : _K_R + 3],
+            G[gi, _K_OMEGA : _K_OMEGA + 3],
+            M[mi, MASS],
+            M[mi, GRAVITY],
+            M[mi, J_X],
+            M[mi, J_Y],
+            M[mi, J_Z],
         )
-        # outputs: R_T (9), p, p', p'', omega (3), alpha (3), tau (3), u (4), norm_f, norm_kxk, den
-        if not (fo[25] > FORCE_EPS and fo[26] > FRAME_EPS and abs(fo[27]) > REF_YAW_EPS):
-            out_status[n] = _SING_REF
+        code = cascade_status(law.norm_F_des, law.norm_kxk_des, law.norm_f_T, law.norm_kxk_T)
+        if code == OK and not (abs(law.den_alpha_k_T) > REF_YAW_EPS):
+            code = SINGULAR_REFERENCE
+        if code != OK:
+            out_status[n] = code
             continue
-        # Q = R^T R_c: Omega_c and Omega_c' (flatness feedforward) taken to the body frame
-        Wc0 = fo[12]
-        Wc1 = fo[13]
-        Wc2 = fo[14]
-        Ac0 = fo[15]
-        Ac1 = fo[16]
-        Ac2 = fo[17]
-        q0 = q1 = q2 = 0.0  # R^T R_c Omega_c
-        a0 = a1 = a2 = 0.0  # R^T R_c Omega_c'
-        for i in range(3):
-            # (R_c Omega_c)_i and (R_c Omega_c')_i in world axes
-            cw = Rd[i, 0] * Wc0 + Rd[i, 1] * Wc1 + Rd[i, 2] * Wc2
-            ca = Rd[i, 0] * Ac0 + Rd[i, 1] * Ac1 + Rd[i, 2] * Ac2
-            q0 += Rn[i, 0] * cw
-            q1 += Rn[i, 1] * cw
-            q2 += Rn[i, 2] * cw
-            a0 += Rn[i, 0] * ca
-            a1 += Rn[i, 1] * ca
-            a2 += Rn[i, 2] * ca
-        w0 = w[n, 0]
-        w1 = w[n, 1]
-        w2 = w[n, 2]
-        # [1, eq. 11]
-        eW0 = w0 - q0
-        eW1 = w1 - q1
-        eW2 = w2 - q2
-        J0 = M[mi, 2]
-        J1 = M[mi, 3]
-        J2 = M[mi, 4]
-        # Omega x J Omega
-        g0 = w1 * J2 * w2 - w2 * J1 * w1
-        g1 = w2 * J0 * w0 - w0 * J2 * w2
-        g2 = w0 * J1 * w1 - w1 * J0 * w0
-        # hat(Omega) R^T R_c Omega_c = Omega x q
-        h0 = w1 * q2 - w2 * q1
-        h1 = w2 * q0 - w0 * q2
-        h2 = w0 * q1 - w1 * q0
-        # [1, eq. 16]
-        out_p[n] = f
-        out_tau[n, 0] = -G[gi, 6] * eR0 - G[gi, 9] * eW0 + g0 - J0 * (h0 - a0)
-        out_tau[n, 1] = -G[gi, 7] * eR1 - G[gi, 10] * eW1 + g1 - J1 * (h1 - a1)
-        out_tau[n, 2] = -G[gi, 8] * eR2 - G[gi, 11] * eW2 + g2 - J2 * (h2 - a2)
-        out_status[n] = _OK
+        out_p[n] = law.p_cmd
+        out_tau[n, 0] = law.tau_x
+        out_tau[n, 1] = law.tau_y
+        out_tau[n, 2] = law.tau_z
+        out_status[n] = OK
 
 
 class LeeController(StatelessController):
@@ -282,7 +252,7 @@ class LeeController(StatelessController):
 
     _kernel = staticmethod(lee_step_kernel)
     _gains_type = LeeGains
-    _gain_fields = ("k_x", "k_v", "k_R", "k_Omega")  # kernel column order
+    _gain_fields = gain_fields("lee")  # the gain table's column order
 
     def __init__(
         self,

@@ -19,6 +19,8 @@ Notes
   frame B_T) from those of omega (frame B), as printed; the two frames coincide on the
   reference.  No gyroscopic or feedforward torque is added, as printed.
 * R_des uses the reference's heading h_T (cos psi_T, sin psi_T).
+* The law is generated (``derivations/control_laws.py``, ``mellinger_law``); this module
+  holds the batch loop around it: input checks, the statuses of its singularity tests.
 
 References
 ----------
@@ -30,18 +32,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
-
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
-from ._common import FORCE_EPS, FRAME_EPS, cascade_attitude, input_status
-from .base import ControllerStatus, StatelessController
+from ._common import GRAVITY, MASS, OK, cascade_status, gain_columns, gain_fields, input_status
+from .base import StatelessController
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
 __all__ = ["MellingerController"]
 
-_OK = int(ControllerStatus.OK)
-_SING_REF = int(ControllerStatus.SINGULAR_REFERENCE)
+#: First column of each gain in the gain table (the generated law's order).
+_COL = gain_columns("mellinger")
+_K_P, _K_V, _K_R, _K_OMEGA = _COL["K_p"], _COL["K_v"], _COL["K_R"], _COL["K_omega"]
 
 
 @_jit.njit
@@ -64,12 +65,11 @@ def mellinger_step_kernel(
     out_tau,
     out_status,
 ):
-    """Batched Mellinger step over N vehicles (see module docstring).
+    """Batched Mellinger step over N vehicles: input checks, the generated law, its statuses.
 
-    G : (1 or N, 12) gains [K_p (3), K_v (3), K_R (3), K_omega (3)]; M : (1 or N, 5) model
-    [m, g, J_x, J_y, J_z].  A table with one row is shared by every vehicle.
+    G : (1 or N, 12) gain table (columns ``gain_columns("mellinger")``); M : (1 or N, 8) model
+    table (``_common.MODEL_COLUMNS``).  A table with one row is shared by every vehicle.
     """
-    Rd = np.empty((3, 3))
     for n in range(r.shape[0]):
         gi = n if G.shape[0] > 1 else 0
         mi = n if M.shape[0] > 1 else 0
@@ -78,28 +78,36 @@ def mellinger_step_kernel(
         out_tau[n, 1] = 0.0
         out_tau[n, 2] = 0.0
         code = input_status(n, r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT)
-        if code != _OK:
+        if code != OK:
             out_status[n] = code
             continue
-        mn = M[mi, 0]
-        gn = M[mi, 1]
-        # F_des: K_p (columns 0:3) multiplies the velocity error, K_v the position error (the paper's naming)
-        code, p_des, eR0, eR1, eR2 = cascade_attitude(n, v, vT, r, rT, aT, psiT, R, G, gi, mn, gn, Rd)
-        if code != _OK:
-            out_status[n] = code
-            continue
-        fr = _jit.flat_output_rates(
-            aT[n, 0], aT[n, 1], aT[n, 2], jT[n, 0], jT[n, 1], jT[n, 2], psiT[n], psidT[n], mn, gn
+        law = _jit.mellinger_law(
+            r[n],
+            v[n],
+            R[n],
+            w[n],
+            rT[n],
+            vT[n],
+            aT[n],
+            jT[n],
+            psiT[n],
+            psidT[n],
+            G[gi, _K_P : _K_P + 3],
+            G[gi, _K_V : _K_V + 3],
+            G[gi, _K_R : _K_R + 3],
+            G[gi, _K_OMEGA : _K_OMEGA + 3],
+            M[mi, MASS],
+            M[mi, GRAVITY],
         )
-        # outputs: R_T (9), p, p_dot, omega (3), norm_f, norm_kxk
-        if not (fr[14] > FORCE_EPS and fr[15] > FRAME_EPS):
-            out_status[n] = _SING_REF
+        code = cascade_status(law.norm_F_des, law.norm_kxk_des, law.norm_f_T, law.norm_kxk_T)
+        if code != OK:
+            out_status[n] = code
             continue
-        out_p[n] = p_des
-        out_tau[n, 0] = -G[gi, 6] * eR0 - G[gi, 9] * (w[n, 0] - fr[11])
-        out_tau[n, 1] = -G[gi, 7] * eR1 - G[gi, 10] * (w[n, 1] - fr[12])
-        out_tau[n, 2] = -G[gi, 8] * eR2 - G[gi, 11] * (w[n, 2] - fr[13])
-        out_status[n] = _OK
+        out_p[n] = law.p_cmd
+        out_tau[n, 0] = law.tau_x
+        out_tau[n, 1] = law.tau_y
+        out_tau[n, 2] = law.tau_z
+        out_status[n] = OK
 
 
 class MellingerController(StatelessController):
@@ -118,7 +126,7 @@ class MellingerController(StatelessController):
 
     _kernel = staticmethod(mellinger_step_kernel)
     _gains_type = MellingerGains
-    _gain_fields = ("K_p", "K_v", "K_R", "K_omega")  # kernel column order
+    _gain_fields = gain_fields("mellinger")  # the gain table's column order
 
     def __init__(
         self,

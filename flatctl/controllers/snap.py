@@ -47,6 +47,10 @@ bit-identical to one without anti-windup):
 
 The torque needs no re-synchronization: the Snap law reads the attitude and body rates
 from the measured state, so what the rotors delivered reaches it through the plant.
+
+Steps 1-5 are generated from one symbolic definition (``derivations/control_laws.py``,
+``snap_law``, with the :class:`SnapLaw` options as arguments); this module holds the batch
+loop around it (input checks, statuses, memory) and the anti-windup.
 """
 
 from __future__ import annotations
@@ -59,10 +63,11 @@ from enum import Enum
 import numpy as np
 
 from .. import _jit
+from .._generated.control_laws import HEADING_EPS, THRUST_EPS, YAW_MAP_EPS
 from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
 from ..vehicle.state import VehicleState
-from ._common import input_status, wrap
+from ._common import GRAVITY, J_X, J_Y, J_Z, MASS, gain_columns, gain_table, input_status
 from .base import NONFINITE_MEMORY, Controller, ControllerStatus, check_rows, model_arrays, model_table
 from .gains import SnapGains, snap_gains
 
@@ -73,10 +78,11 @@ _ZERO_THRUST = int(ControllerStatus.ZERO_THRUST)
 _SING_HEADING = int(ControllerStatus.SINGULAR_HEADING)
 _SING_YAW_MAP = int(ControllerStatus.SINGULAR_YAW_MAP)
 
-#: Thresholds of the singularity tests (relative to m g for the thrust).
-THRUST_EPS = 1e-6
-HEADING_EPS = 1e-9
-YAW_MAP_EPS = 1e-9
+# Thresholds of the singularity tests (generated with the law; THRUST_EPS is relative to m g):
+# THRUST_EPS, HEADING_EPS, YAW_MAP_EPS (imported above).
+#: First column of each gain in the gain table (the generated law's order).
+_COL = gain_columns("snap")
+_K_1, _K_2, _K_3, _K_4, _K_5, _K_6 = (_COL[f"K_{k}"] for k in range(1, 7))
 #: Anti-windup acts where |p_delivered - p_cmd| > ANTIWINDUP_RTOL max(|p_cmd|, m g) [-]: far
 #: above the rounding of mix(unmix(p)) (a few ulps), far below any physical effect.
 ANTIWINDUP_RTOL = 1e-9
@@ -190,16 +196,15 @@ def snap_step_kernel(
     new_p,
     new_pd,
 ):
-    """Batched Snap step over N vehicles (see module docstring).
+    """Batched Snap step over N vehicles: input checks, the generated law, its statuses.
 
-    G : (1 or N, 14) gains [K_1 (3), K_2 (3), K_3 (3), K_4 (3), K_5, K_6]; M : (1 or N, 5)
-    model [m, g, J_x, J_y, J_z].  A table with one row is shared by every vehicle.
+    G : (1 or N, 14) gain table (columns ``gain_columns("snap")``); M : (1 or N, 8) model table
+    (``_common.MODEL_COLUMNS``).  A table with one row is shared by every vehicle.  A vehicle
+    at a singular point gets a zero command and keeps its memory.
     """
     for n in range(r.shape[0]):
         gi = n if G.shape[0] > 1 else 0
         mi = n if M.shape[0] > 1 else 0
-        m_n = M[mi, 0]
-        g_n = M[mi, 1]
         out_p[n] = 0.0
         out_tau[n, 0] = 0.0
         out_tau[n, 1] = 0.0
@@ -215,129 +220,53 @@ def snap_step_kernel(
         if not (math.isfinite(p) and math.isfinite(pd)):
             out_status[n] = NONFINITE_MEMORY
             continue
-        if not (p > THRUST_EPS * m_n * g_n):
+        if not (p > THRUST_EPS * M[mi, MASS] * M[mi, GRAVITY]):
             out_status[n] = _ZERO_THRUST
             continue
-        Rn = R[n]
-        psi, psi_dot, c_psi, s_psi, n_h = _jit.yaw_and_rate(
-            Rn[0, 0],
-            Rn[0, 1],
-            Rn[0, 2],
-            Rn[1, 0],
-            Rn[1, 1],
-            Rn[1, 2],
-            Rn[2, 0],
-            Rn[2, 1],
-            Rn[2, 2],
-            w[n, 0],
-            w[n, 1],
-            w[n, 2],
-        )
-        if not (n_h > HEADING_EPS):
-            out_status[n] = _SING_HEADING
-            continue
-        if printed_jerk:
-            aj = _jit.acceleration_jerk_as_printed(
-                p,
-                pd,
-                Rn[0, 0],
-                Rn[0, 1],
-                Rn[0, 2],
-                Rn[1, 0],
-                Rn[1, 1],
-                Rn[1, 2],
-                Rn[2, 0],
-                Rn[2, 1],
-                Rn[2, 2],
-                w[n, 0],
-                w[n, 1],
-                w[n, 2],
-                m_n,
-                g_n,
-            )
-        else:
-            aj = _jit.acceleration_jerk(
-                p,
-                pd,
-                Rn[0, 0],
-                Rn[0, 1],
-                Rn[0, 2],
-                Rn[1, 0],
-                Rn[1, 1],
-                Rn[1, 2],
-                Rn[2, 0],
-                Rn[2, 1],
-                Rn[2, 2],
-                w[n, 0],
-                w[n, 1],
-                w[n, 2],
-                m_n,
-                g_n,
-            )
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        for i in range(3):
-            s = (
-                -G[gi, i] * (aj[3 + i] - jT[n, i])
-                - G[gi, 3 + i] * (aj[i] - aT[n, i])
-                - G[gi, 6 + i] * (v[n, i] - vT[n, i])
-                - G[gi, 9 + i] * (r[n, i] - rT[n, i])
-            )
-            if ff_snap:
-                s += sT[n, i]
-            if i == 0:
-                s0 = s
-            elif i == 1:
-                s1 = s
-            else:
-                s2 = s
-        e_psi = wrap(psi - psiT[n])
-        psi_ddot_des = -G[gi, 12] * (psi_dot - psidT[n]) - G[gi, 13] * e_psi
-        if ff_yaw:
-            psi_ddot_des += psiddT[n]
-        res = _jit.snap_map_kernel(
-            s0,
-            s1,
-            s2,
-            psi_ddot_des,
+        law = _jit.snap_law(
+            r[n],
+            v[n],
+            R[n],
+            w[n],
+            rT[n],
+            vT[n],
+            aT[n],
+            jT[n],
+            sT[n],
+            psiT[n],
+            psidT[n],
+            psiddT[n],
             p,
             pd,
-            Rn[0, 0],
-            Rn[0, 1],
-            Rn[0, 2],
-            Rn[1, 0],
-            Rn[1, 1],
-            Rn[1, 2],
-            Rn[2, 0],
-            Rn[2, 1],
-            Rn[2, 2],
-            w[n, 0],
-            w[n, 1],
-            w[n, 2],
-            c_psi,
-            s_psi,
-            psi_dot,
-            m_n,
-            M[mi, 2],
-            M[mi, 3],
-            M[mi, 4],
+            G[gi, _K_1 : _K_1 + 3],
+            G[gi, _K_2 : _K_2 + 3],
+            G[gi, _K_3 : _K_3 + 3],
+            G[gi, _K_4 : _K_4 + 3],
+            G[gi, _K_5],
+            G[gi, _K_6],
+            M[mi, MASS],
+            M[mi, GRAVITY],
+            M[mi, J_X],
+            M[mi, J_Y],
+            M[mi, J_Z],
+            dt,
+            ff_snap,
+            ff_yaw,
+            printed_jerk,
+            midpoint,
         )
-        p_ddot = res[0]
-        den = res[7]
-        if not (abs(den) > YAW_MAP_EPS):
+        if not (law.n_h > HEADING_EPS):
+            out_status[n] = _SING_HEADING
+            continue
+        if not (abs(law.den_alpha_k) > YAW_MAP_EPS):
             out_status[n] = _SING_YAW_MAP
             continue
-        p_next = p + pd * dt + 0.5 * p_ddot * dt * dt
-        if midpoint:
-            out_p[n] = p + 0.5 * pd * dt + 0.125 * p_ddot * dt * dt
-        else:
-            out_p[n] = p_next
-        out_tau[n, 0] = res[4]
-        out_tau[n, 1] = res[5]
-        out_tau[n, 2] = res[6]
-        new_p[n] = p_next
-        new_pd[n] = pd + p_ddot * dt
+        out_p[n] = law.p_cmd
+        out_tau[n, 0] = law.tau_x
+        out_tau[n, 1] = law.tau_y
+        out_tau[n, 2] = law.tau_z
+        new_p[n] = law.p_next
+        new_pd[n] = law.p_dot_next
         out_status[n] = _OK
 
 
@@ -353,7 +282,7 @@ def _antiwindup_kernel(p_mem, pd_mem, p_cmd, p_real, M, dt, with_rate, new_p, ne
         new_p[n] = p_mem[n]
         new_pd[n] = pd_mem[n]
         d = p_real[n] - p_cmd[n]
-        if not (math.isfinite(d) and abs(d) > ANTIWINDUP_RTOL * max(abs(p_cmd[n]), M[mi, 0] * M[mi, 1])):
+        if not (math.isfinite(d) and abs(d) > ANTIWINDUP_RTOL * max(abs(p_cmd[n]), M[mi, MASS] * M[mi, GRAVITY])):
             continue
         new_p[n] = p_mem[n] + d
         if with_rate:
@@ -407,20 +336,7 @@ class SnapController(Controller):
         self.law = law
         self.dt = float(dt)
         self.anti_windup = anti_windup
-        g = self.gains
-        self._G = np.ascontiguousarray(
-            np.concatenate(
-                [
-                    np.atleast_2d(g.K_1),
-                    np.atleast_2d(g.K_2),
-                    np.atleast_2d(g.K_3),
-                    np.atleast_2d(g.K_4),
-                    np.atleast_1d(g.K_5)[:, None],
-                    np.atleast_1d(g.K_6)[:, None],
-                ],
-                axis=1,
-            )
-        )
+        self._G = gain_table(self.gains, "snap")
         self._M = model_table(self.params)
 
     def __repr__(self) -> str:
