@@ -12,7 +12,7 @@ import click
 
 from .. import __version__
 
-COMMANDS = ("params", "simulate", "reproduce", "poles", "minsnap", "saturation", "validate", "derive")
+COMMANDS = ("params", "simulate", "reproduce", "poles", "minsnap", "saturation", "validate", "derive", "export")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})

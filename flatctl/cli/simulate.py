@@ -102,6 +102,13 @@ def make_spec(controller, variant, position_poles, yaw_poles, attitude_poles, co
     help="Snap: re-synchronize the stored thrust with what the rotors delivered.",
 )
 @plant_option
+@click.option(
+    "--backend",
+    type=click.Choice(["numba", "c", "c-float"]),
+    default="numba",
+    show_default=True,
+    help="Controller step: flatctl's numba kernels, or the generated C (compiled at first use) in double or float.",
+)
 @params_options
 @click.option(
     "--save",
@@ -131,6 +138,7 @@ def command(
     allocator_name,
     anti_windup,
     plant_name,
+    backend,
     s_max,
     thrust_to_weight,
     bidirectional,
@@ -162,8 +170,15 @@ def command(
         )
     except (ValueError, TypeError) as exc:
         raise click.BadParameter(str(exc)) from exc
+    if backend != "numba":
+        from ..export import CompilerError, c_controller
+
+        try:
+            ctrl = c_controller(ctrl, "float" if backend == "c-float" else "double")
+        except CompilerError as exc:
+            raise click.UsageError(f"--backend {backend}: {str(exc).splitlines()[0]}") from exc
     result = simulate(ctrl, reference, params, config=config)
-    click.echo(f"controller : {spec.label}")
+    click.echo(f"controller : {spec.label}" + ("" if backend == "numba" else f" [generated C, {ctrl.precision}]"))
     for d in ctrl.gains.designs:
         req = ", ".join(f"{z:.4g}" for z in d.requested)
         got = ", ".join(f"{z:.4g}" for z in d.realized)
@@ -186,6 +201,7 @@ def command(
         "s_max": params.s_max,
         "bidirectional": params.bidirectional,
         "command": "flatctl simulate",
+        "backend": backend,
     }
     if save is not None:
         click.echo(f"saved      : {result.save(save, meta)}")

@@ -1,0 +1,263 @@
+"""The generated C controllers inside flatctl: ctypes wrappers with the controllers' API.
+
+:func:`c_controller` turns a :class:`~flatctl.controllers.SnapController`,
+:class:`~flatctl.controllers.MellingerController` or :class:`~flatctl.controllers.LeeController`
+into an instance of a subclass whose batched step runs the generated C step function
+(``flatctl_<law>_step``) for every vehicle, through a small loop compiled with it.  Gains,
+vehicle model, law options, memory and the anti-windup hook are the Python controller's; only
+the step changes.  The library is compiled on first use (:mod:`flatctl.export.compiler`).
+
+With ``precision="float"`` the C is built with ``-DFLATCTL_USE_FLOAT``: the inputs are rounded
+to float, the C computes in float, and its outputs are returned as float64.
+
+The structs are passed as numpy structured arrays whose layout is the generated ``C_STRUCTS``
+(``flatctl/_generated/control_laws.py``), checked against the compiler's ``sizeof`` when the
+library loads.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from functools import cache
+
+import numpy as np
+
+from .._generated.control_laws import C_STRUCTS, GAINS
+from ..controllers import Controller, LeeController, MellingerController, SnapController, SnapMemory
+from ..controllers.base import check_rows
+from .compiler import build_shared_library
+from .sources import source_dir, sources_of
+
+__all__ = ["PRECISIONS", "CController", "CLeeController", "CMellingerController", "CSnapController", "c_controller"]
+
+#: Precisions of the C build: name -> numpy type of ``flatctl_real``.
+PRECISIONS = {"double": np.float64, "float": np.float32}
+
+_KIND_OF = {SnapController: "snap", MellingerController: "mellinger", LeeController: "lee"}
+
+
+def struct_dtype(name: str, precision: str) -> np.dtype:
+    """numpy dtype with the layout of the C struct ``name`` (``flatctl_real`` of ``precision``)."""
+    real = PRECISIONS[precision]
+    fields = []
+    for field, typ, shape in C_STRUCTS[name]:
+        if typ == "real":
+            base = real
+        elif typ == "int":
+            base = np.int32
+        else:
+            base = struct_dtype(typ, precision)
+        fields.append((field, base, shape) if shape else (field, base))
+    return np.dtype(fields, align=True)
+
+
+def _structs_of(kind: str) -> list[str]:
+    names = ["flatctl_params_t", "flatctl_state_t", "flatctl_flat_ref_t", "flatctl_command_t"]
+    names += [f"flatctl_{kind}_gains_t", f"flatctl_{kind}_config_t"]
+    if kind == "snap":
+        names += ["flatctl_snap_law_t", "flatctl_snap_memory_t"]
+    return names
+
+
+def _shim(kind: str) -> str:
+    """The batch loop and the struct sizes (backend only; not part of the export)."""
+    memory = kind == "snap"
+    args = "const flatctl_snap_memory_t *memory, " if memory else ""
+    out_mem = ", flatctl_snap_memory_t *memory_next" if memory else ""
+    call = "&memory[i], &command[i], &memory_next[i]" if memory else "&command[i]"
+    sizes = "\n".join(f"        case {i}: return sizeof({s});" for i, s in enumerate(_structs_of(kind)))
+    return f"""/* flatctl C backend: batch loop over the generated step (written by flatctl/export/c_backend.py). */
+#include "flatctl_{kind}.h"
+
+int flatctl_{kind}_step_many(int n, const flatctl_{kind}_config_t *cfg, int n_cfg, const flatctl_state_t *state,
+                        const flatctl_flat_ref_t *ref, {args}flatctl_command_t *command{out_mem})
+{{
+    int i;
+    int worst = FLATCTL_OK;
+    for (i = 0; i < n; i++) {{
+        const int s = flatctl_{kind}_step(&cfg[n_cfg > 1 ? i : 0], &state[i], &ref[i], {call});
+        if (s > worst) {{
+            worst = s;
+        }}
+    }}
+    return worst;
+}}
+
+long flatctl_{kind}_struct_size(int which)
+{{
+    switch (which) {{
+{sizes}
+        default: return -1;
+    }}
+}}
+"""
+
+
+@cache
+def _library(kind: str, precision: str) -> ctypes.CDLL:
+    src = source_dir()
+    sources = {n: (src / n).read_text(encoding="utf-8") for n in sources_of((kind,)) if not n.endswith(".md")}
+    sources["flatctl_backend.c"] = _shim(kind)
+    flags = ["-O2"] + (["-DFLATCTL_USE_FLOAT"] if precision == "float" else [])
+    path = build_shared_library(
+        sources, [f"flatctl_{kind}.c", "flatctl_backend.c"], flags, f"flatctl_{kind}_{precision}"
+    )
+    lib = ctypes.CDLL(str(path))
+    size = getattr(lib, f"flatctl_{kind}_struct_size")
+    size.argtypes = [ctypes.c_int]
+    size.restype = ctypes.c_long
+    for i, name in enumerate(_structs_of(kind)):
+        got, want = size(i), struct_dtype(name, precision).itemsize
+        if got != want:
+            raise RuntimeError(f"{name}: sizeof {got} in C, {want} in the generated layout (regenerate the kernels)")
+    step = getattr(lib, f"flatctl_{kind}_step_many")
+    n_ptr = 5 if kind == "snap" else 3  # state, reference, [memory], command, [memory_next]
+    step.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * n_ptr
+    step.restype = ctypes.c_int
+    return lib
+
+
+class CController:
+    """Marker base of the controllers whose step runs the generated C (see :func:`c_controller`).
+
+    Attributes
+    ----------
+    precision : str
+        ``"double"`` or ``"float"`` (the C build's ``flatctl_real``).
+    """
+
+    precision: str
+    _kind: str
+
+    def _init_c(self, precision: str) -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        self.precision = precision
+        self._lib = _library(self._kind, precision)
+        self._step_many = getattr(self._lib, f"flatctl_{self._kind}_step_many")
+        self._config = self._pack_config()
+
+    def _pack_config(self) -> np.ndarray:
+        pa = self.params
+        rows = max(self._G.shape[0], self._M.shape[0])
+        cfg = np.zeros(rows, dtype=struct_dtype(f"flatctl_{self._kind}_config_t", self.precision))
+        prm = cfg["params"]
+        for name in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "L", "s_max"):
+            prm[name] = np.broadcast_to(getattr(pa, name), (rows,))
+        prm["bidirectional"] = np.broadcast_to(pa.u_min < 0, (rows,))
+        gains = cfg["gains"]
+        for name, size in GAINS[self._kind]:
+            value = np.asarray(getattr(self.gains, name), dtype=float).reshape(-1, size)
+            gains[name] = np.broadcast_to(value, (rows, size)) if size > 1 else np.broadcast_to(value[:, 0], (rows,))
+        if self._kind == "snap":
+            law = cfg["law"]
+            law["snap_feedforward"] = self.law.snap_feedforward
+            law["yaw_feedforward"] = self.law.yaw_feedforward
+            law["jerk_sign_as_printed"] = self.law.jerk_sign_as_printed
+            law["midpoint_hold"] = self.law.midpoint_hold
+            law["dt"] = self.dt
+        return cfg
+
+    def _run(self, state, reference, memory, out_p, out_tau, out_status):
+        """Pack, call the C batch loop, unpack; returns the new memory structs (Snap) or None."""
+        n = state.n
+        check_rows(self._config, n, f"{type(self.gains).__name__} / params")
+        x = np.empty(n, dtype=struct_dtype("flatctl_state_t", self.precision))
+        x["r"], x["r_dot"], x["R"], x["omega"] = state.r, state.r_dot, state.R, state.omega
+        ref = np.empty(n, dtype=struct_dtype("flatctl_flat_ref_t", self.precision))
+        ref["r"], ref["r_dot"], ref["r_ddot"] = reference.r, reference.r_dot, reference.r_ddot
+        ref["r_dddot"], ref["r_ddddot"] = reference.r_dddot, reference.r_ddddot
+        ref["psi"], ref["psi_dot"], ref["psi_ddot"] = reference.psi, reference.psi_dot, reference.psi_ddot
+        cmd = np.empty(n, dtype=struct_dtype("flatctl_command_t", self.precision))
+        ptrs = [x.ctypes.data, ref.ctypes.data]
+        mem_next = None
+        if memory is not None:
+            mem = np.empty(n, dtype=struct_dtype("flatctl_snap_memory_t", self.precision))
+            mem["p"], mem["p_dot"] = memory.p, memory.p_dot
+            mem_next = np.empty_like(mem)
+            ptrs += [mem.ctypes.data, cmd.ctypes.data, mem_next.ctypes.data]
+        else:
+            ptrs += [cmd.ctypes.data]
+        self._step_many(n, self._config.ctypes.data, self._config.shape[0], *ptrs)
+        out_p[:] = cmd["p"]
+        out_tau[:] = cmd["tau"]
+        out_status[:] = cmd["status"]
+        self.last_command = cmd  # rotor speeds of the C's clamp allocation, for inspection
+        return mem_next
+
+
+class CSnapController(CController, SnapController):
+    """A :class:`~flatctl.controllers.SnapController` whose step runs ``flatctl_snap_step``."""
+
+    _kind = "snap"
+
+    def __repr__(self) -> str:
+        return f"CSnapController(law={self.law.label!r}, dt={self.dt}, precision={self.precision!r})"
+
+    def _step_batch(self, state, reference, memory, out_p, out_tau, out_status) -> SnapMemory:
+        n = state.n
+        if not isinstance(memory, SnapMemory):
+            raise TypeError(f"memory must be SnapMemory (from initial_memory), got {type(memory).__name__}")
+        if memory.p.shape != (n,) or memory.p_dot.shape != (n,):
+            raise ValueError(f"memory is for {memory.p.shape} vehicles, the state has {n}")
+        nxt = self._run(state, reference, memory, out_p, out_tau, out_status)
+        return SnapMemory(nxt["p"].astype(float), nxt["p_dot"].astype(float))
+
+
+class CMellingerController(CController, MellingerController):
+    """A :class:`~flatctl.controllers.MellingerController` whose step runs ``flatctl_mellinger_step``."""
+
+    _kind = "mellinger"
+
+    def __repr__(self) -> str:
+        return f"CMellingerController(dt={self.dt}, precision={self.precision!r})"
+
+    def _step_batch(self, state, reference, memory, out_p, out_tau, out_status) -> None:
+        self._run(state, reference, None, out_p, out_tau, out_status)
+        return None
+
+
+class CLeeController(CController, LeeController):
+    """A :class:`~flatctl.controllers.LeeController` whose step runs ``flatctl_lee_step``."""
+
+    _kind = "lee"
+
+    def __repr__(self) -> str:
+        return f"CLeeController(dt={self.dt}, precision={self.precision!r})"
+
+    def _step_batch(self, state, reference, memory, out_p, out_tau, out_status) -> None:
+        self._run(state, reference, None, out_p, out_tau, out_status)
+        return None
+
+
+_C_CLASS = {"snap": CSnapController, "mellinger": CMellingerController, "lee": CLeeController}
+
+
+def c_controller(controller: Controller, precision: str = "double") -> CController:
+    """The same controller (gains, model, law, memory, anti-windup) with its step in C.
+
+    Parameters
+    ----------
+    controller : SnapController, MellingerController or LeeController
+    precision : {"double", "float"}
+
+    Raises
+    ------
+    CompilerError
+        No C compiler, or the build failed.
+    TypeError
+        For any other controller (including user subclasses: their step is not generated).
+    """
+    kind = _KIND_OF.get(type(controller))
+    if kind is None:
+        raise TypeError(
+            "c_controller: the C backend exists for SnapController, MellingerController and LeeController, "
+            f"got {type(controller).__name__}"
+        )
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    cls = _C_CLASS[kind]
+    new = cls.__new__(cls)
+    new.__dict__.update(controller.__dict__)
+    new._init_c(precision)
+    return new
