@@ -93,6 +93,17 @@ class wrap(sp.Function):  # noqa: N801 - a sympy function, named as printed
 
     nargs = 1
 
+    @classmethod
+    def eval(cls, a):
+        if a.is_Number:
+            w = a - 2 * sp.pi * sp.floor((a + sp.pi) / (2 * sp.pi))
+            return w + 2 * sp.pi if bool(w <= -sp.pi) else w
+        return None
+
+    def _eval_evalf(self, prec):
+        a = self.args[0].evalf(prec)
+        return self.func(a).evalf(prec) if a.is_Number else None
+
     def fdiff(self, argindex: int = 1) -> sp.Expr:
         return sp.S.One
 

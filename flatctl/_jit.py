@@ -40,8 +40,8 @@ def wrap(a):
 NUMBA = dataclasses.replace(MATH, name="numba", wrap=wrap)
 
 
-def _compile(module, name: str):
-    return njit(module.build(NUMBA)[name])
+def _compile(module, name: str, **extra):
+    return njit(module.build(NUMBA)[name], **extra)
 
 
 rigid_body_rhs = _compile(dynamics, "rigid_body_rhs")
@@ -56,6 +56,8 @@ body_frame = _compile(flat_outputs, "body_frame")
 flat_output_rates = _compile(flat_outputs, "flat_output_rates")
 flat_output_map = _compile(flat_outputs, "flat_output_map")
 #: The control laws (``derivations/control_laws.py``); the controllers' batch loops call them.
-snap_law = _compile(control_laws, "snap_law")
-mellinger_law = _compile(control_laws, "mellinger_law")
-lee_law = _compile(control_laws, "lee_law")
+#: Inlined into the batch loops (numba IR inlining), so that the per-vehicle array views they are
+#: called with cost nothing (no call, no reference counting).
+snap_law = _compile(control_laws, "snap_law", inline="always")
+mellinger_law = _compile(control_laws, "mellinger_law", inline="always")
+lee_law = _compile(control_laws, "lee_law", inline="always")

@@ -23,8 +23,10 @@ __all__ = [
     "REF_YAW_EPS",
     "gain_columns",
     "gain_fields",
+    "columns3",
     "gain_table",
     "input_status",
+    "row3",
 ]
 
 OK = int(ControllerStatus.OK)
@@ -80,6 +82,18 @@ def input_status(n, r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT):
     if not (math.isfinite(psiT[n]) and math.isfinite(psidT[n]) and math.isfinite(psiddT[n])):
         return NONFINITE_REFERENCE
     return OK
+
+
+@_jit.njit(inline="always")
+def row3(a, n):
+    """Row n of an (N, 3) array as a tuple (a view per vehicle would cost reference counting)."""
+    return (a[n, 0], a[n, 1], a[n, 2])
+
+
+@_jit.njit(inline="always")
+def columns3(table, n, k):
+    """Columns k, k+1, k+2 of row n of a table, as a tuple (a gain vector of one vehicle)."""
+    return (table[n, k], table[n, k + 1], table[n, k + 2])
 
 
 @_jit.njit

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
-from ._common import GRAVITY, MASS, OK, cascade_status, gain_columns, gain_fields, input_status
+from ._common import GRAVITY, MASS, OK, cascade_status, columns3, gain_columns, gain_fields, input_status, row3
 from .base import StatelessController
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
@@ -82,20 +82,20 @@ def mellinger_step_kernel(
             out_status[n] = code
             continue
         law = _jit.mellinger_law(
-            r[n],
-            v[n],
+            row3(r, n),
+            row3(v, n),
             R[n],
-            w[n],
-            rT[n],
-            vT[n],
-            aT[n],
-            jT[n],
+            row3(w, n),
+            row3(rT, n),
+            row3(vT, n),
+            row3(aT, n),
+            row3(jT, n),
             psiT[n],
             psidT[n],
-            G[gi, _K_P : _K_P + 3],
-            G[gi, _K_V : _K_V + 3],
-            G[gi, _K_R : _K_R + 3],
-            G[gi, _K_OMEGA : _K_OMEGA + 3],
+            columns3(G, gi, _K_P),
+            columns3(G, gi, _K_V),
+            columns3(G, gi, _K_R),
+            columns3(G, gi, _K_OMEGA),
             M[mi, MASS],
             M[mi, GRAVITY],
         )

@@ -67,7 +67,7 @@ from .._generated.control_laws import HEADING_EPS, THRUST_EPS, YAW_MAP_EPS
 from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
 from ..vehicle.state import VehicleState
-from ._common import GRAVITY, J_X, J_Y, J_Z, MASS, gain_columns, gain_table, input_status
+from ._common import GRAVITY, J_X, J_Y, J_Z, MASS, columns3, gain_columns, gain_table, input_status, row3
 from .base import NONFINITE_MEMORY, Controller, ControllerStatus, check_rows, model_arrays, model_table
 from .gains import SnapGains, snap_gains
 
@@ -224,24 +224,24 @@ def snap_step_kernel(
             out_status[n] = _ZERO_THRUST
             continue
         law = _jit.snap_law(
-            r[n],
-            v[n],
+            row3(r, n),
+            row3(v, n),
             R[n],
-            w[n],
-            rT[n],
-            vT[n],
-            aT[n],
-            jT[n],
-            sT[n],
+            row3(w, n),
+            row3(rT, n),
+            row3(vT, n),
+            row3(aT, n),
+            row3(jT, n),
+            row3(sT, n),
             psiT[n],
             psidT[n],
             psiddT[n],
             p,
             pd,
-            G[gi, _K_1 : _K_1 + 3],
-            G[gi, _K_2 : _K_2 + 3],
-            G[gi, _K_3 : _K_3 + 3],
-            G[gi, _K_4 : _K_4 + 3],
+            columns3(G, gi, _K_1),
+            columns3(G, gi, _K_2),
+            columns3(G, gi, _K_3),
+            columns3(G, gi, _K_4),
             G[gi, _K_5],
             G[gi, _K_6],
             M[mi, MASS],
