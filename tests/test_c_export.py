@@ -1,0 +1,368 @@
+"""The generated C controllers: export (output safety, strict compiles, no heap / globals / I/O),
+C against the Python controllers (double: 1e-12; float: the first-order rounding bound of
+tests/float_bound.py), singular inputs, and the C backend flying the paper's helix."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from flatctl import QuadParams, VehicleState, so3
+from flatctl.cli import main
+from flatctl.controllers import (
+    GainConvention,
+    LeeController,
+    MellingerController,
+    SnapController,
+    SnapLaw,
+    SnapMemory,
+    lee_gains,
+    mellinger_gains,
+)
+from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
+from flatctl.export import MARKER, CompilerError, ExportError, c_controller, export_c, find_compiler, source_dir
+from flatctl.export.compiler import STRICT_FLAGS, check_compiles
+from flatctl.simulation import SimConfig, simulate
+from flatctl.trajectories import FlatOutput, Helix
+from tests.float_bound import FloatBound
+
+try:
+    COMPILER = find_compiler()
+except CompilerError as exc:  # pragma: no cover - CI has gcc
+    pytest.skip(f"no C compiler: {exc}", allow_module_level=True)
+
+P = QuadParams()
+N = 1000
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _private_cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("FLATCTL_CACHE_DIR", str(tmp_path_factory.mktemp("flatctl-cache")))
+    yield
+    mp.undo()
+
+
+# ----------------------------------------------------------------------------- export
+
+
+def test_export_writes_headers_sources_readme_and_marker(tmp_path):
+    out = tmp_path / "fc"
+    written = export_c(out)
+    names = sorted(p.name for p in written)
+    want = ["README.md", "flatctl_common.h", MARKER] + [
+        f"flatctl_{c}.{e}" for c in ("lee", "mellinger", "snap") for e in "ch"
+    ]
+    assert names == sorted(want)
+    for p in written[:-1]:
+        assert p.read_text() == (source_dir() / p.name).read_text()
+    marker = json.loads((out / MARKER).read_text())
+    assert sorted(marker["files"]) == sorted(n for n in want if n != MARKER)
+    readme = (out / "README.md").read_text()
+    for field in ("controllerOutOfTree", "setpoint->position", "sensors->gyro", "attitudeQuaternion", "thrustSi"):
+        assert field in readme, field
+    header = (out / "flatctl_snap.h").read_text()
+    assert "flatctl_snap_step(" in header and "Made with sympy" in header
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_exported_c_compiles_strictly_and_uses_no_heap_globals_or_io(tmp_path, precision):
+    out = tmp_path / "fc"
+    export_c(out)
+    defines = ("-DFLATCTL_USE_FLOAT",) if precision == "float" else ()
+    check_compiles(out, ["flatctl_snap.c", "flatctl_mellinger.c", "flatctl_lee.c"], defines)
+    for name in ("snap", "mellinger", "lee"):
+        text = (out / f"flatctl_{name}.c").read_text()
+        includes = {ln.split()[1] for ln in text.splitlines() if ln.startswith("#include")}
+        assert includes == {f'"flatctl_{name}.h"'}
+    common = (out / "flatctl_common.h").read_text()
+    assert {ln.split()[1] for ln in common.splitlines() if ln.startswith("#include")} == {"<math.h>"}
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) not available to read the object's symbols")
+    allowed = {"sqrt", "atan2", "cos", "sin", "fabs", "floor", "sincos"}  # sincos: gcc fuses cos(x), sin(x)
+    if precision == "float":
+        allowed = {f + "f" for f in allowed}
+    for name in ("snap", "mellinger", "lee"):
+        obj = tmp_path / f"{name}.o"
+        subprocess.run(
+            [*COMPILER, *STRICT_FLAGS, "-O2", *defines, "-c", str(out / f"flatctl_{name}.c"), "-o", str(obj)],
+            check=True,
+        )
+        listing = subprocess.run([nm, str(obj)], capture_output=True, text=True, check=True).stdout
+        rows = [ln.split() for ln in listing.splitlines() if ln.strip()]
+        data = [r[-1] for r in rows if len(r) == 3 and r[1] in "BbDdCGgSs"]  # writable data: a global
+        assert not data, f"{name}: writable global or static data {data}"
+        undefined = {r[1] for r in rows if len(r) == 2 and r[0] == "U"}
+        extra = {u for u in undefined - allowed if not u.startswith("__")}
+        assert not extra, f"{name}: calls outside <math.h>: {sorted(extra)}"
+        assert any(r[-1] == f"flatctl_{name}_step" and r[-2] == "T" for r in rows)
+
+
+def test_export_never_touches_foreign_files(tmp_path):
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep")
+    with pytest.raises(ExportError, match="no flatctl export"):
+        export_c(foreign)
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+    # a previous export: files are replaced, a foreign file added since then survives
+    out = tmp_path / "fc"
+    export_c(out, ["mellinger"])
+    (out / "my_controller.c").write_text("/* the user's glue */")
+    (out / "flatctl_mellinger.c").write_text("stale")
+    export_c(out, ["mellinger", "lee"])
+    assert (out / "my_controller.c").read_text() == "/* the user's glue */"
+    assert (out / "flatctl_mellinger.c").read_text() == (source_dir() / "flatctl_mellinger.c").read_text()
+    assert "flatctl_lee.c" in json.loads((out / MARKER).read_text())["files"]
+    # a foreign file where an export would write
+    (out / "flatctl_snap.c").write_text("/* not ours */")
+    with pytest.raises(ExportError, match="would overwrite flatctl_snap.c"):
+        export_c(out, ["snap"])
+    assert (out / "flatctl_snap.c").read_text() == "/* not ours */"
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    with pytest.raises(ExportError, match="not a folder"):
+        export_c(afile)
+
+
+def test_cli_export_checks_compiles_and_rejects_bad_folders(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "fc"
+    res = runner.invoke(main, ["export", "c", "--out", str(out), "--check"])
+    assert res.exit_code == 0, res.output
+    assert "compiles" in res.output and "float" in res.output
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "a.txt").write_text("keep")
+    res = runner.invoke(main, ["export", "c", "--out", str(foreign)])
+    assert res.exit_code == 2 and "--out" in res.output and "Traceback" not in res.output
+    assert (foreign / "a.txt").read_text() == "keep"
+    res = runner.invoke(main, ["export", "c", "--out", str(tmp_path / "x"), "--controller", "pid"])
+    assert res.exit_code == 2
+
+
+# ----------------------------------------------------------------------------- C against Python
+
+
+def _random_inputs(rng, n):
+    """Seeded random states and references (orientations spread over the ball of tilt ~70 deg)."""
+    R = so3.exp_map(rng.uniform(-1, 1, (n, 3)) * np.array([[1.2, 1.2, 3.0]]))
+    state = VehicleState(rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, (n, 3)), R, rng.uniform(-2, 2, (n, 3)))
+
+    def v(scale):
+        return scale * rng.uniform(-1, 1, (n, 3))
+
+    ref = FlatOutput(v(1), v(1), v(3), v(5), v(10), rng.uniform(-3, 3, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n))
+    memory = SnapMemory(rng.uniform(2, 8, n), rng.uniform(-5, 5, n))
+    return state, ref, memory
+
+
+CONTROLLERS = {
+    "snap": lambda: SnapController(),
+    "snap-paper": lambda: SnapController(law=SnapLaw.PAPER),
+    "snap-midpoint": lambda: SnapController(law=SnapLaw(midpoint_hold=True)),
+    "mellinger": lambda: MellingerController(mellinger_gains(convention=GainConvention.MONIC)),
+    "lee": lambda: LeeController(lee_gains(convention=GainConvention.PLANT)),
+}
+
+
+def _step(ctrl, state, ref, memory):
+    """The batched step with its raw statuses (codes >= 100 included, no exception)."""
+    n = state.n
+    p, tau, status = np.empty(n), np.empty((n, 3)), np.empty(n, dtype=np.int8)
+    mem = ctrl._step_batch(state, ref, memory, p, tau, status)
+    return p, tau, status, mem
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_c_double_equals_python_at_1000_random_states(name, rng):
+    state, ref, memory = _random_inputs(rng, N)
+    ctrl = CONTROLLERS[name]()
+    mem = memory if isinstance(ctrl, SnapController) else None
+    p, tau, status, m1 = _step(ctrl, state, ref, mem)
+    cp, ctau, cstatus, m2 = _step(c_controller(ctrl, "double"), state, ref, mem)
+    np.testing.assert_array_equal(cstatus, status)
+    assert (status == 0).sum() > 0.95 * N
+    np.testing.assert_allclose(cp, p, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(ctau, tau, rtol=1e-12, atol=1e-12 * np.abs(tau).max())
+    if mem is not None:
+        np.testing.assert_allclose(m2.p, m1.p, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(m2.p_dot, m1.p_dot, rtol=1e-12, atol=1e-12 * np.abs(m1.p_dot).max())
+
+
+def _law_groups(kind: str):
+    S3, S33, S = (3,), (3, 3), ()
+    base = [("r", S3), ("r_dot", S3), ("R", S33), ("omega", S3), ("r_T", S3), ("r_dot_T", S3), ("r_ddot_T", S3)]
+    base.append(("r_dddot_T", S3))
+    if kind == "mellinger":
+        gains = [("K_p", S3), ("K_v", S3), ("K_R", S3), ("K_omega", S3)]
+        return base + [("psi_T", S), ("psi_dot_T", S)] + gains + [("m", S), ("g", S)]
+    ref = base + [("r_ddddot_T", S3), ("psi_T", S), ("psi_dot_T", S), ("psi_ddot_T", S)]
+    model = [("m", S), ("g", S), ("J_x", S), ("J_y", S), ("J_z", S)]
+    if kind == "lee":
+        return ref + [("k_x", S3), ("k_v", S3), ("k_R", S3), ("k_Omega", S3)] + model
+    gains = [("K_1", S3), ("K_2", S3), ("K_3", S3), ("K_4", S3), ("K_5", S), ("K_6", S)]
+    return ref + [("p", S), ("p_dot", S)] + gains + model + [("dt", S)]
+
+
+def _flat_inputs(kind, ctrl, state, ref, memory, n):
+    parts = [state.r[n], state.r_dot[n], state.R[n].ravel(), state.omega[n]]
+    parts += [ref.r[n], ref.r_dot[n], ref.r_ddot[n], ref.r_dddot[n]]
+    if kind != "mellinger":
+        parts.append(ref.r_ddddot[n])
+    parts += [[ref.psi[n]], [ref.psi_dot[n]]] + ([[ref.psi_ddot[n]]] if kind != "mellinger" else [])
+    g = ctrl.gains
+    if kind == "snap":
+        parts += [[memory.p[n]], [memory.p_dot[n]], g.K_1, g.K_2, g.K_3, g.K_4, [float(g.K_5)], [float(g.K_6)]]
+        parts.append([P.m, P.g, P.J_x, P.J_y, P.J_z, ctrl.dt])
+    elif kind == "mellinger":
+        parts += [g.K_p, g.K_v, g.K_R, g.K_omega, [P.m, P.g]]
+    else:
+        parts += [g.k_x, g.k_v, g.k_R, g.k_Omega, [P.m, P.g, P.J_x, P.J_y, P.J_z]]
+    return np.concatenate([np.atleast_1d(np.asarray(x, dtype=float)) for x in parts])
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_c_float_error_is_within_the_first_order_rounding_bound(name, rng):
+    """|C float - Python double| <= u sum_k w_k |dy/de_k| (tests/float_bound.py) for every output
+    at every point: the bound is float's unit roundoff times the kernel's condition, operation by
+    operation (observed: at most ~0.7 of it)."""
+    state, ref, memory = _random_inputs(rng, N)
+    ctrl = CONTROLLERS[name]()
+    kind = name.split("-")[0]
+    mem = memory if kind == "snap" else None
+    p, tau, status, m1 = _step(ctrl, state, ref, mem)
+    fp, ftau, fstatus, m2 = _step(c_controller(ctrl, "float"), state, ref, mem)
+    np.testing.assert_array_equal(fstatus, status)
+    options = {}
+    outputs = ["p_cmd", "tau_x", "tau_y", "tau_z"]
+    if kind == "snap":
+        law = ctrl.law
+        options = dict(
+            snap_feedforward=law.snap_feedforward,
+            yaw_feedforward=law.yaw_feedforward,
+            jerk_sign_as_printed=law.jerk_sign_as_printed,
+            midpoint_hold=law.midpoint_hold,
+        )
+        outputs += ["p_next", "p_dot_next"]
+    bound = FloatBound(f"{kind}_law", _law_groups(kind), options, outputs)
+    worst = 0.0
+    for n in np.flatnonzero(status == 0):
+        y, b = bound(_flat_inputs(kind, ctrl, state, ref, memory, n))
+        want = np.r_[p[n], tau[n]] if kind != "snap" else np.r_[p[n], tau[n], m1.p[n], m1.p_dot[n]]
+        got = np.r_[fp[n], ftau[n]] if kind != "snap" else np.r_[fp[n], ftau[n], m2.p[n], m2.p_dot[n]]
+        np.testing.assert_allclose(y, want, rtol=1e-12, atol=1e-12)  # the traced law is the law
+        err = np.abs(got - want)
+        assert np.all(err <= b), (n, err / b)
+        worst = max(worst, float(np.max(err / b)))
+    assert worst > 1e-3  # float did round: the comparison is not vacuous
+
+
+def _singular_cases():
+    """(label, controller kinds, state, reference, memory, expected status) of each singular point."""
+    hover_R = np.eye(3)
+    zero3 = np.zeros(3)
+    g = np.array([0.0, 0.0, -9.81])
+
+    def ref(a=zero3, psi=0.0):
+        return FlatOutput(zero3, zero3, np.asarray(a, float), zero3, zero3, psi, 0.0, 0.0)
+
+    def state(R=hover_R, r=zero3, w=zero3):
+        return VehicleState(np.asarray(r, float), zero3, np.asarray(R, float), np.asarray(w, float))
+
+    roll = so3.exp_map(np.array([-np.pi / 2, 0.0, 0.0]))  # j_B vertical, i_B horizontal: (k x h) . j_B = 0
+    pitch = so3.exp_map(np.array([0.0, -np.pi / 2, 0.0]))  # i_B vertical: heading undefined
+    mem = SnapMemory(np.array([P.m * P.g]), np.zeros(1))
+    nan3 = np.array([np.nan, 0.0, 0.0])
+    return [
+        ("non-finite state", "all", state(r=nan3), ref(), mem, 100),
+        ("non-finite reference", "all", state(), FlatOutput(nan3, zero3, zero3, zero3, zero3, 0.0, 0.0, 0.0), mem, 101),
+        ("non-finite memory", "snap", state(), ref(), SnapMemory(np.array([np.inf]), np.zeros(1)), 102),
+        ("zero thrust", "snap", state(), ref(), SnapMemory(np.zeros(1), np.zeros(1)), 1),
+        ("i_B vertical", "snap", state(R=pitch), ref(), mem, 2),
+        ("eq. (al_k) denominator", "snap", state(R=roll), ref(), mem, 3),
+        ("F_des = 0", "cascade", state(), ref(a=g), mem, 4),
+        ("eq. (i_b) singular", "cascade", state(), ref(a=[0.0, 1.0, -9.81]), mem, 5),
+        ("reference singular", "cascade", state(r=[0.0, 0.0, -1.0]), ref(a=g), mem, 6),
+    ]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_singular_inputs_give_the_same_status_in_c(precision):
+    for label, kinds, st, rf, mem, code in _singular_cases():
+        for name in ("snap", "mellinger", "lee"):
+            if kinds not in ("all", name) and not (kinds == "cascade" and name != "snap"):
+                continue
+            ctrl = CONTROLLERS[name]()
+            m = mem if name == "snap" else None
+            bst, brf = st.batched(), rf[None]
+            _, _, py, _ = _step(ctrl, bst, brf, m)
+            cp, ctau, cs, _ = _step(c_controller(ctrl, precision), bst, brf, m)
+            assert int(py[0]) == code, (label, name, int(py[0]))
+            assert int(cs[0]) == code, (label, name, precision, int(cs[0]))
+            assert cp[0] == 0.0 and np.all(ctau[0] == 0.0), (label, name)
+
+
+# ----------------------------------------------------------------------------- simulation
+
+
+HELIX_SPECS = {
+    "snap": SnapSpec(),
+    "mellinger": MellingerSpec(convention=GainConvention.MONIC),
+    "lee": LeeSpec(convention=GainConvention.MONIC),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HELIX_SPECS))
+@pytest.mark.parametrize("omega", [0.5, 1.3])
+def test_backend_c_flies_the_paper_helix_like_python(name, omega):
+    """Double C: the Python delta to 1e-9 relative; float C: within 1 micrometre (a tenth of the
+    smallest delta of the paper sweep, 1e-5 m: the 10 ms zero-order-hold floor)."""
+    ctrl = HELIX_SPECS[name].build(P)
+    config = SimConfig(record=False)
+    want = simulate(ctrl, Helix(omega), P, config=config)
+    got = simulate(c_controller(ctrl, "double"), Helix(omega), P, config=config)
+    flt = simulate(c_controller(ctrl, "float"), Helix(omega), P, config=config)
+    assert want.reason(0) == got.reason(0) == flt.reason(0) == "ok"
+    assert got.delta[0] == pytest.approx(want.delta[0], rel=1e-9)
+    assert abs(flt.delta[0] - want.delta[0]) < 1e-6
+    assert flt.delta[0] != want.delta[0]  # the float build did run in float
+
+
+def test_cli_simulate_backend_c_and_a_clear_error_without_compiler(monkeypatch):
+    runner = CliRunner()
+    res = runner.invoke(main, ["simulate", "--omega", "0.5", "--duration", "2", "--backend", "c"])
+    assert res.exit_code == 0, res.output
+    assert "generated C, double" in res.output
+    from flatctl.export import c_backend
+
+    c_backend._library.cache_clear()  # forget the libraries loaded in this process
+    monkeypatch.setenv("CC", "no-such-compiler-flatctl")
+    res = runner.invoke(main, ["simulate", "--omega", "0.5", "--duration", "2", "--backend", "c-float"])
+    assert res.exit_code == 2
+    assert (
+        "--backend c-float" in res.output and "no-such-compiler-flatctl" in res.output and "Traceback" not in res.output
+    )
+    monkeypatch.delenv("CC")
+    monkeypatch.setenv("PATH", "/nonexistent")
+    with pytest.raises(CompilerError, match="no C compiler found"):
+        find_compiler()
+
+
+def test_c_backend_rejects_other_controllers():
+    from flatctl.controllers import Controller
+
+    class Mine(SnapController):
+        pass
+
+    with pytest.raises(TypeError, match="SnapController, MellingerController and LeeController"):
+        c_controller(Mine())
+    with pytest.raises(ValueError, match="precision"):
+        c_controller(SnapController(), "half")
+    assert issubclass(type(c_controller(SnapController())), Controller)
