@@ -36,7 +36,7 @@ def _random_reference(rng) -> FlatOutput:
 
 @pytest.mark.parametrize("spec", SPECS + [SnapSpec(law=SnapLaw.PAPER)], ids=IDS + ["snap-paper"])
 def test_symbolic_law_equals_the_numba_step_at_random_states(spec, rng):
-    """The restated CasADi law and the numba kernel give the same command and memory."""
+    """The generated law evaluated by CasADi and the numba kernel give the same command and memory."""
     model = closed_loop_model(spec, P)
     ctrl = spec.build(P)
     gains = spec.gains(P)

@@ -2,7 +2,7 @@
 
 Cost of one controller step for one vehicle (the public ``step`` on an unbatched state,
 all validation included) and per vehicle in a batch of 1024 (``step`` on batched arrays),
-for the Snap and Mellinger controllers; compared in the same run with a numpy
+for the Snap, Mellinger and Lee controllers; compared in the same run with a numpy
 evaluation of the same generated kernels (what the controllers would cost without
 compilation).
 
@@ -18,7 +18,14 @@ pin_blas()
 import numpy as np  # noqa: E402
 
 from flatctl import QuadParams, VehicleState, kernels, so3  # noqa: E402
-from flatctl.controllers import GainConvention, MellingerController, SnapController, mellinger_gains  # noqa: E402
+from flatctl.controllers import (  # noqa: E402
+    GainConvention,
+    LeeController,
+    MellingerController,
+    SnapController,
+    lee_gains,
+    mellinger_gains,
+)
 from flatctl.trajectories import Helix  # noqa: E402
 
 N = 1024
@@ -67,7 +74,13 @@ def main() -> None:
     s1 = sb.vehicle(0)
     rows, data = [], {}
     mellinger = MellingerController(mellinger_gains(convention=GainConvention.MONIC))
-    for name, ctrl in (("Snap (corrected)", SnapController()), ("Mellinger (monic, complex)", mellinger)):
+    lee = LeeController(lee_gains(convention=GainConvention.MONIC))
+    controllers = (
+        ("Snap (corrected)", SnapController()),
+        ("Mellinger (monic, complex)", mellinger),
+        ("Lee (monic, complex)", lee),
+    )
+    for name, ctrl in controllers:
         m1 = ctrl.initial_memory(1)
         mb = ctrl.initial_memory(N)
         t1 = best_of(lambda ctrl=ctrl, m1=m1: ctrl.step(s1, ref_1, m1), repeat=7, number=2000)

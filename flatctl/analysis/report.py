@@ -945,9 +945,9 @@ def _readme(data: _Data, wall: float, fig: dict[str, str]) -> str:
     add("## Method and decisions")
     add("")
     add(
-        "- **Linearization**: the control laws are restated on CasADi symbols with every model term from the "
-        "generated kernels (`flatctl/analysis/symbolic.py`); `tests/test_linearize.py` checks the restated laws "
-        "against the numba step kernels at random states (to ~1e-13) and the Jacobians against finite "
+        "- **Linearization**: the closed loop on CasADi symbols evaluates the same generated control laws as the "
+        "numba controllers (`derivations/control_laws.py`; `flatctl/analysis/symbolic.py`); `tests/test_linearize.py` "
+        "checks them against the numba step kernels at random states (to ~1e-13) and the Jacobians against finite "
         "differences of the numba closed loop (continuous) and of one simulator step (sampled)."
     )
     add(
