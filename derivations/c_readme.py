@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sympy
+
 from .codegen import REGENERATE
 from .lawgen import Law
 
@@ -17,8 +19,17 @@ def _fields(structs: dict, name: str) -> list[str]:
     return rows + [""]
 
 
+def _paper_gains() -> tuple[list[int], list[int], str]:
+    """Snap gains of the paper's poles: coefficients of (s + 10)^4 and (s + 10)^2."""
+    s = sympy.Symbol("s")
+    position = [int(c) for c in sympy.Poly((s + 10) ** 4, s).all_coeffs()[1:]]
+    yaw = [int(c) for c in sympy.Poly((s + 10) ** 2, s).all_coeffs()[1:]]
+    text = f"(s + 10)^4 = s^4 + {position[0]} s^3 + {position[1]} s^2 + {position[2]} s + {position[3]}"
+    return position, yaw, text
+
+
 def readme(laws: tuple[Law, ...], structs: dict) -> str:
-    import sympy
+    position, yaw, position_text = _paper_gains()
 
     from .codegen import generated_header
 
@@ -155,6 +166,30 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
         "static flatctl_snap_config_t cfg;      /* the app's state: set once in controllerOutOfTreeInit */",
         "static flatctl_snap_memory_t memory;",
         "",
+        "void controllerOutOfTreeInit(void)",
+        "{",
+        "    /* Table I (the paper's 0.5 kg vehicle): replace with the Crazyflie's mass and inertia */",
+        "    cfg.params.m = 0.5f; cfg.params.g = 9.81f;",
+        "    cfg.params.J_x = 0.0196f; cfg.params.J_y = 0.0196f; cfg.params.J_z = 0.0264f;",
+        "    cfg.params.k_F = 3e-5f; cfg.params.k_M = 1.1e-6f; cfg.params.L = 0.25f;",
+        "    cfg.params.s_max = 300.0f; cfg.params.bidirectional = 0;",
+        f"    /* the paper's poles: -10 x4 (position), -10 x2 (yaw): {position_text} */",
+        *[
+            f"    cfg.gains.K_{k}[0] = cfg.gains.K_{k}[1] = cfg.gains.K_{k}[2] = {c}.0f;"
+            for k, c in zip((1, 2, 3, 4), position, strict=True)
+        ],
+        f"    cfg.gains.K_5 = {yaw[0]}.0f; cfg.gains.K_6 = {yaw[1]}.0f;",
+        "    cfg.law.snap_feedforward = 1; cfg.law.yaw_feedforward = 1;          /* the corrected law */",
+        "    cfg.law.jerk_sign_as_printed = 0; cfg.law.midpoint_hold = 0;",
+        "    cfg.law.dt = 1.0f / 500.0f;                                          /* RATE_500_HZ below */",
+        "    flatctl_snap_initial_memory(&cfg, &memory);",
+        "}",
+        "",
+        "bool controllerOutOfTreeTest(void)",
+        "{",
+        "    return true;",
+        "}",
+        "",
         "static void rotation_from_quaternion(const quaternion_t *q, flatctl_real R[3][3])",
         "{",
         "    const float x = q->x, y = q->y, z = q->z, w = q->w;",
@@ -166,11 +201,12 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
         "void controllerOutOfTree(control_t *control, const setpoint_t *setpoint, const sensorData_t *sensors,",
         "                         const state_t *state, const stabilizerStep_t stabilizerStep)",
         "{",
-        "    static flatctl_command_t command;",
-        "    if (RATE_DO_EXECUTE(RATE_500_HZ, stabilizerStep)) {   /* cfg.law.dt = 1.0f / 500 */",
+        "    static flatctl_command_t command;                    /* held between the 500 Hz steps */",
+        "    if (RATE_DO_EXECUTE(RATE_500_HZ, stabilizerStep)) {",
         "        const float deg = 0.017453292f;                   /* pi / 180 */",
         "        flatctl_state_t x;",
-        "        flatctl_flat_ref_t ref = {{0}};",
+        "        flatctl_flat_ref_t ref;",
+        "        int i;",
         "        x.r[0] = state->position.x; x.r[1] = state->position.y; x.r[2] = state->position.z;",
         "        x.r_dot[0] = state->velocity.x; x.r_dot[1] = state->velocity.y; x.r_dot[2] = state->velocity.z;",
         "        rotation_from_quaternion(&state->attitudeQuaternion, x.R);",
@@ -179,8 +215,13 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
         "        ref.r_dot[0] = setpoint->velocity.x; ref.r_dot[1] = setpoint->velocity.y; ref.r_dot[2] = setpoint->velocity.z;",
         "        ref.r_ddot[0] = setpoint->acceleration.x; ref.r_ddot[1] = setpoint->acceleration.y;",
         "        ref.r_ddot[2] = setpoint->acceleration.z;",
+        "        for (i = 0; i < 3; i++) {",
+        "            ref.r_dddot[i] = 0.0f;                       /* setpoint->jerk where the firmware has it */",
+        "            ref.r_ddddot[i] = 0.0f;",
+        "        }",
         "        ref.psi = deg * setpoint->attitude.yaw;",
         "        ref.psi_dot = deg * setpoint->attitudeRate.yaw;",
+        "        ref.psi_ddot = 0.0f;",
         "        flatctl_snap_step(&cfg, &x, &ref, &memory, &command, &memory);",
         "    }",
         "    control->controlMode = controlModeForceTorque;",
@@ -190,6 +231,9 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
         "    control->torqueZ = command.tau[2];",
         "}",
         "```",
+        "",
+        "(flatctl's `tests/test_c_export.py` compiles this example, with `-DFLATCTL_USE_FLOAT` and the strict "
+        "warnings, against a stand-in `controller.h` declaring the firmware's types with the field names above.)",
         "",
         "Reset the Snap memory (`flatctl_snap_initial_memory`) whenever the controller is (re)engaged, "
         "e.g. at take-off: p and p_dot are integrated open loop from p''_des, and a stale memory is a "

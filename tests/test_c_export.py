@@ -5,6 +5,8 @@ tests/float_bound.py), singular inputs, and the C backend flying the paper's hel
 from __future__ import annotations
 
 import json
+import platform
+import re
 import shutil
 import subprocess
 
@@ -102,6 +104,49 @@ def test_exported_c_compiles_strictly_and_uses_no_heap_globals_or_io(tmp_path, p
         extra = {u for u in undefined - allowed if not u.startswith("__")}
         assert not extra, f"{name}: calls outside <math.h>: {sorted(extra)}"
         assert any(r[-1] == f"flatctl_{name}_step" and r[-2] == "T" for r in rows)
+        objdump = shutil.which("objdump")
+        if precision == "float" and objdump and platform.machine() == "x86_64":
+            # no double arithmetic left: SSE scalar double instructions end in "sd" (addsd, cvtss2sd, ...)
+            asm = subprocess.run([objdump, "-d", str(obj)], capture_output=True, text=True, check=True).stdout
+            double_ops = [ln for ln in asm.splitlines() if re.search(r"\s(cvtss2sd|cvtsd2ss|[a-z]+sd)\s", ln)]
+            assert not double_ops, f"{name}: double-precision instructions in the float build: {double_ops[:3]}"
+
+
+#: A stand-in for the Crazyflie firmware's controller.h: its types with the field names the README
+#: maps (stabilizer_types.h, controller.h of bitcraze/crazyflie-firmware), nothing else.
+CRAZYFLIE_STANDIN = """
+#include <stdbool.h>
+#include <stdint.h>
+typedef struct { float x; float y; float z; } Axis3f;
+typedef struct { uint32_t timestamp; float roll; float pitch; float yaw; } attitude_t;
+typedef struct { uint32_t timestamp; float x; float y; float z; } point_t;
+typedef point_t velocity_t;
+typedef point_t acc_t;
+typedef struct { uint32_t timestamp; float x; float y; float z; float w; } quaternion_t;
+typedef struct { Axis3f acc; Axis3f gyro; Axis3f mag; } sensorData_t;
+typedef struct { attitude_t attitude; quaternion_t attitudeQuaternion; point_t position; velocity_t velocity; acc_t acc; } state_t;
+typedef enum { controlModeLegacy = 0, controlModeForceTorque = 1 } control_mode_t;
+typedef struct { float thrustSi; float torqueX; float torqueY; float torqueZ; control_mode_t controlMode; } control_t;
+typedef struct { attitude_t attitude; attitude_t attitudeRate; point_t position; velocity_t velocity; acc_t acceleration; } setpoint_t;
+typedef uint32_t stabilizerStep_t;
+#define RATE_MAIN_LOOP 1000
+#define RATE_500_HZ 500
+#define RATE_DO_EXECUTE(RATE_HZ, TICK) ((TICK % (RATE_MAIN_LOOP / RATE_HZ)) == 0)
+void controllerOutOfTreeInit(void);
+bool controllerOutOfTreeTest(void);
+void controllerOutOfTree(control_t *control, const setpoint_t *setpoint, const sensorData_t *sensors,
+                         const state_t *state, const stabilizerStep_t stabilizerStep);
+"""
+
+
+def test_readme_crazyflie_example_compiles_in_float(tmp_path):
+    out = tmp_path / "fc"
+    export_c(out, ["snap"])
+    blocks = re.findall(r"```c\n(.*?)```", (out / "README.md").read_text(), flags=re.S)
+    example = next(b for b in blocks if "controllerOutOfTree(" in b)
+    (out / "controller.h").write_text(CRAZYFLIE_STANDIN)
+    (out / "my_controller.c").write_text(example)
+    check_compiles(out, ["my_controller.c", "flatctl_snap.c"], ("-DFLATCTL_USE_FLOAT",))
 
 
 def test_export_never_touches_foreign_files(tmp_path):
