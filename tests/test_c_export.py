@@ -27,7 +27,7 @@ from flatctl.controllers import (
     mellinger_gains,
 )
 from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
-from flatctl.export import MARKER, CompilerError, ExportError, c_controller, export_c, find_compiler, source_dir
+from flatctl.export import MARKER, CompilerError, OutputError, c_controller, export_c, find_compiler, source_dir
 from flatctl.export.compiler import STRICT_FLAGS, check_compiles
 from flatctl.simulation import SimConfig, simulate
 from flatctl.trajectories import FlatOutput, Helix
@@ -57,14 +57,13 @@ def test_export_writes_headers_sources_readme_and_marker(tmp_path):
     out = tmp_path / "fc"
     written = export_c(out)
     names = sorted(p.name for p in written)
-    want = ["README.md", "flatctl_common.h", MARKER] + [
-        f"flatctl_{c}.{e}" for c in ("lee", "mellinger", "snap") for e in "ch"
-    ]
+    want = ["README.md", "flatctl_common.h"] + [f"flatctl_{c}.{e}" for c in ("lee", "mellinger", "snap") for e in "ch"]
     assert names == sorted(want)
-    for p in written[:-1]:
+    assert sorted(p.name for p in out.iterdir()) == sorted([*want, MARKER])
+    for p in written:
         assert p.read_text() == (source_dir() / p.name).read_text()
     marker = json.loads((out / MARKER).read_text())
-    assert sorted(marker["files"]) == sorted(n for n in want if n != MARKER)
+    assert sorted(marker["files"]) == sorted(want) and marker["kind"] == "c-export"
     readme = (out / "README.md").read_text()
     for field in ("controllerOutOfTree", "setpoint->position", "sensors->gyro", "attitudeQuaternion", "thrustSi"):
         assert field in readme, field
@@ -153,7 +152,7 @@ def test_export_never_touches_foreign_files(tmp_path):
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep")
-    with pytest.raises(ExportError, match="no flatctl export"):
+    with pytest.raises(OutputError, match="holds no flatctl report"):
         export_c(foreign)
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
     # a previous export: files are replaced, a foreign file added since then survives
@@ -167,12 +166,12 @@ def test_export_never_touches_foreign_files(tmp_path):
     assert "flatctl_lee.c" in json.loads((out / MARKER).read_text())["files"]
     # a foreign file where an export would write
     (out / "flatctl_snap.c").write_text("/* not ours */")
-    with pytest.raises(ExportError, match="would overwrite flatctl_snap.c"):
+    with pytest.raises(OutputError, match="would overwrite flatctl_snap.c"):
         export_c(out, ["snap"])
     assert (out / "flatctl_snap.c").read_text() == "/* not ours */"
     afile = tmp_path / "file"
     afile.write_text("x")
-    with pytest.raises(ExportError, match="not a folder"):
+    with pytest.raises(OutputError, match="not a folder"):
         export_c(afile)
 
 

@@ -171,7 +171,7 @@ def test_laws_use_the_checked_building_blocks_and_no_restated_law():
         "flat_output_rates",
         "flat_output_map",
     }
-    import flatctl.analysis.symbolic as symbolic
+    import flatctl.linearization.closed_loop as symbolic
 
     assert not any(n.endswith("_law") for n in vars(symbolic) if n.startswith("_"))
 

@@ -36,26 +36,23 @@ def command() -> None:
 def c(out: Path, controllers: tuple[str, ...], check: bool) -> None:
     """Write a header and a source per controller, the common header and a README (how to build them
     into a flight controller, e.g. a Crazyflie out-of-tree controller)."""
-    from ..export import CONTROLLERS, CompilerError, ExportError, export_c
-    from ..export.compiler import check_compiles
+    from ..export import CONTROLLERS, CompilerError, OutputError, export_c
+    from ..export.compiler import check_compiles, find_compiler
     from ..export.sources import check_destination
 
     chosen = tuple(dict.fromkeys(controllers)) or CONTROLLERS
     try:
         check_destination(out)
-    except ExportError as exc:
-        raise click.BadParameter(str(exc).removeprefix(f"--out {out}: "), param_hint="--out") from exc
-    if check:
-        from ..export.compiler import find_compiler
-
-        try:
+        if check:
             find_compiler()
-        except CompilerError as exc:
-            raise click.UsageError(f"--check: {exc}") from exc
+    except OutputError as exc:
+        raise click.UsageError(str(exc)) from None
+    except CompilerError as exc:
+        raise click.UsageError(f"--check: {exc}") from None
     try:
         written = export_c(out, chosen)
-    except ExportError as exc:
-        raise click.BadParameter(str(exc).removeprefix(f"--out {out}: "), param_hint="--out") from exc
+    except OutputError as exc:
+        raise click.UsageError(str(exc)) from None
     click.echo(f"exported {', '.join(chosen)} to {out} ({len(written)} files: {', '.join(p.name for p in written)})")
     if check:
         files = [p.name for p in written if p.suffix == ".c"]
