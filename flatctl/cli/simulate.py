@@ -49,6 +49,13 @@ def _check_run_size(duration: float, dt_control: float, record: bool) -> None:
 )
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Helix duration T [s].")
 @sim_options
+@click.option(
+    "--backend",
+    type=click.Choice(["numba", "c", "c-float"]),
+    default="numba",
+    show_default=True,
+    help="Controller step: flatctl's numba kernels, or the generated C (compiled at first use) in double or float.",
+)
 @params_options
 @effects_options
 @click.option(
@@ -71,7 +78,7 @@ def command(ctx: click.Context, **kwargs) -> None:
     from ..simulation import simulate
     from ..trajectories import ConstantYaw, Helix, TangentYaw
 
-    debug = kwargs.pop("debug")
+    debug, backend = kwargs.pop("debug"), kwargs.pop("backend")
     save, plot = kwargs.pop("save"), kwargs.pop("plot")
     omega, yaw, duration = kwargs.pop("omega"), kwargs.pop("yaw"), kwargs.pop("duration")
     spec = controller_spec(ctx, kwargs)
@@ -96,11 +103,18 @@ def command(ctx: click.Context, **kwargs) -> None:
 
     def run():
         ctrl = spec.build(model, config.dt_control)
+        if backend != "numba":
+            from ..export import CompilerError, c_controller
+
+            try:
+                ctrl = c_controller(ctrl, "float" if backend == "c-float" else "double")
+            except CompilerError as exc:
+                raise BadInput(f"--backend {backend}: {str(exc).splitlines()[0]}") from None
         reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
         return ctrl, simulate(ctrl, reference, params, config=config, effects=setup.effects)
 
     ctrl, result = guarded(debug, run)
-    click.echo(f"controller : {spec.label}")
+    click.echo(f"controller : {spec.label}" + ("" if backend == "numba" else f" [generated C, {ctrl.precision}]"))
     for d in ctrl.gains.designs:
         req = ", ".join(f"{z:.4g}" for z in d.requested)
         got = ", ".join(f"{z:.4g}" for z in d.realized)
@@ -127,6 +141,7 @@ def command(ctx: click.Context, **kwargs) -> None:
         "s_max": params.s_max,
         "bidirectional": params.bidirectional,
         "command": "flatctl simulate",
+        "backend": backend,
     }
     if setup.effects.active or setup.vehicle != "paper":
         meta.update(vehicle=setup.vehicle, effects=setup.effects.to_dict())
