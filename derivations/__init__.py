@@ -21,9 +21,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["GENERATED_DIR", "REPORT_DIR", "TOPICS", "generate_all"]
+__all__ = ["GENERATED_DIR", "IN_CHECKOUT", "REPORT_DIR", "ROOT", "TOPICS", "generate_all"]
 
+#: The folder holding ``derivations/``: the flatctl source checkout, or site-packages for an installed copy.
 ROOT = Path(__file__).resolve().parents[1]
+#: True when ``derivations/`` runs from a source checkout (``pyproject.toml`` beside it).  An installed
+#: copy has no default output: the defaults below would be the installed package and site-packages.
+IN_CHECKOUT = (ROOT / "pyproject.toml").is_file() and (ROOT / "flatctl" / "_generated").is_dir()
 GENERATED_DIR = ROOT / "flatctl" / "_generated"
 REPORT_DIR = ROOT / "reports" / "derivations"
 TOPICS = ("model", "translational", "snap_map", "heading", "flat_outputs", "helix", "control_laws")

@@ -10,7 +10,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import GENERATED_DIR, REPORT_DIR, generate_all
+from . import GENERATED_DIR, IN_CHECKOUT, REPORT_DIR, ROOT, generate_all
 from .report import write_report
 
 #: Generated files: Python modules at the top, the C sources (and their README) in c/.
@@ -45,16 +45,32 @@ def _install(tmp: Path, dest: Path) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m derivations", description=__doc__)
     parser.add_argument(
-        "--out", type=Path, default=GENERATED_DIR, help="folder for the generated kernels (default: flatctl/_generated)"
+        "--out",
+        type=Path,
+        default=None,
+        help="folder for the generated kernels (default: flatctl/_generated of the source checkout)",
     )
     parser.add_argument(
         "--report",
         type=Path,
-        default=REPORT_DIR,
-        help="folder for the derivation report (default: reports/derivations)",
+        default=None,
+        help="folder for the derivation report (default: reports/derivations of the source checkout)",
     )
     parser.add_argument("--no-report", action="store_true", help="do not write the report")
     args = parser.parse_args(argv)
+    if not IN_CHECKOUT:  # an installed copy: never write into site-packages by default
+        missing = [o for o, v in (("--out", args.out), ("--report", args.report)) if v is None]
+        if args.no_report and "--report" in missing:
+            missing.remove("--report")
+        if missing:
+            print(
+                f"python -m derivations: {' and '.join(missing)} required: {ROOT} is not a flatctl source checkout "
+                "(no pyproject.toml), so the default folders would be inside the installed package",
+                file=sys.stderr,
+            )
+            return 2
+    args.out = GENERATED_DIR if args.out is None else args.out
+    args.report = REPORT_DIR if args.report is None else args.report
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="flatctl-derive-") as tmp_name:
         tmp = Path(tmp_name)

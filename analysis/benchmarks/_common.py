@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import tempfile
@@ -13,6 +14,15 @@ from flatctl.machine import machine
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "reports" / "benchmarks"
+
+
+def parse_command_line(module: str, doc: str | None, argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line of a benchmark without options of its own: ``--help`` prints ``doc`` and exits
+    before any work (benchmarks write ``reports/benchmarks/``; asking for help must not)."""
+    parser = argparse.ArgumentParser(
+        prog=f"python -m {module}", description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    return parser.parse_args(argv)
 
 
 def pin_blas() -> None:

@@ -135,4 +135,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    from analysis.benchmarks._common import parse_command_line
+
+    parse_command_line("analysis.benchmarks.derivations", __doc__)
     main()

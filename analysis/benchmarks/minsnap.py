@@ -131,4 +131,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    from analysis.benchmarks._common import parse_command_line
+
+    parse_command_line("analysis.benchmarks.minsnap", __doc__)
     main()

@@ -359,7 +359,11 @@ def effects(baseline: str | None) -> None:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis.benchmarks.physics",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--baseline", default=None, help="revision before the effects (default: found from git)")
     parser.add_argument("--skip-baseline", action="store_true", help="do not time the baseline revision")
     args = parser.parse_args(argv)

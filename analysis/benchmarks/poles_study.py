@@ -21,13 +21,12 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flatctl import QuadParams  # noqa: E402
-from flatctl.controllers.specs import MellingerSpec  # noqa: E402
+from flatctl.controllers.specs import Loop, MellingerSpec  # noqa: E402
 from flatctl.simulation import SimConfig, simulate  # noqa: E402
 from flatctl.studies.poles import (  # noqa: E402
     DEFAULT_DAMPING,
     PoleGrid,
     PoleStudy,
-    StudyLoop,
     hover_linearization,
     run_study,
 )
@@ -37,9 +36,9 @@ N_SAMPLE = 84  # 1 % of the runs
 
 
 def main() -> None:
-    study = PoleStudy(MellingerSpec(), StudyLoop.ATTITUDE, PoleGrid.geometric(1.0, 300.0, 20, DEFAULT_DAMPING))
+    study = PoleStudy(MellingerSpec(), Loop.ATTITUDE, PoleGrid.geometric(1.0, 300.0, 20, DEFAULT_DAMPING))
     # warm-up: compile / load the numba caches and build the CasADi model once
-    warm = PoleStudy(MellingerSpec(), StudyLoop.ATTITUDE, PoleGrid((10.0,), (1.0,)))
+    warm = PoleStudy(MellingerSpec(), Loop.ATTITUDE, PoleGrid((10.0,), (1.0,)))
     run_study(warm, chunk_size=64)
     rows, data = [], {"runs": study.n_runs, "chunks": {}}
     for chunk in (1024, 2048):
@@ -117,4 +116,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    from analysis.benchmarks._common import parse_command_line
+
+    parse_command_line("analysis.benchmarks.poles_study", __doc__)
     main()
