@@ -111,13 +111,16 @@ def compute_and_write(out: Path) -> str:
 
 # ---------------------------------------------------------------------- figures
 def figures(cases: list[Case], out: Path) -> None:
-    import matplotlib
+    from flatctl.plots import figure_style
 
-    matplotlib.use("Agg")
-    matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # reproducible SVG element ids
+    with figure_style():
+        _draw_figures(cases, out)
+
+
+def _draw_figures(cases: list[Case], out: Path) -> None:
     import matplotlib.pyplot as plt
 
-    from flatctl.plots import plot_reference_rotor_speeds, plot_rotor_speeds, save_figure
+    from flatctl.plots import legend_below, plot_reference_rotor_speeds, plot_rotor_speeds, save_figure
 
     # reference rotor speeds of every case
     fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), sharey=True)
@@ -129,9 +132,8 @@ def figures(cases: list[Case], out: Path) -> None:
             f"{c.key}: {c.title} (T = {c.result.total_time:.3g} s)",
             limits=c.result.problem.feasibility,
         )
-        ax.title.set_fontsize(9)
+    legend_below(fig, ncol=7)
     fig.suptitle("Rotor speeds the references ask for (flat-output map); dashed: s_max, dotted: 0")
-    fig.tight_layout()
     save_figure(fig, out / "reference_rotor_speeds")
 
     # closed-loop rotor speeds: each controller on A and on B
@@ -140,17 +142,17 @@ def figures(cases: list[Case], out: Path) -> None:
         for j, c in enumerate(cases[:2]):
             ax = axes[i, j]
             plot_rotor_speeds(ax, c.sims[name], 0, P.s_max, P.bidirectional)
-            ax.set_title(f"{name} on {c.key}: {outcome(c.sims[name]).replace('**', '')}", fontsize=8)
+            ax.set_title(f"{name} on {c.key}: {outcome(c.sims[name]).replace('**', '')}")
             ax.set_ylim(-20, P.s_max + 20)
+    legend_below(fig, ncol=7)
     fig.suptitle(
         "Simulated rotor speeds (after the paper's clamp): left A (unconstrained), right B (rotor-feasible, "
         "same segment times)"
     )
-    fig.tight_layout()
     save_figure(fig, out / "closed_loop_rotor_speeds")
 
     # tracking error of every controller on every reference
-    fig, axes = plt.subplots(1, len(cases), figsize=(4 * len(cases), 3.6), sharey=True)
+    fig, axes = plt.subplots(1, len(cases), figsize=(4 * len(cases), 4.4), sharey=True)
     for ax, c in zip(axes, cases, strict=True):
         for name, _ in CONTROLLERS:
             sim = c.sims[name]
@@ -159,13 +161,11 @@ def figures(cases: list[Case], out: Path) -> None:
             n = err.shape[0] if np.isnan(sim.t_break[0]) else int(np.searchsorted(sim.t, sim.t_break[0], "right"))
             ax.semilogy(sim.t[:n], np.maximum(err[:n], 1e-7), label=f"{name}: {sim.delta[0]:.2g} m")
         ax.axhline(2.0, color="k", ls=":", lw=1)
-        ax.set_title(f"{c.key} (T = {c.result.total_time:.3g} s)", fontsize=9)
+        ax.set_title(f"{c.key} (T = {c.result.total_time:.3g} s)")
         ax.set_xlabel("t [s]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.18), frameon=False)
     axes[0].set_ylabel("|r - r_T| [m] (until the break)")
-    fig.suptitle("Tracking error; dotted: the 2 m divergence threshold")
-    fig.tight_layout()
+    fig.suptitle("Tracking error (legend: delta of each run); dotted: the 2 m divergence threshold")
     save_figure(fig, out / "tracking_error")
 
     # paths
@@ -179,7 +179,7 @@ def figures(cases: list[Case], out: Path) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.05, 1.0))
     save_figure(fig, out / "paths")
 
 

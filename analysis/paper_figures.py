@@ -10,7 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
-from flatctl.plots import plot_components, plot_rotor_speeds, plot_trajectory_3d, plt, save_figure
+from flatctl.plots import (
+    legend_below,
+    legend_right,
+    plot_components,
+    plot_rotor_speeds,
+    plot_trajectory_3d,
+    plt,
+    save_figure,
+    styled,
+)
 from flatctl.studies.claims import pole_type_responses
 from flatctl.studies.paper import PaperRun
 
@@ -38,26 +47,27 @@ STYLE = {
 }
 
 
+@styled
 def pole_types(path: Path) -> list[Path]:
     """Fig. pole_types: convergence from 1 to 0 with real and complex poles, cumulative averages."""
     t, resp = pole_type_responses()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     for name, color, poles in (("real", "tab:blue", "-1, -1"), ("complex", "tab:red", "-0.5 ± 3j")):
         x, avg = resp[name]
         ax.plot(t, x, color=color, lw=1.5, label=f"{name} poles ({poles})")
         ax.plot(t, avg, color=color, lw=1.2, ls="--", label=f"cumulative average, {name}")
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("x")
-    ax.set_title("Convergence from 1 to 0 (Mellinger attitude pole sets of Table 'Used poles')")
-    ax.grid(alpha=0.3)
-    ax.legend()
+    ax.set_ylabel("x [-] (unit initial value)")
+    ax.set_title("Convergence from 1 to 0 (Mellinger attitude poles of Table 'Used poles')")
+    legend_right(ax)
     return save_figure(fig, path)
 
 
+@styled
 def tracking_error(run: PaperRun, path: Path) -> list[Path]:
     """Fig. tracking: delta versus w for every configuration, log scale, breaking points marked."""
-    fig, axes = plt.subplots(1, 2, figsize=(14, 5.5), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6.5), sharey=True)
     groups = (
         ("Snap", [c for c in run.configurations if c.controller == "Snap"]),
         ("Mellinger", [c for c in run.configurations if c.controller == "Mellinger"]),
@@ -76,13 +86,14 @@ def tracking_error(run: PaperRun, path: Path) -> list[Path]:
                 ax.plot([bp], [d[sw.index(bp)]], color=color, marker="X", ms=11, mec="k", ls="none")
         ax.set_yscale("log")
         ax.set_xlabel("helix angular speed w [rad/s]")
-        ax.set_title(f"{title}: max tracking error delta (X: breaking point; hollow: broken runs)")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="lower right")
-    axes[0].set_ylabel("delta [m]")
+        ax.set_title(title)
+        ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.13), ncol=1, frameon=False)
+    axes[0].set_ylabel("delta = max |r - r_T| [m]")
+    fig.suptitle("Maximum tracking error delta against w (X: breaking point; hollow markers: broken runs)")
     return save_figure(fig, path)
 
 
+@styled
 def trajectories(run: PaperRun, omega: float, keys: Sequence[str], path_3d: Path, path_components: Path) -> list[Path]:
     """Figs. 3d_* and 2d_*: real and desired trajectories at w, in 3-D and by component."""
     keys = [k for k in keys if k in run.bounded]
@@ -91,23 +102,25 @@ def trajectories(run: PaperRun, omega: float, keys: Sequence[str], path_3d: Path
         sw = run.bounded[key]
         ax = fig.add_subplot(1, len(keys), j + 1, projection="3d")
         i = sw.index(omega)
-        plot_trajectory_3d(ax, sw.result, i, f"{sw.label}\nw = {sw.omegas[i]:g}: delta = {sw.delta[i]:.2e} m")
-        ax.title.set_fontsize(8)
+        plot_trajectory_3d(ax, sw.result, i, f"{sw.label}\nw = {sw.omegas[i]:g} rad/s: delta = {sw.delta[i]:.2e} m")
+    legend_below(fig, fig.axes[:1], ncol=2)
     out = save_figure(fig, path_3d)
     fig, axes = plt.subplots(3, len(keys), figsize=(5.5 * len(keys), 6.5), sharex=True, squeeze=False)
     for j, key in enumerate(keys):
         sw = run.bounded[key]
         i = sw.index(omega)
         plot_components(axes[:, j], sw.result, i)
-        axes[0, j].set_title(f"{sw.label}, w = {sw.omegas[i]:g}", fontsize=8)
+        axes[0, j].set_title(f"{sw.label}\nw = {sw.omegas[i]:g} rad/s")
+    legend_below(fig, axes[:1, 0], ncol=2)
     return out + save_figure(fig, path_components)
 
 
+@styled
 def rotor_speeds_near_break(run: PaperRun, keys: Sequence[str], path: Path) -> list[Path]:
     """Fig. rotor_limit: rotor speeds at the last w before the break and at the break, 0 and s_max drawn."""
     keys = [k for k in keys if k in run.bounded]
     p = run.experiment.params
-    fig, axes = plt.subplots(len(keys), 2, figsize=(13, 4.2 * len(keys)), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(len(keys), 2, figsize=(13, 4.2 * len(keys)), squeeze=False)
     for row, key in enumerate(keys):
         sw = run.bounded[key]
         bp = sw.breaking_point
@@ -115,7 +128,8 @@ def rotor_speeds_near_break(run: PaperRun, keys: Sequence[str], path: Path) -> l
         for col, i in enumerate((max(j - 1, 0), j)):
             ax = axes[row, col]
             plot_rotor_speeds(ax, sw.result, i, p.s_max, p.bidirectional)
-            ax.set_title(f"{sw.label}\nw = {sw.omegas[i]:g} rad/s: {sw.result.reason(i)}", fontsize=8)
+            ax.set_title(f"{sw.label}\nw = {sw.omegas[i]:g} rad/s: {sw.result.reason(i)}")
+    legend_below(fig, ncol=7)
     return save_figure(fig, path)
 
 
@@ -157,6 +171,7 @@ def _canvas(title, size=(14, 5.2), xlim=(0, 14.4), ylim=(0, 5.2)):
 GREY, CTRL, MAP, MEM = "#eeeeee", "#e8eef7", "#e3f4e1", "#fdf2d0"
 
 
+@styled
 def dataflow_snap(path: Path) -> list[Path]:
     """Fig. snap_graph: data flow of the Snap controller (parallel position and yaw controllers)."""
     fig, ax = _canvas("Data flow of the Snap controller: parallel position and yaw controllers, thrust kept as state")
@@ -193,6 +208,7 @@ def dataflow_snap(path: Path) -> list[Path]:
     return save_figure(fig, path)
 
 
+@styled
 def dataflow_mellinger(path: Path) -> list[Path]:
     """Fig. mellinger_graph: data flow of the Mellinger controller (cascaded loops)."""
     fig, ax = _canvas("Data flow of the Mellinger controller: position loop cascaded into the attitude loop")

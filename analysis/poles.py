@@ -386,7 +386,7 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
         ("log10 delta at w = 0.5 [m]", np.log10(res.delta_at(0.5)), "magma_r", None),
         ("log10 delta at w = 1.0 [m]", np.log10(res.delta_at(1.0)), "magma_r", None),
     ]
-    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.6))
     for ax, (label, data, cmap, vmax) in zip(axes, panels, strict=True):
         cm = plt.get_cmap(cmap).copy()
         cm.set_bad("0.85")
@@ -416,21 +416,21 @@ def _heatmaps(res: StudyResult, title: str, path: Path, limit: float, marks: Seq
             )
         ax.axvline(np.searchsorted(z, 1.0) - 0.5, color="k", lw=0.8, ls=":")
         ax.set_xticks(range(len(z)))
-        ax.set_xticklabels([f"{v:g}" for v in z], rotation=90, fontsize=7)
+        ax.set_xticklabels([f"{v:g}" for v in z], rotation=90, fontsize=8)
         step = max(1, len(wn) // 10)
         ax.set_yticks(range(0, len(wn), step))
-        ax.set_yticklabels([f"{v:.3g}" for v in wn[::step]], fontsize=8)
-        ax.set_xlabel("damping ratio zeta (right of dotted line: real pair)")
+        ax.set_yticklabels([f"{v:.3g}" for v in wn[::step]])
+        ax.grid(False)
+        ax.set_xlabel("damping ratio zeta [-] (right of dotted line: real pair)")
         ax.set_ylabel("natural frequency w_n [rad/s]")
         for mwn, mz, mlabel in marks:
             x = float(np.interp(mz, z, np.arange(len(z))))
             y = float(np.interp(math.log(mwn), np.log(wn), np.arange(len(wn))))
             ax.plot(x, y, "r*", ms=11, mec="k")
-            ax.annotate(mlabel, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color="r")
+            ax.annotate(mlabel, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8, color="r")
     fig.suptitle(
-        f"{title}: grey = broke at that w; black line: hover linear stability boundary (continuous), "
-        "cyan dashed: sampled 10 ms ZOH",
-        fontsize=10,
+        f"{title}\ngrey: broke at that w; black line: hover linear stability boundary (continuous); "
+        "cyan dashed: the same, sampled (10 ms ZOH)"
     )
     return save_figure(fig, path)
 
@@ -441,7 +441,7 @@ def _fig_paper_sets(data: _Data, path: Path):
     from flatctl.plots import save_figure
 
     om = np.asarray(data.config.sweep.omegas)
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True, sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6.2), sharey=True)
     for ax, kind in zip(axes, ("Mellinger", "Lee"), strict=True):
         for label, d in data.paper.items():
             if not label.startswith(kind) and not label.startswith("Snap"):
@@ -452,42 +452,72 @@ def _fig_paper_sets(data: _Data, path: Path):
         ax.axvline(data.feasible_limit, color="k", lw=0.8, ls=":", label="reference infeasible from here")
         ax.set_xlabel("helix w [rad/s]")
         ax.set_title(f"{kind} (missing points: broke)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=2, frameon=False)
     axes[0].set_ylabel("delta = max |r - r_T| [m]")
     return save_figure(fig, path)
 
 
 def _fig_eigenvalues(data: _Data, path: Path):
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, SymmetricalLogLocator
 
-    from flatctl.plots import save_figure
+    from flatctl.plots import legend_below, save_figure
 
     labels = [lab for lab in data.linear if lab.startswith("Mellinger")] + ["Snap (corrected), paper poles"]
     n = len(labels)
     cols = 4
     rows = int(math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.6 * rows), constrained_layout=True, squeeze=False)
-    for ax, lab in zip(axes.ravel(), labels, strict=False):
+    points = {}
+    for lab in labels:
         d = data.linear[lab]
-        req = np.array([complex(*z) for g in d["designs"] for z in g["requested"]])
-        des = np.array([complex(*z) for g in d["designs"] for z in g["realized"]])
-        ev = np.array([complex(*z) for z in d["eigenvalues"]])
         evs = np.array([complex(*z) for z in d["sampled_s"]])
-        evs = evs[np.isfinite(evs)]
+        points[lab] = (
+            np.array([complex(*z) for g in d["designs"] for z in g["requested"]]),
+            np.array([complex(*z) for g in d["designs"] for z in g["realized"]]),
+            np.array([complex(*z) for z in d["eigenvalues"]]),
+            evs[np.isfinite(evs)],
+        )
+    every = np.concatenate([np.concatenate(p) for p in points.values()])
+    # one scale for every panel: symmetric log (linear within |x| < 1 1/s), limits that hold every pole
+    re_lo, re_hi = float(every.real.min()), float(every.real.max())
+    im_hi = float(np.abs(every.imag).max())
+
+    def _edge(x: float) -> float:
+        return (
+            float(np.sign(x) * 10 ** (math.log10(max(abs(x), 1.0)) + 0.15)) if abs(x) >= 1 else float(np.sign(x) * 1.5)
+        )
+
+    plain = FuncFormatter(lambda v, _pos: f"{v:g}")
+    fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 3.9 * rows), squeeze=False, sharex=True, sharey=True)
+    for ax, lab in zip(axes.ravel(), labels, strict=False):
+        req, des, ev, evs = points[lab]
         ax.plot(req.real, req.imag, "kx", ms=9, label="requested (design loops)")
         ax.plot(des.real, des.imag, "s", mfc="none", mec="tab:green", ms=9, label="realized by the design loops")
         ax.plot(ev.real, ev.imag, "o", mfc="none", mec="tab:blue", ms=6, label="closed loop, continuous")
         ax.plot(evs.real, evs.imag, "+", color="tab:red", ms=7, label="closed loop, sampled (log z / dt)")
         ax.axvline(0, color="k", lw=0.6)
-        ax.set_xscale("symlog", linthresh=1.0)
-        ax.set_title(lab, fontsize=8)
-        ax.grid(alpha=0.3)
-        ax.set_xlabel("Re [1/s]")
-        ax.set_ylabel("Im [1/s]")
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    axes.ravel()[0].legend(fontsize=6, loc="upper left")
+        ax.axhline(0, color="k", lw=0.4)
+        ax.set_title(lab)
+    for ax in axes.ravel()[:n]:
+        ax.set_xscale("symlog", linthresh=1.0, linscale=0.5)
+        ax.set_yscale("symlog", linthresh=1.0, linscale=0.5)
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(SymmetricalLogLocator(linthresh=1.0, base=10, subs=(1.0,)))
+            axis.set_major_formatter(plain)
+    axes.ravel()[0].set_xlim(_edge(min(re_lo, -1.0)), _edge(max(re_hi, 1.0)))
+    axes.ravel()[0].set_ylim(-_edge(max(im_hi, 1.0)), _edge(max(im_hi, 1.0)))
+    for i, ax in enumerate(axes.ravel()):
+        if i >= n:
+            ax.axis("off")
+        elif i + cols >= n:  # no panel below: this one carries the Re axis
+            ax.xaxis.set_tick_params(labelbottom=True)
+            ax.set_xlabel("Re s [1/s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("Im s [1/s]")
+    legend_below(fig, axes.ravel()[:1], ncol=4)
+    fig.suptitle(
+        "Closed-loop poles at hover (both axes symmetric-log: linear for |s| < 1 1/s, same scale in every panel)"
+    )
     return save_figure(fig, path)
 
 
@@ -503,7 +533,7 @@ def _fig_bode(data: _Data, path: Path):
         ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC)),
         ("Snap (corrected), paper poles", SnapSpec()),
     ]
-    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 6.5), constrained_layout=True, sharex=True)
+    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 7.0), sharex=True)
     w = np.geomspace(0.1, math.pi / 0.01 * 0.999, 600)
     for c, (label, spec) in enumerate(cases):
         lin = linearize(spec, params)
@@ -522,13 +552,12 @@ def _fig_bode(data: _Data, path: Path):
                 axes[1, c].semilogx(w, ph, ls, color=color)
         axes[0, c].axhline(1.0, color="k", lw=0.6)
         axes[1, c].axhline(-180.0, color="k", lw=0.6)
-        axes[0, c].set_title(label, fontsize=9)
-        axes[0, c].legend(fontsize=7)
+        axes[0, c].set_title(label)
+        axes[0, c].legend(loc="upper left", bbox_to_anchor=(0.0, -1.35), frameon=False)
         axes[1, c].set_xlabel("w [rad/s]")
-        for ax in axes[:, c]:
-            ax.grid(alpha=0.3, which="both")
-    axes[0, 0].set_ylabel("|L(jw)|")
+    axes[0, 0].set_ylabel("|L(jw)| [-]")
     axes[1, 0].set_ylabel("phase L(jw) [deg]")
+    fig.suptitle("Open loops broken at the torque and at the force (or snap) input: continuous and sampled")
     return save_figure(fig, path)
 
 
@@ -552,7 +581,7 @@ def _nonlinear_response(spec, params: QuadParams, x0: dict[str, float], duration
 def _fig_responses(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from flatctl.plots import save_figure
+    from flatctl.plots import legend_below, save_figure
 
     params = data.config.params
     cases = [
@@ -562,11 +591,11 @@ def _fig_responses(data: _Data, path: Path):
         ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC)),
     ]
     inits = [
-        ({"dr_x": 0.1}, "dr_x", 0, "x error after a 0.1 m offset [m]"),
-        ({"theta_x": 0.1}, "theta_x", 0, "roll error after a 0.1 rad tilt [rad]"),
+        ({"dr_x": 0.1}, "dr_x", 0, "x error [m] (0.1 m offset)"),
+        ({"theta_x": 0.1}, "theta_x", 0, "roll error [rad] (0.1 rad tilt)"),
     ]
     free = params.replace(s_max=1e4, bidirectional=True)  # rotor limits inactive, as linearized
-    fig, axes = plt.subplots(2, len(cases), figsize=(4.3 * len(cases), 6.5), constrained_layout=True)
+    fig, axes = plt.subplots(2, len(cases), figsize=(4.3 * len(cases), 7.0))
     T = 3.0
     for c, (label, spec) in enumerate(cases):
         lin = linearize(spec, params)
@@ -595,11 +624,10 @@ def _fig_responses(data: _Data, path: Path):
                 label=f"nonlinear, paper's rotors (s_max = {params.s_max:g}, clamp)",
             )
             ax.set_xlabel("t [s]")
-            ax.set_ylabel(ylabel, fontsize=8)
-            ax.grid(alpha=0.3)
+            ax.set_ylabel(ylabel)
             if r == 0:
-                ax.set_title(label, fontsize=9)
-    axes[0, 0].legend(fontsize=7)
+                ax.set_title(label)
+    legend_below(fig, axes[:1, 0], ncol=4)
     return save_figure(fig, path)
 
 
@@ -609,7 +637,7 @@ def _fig_hypothesis(data: _Data, path: Path):
     from flatctl.plots import save_figure
 
     limit = data.feasible_limit
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), constrained_layout=True)
+    fig, axes = plt.subplots(2, 3, figsize=(15, 9.5), sharex=True, sharey=True)
     for r, kind in enumerate(("Mellinger", "Lee")):
         h = data.hypothesis[kind]
         for c, m in enumerate(Matching):
@@ -618,27 +646,33 @@ def _fig_hypothesis(data: _Data, path: Path):
             cb = np.array([_clip(o.complex_breaking, limit) for o in outs])
             rb = np.array([_clip(o.real_breaking, limit) for o in outs])
             zeta = np.array([o.pair.complex_zeta for o in outs])
-            rng = np.random.default_rng(0)  # jitter so coincident points stay visible (display only)
-            jx = rng.uniform(-0.02, 0.02, cb.size)
-            jy = rng.uniform(-0.02, 0.02, cb.size)
-            sc = ax.scatter(rb + jx, cb + jy, c=zeta, cmap="viridis", vmin=0, vmax=1, s=30, edgecolors="k")
-            top = max(limit, float(np.max(np.r_[cb, rb]))) + 0.1
-            ax.plot([0, top], [0, top], "k:", lw=0.8)
-            ax.set_xlim(0, top)
-            ax.set_ylim(0, top)
-            ax.set_xlabel("breaking point, real partner (zeta = 1) [rad/s]")
-            ax.set_ylabel("breaking point, complex pair [rad/s]")
-            t = _tally(h, m, limit)
-            ax.set_title(
-                f"{kind}, {m.value}: complex later {t['complex']}, same {t['same']}, real later {t['real']}", fontsize=8
+            # pairs with the same two breaking points are one marker, sized and numbered by their count
+            keys = np.round(np.c_[rb, cb], 6)
+            uniq, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+            single = counts[inverse.ravel()] == 1
+            sc = ax.scatter(
+                rb[single], cb[single], c=zeta[single], cmap="viridis", vmin=0, vmax=1, s=30, edgecolors="k", zorder=3
             )
-            ax.grid(alpha=0.3)
-        fig.colorbar(sc, ax=axes[r, -1], label="zeta of the complex pair")
+            for (x, y), n in zip(uniq, counts, strict=True):
+                if n == 1:
+                    continue
+                ax.scatter([x], [y], s=30 + 14 * n, facecolors="white", edgecolors="k", zorder=2)
+                ax.annotate(f"{n}", (x, y), ha="center", va="center", fontsize=8, zorder=4)
+            top = max(limit, float(np.max(np.r_[cb, rb]))) + 0.15
+            ax.plot([0, top], [0, top], "k:", lw=0.8)
+            ax.set_xlim(-0.05, top)
+            ax.set_ylim(-0.05, top)
+            t = _tally(h, m, limit)
+            ax.set_title(f"{kind}, {m.value}\ncomplex later {t['complex']}, same {t['same']}, real later {t['real']}")
+        fig.colorbar(sc, ax=axes[r, :], label="zeta of the complex pair [-] (single pairs)")
+    for ax in axes[-1, :]:
+        ax.set_xlabel("breaking point, real partner (zeta = 1) [rad/s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("breaking point, complex pair [rad/s]")
     fig.suptitle(
-        "Matched bandwidth: above the diagonal the complex pair breaks at a faster helix "
-        f"(breaking points >= {limit:g} rad/s, where the reference itself is infeasible, count as "
-        f"{limit:g})",
-        fontsize=10,
+        "Matched bandwidth: above the diagonal the complex pair breaks at a faster helix; a white disc with a "
+        f"number: that many pairs\nbreak at the same two points (breaking points >= {limit:g} rad/s, where the "
+        f"reference itself is infeasible, count as {limit:g})"
     )
     return save_figure(fig, path)
 
@@ -646,10 +680,10 @@ def _fig_hypothesis(data: _Data, path: Path):
 def _fig_separation(data: _Data, path: Path):
     import matplotlib.pyplot as plt
 
-    from flatctl.plots import save_figure
+    from flatctl.plots import legend_below, save_figure
 
     limit = data.feasible_limit
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8.5), sharex=True)
     for c, name in enumerate(("mellinger_attitude", "lee_attitude")):
         res = data.studies[name]
         z = np.asarray(res.study.grid.damping_ratios)
@@ -668,13 +702,12 @@ def _fig_separation(data: _Data, path: Path):
         for ax in axes[:, c]:
             ax.set_xscale("log")
             ax.axvline(1.0, color="k", lw=0.6, ls=":")
-            ax.grid(alpha=0.3)
-            ax.set_xlabel("time-scale separation: slowest attitude rate / fastest position rate [-]")
+        axes[1, c].set_xlabel("time-scale separation [-]\n(slowest attitude rate / fastest position rate)")
         axes[1, c].set_yscale("log")
         axes[0, c].set_ylabel("breaking point [rad/s]")
-        axes[1, c].set_ylabel("delta at w = 1 [m] (tracking runs)")
-        axes[0, c].set_title(STUDY_TITLES[name], fontsize=9)
-        axes[0, c].legend(fontsize=8)
+        axes[1, c].set_ylabel("delta at w = 1 rad/s [m] (tracking runs)")
+        axes[0, c].set_title(STUDY_TITLES[name])
+    legend_below(fig, axes[:1, 0], ncol=3)
     return save_figure(fig, path)
 
 
@@ -1266,21 +1299,24 @@ def _write(data: _Data, tmp: Path, figures: bool, log: Callable[[str], None]) ->
         "snap_position": [(10.0, 1.0, "paper")],
         "snap_yaw": [(10.0, 1.0, "paper")],
     }
-    for name, res in data.studies.items():
-        if figures:
-            _heatmaps(res, STUDY_TITLES[name], tmp / f"study_{name}.png", limit, marks[name])
-        fig[name] = f"study_{name}.png"
-    for key, fn in (
-        ("eigenvalues", _fig_eigenvalues),
-        ("bode", _fig_bode),
-        ("responses", _fig_responses),
-        ("paper_sets", _fig_paper_sets),
-        ("hypothesis", _fig_hypothesis),
-        ("separation", _fig_separation),
-    ):
-        if figures:
-            fn(data, tmp / f"{key}.png")
-        fig[key] = f"{key}.png"
+    from flatctl.plots import figure_style
+
+    with figure_style():
+        for name, res in data.studies.items():
+            if figures:
+                _heatmaps(res, STUDY_TITLES[name], tmp / f"study_{name}.png", limit, marks[name])
+            fig[name] = f"study_{name}.png"
+        for key, fn in (
+            ("eigenvalues", _fig_eigenvalues),
+            ("bode", _fig_bode),
+            ("responses", _fig_responses),
+            ("paper_sets", _fig_paper_sets),
+            ("hypothesis", _fig_hypothesis),
+            ("separation", _fig_separation),
+        ):
+            if figures:
+                fn(data, tmp / f"{key}.png")
+            fig[key] = f"{key}.png"
     atomic_write_text(
         tmp / "data" / "summary.json",
         json.dumps(_summary_json(data), indent=1, sort_keys=True, default=float) + "\n",

@@ -411,10 +411,31 @@ def _trace_row(tr, params) -> list[str]:
 
 
 # --------------------------------------------------------------------------- figures
+def _drawable(sweeps: Sequence[Sweep]) -> bool:
+    """A panel has something to show: some sweep has two OK runs (a line)."""
+    return any(int(np.sum(s.status[0] == VehicleStatus.OK)) >= 2 for s in sweeps)
+
+
+def _not_drawn(cases: Sequence[tuple[ControllerCase, Sequence[Sweep]]]) -> str:
+    """Caption text for the cases left out of a figure (no OK run to draw but omega = 0)."""
+    parts = []
+    for case, sweeps in cases:
+        first = min(s.breaking[0].omega_star for s in sweeps)
+        parts.append(f"{case.label} (every run from omega = {_fmt_omega(first)} rad/s broke)")
+    return "not drawn: " + "; ".join(parts) if parts else ""
+
+
 def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
+    from flatctl.plots import figure_style
+
+    with figure_style():
+        return _draw_figures(study, out)
+
+
+def _draw_figures(study: SaturationStudy, out: Path) -> dict[str, str]:
     import matplotlib.pyplot as plt
 
-    from flatctl.plots import plot_rotor_speeds, save_figure
+    from flatctl.plots import legend_below, plot_rotor_speeds, save_figure
 
     spec = study.spec
     files: dict[str, str] = {}
@@ -448,23 +469,19 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                     ax.plot(tw[nm], y[nm] + jitter, "x", color=_COLORS[ai % len(_COLORS)], ms=7)
         ax.axvline(spec.thrust_to_weight(spec.base.s_max), color="k", lw=0.6, ls=":")
         ax.axhline(w_top, color="k", lw=0.5, alpha=0.4)
-        ax.set_title(case.label, fontsize=10)
-        ax.set_xlabel("thrust-to-weight 4 k_F s_max^2 / (m g)")
+        ax.set_title(case.label)
+        ax.set_xlabel("thrust-to-weight 4 k_F s_max^2 / (m g) [-]")
         ax.set_ylim(-0.05, w_top + 0.1)
-        ax.grid(alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel("breaking point omega* [rad/s]")
     for ax in axes.ravel()[len(cases) :]:
         ax.axis("off")
-    handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), fontsize=8, frameon=False)
+    legend_below(fig, axes.ravel()[:1], ncol=5, frameon=False)
     fig.suptitle(
         f"Breaking point versus rotor bound (top line: no break up to {spec.omegas[-1]:g} rad/s; "
-        "x: non-monotone; dotted: default s_max)",
-        fontsize=11,
+        "x: non-monotone; dotted: default s_max)"
     )
-    fig.tight_layout(rect=(0, 0.03 + 0.02 * math.ceil(len(labels) / 5), 1, 0.96))
-    save_figure(fig, out / "breaking_point_vs_s_max", formats=("png",))
+    save_figure(fig, out / "breaking_point_vs_s_max")
     files["breaking_point_vs_s_max"] = "breaking_point_vs_s_max.png"
 
     # 2. rotor speeds at the breaking point
@@ -490,18 +507,12 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                     continue
                 tr = by_case[ci][c]
                 plot_rotor_speeds(ax, tr.result, 0, tr.s_max, tr.bidirectional)
-                ax.set_title(
-                    f"{tr.case.label}, {tr.allocator.name}: omega = {tr.omega:g} rad/s, {tr.result.reason(0)}",
-                    fontsize=9,
-                )
-                ax.legend().set_visible(r == 0 and c == 0)
+                ax.set_title(f"{tr.case.label}, {tr.allocator.name}: omega = {tr.omega:g} rad/s, {tr.result.reason(0)}")
+        legend_below(fig, ncol=7)
         fig.suptitle(
-            f"Rotor speeds at the breaking point, s_max = {spec.base.s_max:g} rad/s "
-            "(left: clamp; right: best strategy)",
-            fontsize=11,
+            f"Rotor speeds at the breaking point, s_max = {spec.base.s_max:g} rad/s (left: clamp; right: best strategy)"
         )
-        fig.tight_layout(rect=(0, 0, 1, 0.98))
-        save_figure(fig, out / "rotor_speeds_at_breaking_point", formats=("png",))
+        save_figure(fig, out / "rotor_speeds_at_breaking_point")
         files["rotor_speeds_at_breaking_point"] = "rotor_speeds_at_breaking_point.png"
 
     # 3. delta approaching omega*
@@ -510,12 +521,15 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
         for s in study.approach:
             if s.case not in acases:
                 acases.append(s.case)
-        ncol = min(3, len(acases))
-        nrow = math.ceil(len(acases) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(4.8 * ncol, 3.6 * nrow), squeeze=False)
-        for ax, case in zip(axes.ravel(), acases, strict=False):
+        by_case = {c: [x for x in study.approach if x.case == c] for c in acases}
+        drawn = [c for c in acases if _drawable(by_case[c])]
+        note = _not_drawn([(c, by_case[c]) for c in acases if c not in drawn])
+        ncol = min(3, len(drawn))
+        nrow = math.ceil(len(drawn) / ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.8 * ncol, 3.8 * nrow + 0.8), squeeze=False, sharex=True)
+        for ax, case in zip(axes.ravel(), drawn, strict=False):
             for ai, alloc in enumerate(spec.allocators):
-                s = next(x for x in study.approach if x.case == case and x.allocator == alloc)
+                s = next(x for x in by_case[case] if x.allocator == alloc)
                 ok = s.status[0] == VehicleStatus.OK
                 d = np.where(ok, s.delta[0], np.nan)
                 color = _COLORS[ai % len(_COLORS)]
@@ -523,30 +537,25 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                 bp = s.breaking[0]
                 if bp.broke:
                     ax.axvline(bp.omega_star, color=color, lw=0.8, ls=":")
-            ax.set_title(case.label, fontsize=10)
+            ax.set_title(case.label)
             ax.set_xlim(spec.approach_omegas[0] - 0.05, spec.approach_omegas[-1] + 0.05)
             ax.set_xlabel("helix omega [rad/s]")
             ax.set_ylabel("delta = max |r - r_T| [m]")
-            ax.grid(alpha=0.3, which="both")
-        for ax in axes.ravel()[len(acases) :]:
+        for ax in axes.ravel()[len(drawn) :]:
             ax.axis("off")
-        axes.ravel()[0].legend(fontsize=7)
+        legend_below(fig, axes.ravel()[:1], ncol=5)
         fig.suptitle(
             f"Tracking error of the runs that stay OK (fine sweep, s_max = {spec.base.s_max:g} rad/s, "
-            "unidirectional; dotted: first failure)",
-            fontsize=11,
+            "unidirectional; dotted: first failure)" + (f"\n{note}" if note else "")
         )
-        fig.tight_layout(rect=(0, 0, 1, 0.95))
-        save_figure(fig, out / "delta_approach", formats=("png",))
+        save_figure(fig, out / "delta_approach")
         files["delta_approach"] = "delta_approach.png"
 
     # 4. unbounded rotors
     if study.unbounded:
         ucases = _base_cases(study)
-        ncol = min(3, len(ucases))
-        nrow = math.ceil(len(ucases) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(4.8 * ncol, 3.6 * nrow), squeeze=False)
-        for ax, case in zip(axes.ravel(), ucases, strict=False):
+        series_of = {}
+        for case in ucases:
             series = [(_unbounded(study, case, None), "k", "bidirectional, s_max = inf", 2.0)]
             for ai, alloc in enumerate(spec.allocators):
                 series.append(
@@ -557,23 +566,31 @@ def _figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                         1.0,
                     )
                 )
-            for s, color, label, lw in series:
+            series_of[case] = series
+        drawn = [c for c in ucases if _drawable([x[0] for x in series_of[c]])]
+        note = _not_drawn([(c, [x[0] for x in series_of[c]]) for c in ucases if c not in drawn])
+        ncol = min(3, len(drawn))
+        nrow = math.ceil(len(drawn) / ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.8 * ncol, 3.8 * nrow + 1.0), squeeze=False, sharex=True)
+        for ax, case in zip(axes.ravel(), drawn, strict=False):
+            for s, color, label, lw in series_of[case]:
                 ok = s.status[0] == VehicleStatus.OK
                 ax.semilogy(s.omegas, np.where(ok, s.delta[0], np.nan), ".-", color=color, lw=lw, ms=3, label=label)
                 if s.breaking[0].broke:
                     ax.axvline(s.breaking[0].omega_star, color=color, lw=0.8, ls=":")
             ax.axvline(spec.omegas[-1], color="k", lw=0.5, alpha=0.5)
             ax.set_xlim(spec.unbounded_omegas[0] - 0.1, spec.unbounded_omegas[-1] + 0.1)
-            ax.set_title(case.label, fontsize=10)
+            ax.set_title(case.label)
             ax.set_xlabel("helix omega [rad/s]")
-            ax.set_ylabel("delta [m]")
-            ax.grid(alpha=0.3, which="both")
-        for ax in axes.ravel()[len(ucases) :]:
+            ax.set_ylabel("delta = max |r - r_T| [m]")
+        for ax in axes.ravel()[len(drawn) :]:
             ax.axis("off")
-        axes.ravel()[0].legend(fontsize=7)
-        fig.suptitle("No upper rotor bound: delta of the OK runs (dotted: first failure)", fontsize=11)
-        fig.tight_layout(rect=(0, 0, 1, 0.95))
-        save_figure(fig, out / "unbounded_rotors", formats=("png",))
+        legend_below(fig, axes.ravel()[:1], ncol=3)
+        fig.suptitle(
+            f"No upper rotor bound: delta of the OK runs (dotted: first failure; grey: end of the "
+            f"{spec.omegas[-1]:g} rad/s sweep)" + (f"\n{note}" if note else "")
+        )
+        save_figure(fig, out / "unbounded_rotors")
         files["unbounded_rotors"] = "unbounded_rotors.png"
     return files
 
@@ -681,40 +698,10 @@ def _readme(study: SaturationStudy, files: dict[str, str]) -> str:
         "",
     ]
 
-    # setup
-    L += ["## Setup", ""]
-    L += [
-        "- Vehicle: Table I of the paper; rotor bound s_max on the grid "
-        + ", ".join(f"{s:.4g}" for s in spec.s_max)
-        + " rad/s, i.e. thrust-to-weight "
-        + ", ".join(f"{spec.thrust_to_weight(s):.2f}" for s in spec.s_max)
-        + f" (default s_max = {spec.base.s_max:g} rad/s, T/W {spec.thrust_to_weight(spec.base.s_max):.2f}).",
-        "- Rotor kinds: unidirectional (s in [0, s_max], the paper's) and bidirectional (s in [-s_max, s_max], "
-        "the paper's future-work vehicle; thrust and drag torque proportional to s|s|).",
-        f"- Reference: the paper's helix (radius 1 m, climb 0.1 m/s, T = {spec.duration:g} s, yaw 0), omega = "
-        f"{_fmt_omega(spec.omegas[0])}, {_fmt_omega(spec.omegas[1])}, ..., {_fmt_omega(spec.omegas[-1])} rad/s; "
-        f"controller period {spec.dt_control * 1e3:g} ms, RK4 step {spec.dt_physics * 1e3:g} ms.",
-        f"- Breaking point omega*: the smallest omega of the sweep whose run is not OK (|r - r_T| > "
-        f"{spec.divergence.max_position_error:g} m, k_B . k < {spec.divergence.min_k_B_z:g}, non-finite state, or "
-        "controller singular); `none`: every run of the sweep is OK; `*`: some run above omega* is OK again "
-        "(non-monotone).",
-        "- Allocation strategies (`flatctl.vehicle`):",
-        "  - `clamp` (`Clamp`, the paper's): exact inverse of eq. (rotors), each squared speed clipped to its bounds;",
-        "  - `torque-priority` (`TorquePriority()`): roll and pitch torque exact whenever any rotor set within the "
-        "bounds realizes them (else scaled, direction kept), then yaw torque, then collective thrust "
-        "(thrust is given up first, as the issue specifies);",
-        "  - `torque-priority-thrust` (`TorquePriority(yaw_over_thrust=False)`): roll/pitch, then thrust, then yaw "
-        "(yaw is given up first);",
-        "  - `optimal` (`BoundedLeastSquares()`): min sum (w_k e_k / c_k)^2 over the rotor box, errors e in thrust "
-        "and torque scaled to accelerations (c = m, J_x, J_y, J_z), weights (1, 1, 1, 1), solved exactly by "
-        "active-set enumeration;",
-        "  - `optimal (weights 1, 1, 1, 0.1)`: the same with the yaw acceleration error weighted 0.1.",
-        "- Controllers: " + "; ".join(f"`{c.label}` = {c.description}" for c in spec.cases) + ".",
-        "- Snap anti-windup (`SnapController(anti_windup=...)`, acts only when the delivered thrust differs from "
-        "the commanded one): `thrust` sets the stored thrust p to the delivered thrust; `thrust-and-rate` also "
-        "sets the thrust rate to the back-calculated p'_cmd + 2 (p_delivered - p_cmd) / dt.",
-        "",
-    ]
+    # findings
+    L += ["## Findings", ""]
+    L += [f"- {f}" for f in findings(study)]
+    L += [""]
 
     # closing note table
     L += ["## Breaking point at the default s_max: clamp versus the best strategy", ""]
@@ -761,109 +748,29 @@ def _readme(study: SaturationStudy, files: dict[str, str]) -> str:
         rows,
     )
 
-    # findings
-    L += ["## Findings", ""]
-    L += [f"- {f}" for f in findings(study)]
-    L += [""]
-
-    # pairwise
-    L += [
-        "## Allocation strategies compared pairwise",
-        "",
-        f"Number of configurations (controllers without anti-windup x rotor kinds x {len(spec.s_max)} s_max) in "
-        "which the row's omega* is higher than the column's ('none' counts as higher than any omega*).",
-        "",
-    ]
-    L += _pairwise(study)
-
-    # default s_max, all allocations
-    L += ["## All strategies at the default s_max", ""]
-    combos = [(a, bi) for a in spec.allocators for bi in spec.rotor_kinds]
-    header = ["controller"] + [f"{a.name} ({'bi' if bi else 'uni'})" for a, bi in combos]
-    rows = [[c.label] + [_bp_cell(study.sweep(c, a, bi).breaking[k]) for a, bi in combos] for c in spec.cases]
-    L += [f"omega* [rad/s] at s_max = {s_def:g} rad/s; uni: [0, s_max], bi: [-s_max, s_max].", ""]
-    L += _table(header, rows)
-
-    # against s_max
+    # against s_max: the figure here, the per-s_max tables in breaking_points.csv
     if "breaking_point_vs_s_max" in files:
         L += [
             "## Breaking point against s_max",
             "",
             f"![omega* versus thrust-to-weight]({files['breaking_point_vs_s_max']})",
             "",
+            f"omega* of every controller, allocation and rotor kind at each of the {len(spec.s_max)} s_max: "
+            "[`breaking_points.csv`](breaking_points.csv).",
+            "",
         ]
-    for bi in spec.rotor_kinds:
-        L += [f"### {'Bidirectional' if bi else 'Unidirectional'} rotors", ""]
-        for case in spec.cases:
-            header = ["s_max [rad/s]", "T/W"] + [a.name for a in spec.allocators]
-            rows = []
-            for j, s in enumerate(spec.s_max):
-                rows.append(
-                    [f"{s:.4g}", f"{spec.thrust_to_weight(s):.2f}"]
-                    + [_bp_cell(study.sweep(case, a, bi).breaking[j]) for a in spec.allocators]
-                )
-            L += [f"**{case.label}** (omega* [rad/s])", ""]
-            L += _table(header, rows)
-
-    # non-monotone
-    nm = [(s, j) for s in study.sweeps for j in range(len(spec.s_max)) if not s.breaking[j].monotone]
-    L += ["## Non-monotone breaking", ""]
-    if nm:
-        L += [f"{len(nm)} sweeps have an OK run above omega*:", ""]
-        rows = [
-            [
-                s.case.label,
-                s.allocator.name,
-                s.rotors,
-                f"{s.s_max[j]:.4g}",
-                _fmt_omega(s.breaking[j].omega_star),
-                ", ".join(_fmt_omega(w) for w in s.breaking[j].recovered),
-            ]
-            for s, j in nm
-        ]
-        L += _table(["controller", "allocation", "rotors", "s_max", "omega*", "OK again at"], rows)
-    else:
-        L += ["None: in every sweep all runs above omega* fail.", ""]
-
-    # approach
+    # approach: the figure here, the table in approach.csv
     if study.approach:
         L += ["## How delta grows as omega approaches omega*", ""]
         if "delta_approach" in files:
             L += [f"![delta versus omega]({files['delta_approach']})", ""]
         step = spec.approach_omegas[1] - spec.approach_omegas[0]
-        offsets = [o for o in (0.5, 0.3, 0.2, 0.1, 2 * step, step) if o >= step - 1e-12]
-        offsets = sorted(set(round(o, 10) for o in offsets), reverse=True)
         L += [
-            f"Fine sweep (step {step:g} rad/s) at s_max = {s_def:g} rad/s, unidirectional; omega*_f is its first "
-            "failing omega; delta [m] at omega*_f minus the offset (`-`: that run failed or is off the sweep).",
+            f"Fine sweep (step {step:g} rad/s) at s_max = {s_def:g} rad/s, unidirectional: delta [m] at offsets "
+            "below each first failure omega*_f, and its growth over the last 0.2 rad/s: "
+            "[`approach.csv`](approach.csv).",
             "",
         ]
-        header = ["controller", "allocation", "omega*_f"] + [f"-{o:g}" for o in offsets] + ["growth last 0.2"]
-        rows = []
-        for s in study.approach:
-            bp = s.breaking[0]
-            if not bp.broke:
-                rows.append(
-                    [s.case.label, s.allocator.name, "none"]
-                    + ["-"] * len(offsets)
-                    + [f"delta({_fmt_omega(s.omegas[-1])}) = {s.delta[0, -1]:.3g}"]
-                )
-                continue
-            cells = []
-            vals = {}
-            for o in offsets:
-                idx = np.flatnonzero(np.isclose(s.omegas, bp.omega_star - o, atol=1e-9))
-                if idx.size and s.status[0, idx[0]] == VehicleStatus.OK:
-                    vals[o] = float(s.delta[0, idx[0]])
-                    cells.append(f"{vals[o]:.3g}")
-                else:
-                    cells.append("-")
-            growth = "-"
-            if 0.2 in vals and step in vals and vals[0.2] > 0:
-                growth = f"x{vals[step] / vals[0.2]:.3g}"
-            rows.append([s.case.label, s.allocator.name, _bp_cell(bp)] + cells + [growth])
-        L += _table(header, rows)
-
     # traces
     if study.traces:
         L += ["## Rotor speeds at the breaking point", ""]
@@ -925,21 +832,158 @@ def _readme(study: SaturationStudy, files: dict[str, str]) -> str:
         ]
         L += _table(header, rows)
 
+    # pairwise
+    L += [
+        "## Allocation strategies compared pairwise",
+        "",
+        f"Number of configurations (controllers without anti-windup x rotor kinds x {len(spec.s_max)} s_max) in "
+        "which the row's omega* is higher than the column's ('none' counts as higher than any omega*).",
+        "",
+    ]
+    L += _pairwise(study)
+
+    # default s_max, all allocations
+    L += ["## All strategies at the default s_max", ""]
+    combos = [(a, bi) for a in spec.allocators for bi in spec.rotor_kinds]
+    header = ["controller"] + [f"{a.name} ({'bi' if bi else 'uni'})" for a, bi in combos]
+    rows = [[c.label] + [_bp_cell(study.sweep(c, a, bi).breaking[k]) for a, bi in combos] for c in spec.cases]
+    L += [f"omega* [rad/s] at s_max = {s_def:g} rad/s; uni: [0, s_max], bi: [-s_max, s_max].", ""]
+    L += _table(header, rows)
+
+    # non-monotone: the count here, the sweeps in non_monotone.csv
+    nm = [(s, j) for s in study.sweeps for j in range(len(spec.s_max)) if not s.breaking[j].monotone]
+    L += ["## Non-monotone breaking", ""]
+    if nm:
+        L += [
+            f"{len(nm)} of {len(study.sweeps) * len(spec.s_max)} sweeps have an OK run above omega*: "
+            "[`non_monotone.csv`](non_monotone.csv) lists them (controller, allocation, rotors, s_max, omega*, "
+            "the omegas where a run is OK again).",
+            "",
+        ]
+    else:
+        L += ["None: in every sweep all runs above omega* fail.", ""]
+    # setup
+    L += ["## Setup", ""]
+    L += [
+        "- Vehicle: Table I of the paper; rotor bound s_max on the grid "
+        + ", ".join(f"{s:.4g}" for s in spec.s_max)
+        + " rad/s, i.e. thrust-to-weight "
+        + ", ".join(f"{spec.thrust_to_weight(s):.2f}" for s in spec.s_max)
+        + f" (default s_max = {spec.base.s_max:g} rad/s, T/W {spec.thrust_to_weight(spec.base.s_max):.2f}).",
+        "- Rotor kinds: unidirectional (s in [0, s_max], the paper's) and bidirectional (s in [-s_max, s_max], "
+        "the paper's future-work vehicle; thrust and drag torque proportional to s|s|).",
+        f"- Reference: the paper's helix (radius 1 m, climb 0.1 m/s, T = {spec.duration:g} s, yaw 0), omega = "
+        f"{_fmt_omega(spec.omegas[0])}, {_fmt_omega(spec.omegas[1])}, ..., {_fmt_omega(spec.omegas[-1])} rad/s; "
+        f"controller period {spec.dt_control * 1e3:g} ms, RK4 step {spec.dt_physics * 1e3:g} ms.",
+        f"- Breaking point omega*: the smallest omega of the sweep whose run is not OK (|r - r_T| > "
+        f"{spec.divergence.max_position_error:g} m, k_B . k < {spec.divergence.min_k_B_z:g}, non-finite state, or "
+        "controller singular); `none`: every run of the sweep is OK; `*`: some run above omega* is OK again "
+        "(non-monotone).",
+        "- Allocation strategies (`flatctl.vehicle`):",
+        "  - `clamp` (`Clamp`, the paper's): exact inverse of eq. (rotors), each squared speed clipped to its bounds;",
+        "  - `torque-priority` (`TorquePriority()`): roll and pitch torque exact whenever any rotor set within the "
+        "bounds realizes them (else scaled, direction kept), then yaw torque, then collective thrust "
+        "(thrust is given up first, as the issue specifies);",
+        "  - `torque-priority-thrust` (`TorquePriority(yaw_over_thrust=False)`): roll/pitch, then thrust, then yaw "
+        "(yaw is given up first);",
+        "  - `optimal` (`BoundedLeastSquares()`): min sum (w_k e_k / c_k)^2 over the rotor box, errors e in thrust "
+        "and torque scaled to accelerations (c = m, J_x, J_y, J_z), weights (1, 1, 1, 1), solved exactly by "
+        "active-set enumeration;",
+        "  - `optimal (weights 1, 1, 1, 0.1)`: the same with the yaw acceleration error weighted 0.1.",
+        "- Controllers: " + "; ".join(f"`{c.label}` = {c.description}" for c in spec.cases) + ".",
+        "- Snap anti-windup (`SnapController(anti_windup=...)`, acts only when the delivered thrust differs from "
+        "the commanded one): `thrust` sets the stored thrust p to the delivered thrust; `thrust-and-rate` also "
+        "sets the thrust rate to the back-calculated p'_cmd + 2 (p_delivered - p_cmd) / dt.",
+        "",
+    ]
+
     L += [
         "## Data",
         "",
-        "`saturation.json`: the specification, every sweep (status codes, delta, t_break, saturation fraction, "
+        "- `saturation.json`: the specification, every sweep (status codes, delta, t_break, saturation fraction, "
         "first saturation per s_max x omega, breaking points), the fine and unbounded sweeps and the traces' "
         "summaries. Status codes: " + ", ".join(f"{int(s)} = {s.label}" for s in VehicleStatus) + ".",
+        "- `breaking_points.csv`: omega* [rad/s] per controller, rotor kind and s_max [rad/s] (with T/W), one "
+        "column per allocation (`none`: no break; `*`: non-monotone).",
+        "- `non_monotone.csv`: the sweeps with an OK run above omega*.",
+        "- `approach.csv`: delta [m] approaching the first failure of the fine sweep.",
         "",
     ]
     return "\n".join(L)
 
 
+def _csv_tables(study: SaturationStudy) -> dict[str, tuple[list[str], list[list[str]]]]:
+    """The long tables of the report, as CSV files: name -> (header, rows)."""
+    spec = study.spec
+    tables: dict[str, tuple[list[str], list[list[str]]]] = {}
+    rows = []
+    for bi in spec.rotor_kinds:
+        for case in spec.cases:
+            for j, s_max in enumerate(spec.s_max):
+                cells = [_bp_cell(study.sweep(case, a, bi).breaking[j]) for a in spec.allocators]
+                rotors = "bidirectional" if bi else "unidirectional"
+                rows.append([case.label, rotors, f"{s_max:.4g}", f"{spec.thrust_to_weight(s_max):.2f}", *cells])
+    header = ["controller", "rotors", "s_max [rad/s]", "thrust-to-weight [-]"]
+    tables["breaking_points"] = (header + [f"omega* {a.name} [rad/s]" for a in spec.allocators], rows)
+    nm = [(s, j) for s in study.sweeps for j in range(len(spec.s_max)) if not s.breaking[j].monotone]
+    tables["non_monotone"] = (
+        ["controller", "allocation", "rotors", "s_max [rad/s]", "omega* [rad/s]", "OK again at [rad/s]"],
+        [
+            [
+                s.case.label,
+                s.allocator.name,
+                s.rotors,
+                f"{s.s_max[j]:.4g}",
+                _fmt_omega(s.breaking[j].omega_star),
+                " ".join(_fmt_omega(w) for w in s.breaking[j].recovered),
+            ]
+            for s, j in nm
+        ],
+    )
+    if study.approach:
+        step = spec.approach_omegas[1] - spec.approach_omegas[0]
+        offsets = [o for o in (0.5, 0.3, 0.2, 0.1, 2 * step, step) if o >= step - 1e-12]
+        offsets = sorted(set(round(o, 10) for o in offsets), reverse=True)
+        header = ["controller", "allocation", "omega*_f [rad/s]"]
+        header += [f"delta at omega*_f - {o:g} [m]" for o in offsets] + ["growth over the last 0.2 rad/s"]
+        rows = []
+        for s in study.approach:
+            bp = s.breaking[0]
+            if not bp.broke:
+                rows.append(
+                    [s.case.label, s.allocator.name, "none"]
+                    + ["-"] * len(offsets)
+                    + [f"delta({_fmt_omega(s.omegas[-1])}) = {s.delta[0, -1]:.3g}"]
+                )
+                continue
+            cells, vals = [], {}
+            for o in offsets:
+                idx = np.flatnonzero(np.isclose(s.omegas, bp.omega_star - o, atol=1e-9))
+                if idx.size and s.status[0, idx[0]] == VehicleStatus.OK:
+                    vals[o] = float(s.delta[0, idx[0]])
+                    cells.append(f"{vals[o]:.3g}")
+                else:
+                    cells.append("-")
+            growth = "-"
+            if 0.2 in vals and step in vals and vals[0.2] > 0:
+                growth = f"x{vals[step] / vals[0.2]:.3g}"
+            rows.append([s.case.label, s.allocator.name, _bp_cell(bp)] + cells + [growth])
+        tables["approach"] = (header, rows)
+    return tables
+
+
 def render(study: SaturationStudy, folder: Path) -> Path:
-    """Write README.md, the figures and saturation.json into ``folder`` (a staging folder); return the README."""
+    """Write README.md, the figures, saturation.json and the CSV tables into ``folder`` (a staging folder);
+    return the README."""
+    import csv
+
     files = _figures(study, folder)
     (folder / "saturation.json").write_text(json.dumps(_data(study), sort_keys=True) + "\n")
+    for name, (header, rows) in _csv_tables(study).items():
+        with open(folder / f"{name}.csv", "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(header)
+            writer.writerows(rows)
     (folder / "README.md").write_text(_readme(study, files))
     return folder / "README.md"
 

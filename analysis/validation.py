@@ -190,10 +190,17 @@ FIGURES = {
 
 
 def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> None:
-    from analysis.paper_figures import STYLE
-    from flatctl.plots import plt, save_figure
+    from flatctl.plots import figure_style
 
-    fig, axes = plt.subplots(1, 2, figsize=(14, 5.5), sharey=True)
+    with figure_style():
+        _draw_figures(run, rows, fig_dir)
+
+
+def _draw_figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> None:
+    from analysis.paper_figures import STYLE
+    from flatctl.plots import legend_below, plt, save_figure
+
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6.5), sharey=True)
     for ax, kind in zip(axes, ("Snap", "Mellinger"), strict=True):
         for c in (c for c in run.configurations if c.controller == kind):
             color, ls, marker = STYLE.get(c.key, ("k", "-", "o"))
@@ -207,14 +214,14 @@ def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> No
                     ax.plot([sw.omegas[i]], [d[i]], color=color, marker=mk, ms=9, mec="k", ls="none")
         ax.set_yscale("log")
         ax.set_xlabel("helix angular speed w [rad/s]")
-        ax.set_title(f"{kind}: delta, builtin (lines, X) and MuJoCo (markers, P)")
-        ax.grid(alpha=0.3, which="both")
+        ax.set_title(kind)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="lower right")
-    axes[0].set_ylabel("delta [m]")
+            ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.13), frameon=False)
+    axes[0].set_ylabel("delta = max |r - r_T| [m]")
+    fig.suptitle("delta on both plants: flatctl's RK4 (lines, X: breaking point) and MuJoCo (markers, P)")
     save_figure(fig, fig_dir / "delta_both_plants.png")
 
-    fig, axes = plt.subplots(1, 2, figsize=(14, 5.5))
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6.5), sharex=True)
     by = {}
     for r in rows:
         if r.both_ok:
@@ -231,20 +238,20 @@ def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> No
         eu = [(r.omega, r.rel_diff_euler) for r in rs if not math.isnan(r.rel_diff_euler)]
         if eu:
             axes[1].plot(*zip(*eu, strict=True), color=color, ls=ls, marker=marker, ms=4, label=c.key)
-    axes[0].set_title(f"|delta_MuJoCo - delta_builtin| / delta_builtin (dotted: tolerance; zeros drawn at {floor:g})")
-    axes[1].set_title(f"MuJoCo semi-implicit Euler vs flatctl RK4, both at {run.experiment.dt_physics * 1e3:g} ms")
+    axes[0].set_title("MuJoCo RK4 against flatctl RK4\n(dotted: tolerance; zeros drawn at " + f"{floor:g})")
+    axes[1].set_title(
+        f"MuJoCo semi-implicit Euler against flatctl RK4\n(both at {run.experiment.dt_physics * 1e3:g} ms)"
+    )
     for ax in axes:
         ax.set_yscale("log")
         ax.set_xlabel("helix angular speed w [rad/s]")
-        ax.grid(alpha=0.3, which="both")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-    axes[0].set_ylabel("relative difference of delta")
+    axes[0].set_ylabel("|delta_MuJoCo - delta_builtin| / delta_builtin [-]")
+    legend_below(fig, ncol=4)
     save_figure(fig, fig_dir / "relative_difference.png")
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5), sharex=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5), sharex=True)
     h = np.asarray(run.order.steps)
-    names = ("|r - r_ref| [m]", "||R - R_ref||_F", "|omega - omega_ref| [rad/s]")
+    names = ("|r - r_ref| [m]", "||R - R_ref||_F [-]", "|omega - omega_ref| [rad/s]")
     colors = {BUILTIN: "tab:red", MUJOCO: "tab:blue", MUJOCO_EULER: "tab:green"}
     for j, ax in enumerate(axes):
         for k, err in run.order.errors.items():
@@ -255,9 +262,9 @@ def _figures(run: ValidationRun, rows: list[ComparisonRow], fig_dir: Path) -> No
                     h, run.order.errors[key][0, j] * (h / h[0]) ** q, color="grey", ls=ls, lw=0.8, label=f"slope {q}"
                 )
         ax.set_xlabel("step h [s]")
-        ax.set_title(names[j])
-        ax.grid(alpha=0.3, which="both")
-    axes[0].legend(fontsize=7)
+        ax.set_ylabel(f"error {names[j]}")
+    legend_below(fig, ncol=5)
+    fig.suptitle("Integrators against DOP853 on a tumbling free body")
     save_figure(fig, fig_dir / "integrator_order.png")
 
 

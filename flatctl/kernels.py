@@ -6,7 +6,7 @@
 
 Every kernel is generated from a sympy derivation in ``derivations/`` (see the header
 of each file in ``flatctl/_generated/``).  The numba-compiled versions used by the
-batched simulator and controllers live in :mod:`flatctl._jit`.
+batched simulator and controllers live in ``flatctl._jit``.
 """
 
 from __future__ import annotations

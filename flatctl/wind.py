@@ -120,7 +120,7 @@ class Dryden:
             Height above ground h [m], within the model's 10-1000 ft (3.048-304.8 m);
             default its lowest, 3.048 m (a small multirotor flies lower still).
         airspeed : float or None
-            See :attr:`airspeed`.
+            See ``airspeed``.
         """
         if not (math.isfinite(w20) and w20 >= 0):
             raise ValueError(f"w20 must be finite and >= 0 m/s (allowed range [0, inf)), got {w20!r}")

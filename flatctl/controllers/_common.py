@@ -1,7 +1,7 @@
 """Compiled helpers shared by the controllers' batch loops.
 
 The control laws themselves are generated (``derivations/control_laws.py`` ->
-``flatctl/_generated/control_laws.py``, compiled in :mod:`flatctl._jit`); what is written
+``flatctl/_generated/control_laws.py``, compiled in ``flatctl._jit``); what is written
 here is the small code around them: input checks, and the named columns of the per-vehicle
 gain and model tables the batch loops read.
 """

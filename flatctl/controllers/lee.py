@@ -3,7 +3,7 @@
 Lee et al. [1]_ (CDC 2010) control the thrust direction with a position loop and the full
 attitude with a geometric attitude loop, like the Mellinger controller, but with the
 gyroscopic and feedforward torque terms of their eq. (16).  In flatctl's frames (world
-z up, gravity ``-g k``, torque and body rates in body axes):
+z up, gravity ``-g k``, torque and body rates in body axes)::
 
     e_x     = r - r_T,   e_v = r_dot - r_dot_T                               [1, eq. 11]
     F_des   = -k_x e_x - k_v e_v + m g k + m r''_T                           [1, eq. 15]

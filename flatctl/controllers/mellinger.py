@@ -1,6 +1,6 @@
 """The Mellinger controller (paper section "Mellinger controller").
 
-Cascaded position and attitude loops, stateless:
+Cascaded position and attitude loops, stateless::
 
     F_des   = -K_p (r_dot - r_dot_T) - K_v (r - r_T) + m g k + m r''_T
     p_des   = F_des . k_B                                   (projection on the current k_B)

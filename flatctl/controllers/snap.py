@@ -27,8 +27,8 @@ Where flatctl differs from the paper (see ``reports/derivations/README.md``):
   so the placed poles would not govern the error;
 * the yaw error is wrapped to (-pi, pi] (the paper is silent).
 
-:class:`SnapLaw` selects each item; :data:`SnapLaw.PAPER` is the law exactly as
-printed, :data:`SnapLaw.CORRECTED` (default) the derived one.
+:class:`SnapLaw` selects each item; ``SnapLaw.PAPER`` is the law exactly as
+printed, ``SnapLaw.CORRECTED`` (default) the derived one.
 
 Anti-windup (flatctl's option; the paper has none).  p and p' are integrated open
 loop from p''_des: when the rotors saturate, the thrust actually delivered differs from
@@ -299,7 +299,7 @@ class SnapController(Controller):
     params : QuadParams or sequence of QuadParams
         Vehicle model used by the controller (m, g, J); one set or one per vehicle.
     law : SnapLaw
-        :data:`SnapLaw.CORRECTED` (default) or :data:`SnapLaw.PAPER`, or any mix.
+        ``SnapLaw.CORRECTED`` (default) or ``SnapLaw.PAPER``, or any mix.
     dt : float
         Control period [s] over which p'' is integrated (default 0.01, the paper's).
     anti_windup : SnapAntiWindup

@@ -4,7 +4,7 @@
 runs exactly the paper's loop (same code, same kernels, same bytes).  Otherwise, per control step:
 
 1. :meth:`EffectsRun.sensed` - what the controllers read (noise, delay; the true state untouched);
-2. :attr:`EffectsRun.allocation_params` - the allocator inverts eq. (rotors) with the controller's
+2. ``EffectsRun.allocation_params`` - the allocator inverts eq. (rotors) with the controller's
    model (k_F, k_M of the model error) and the plant's rotor bounds;
 3. :meth:`EffectsRun.advance` - vehicles with rotor dynamics, aerodynamics or wind go through the
    plant's :meth:`~flatctl.simulation.plant.Plant.advance_rotors` (rotor speeds as state, the

@@ -26,7 +26,7 @@ whole (s_max x omega) grid (per-vehicle parameters), ``SimConfig(record=False)``
 only the plotted runs are recorded.
 
 Run: ``flatctl saturation`` (or ``python -m analysis.saturation_study``); the report is
-written by :func:`analysis.saturation.write_report`.
+written by ``analysis/saturation.py`` (``python -m analysis saturation``).
 """
 
 from __future__ import annotations
@@ -227,7 +227,7 @@ class SaturationStudySpec:
 
     @property
     def default_index(self) -> int:
-        """Index of the default s_max in :attr:`s_max`."""
+        """Index of the default s_max in ``s_max``."""
         return int(np.argmin(np.abs(np.asarray(self.s_max) - self.base.s_max)))
 
     def thrust_to_weight(self, s_max: float) -> float:

@@ -121,7 +121,7 @@ class FlatOutput:
 class Trajectory(ABC):
     """A reference that evaluates to flat outputs at arbitrary times.
 
-    Subclasses define :attr:`batch_shape` (``()`` for one reference, ``(N,)`` for N
+    Subclasses define ``batch_shape`` (``()`` for one reference, ``(N,)`` for N
     references evaluated together) and :meth:`flat_output`.
     """
 

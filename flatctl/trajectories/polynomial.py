@@ -354,7 +354,7 @@ class PolynomialTrajectory(Trajectory):
         return cls(PiecewisePolynomial(data["breakpoints"], data["control_points"]))
 
     def save(self, path: str | Path) -> Path:
-        """Write the trajectory as JSON (whole or not at all); :meth:`load` reads it back exactly."""
+        """Write the trajectory as JSON (whole or not at all); ``load`` reads it back exactly."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")

@@ -4,15 +4,15 @@
 rotors, no air, exact state, exact model); each is off by default and a run with all of them off
 is the paper's run, bit for bit (it takes the same code path):
 
-================  =====================================================  ============================
-effect            configuration                                          acts in
-================  =====================================================  ============================
-rotor dynamics    :class:`~flatctl.vehicle.motors.RotorDynamics`           the plant (rotor state)
-aerodynamics      :class:`~flatctl.vehicle.aero.Aerodynamics`              the plant (body wrench)
-wind              :class:`~flatctl.wind.Wind` (mean + Dryden turbulence)    the plant (airspeed)
-sensing           :class:`~flatctl.vehicle.sensing.Sensing`                what the controller reads
-model error       :class:`ModelError`                                    the controller and allocator
-================  =====================================================  ============================
+================  =========================================================  ============================
+effect            configuration                                              acts in
+================  =========================================================  ============================
+rotor dynamics    :class:`~flatctl.vehicle.motors.RotorDynamics`               the plant (rotor state)
+aerodynamics      :class:`~flatctl.vehicle.aero.Aerodynamics`                  the plant (body wrench)
+wind              :class:`~flatctl.wind.Wind` (mean + Dryden turbulence)        the plant (airspeed)
+sensing           :class:`~flatctl.vehicle.sensing.Sensing`                    what the controller reads
+model error       :class:`ModelError`                                        the controller and allocator
+================  =========================================================  ============================
 
 Give :func:`flatctl.simulation.simulate` one :class:`Effects` (every vehicle) or a sequence of N
 (one per vehicle: a Monte Carlo over seeds or strengths is one batch; a batch equals the separate
