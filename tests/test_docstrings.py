@@ -1,0 +1,219 @@
+"""Every public object has a numpydoc docstring: a summary, Parameters for every argument, Returns
+(or Yields) when it returns a value, and a unit in brackets (``[m]``, ``[rad/s]``, ``[-]``) for every
+numeric parameter or return value.
+
+The public objects are those of the API reference (:func:`analysis.docs.api.public_objects`: the
+``__all__`` of every public module).  ``PENDING`` lists the objects whose docstrings do not pass
+yet; it may only shrink: an object that passes must leave the list, and a new public object must
+pass.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import importlib
+import inspect
+import re
+import warnings
+
+import pytest
+
+pytest.importorskip("numpydoc", reason="needs the docs extra")
+
+from numpydoc.docscrape import ClassDoc, FunctionDoc  # noqa: E402
+from numpydoc.validate import validate  # noqa: E402
+
+from analysis.docs.api import ApiObject, public_objects  # noqa: E402
+
+#: numpydoc's checks that hold for every public object (numpydoc.validate error codes).
+CODES = {
+    "GL08": "no docstring",
+    "PR01": "parameters not documented",
+    "PR02": "documented parameters that do not exist",
+    "RT01": "no Returns section",
+}
+#: A type that names a real number or an array of them: its value has a unit.
+NUMERIC = re.compile(r"\b(float|ndarray|array_like|array)\b")
+#: ... unless it is an array of integers, booleans or strings (codes, flags, names: no unit).
+NOT_REAL = re.compile(r"\b(u?int\d*|bool|str|object|VehicleStatus|ControllerStatus)\b")
+UNIT = re.compile(r"\[[^\]]+\]")
+
+
+def callables() -> list[ApiObject]:
+    return [o for o in public_objects() if o.kind != "data"]
+
+
+def _obj(o: ApiObject):
+    return getattr(importlib.import_module(o.module), o.name)
+
+
+def problems(o: ApiObject) -> list[str]:
+    """What the docstring of ``o`` lacks (empty: it passes)."""
+    obj = _obj(o)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        report = validate(o.target)
+        doc = ClassDoc(obj) if inspect.isclass(obj) else FunctionDoc(obj)
+    codes = {code for code, _ in report["errors"] if code in CODES}
+    if inspect.isclass(obj) and (issubclass(obj, enum.Enum) or issubclass(obj, BaseException)):
+        codes -= {"PR01", "PR02"}  # an enum's members and an exception's message are not parameters
+    if inspect.isclass(obj) and dataclasses.is_dataclass(obj) and "PR01" in codes:
+        documented = {n.strip() for p in [*doc["Parameters"], *doc["Attributes"]] for n in p.name.split(",")}
+        if all(f.name in documented for f in dataclasses.fields(obj) if f.init):
+            codes.discard("PR01")  # a frozen dataclass documents its fields as Attributes
+    out = [CODES[c] for c in sorted(codes)]
+    entries = [*doc["Parameters"], *doc["Attributes"], *doc["Returns"], *doc["Yields"]]
+    for p in entries:
+        typ = p.type or ""
+        real = NUMERIC.search(typ) and ("float" in typ or not NOT_REAL.search(typ))
+        if real and not (UNIT.search(typ) or UNIT.search(" ".join(p.desc))):
+            out.append(f"no unit for {p.name or p.type}")
+    return out
+
+
+#: Public objects whose docstrings do not pass yet (may only shrink).
+PENDING: set[str] = {
+    "flatctl.controllers.base.check_rows",  # parameters not documented
+    "flatctl.controllers.base.model_arrays",  # parameters not documented; no Returns section
+    "flatctl.controllers.base.model_table",  # parameters not documented; no Returns section
+    "flatctl.controllers.gains.LoopDesign",  # no unit for gains
+    "flatctl.controllers.gains.PoleSet",  # parameters not documented
+    "flatctl.controllers.gains.chain_design",  # parameters not documented; no Returns section
+    "flatctl.controllers.gains.snap_gains",  # parameters not documented; no Returns section
+    "flatctl.controllers.gains.stack_gains",  # parameters not documented; no Returns section
+    "flatctl.controllers.gains.validate_poles",  # parameters not documented; no Returns section
+    "flatctl.controllers.lee.lee_gains",  # no Returns section
+    "flatctl.controllers.specs.LeeSpec",  # parameters not documented
+    "flatctl.controllers.specs.MellingerSpec",  # parameters not documented
+    "flatctl.controllers.specs.build_batch",  # parameters not documented; no Returns section
+    "flatctl.controllers.specs.parse_poles",  # parameters not documented; no Returns section
+    "flatctl.controllers.specs.pole_label",  # parameters not documented; no Returns section
+    "flatctl.controllers.specs.spec_from_dict",  # parameters not documented; no Returns section
+    "flatctl.controllers.specs.spec_from_options",  # no Returns section
+    "flatctl.export.c_backend.CLeeController",  # parameters not documented
+    "flatctl.export.c_backend.CMellingerController",  # parameters not documented
+    "flatctl.export.c_backend.CSnapController",  # parameters not documented
+    "flatctl.export.c_backend.c_controller",  # no Returns section; no unit for precision
+    "flatctl.export.compiler.cache_dir",  # no Returns section
+    "flatctl.export.compiler.check_compiles",  # parameters not documented
+    "flatctl.export.compiler.find_compiler",  # no Returns section
+    "flatctl.export.sources.source_dir",  # no Returns section
+    "flatctl.export.sources.sources_of",  # parameters not documented; no Returns section
+    "flatctl.extras.install_hint",  # parameters not documented; no Returns section
+    "flatctl.flatness.ReferenceInputs",  # no unit for R; no unit for norm_f, norm_kxk, den_alpha_k
+    "flatctl.flatness.reference_inputs",  # parameters not documented; no Returns section
+    "flatctl.io.atomic_file",  # parameters not documented
+    "flatctl.io.atomic_write_text",  # parameters not documented; no Returns section
+    "flatctl.kernels.ArrayNamespace",  # parameters not documented
+    "flatctl.kernels.casadi_namespace",  # no Returns section
+    "flatctl.kernels.get",  # parameters not documented; no Returns section
+    "flatctl.kernels.names",  # no Returns section
+    "flatctl.linearization.closed_loop.closed_loop_model",  # parameters not documented; no Returns section
+    "flatctl.linearization.closed_loop.gain_vector",  # parameters not documented; no Returns section
+    "flatctl.linearization.closed_loop.reference_vector",  # parameters not documented; no Returns section
+    "flatctl.linearization.linearize.ClosedLoop",  # parameters not documented; no unit for forcing
+    "flatctl.linearization.linearize.minimal_realization",  # parameters not documented; no Returns section
+    "flatctl.linearization.linearize.time_scales",  # parameters not documented; no Returns section
+    "flatctl.machine.machine",  # no Returns section
+    "flatctl.noise.vehicle_generator",  # parameters not documented; no Returns section
+    "flatctl.plants.mujoco.MuJoCoPlant",  # parameters not documented
+    "flatctl.plants.mujoco.mujoco_available",  # no Returns section
+    "flatctl.simulation.effects.EffectsRun",  # parameters not documented
+    "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
+    "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
+    "flatctl.simulation.plant.RK4Plant",  # parameters not documented
+    "flatctl.simulation.simulator.Recording",  # no unit for R; no unit for p, tau; no unit for r_sensed, r_dot_sensed, R_sensed, omega_sen
+    "flatctl.simulation.simulator.SimResult",  # no unit for saturation_fraction
+    "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
+    "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
+    "flatctl.so3.exp_map",  # parameters not documented; no Returns section
+    "flatctl.so3.hat",  # parameters not documented; no Returns section
+    "flatctl.so3.heading",  # parameters not documented; no unit for h; no unit for n_h
+    "flatctl.so3.is_rotation",  # parameters not documented; no Returns section
+    "flatctl.so3.orthonormalize",  # parameters not documented; no Returns section
+    "flatctl.so3.rotation_about",  # parameters not documented; no Returns section
+    "flatctl.so3.vee",  # parameters not documented; no Returns section
+    "flatctl.so3.wrap_angle",  # parameters not documented; no Returns section
+    "flatctl.so3.yaw",  # parameters not documented; no Returns section
+    "flatctl.studies.cascade.MatchedPair",  # no unit for real_wn, real_zeta
+    "flatctl.studies.cascade.matched_pairs",  # parameters not documented; no Returns section
+    "flatctl.studies.cascade.run_hypothesis",  # parameters not documented; no Returns section
+    "flatctl.studies.cascade.settling_time",  # parameters not documented; no Returns section
+    "flatctl.studies.claims.Claim",  # parameters not documented
+    "flatctl.studies.claims.check_claims",  # parameters not documented; no Returns section
+    "flatctl.studies.claims.growth_exponent",  # parameters not documented; no Returns section
+    "flatctl.studies.claims.pole_type_responses",  # parameters not documented; no Returns section
+    "flatctl.studies.executors.DaskExecutor",  # no unit for timeout
+    "flatctl.studies.paper.paper_configurations",  # no Returns section
+    "flatctl.studies.paper.run_paper",  # parameters not documented; no Returns section
+    "flatctl.studies.poles.StudyResult",  # no unit for separation
+    "flatctl.studies.poles.hover_linearization",  # parameters not documented; no Returns section
+    "flatctl.studies.poles.pole_pair",  # parameters not documented; no Returns section
+    "flatctl.studies.poles.run_study",  # no Returns section
+    "flatctl.studies.poles.study_from_dict",  # no docstring
+    "flatctl.studies.poles.study_to_dict",  # no docstring
+    "flatctl.studies.saturation.quick_spec",  # no Returns section
+    "flatctl.studies.saturation.s_max_grid",  # parameters not documented; no Returns section
+    "flatctl.studies.sweep.breaking_point",  # no Returns section
+    "flatctl.studies.sweep.breaking_points",  # parameters not documented; no Returns section
+    "flatctl.studies.sweep.fly_chunk",  # parameters not documented; no Returns section
+    "flatctl.studies.validation.ComparisonRow",  # no unit for rel_diff; no unit for rel_diff_fine; no unit for err_builtin, err_mujoco; no u
+    "flatctl.studies.validation.Headline",  # parameters not documented
+    "flatctl.studies.validation.breaking_points_agree",  # parameters not documented; no Returns section
+    "flatctl.studies.validation.compare",  # parameters not documented; no Returns section
+    "flatctl.studies.validation.headline",  # no docstring
+    "flatctl.studies.validation.observed_order",  # parameters not documented; no Returns section
+    "flatctl.studies.validation.omega_step",  # parameters not documented; no Returns section
+    "flatctl.studies.validation.order_study",  # parameters not documented; no Returns section
+    "flatctl.studies.validation.run_validation",  # parameters not documented; no Returns section
+    "flatctl.trajectories.feasibility.FeasibilityCheck",  # no unit for violation
+    "flatctl.trajectories.feasibility.FeasibilityLimits",  # no unit for heading_margin; no unit for tolerance
+    "flatctl.trajectories.feasibility.check_feasibility",  # no Returns section
+    "flatctl.trajectories.flat_output.StackedTrajectory",  # parameters not documented
+    "flatctl.trajectories.flat_output.stack",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.FixedTotalTime",  # parameters not documented
+    "flatctl.trajectories.minsnap.InfeasibleProblemError",  # no unit for violation
+    "flatctl.trajectories.minsnap.MinSnapResult",  # no unit for cost; no unit for kkt_residual
+    "flatctl.trajectories.minsnap.MinimumTime",  # parameters not documented; no unit for regularization; no unit for slack
+    "flatctl.trajectories.minsnap.SnapTimeTradeoff",  # parameters not documented
+    "flatctl.trajectories.minsnap.minimum_snap",  # parameters not documented; no Returns section
+    "flatctl.trajectories.polynomial.PiecewisePolynomial",  # no unit for control_points
+    "flatctl.trajectories.polynomial.bernstein_derivative_rows",  # parameters not documented; no Returns section
+    "flatctl.trajectories.polynomial.cost_matrix",  # parameters not documented; no Returns section
+    "flatctl.trajectories.polynomial.endpoint_rows",  # parameters not documented; no Returns section
+    "flatctl.trajectories.polynomial.falling_factorial",  # parameters not documented; no Returns section
+    "flatctl.trajectories.waypoints.Waypoints",  # parameters not documented
+    "flatctl.trajectories.waypoints.read_waypoints",  # parameters not documented; no Returns section
+    "flatctl.trajectories.yaw.ConstantYaw",  # parameters not documented
+    "flatctl.vehicle.aero.body_wrench",  # parameters not documented; documented parameters that do not exist; no Returns section
+    "flatctl.vehicle.aero.rotor_positions",  # parameters not documented; no Returns section
+    "flatctl.vehicle.dynamics.advance",  # parameters not documented
+    "flatctl.vehicle.dynamics.advance_rotors",  # parameters not documented
+    "flatctl.vehicle.dynamics.integrate",  # no Returns section; no unit for p; no unit for tau
+    "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
+    "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
+    "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
+    "flatctl.vehicle.effects.model_params",  # parameters not documented; no Returns section
+    "flatctl.vehicle.params.ParamArrays",  # parameters not documented
+    "flatctl.vehicle.params.stack_params",  # no Returns section
+    "flatctl.vehicle.rotors.Clamp",  # parameters not documented
+    "flatctl.vehicle.rotors.mix",  # no unit for p; no unit for tau
+    "flatctl.vehicle.rotors.rotor_speeds",  # parameters not documented; no Returns section
+    "flatctl.vehicle.rotors.unmix",  # parameters not documented; no Returns section
+    "flatctl.vehicle.sensing.SensorBank",  # no unit for noise
+    "flatctl.wind.DrydenDiscrete",  # parameters not documented
+}
+
+
+@pytest.mark.parametrize("o", callables(), ids=lambda o: o.target)
+def test_public_object_has_a_numpydoc_docstring_with_units(o):
+    found = problems(o)
+    if o.target in PENDING:
+        assert found, f"{o.target} passes now: remove it from PENDING"
+        pytest.xfail("pending: " + "; ".join(found))
+    assert not found, f"{o.target}: " + "; ".join(found)
+
+
+def test_pending_names_are_public_objects():
+    assert PENDING <= {o.target for o in callables()}
