@@ -441,13 +441,11 @@ class SimResult:
         try:
             with np.load(Path(path), allow_pickle=False) as data:
                 meta = json.loads(str(data["metadata"]))
-                if meta.get("format") != "flatctl simulation result v1":
-                    raise ValueError(f"{path}: not a flatctl simulation result")
                 arrays = {k: data[k] for k in data.files if k != "metadata"}
-        except ValueError:
-            raise
-        except (OSError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
             raise ValueError(f"{path}: not a readable flatctl simulation result ({type(exc).__name__})") from None
+        if meta.get("format") != "flatctl simulation result v1":
+            raise ValueError(f"{path}: not a flatctl simulation result (format {meta.get('format')!r})")
         c = meta["config"]
         config = SimConfig(
             duration=c["duration"],
@@ -489,18 +487,19 @@ def initial_state_on(reference: FlatOutput, params: ParamArrays | None = None) -
     """
     g = 9.81 if params is None else params.g
     m = 1.0 if params is None else params.m  # omega_T does not depend on m
-    out = kernels.get("flat_output_rates")(
-        reference.r_ddot[..., 0],
-        reference.r_ddot[..., 1],
-        reference.r_ddot[..., 2],
-        reference.r_dddot[..., 0],
-        reference.r_dddot[..., 1],
-        reference.r_dddot[..., 2],
-        reference.psi,
-        reference.psi_dot,
-        m,
-        g,
-    )
+    with np.errstate(divide="ignore", invalid="ignore"):  # a singular reference gives NaN, checked by the caller
+        out = kernels.get("flat_output_rates")(
+            reference.r_ddot[..., 0],
+            reference.r_ddot[..., 1],
+            reference.r_ddot[..., 2],
+            reference.r_dddot[..., 0],
+            reference.r_dddot[..., 1],
+            reference.r_dddot[..., 2],
+            reference.psi,
+            reference.psi_dot,
+            m,
+            g,
+        )
     out = np.broadcast_arrays(*out)
     R = np.stack(out[0:9], -1).reshape(*reference.shape, 3, 3)
     omega = np.stack(out[11:14], -1)

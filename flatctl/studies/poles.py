@@ -330,14 +330,15 @@ class StudyResult:
         try:
             with np.load(Path(path), allow_pickle=False) as data:
                 meta = json.loads(str(data["metadata"]))
-                if meta.get("format") != "flatctl pole study v1":
-                    raise ValueError(f"{path}: not a flatctl pole study file")
                 arrays = {name: data[name] for name in cls._ARRAYS}
+        except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable flatctl pole study file ({type(exc).__name__})") from None
+        if meta.get("format") != "flatctl pole study v1":
+            raise ValueError(f"{path}: not a flatctl pole study file (format {meta.get('format')!r})")
+        try:
             study = study_from_dict(meta["study"])
-        except ValueError:
-            raise
-        except (OSError, KeyError, TypeError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: not a readable flatctl pole study file ({type(exc).__name__}: {exc})") from None
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{path}: the stored study is not readable ({type(exc).__name__}: {exc})") from None
         return cls(study, **arrays)
 
 
