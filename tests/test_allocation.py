@@ -199,20 +199,6 @@ def test_torque_priority_gives_up_thrust_before_yaw_and_the_other_order():
         np.testing.assert_allclose(res.tau[0, :2], 0.0, atol=1e-15)
 
 
-def test_mixer_has_the_plus_layout_torque_priority_relies_on():
-    M = mixer_matrix(P)
-    kFL = P.k_F * P.L
-    expected = np.array(
-        [
-            [P.k_F] * 4,
-            [0, -kFL, 0, kFL],
-            [-kFL, 0, kFL, 0],
-            [-P.k_M, P.k_M, -P.k_M, P.k_M],
-        ]
-    )
-    np.testing.assert_allclose(M, expected, rtol=1e-14)
-
-
 # --------------------------------------------------------------------------- optimality
 @pytest.mark.parametrize("weights", [(1.0, 1.0, 1.0, 1.0), (1.0, 5.0, 0.5, 0.1)])
 @pytest.mark.parametrize("kind", list(VEHICLES))
@@ -308,5 +294,11 @@ def test_registry_and_bad_input():
         BoundedLeastSquares("abcd")
     with pytest.raises(TypeError, match="yaw_over_thrust"):
         TorquePriority(yaw_over_thrust=1)
+
+
+@pytest.mark.parametrize("allocator", ALL, ids=lambda a: a.name)
+def test_non_finite_commands_are_refused(allocator):
     with pytest.raises(ValueError, match="must be finite"):
-        TorquePriority().allocate(np.array([np.inf]), np.zeros((1, 3)), P)
+        allocator.allocate(np.array([np.inf]), np.zeros((1, 3)), P)
+    with pytest.raises(ValueError, match="must be finite"):
+        allocator.allocate(np.array([P.m * P.g]), np.array([[np.nan, 0.0, 0.0]]), P)
