@@ -144,7 +144,6 @@ PENDING: set[str] = {
     "flatctl.studies.claims.check_claims",  # parameters not documented; no Returns section
     "flatctl.studies.claims.growth_exponent",  # parameters not documented; no Returns section
     "flatctl.studies.claims.pole_type_responses",  # parameters not documented; no Returns section
-    "flatctl.studies.executors.DaskExecutor",  # no unit for timeout
     "flatctl.studies.paper.paper_configurations",  # no Returns section
     "flatctl.studies.paper.run_paper",  # parameters not documented; no Returns section
     "flatctl.studies.poles.StudyResult",  # no unit for separation
