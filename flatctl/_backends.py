@@ -23,7 +23,14 @@ _TWO_PI = 2.0 * math.pi
 class ArrayNamespace:
     """Elementary functions a generated kernel may call.
 
-    ``wrap`` maps an angle to (-pi, pi] [rad] (the control laws' yaw error).
+    Attributes
+    ----------
+    name : str
+        Name of the namespace (``"numpy"``, ``"math"``, ``"casadi"``).
+    sqrt, atan2, cos, sin : callable
+        The elementary functions.
+    wrap : callable
+        Maps an angle to (-pi, pi] [rad] (the control laws' yaw error).
     """
 
     name: str
@@ -61,7 +68,13 @@ def _wrap_casadi(a):
 
 
 def casadi_namespace() -> ArrayNamespace:
-    """Namespace of CasADi's elementary functions (imports casadi)."""
+    """Namespace of CasADi's elementary functions (imports casadi).
+
+    Returns
+    -------
+    ArrayNamespace
+        ``sqrt``, ``atan2``, ``cos``, ``sin`` and ``wrap`` on CasADi symbols.
+    """
     import casadi
 
     return ArrayNamespace("casadi", casadi.sqrt, casadi.atan2, casadi.cos, casadi.sin, _wrap_casadi)

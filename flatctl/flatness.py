@@ -27,7 +27,7 @@ class ReferenceInputs:
     Attributes
     ----------
     R : ndarray, S + (3, 3)
-        Attitude R_T, body -> world.
+        Attitude R_T, body -> world [-].
     p, p_dot, p_ddot : ndarray, S
         Thrust [N] and its first two derivatives [N/s, N/s^2].
     omega, alpha : ndarray, S + (3,)
@@ -39,7 +39,7 @@ class ReferenceInputs:
     s : ndarray, S + (4,)
         Rotor speeds [rad/s] (negative where the reference needs reversed rotors).
     norm_f, norm_kxk, den_alpha_k : ndarray, S
-        Singularity measures: |r'' + g k|, |(k x h) x k_B|, (k x h) . j_B.
+        Singularity measures: |r'' + g k| [m/s^2], |(k x h) x k_B| [-], (k x h) . j_B [-].
     """
 
     R: np.ndarray
@@ -63,7 +63,20 @@ class ReferenceInputs:
 
 
 def reference_inputs(reference: FlatOutput, params: QuadParams) -> ReferenceInputs:
-    """Evaluate the flat-output map on ``reference`` for the vehicle ``params``."""
+    """Evaluate the flat-output map on ``reference`` for the vehicle ``params``.
+
+    Parameters
+    ----------
+    reference : FlatOutput
+        Flat outputs of leading shape S (times, vehicles, or both).
+    params : QuadParams
+        The vehicle (m, J, k_F, k_M, L; rotor kind).
+
+    Returns
+    -------
+    ReferenceInputs
+        Attitude, thrust, rates, torque and rotor speeds that fly the reference exactly.
+    """
     f = reference
     with np.errstate(divide="ignore", invalid="ignore"):
         out = kernels.get("flat_output_map")(

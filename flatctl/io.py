@@ -104,7 +104,20 @@ def check_output_file(path: str | Path, option: str, suffixes: Sequence[str] = (
 
 @contextmanager
 def atomic_file(path: str | Path, suffix: str = "") -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path`` (mode 0644)."""
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` (mode 0644).
+
+    Parameters
+    ----------
+    path : path
+        The file to write.
+    suffix : str
+        Suffix of the temporary file (default: that of ``path``).
+
+    Yields
+    ------
+    Path
+        The temporary file to write; removed if the ``with`` block raises.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=suffix or path.suffix)
@@ -119,7 +132,20 @@ def atomic_file(path: str | Path, suffix: str = "") -> Iterator[Path]:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    """Write ``text`` to ``path`` atomically (UTF-8).
+
+    Parameters
+    ----------
+    path : path
+        The file.
+    text : str
+        Its content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     with atomic_file(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)

@@ -32,7 +32,13 @@ def _module_of() -> dict[str, str]:
 
 
 def names() -> list[str]:
-    """Names of all generated kernels."""
+    """Names of all generated kernels.
+
+    Returns
+    -------
+    list of str
+        Sorted.
+    """
     return sorted(_module_of())
 
 
@@ -42,7 +48,26 @@ def _built(mod: str, xp: ArrayNamespace) -> dict[str, Callable]:
 
 
 def get(name: str, xp: ArrayNamespace = NUMPY) -> Callable:
-    """The generated kernel ``name`` with elementary functions from ``xp``."""
+    """The generated kernel ``name`` with elementary functions from ``xp``.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+    xp : ArrayNamespace
+        Where ``sin``, ``sqrt``, ... come from: :data:`NUMPY` (arrays), :data:`MATH` (floats) or
+        :func:`casadi_namespace` (symbols).
+
+    Returns
+    -------
+    callable
+        The kernel: scalar or array arguments in, a tuple of outputs (units of its derivation).
+
+    Raises
+    ------
+    KeyError
+        For an unknown name (the message lists the known ones).
+    """
     index = _module_of()
     if name not in index:
         raise KeyError(f"no generated kernel named {name!r}; available: {', '.join(sorted(index))}")

@@ -10,7 +10,14 @@ __all__ = ["machine"]
 
 
 def machine() -> dict:
-    """CPU model, core count, Python, numpy and numba versions, numba threads, BLAS threads."""
+    """CPU model, core count, Python, numpy and numba versions, numba threads, BLAS threads.
+
+    Returns
+    -------
+    dict
+        Keys ``cpu``, ``cores``, ``python``, ``numpy``, ``numba``, ``numba_threads``,
+        ``OPENBLAS_NUM_THREADS`` (what benchmarks print; committed reports carry none of it).
+    """
     import numba
     import numpy as np
 

@@ -34,7 +34,19 @@ STREAM_SENSING = 3
 
 
 def vehicle_generator(seed: int, stream: int) -> np.random.Generator:
-    """The generator of one vehicle's ``stream`` (PCG64 seeded by ``SeedSequence([seed, stream])``)."""
+    """The generator of one vehicle's ``stream`` (PCG64 seeded by ``SeedSequence([seed, stream])``).
+
+    Parameters
+    ----------
+    seed : int
+        The vehicle's seed.
+    stream : int
+        Which stream of the vehicle (one per effect).
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), int(stream)])))
 
 

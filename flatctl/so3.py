@@ -32,7 +32,18 @@ __all__ = [
 
 
 def hat(v: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrix with ``hat(v) @ w = v x w``; ``(..., 3) -> (..., 3, 3)``."""
+    """Skew-symmetric matrix with ``hat(v) @ w = v x w``.
+
+    Parameters
+    ----------
+    v : ndarray, shape (..., 3)
+        A vector (in the unit of the quantity it holds, e.g. [rad/s] for a body rate).
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        ``hat(v)``, in the unit of ``v``.
+    """
     v = np.asarray(v, dtype=float)
     if v.shape[-1:] != (3,):
         raise ValueError(f"hat: v must have shape (..., 3), got {v.shape}")
@@ -44,8 +55,18 @@ def hat(v: np.ndarray) -> np.ndarray:
 def vee(S: np.ndarray) -> np.ndarray:
     """The paper's vee map, inverse of :func:`hat`.
 
-    ``[[0, a, b], [-a, 0, c], [-b, -c, 0]]^vee = (-c, b, -a)``; ``(..., 3, 3) -> (..., 3)``.
-    Only the upper triangle is read (the input is assumed skew-symmetric).
+    ``[[0, a, b], [-a, 0, c], [-b, -c, 0]]^vee = (-c, b, -a)``.  Only the upper triangle is read
+    (the input is assumed skew-symmetric).
+
+    Parameters
+    ----------
+    S : ndarray, shape (..., 3, 3)
+        A skew-symmetric matrix (any unit, e.g. [-] for the attitude error's matrix).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``S^vee``, in the unit of ``S``.
     """
     S = np.asarray(S, dtype=float)
     if S.shape[-2:] != (3, 3):
@@ -55,7 +76,19 @@ def vee(S: np.ndarray) -> np.ndarray:
 
 
 def is_rotation(R: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-    """True where ``R`` is in SO(3) to ``tol`` (orthonormal and det = +1)."""
+    """True where ``R`` is in SO(3) to ``tol`` (orthonormal and det = +1).
+
+    Parameters
+    ----------
+    R : ndarray, shape (..., 3, 3)
+        Matrices to test [-].
+    tol : float
+        Tolerance on the largest entry of ``R^T R - I`` and on ``det R - 1`` [-].
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
     R = np.asarray(R, dtype=float)
     err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
     return (err <= tol) & (np.abs(np.linalg.det(R) - 1.0) <= tol)
@@ -63,6 +96,16 @@ def is_rotation(R: np.ndarray, tol: float = 1e-9) -> np.ndarray:
 
 def orthonormalize(R: np.ndarray) -> np.ndarray:
     """Nearest rotation matrix (orthogonal polar factor, by SVD), batched.
+
+    Parameters
+    ----------
+    R : ndarray, shape (..., 3, 3)
+        Nearly orthonormal matrices [-].
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        The nearest rotations in the Frobenius norm [-].
 
     Raises
     ------
@@ -82,7 +125,18 @@ def orthonormalize(R: np.ndarray) -> np.ndarray:
 
 
 def exp_map(theta: np.ndarray) -> np.ndarray:
-    """Rotation ``exp(hat(theta))`` (Rodrigues' formula), ``(..., 3) -> (..., 3, 3)``."""
+    """Rotation ``exp(hat(theta))`` (Rodrigues' formula).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (..., 3)
+        Rotation vector: axis times angle [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        The rotation matrix [-].
+    """
     theta = np.asarray(theta, dtype=float)
     angle = np.linalg.norm(theta, axis=-1)[..., None, None]
     K = hat(theta)
@@ -94,7 +148,20 @@ def exp_map(theta: np.ndarray) -> np.ndarray:
 
 
 def rotation_about(axis: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
-    """Rotation by ``angle`` [rad] about the unit vector ``axis``."""
+    """Rotation by ``angle`` about ``axis``.
+
+    Parameters
+    ----------
+    axis : ndarray, shape (..., 3)
+        The axis (normalized here; nonzero) [-].
+    angle : float or ndarray, shape (...)
+        Angle, right-handed about ``axis`` [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        The rotation matrix [-].
+    """
     axis = np.asarray(axis, dtype=float)
     n = np.linalg.norm(axis, axis=-1, keepdims=True)
     if np.any(n == 0):
@@ -105,12 +172,17 @@ def rotation_about(axis: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
 def heading(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Heading vector h of eq. (heading_def) and the norm of i_B's horizontal part.
 
+    Parameters
+    ----------
+    R : ndarray, shape (..., 3, 3)
+        Attitude (body to world) [-].
+
     Returns
     -------
     h : ndarray, shape (..., 3)
-        ``(cos psi, sin psi, 0)``; nan where the heading is undefined.
+        ``(cos psi, sin psi, 0)`` [-]; nan where the heading is undefined.
     n_h : ndarray, shape (...)
-        ``|(i_B . i) i + (i_B . j) j|``; zero where i_B is vertical.
+        ``|(i_B . i) i + (i_B . j) j|`` [-]; zero where i_B is vertical.
     """
     R = np.asarray(R, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -119,7 +191,17 @@ def heading(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def yaw(R: np.ndarray) -> np.ndarray:
-    """Yaw of eq. (atan), ``psi = atan2(i_B . j, i_B . i)`` in (-pi, pi] [rad].
+    """Yaw of eq. (atan), ``psi = atan2(i_B . j, i_B . i)``.
+
+    Parameters
+    ----------
+    R : ndarray, shape (..., 3, 3)
+        Attitude (body to world) [-].
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Yaw in (-pi, pi] [rad].
 
     Raises
     ------
@@ -135,7 +217,18 @@ def yaw(R: np.ndarray) -> np.ndarray:
 
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to (-pi, pi] [rad] (the range of atan2)."""
+    """Wrap angles to (-pi, pi] (the range of atan2).
+
+    Parameters
+    ----------
+    angle : float or ndarray
+        Angles [rad].
+
+    Returns
+    -------
+    ndarray
+        The same angles in (-pi, pi] [rad].
+    """
     a = np.asarray(angle, dtype=float)
     w = np.mod(a + math.pi, 2.0 * math.pi) - math.pi  # in [-pi, pi)
     return np.where(w == -math.pi, math.pi, w)

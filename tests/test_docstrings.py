@@ -74,23 +74,7 @@ def problems(o: ApiObject) -> list[str]:
 
 #: Public objects whose docstrings do not pass yet (may only shrink).
 PENDING: set[str] = {
-    "flatctl.controllers.base.check_rows",  # parameters not documented
-    "flatctl.controllers.base.model_arrays",  # parameters not documented; no Returns section
-    "flatctl.controllers.base.model_table",  # parameters not documented; no Returns section
-    "flatctl.controllers.gains.LoopDesign",  # no unit for gains
-    "flatctl.controllers.gains.PoleSet",  # parameters not documented
-    "flatctl.controllers.gains.chain_design",  # parameters not documented; no Returns section
-    "flatctl.controllers.gains.snap_gains",  # parameters not documented; no Returns section
-    "flatctl.controllers.gains.stack_gains",  # parameters not documented; no Returns section
-    "flatctl.controllers.gains.validate_poles",  # parameters not documented; no Returns section
-    "flatctl.controllers.lee.lee_gains",  # no Returns section
-    "flatctl.controllers.specs.LeeSpec",  # parameters not documented
-    "flatctl.controllers.specs.MellingerSpec",  # parameters not documented
-    "flatctl.controllers.specs.build_batch",  # parameters not documented; no Returns section
-    "flatctl.controllers.specs.parse_poles",  # parameters not documented; no Returns section
-    "flatctl.controllers.specs.pole_label",  # parameters not documented; no Returns section
-    "flatctl.controllers.specs.spec_from_dict",  # parameters not documented; no Returns section
-    "flatctl.controllers.specs.spec_from_options",  # no Returns section
+    "flatctl.controllers.base.check_rows",  # no unit for arr
     "flatctl.export.c_backend.CLeeController",  # parameters not documented
     "flatctl.export.c_backend.CMellingerController",  # parameters not documented
     "flatctl.export.c_backend.CSnapController",  # parameters not documented
@@ -100,23 +84,8 @@ PENDING: set[str] = {
     "flatctl.export.compiler.find_compiler",  # no Returns section
     "flatctl.export.sources.source_dir",  # no Returns section
     "flatctl.export.sources.sources_of",  # parameters not documented; no Returns section
-    "flatctl.extras.install_hint",  # parameters not documented; no Returns section
-    "flatctl.flatness.ReferenceInputs",  # no unit for R; no unit for norm_f, norm_kxk, den_alpha_k
-    "flatctl.flatness.reference_inputs",  # parameters not documented; no Returns section
-    "flatctl.io.atomic_file",  # parameters not documented
-    "flatctl.io.atomic_write_text",  # parameters not documented; no Returns section
-    "flatctl.kernels.ArrayNamespace",  # parameters not documented
-    "flatctl.kernels.casadi_namespace",  # no Returns section
-    "flatctl.kernels.get",  # parameters not documented; no Returns section
-    "flatctl.kernels.names",  # no Returns section
-    "flatctl.linearization.closed_loop.closed_loop_model",  # parameters not documented; no Returns section
-    "flatctl.linearization.closed_loop.gain_vector",  # parameters not documented; no Returns section
-    "flatctl.linearization.closed_loop.reference_vector",  # parameters not documented; no Returns section
-    "flatctl.linearization.linearize.ClosedLoop",  # parameters not documented; no unit for forcing
-    "flatctl.linearization.linearize.minimal_realization",  # parameters not documented; no Returns section
-    "flatctl.linearization.linearize.time_scales",  # parameters not documented; no Returns section
-    "flatctl.machine.machine",  # no Returns section
-    "flatctl.noise.vehicle_generator",  # parameters not documented; no Returns section
+    "flatctl.linearization.closed_loop.gain_vector",  # no unit for ndarray, shape (n_gains,)
+    "flatctl.linearization.linearize.ClosedLoop",  # parameters not documented
     "flatctl.plants.mujoco.MuJoCoPlant",  # parameters not documented
     "flatctl.plants.mujoco.mujoco_available",  # no Returns section
     "flatctl.simulation.effects.EffectsRun",  # parameters not documented
@@ -127,36 +96,12 @@ PENDING: set[str] = {
     "flatctl.simulation.simulator.SimResult",  # no unit for saturation_fraction
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.so3.exp_map",  # parameters not documented; no Returns section
-    "flatctl.so3.hat",  # parameters not documented; no Returns section
-    "flatctl.so3.heading",  # parameters not documented; no unit for h; no unit for n_h
-    "flatctl.so3.is_rotation",  # parameters not documented; no Returns section
-    "flatctl.so3.orthonormalize",  # parameters not documented; no Returns section
-    "flatctl.so3.rotation_about",  # parameters not documented; no Returns section
-    "flatctl.so3.vee",  # parameters not documented; no Returns section
-    "flatctl.so3.wrap_angle",  # parameters not documented; no Returns section
-    "flatctl.so3.yaw",  # parameters not documented; no Returns section
-    "flatctl.studies.cascade.MatchedPair",  # no unit for real_wn, real_zeta
-    "flatctl.studies.cascade.matched_pairs",  # parameters not documented; no Returns section
-    "flatctl.studies.cascade.run_hypothesis",  # parameters not documented; no Returns section
-    "flatctl.studies.cascade.settling_time",  # parameters not documented; no Returns section
+    "flatctl.so3.hat",  # no unit for ndarray, shape (..., 3, 3)
+    "flatctl.so3.vee",  # no unit for ndarray, shape (..., 3)
     "flatctl.studies.claims.Claim",  # parameters not documented
     "flatctl.studies.claims.check_claims",  # parameters not documented; no Returns section
     "flatctl.studies.claims.growth_exponent",  # parameters not documented; no Returns section
     "flatctl.studies.claims.pole_type_responses",  # parameters not documented; no Returns section
-    "flatctl.studies.paper.paper_configurations",  # no Returns section
-    "flatctl.studies.paper.run_paper",  # parameters not documented; no Returns section
-    "flatctl.studies.poles.StudyResult",  # no unit for separation
-    "flatctl.studies.poles.hover_linearization",  # parameters not documented; no Returns section
-    "flatctl.studies.poles.pole_pair",  # parameters not documented; no Returns section
-    "flatctl.studies.poles.run_study",  # no Returns section
-    "flatctl.studies.poles.study_from_dict",  # no docstring
-    "flatctl.studies.poles.study_to_dict",  # no docstring
-    "flatctl.studies.saturation.quick_spec",  # no Returns section
-    "flatctl.studies.saturation.s_max_grid",  # parameters not documented; no Returns section
-    "flatctl.studies.sweep.breaking_point",  # no Returns section
-    "flatctl.studies.sweep.breaking_points",  # parameters not documented; no Returns section
-    "flatctl.studies.sweep.fly_chunk",  # parameters not documented; no Returns section
     "flatctl.studies.validation.ComparisonRow",  # no unit for rel_diff; no unit for rel_diff_fine; no unit for err_builtin, err_mujoco; no u
     "flatctl.studies.validation.Headline",  # parameters not documented
     "flatctl.studies.validation.breaking_points_agree",  # parameters not documented; no Returns section

@@ -275,7 +275,18 @@ class StatelessController(Controller):
 
 
 def model_arrays(params: QuadParams | ParamArrays | list[QuadParams] | tuple[QuadParams, ...]) -> ParamArrays:
-    """Vehicle model as :class:`ParamArrays` (length 1 broadcasts to any batch)."""
+    """Vehicle model as :class:`~flatctl.vehicle.ParamArrays` (length 1 broadcasts to any batch).
+
+    Parameters
+    ----------
+    params : QuadParams, ParamArrays, or sequence of QuadParams
+        One vehicle, or one per vehicle of a batch.
+
+    Returns
+    -------
+    ParamArrays
+        One row per vehicle (or one row shared by all).
+    """
     if isinstance(params, ParamArrays):
         return params
     if isinstance(params, QuadParams):
@@ -284,12 +295,38 @@ def model_arrays(params: QuadParams | ParamArrays | list[QuadParams] | tuple[Qua
 
 
 def check_rows(arr: np.ndarray, n: int, name: str) -> None:
-    """A per-vehicle table (rows: 1 shared by all, or n) must fit a batch of n vehicles."""
+    """A per-vehicle table (rows: 1 shared by all, or n) must fit a batch of n vehicles.
+
+    Parameters
+    ----------
+    arr : ndarray, shape (rows, ...)
+        The table (gains, parameters; any unit).
+    n : int
+        Number of vehicles of the batch.
+    name : str
+        The table's name, for the message.
+
+    Raises
+    ------
+    ValueError
+        If ``rows`` is neither 1 nor ``n``.
+    """
     if arr.shape[0] not in (1, n):
         raise ValueError(f"{name} is set for {arr.shape[0]} vehicles but the state has {n}")
 
 
 def model_table(params: ParamArrays) -> np.ndarray:
-    """Contiguous (rows, 8) table [m, g, J_x, J_y, J_z, k_F, k_M, L] for the compiled kernels."""
+    """Contiguous table of the model for the compiled kernels.
+
+    Parameters
+    ----------
+    params : ParamArrays
+        The vehicles.
+
+    Returns
+    -------
+    ndarray, shape (rows, 8)
+        Columns m [kg], g [m/s^2], J_x, J_y, J_z [kg m^2], k_F [N s^2/rad^2], k_M [N m s^2/rad^2], L [m].
+    """
     cols = [params.m, params.g, params.J_x, params.J_y, params.J_z, params.k_F, params.k_M, params.L]
     return np.ascontiguousarray(np.stack(cols, axis=1))

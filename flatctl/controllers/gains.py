@@ -67,7 +67,21 @@ class GainConvention(Enum):
 
 @dataclass(frozen=True)
 class PoleSet:
-    """Poles of the paper's Table "Used poles" (closed-loop eigenvalues [1/s])."""
+    """Poles of the paper's Table "Used poles" (closed-loop eigenvalues [1/s]).
+
+    Attributes
+    ----------
+    snap_position : tuple of complex
+        Snap position loop [1/s] (-10 x 4).
+    snap_yaw : tuple of complex
+        Snap yaw loop [1/s] (-10 x 2).
+    mellinger_position : tuple of complex
+        Mellinger position loop [1/s] (-5 x 2).
+    mellinger_attitude_real : tuple of complex
+        Mellinger attitude loop, real set [1/s] (-1 x 2).
+    mellinger_attitude_complex : tuple of complex
+        Mellinger attitude loop, complex set [1/s] (-0.5 +- 3j).
+    """
 
     snap_position: tuple[complex, ...] = (-10.0, -10.0, -10.0, -10.0)
     snap_yaw: tuple[complex, ...] = (-10.0, -10.0)
@@ -82,7 +96,19 @@ PAPER_POLES = PoleSet()
 def validate_poles(poles: Sequence[complex] | np.ndarray, order: int, name: str) -> np.ndarray:
     """Check a pole set: count, finite, strictly stable, complex poles in conjugate pairs.
 
-    Returns the poles as a complex array sorted for reproducibility.
+    Parameters
+    ----------
+    poles : sequence of complex or ndarray
+        The poles [1/s].
+    order : int
+        How many the loop needs.
+    name : str
+        The parameter that gave them, for the message.
+
+    Returns
+    -------
+    ndarray of complex, shape (order,)
+        The poles [1/s], sorted for reproducibility.
 
     Raises
     ------
@@ -126,7 +152,8 @@ class LoopDesign:
     realized : tuple of complex
         Eigenvalues of the closed linear loop with the gains applied [1/s].
     gains : tuple of float
-        Gains on (e, e', e'', ...), lowest derivative first.
+        Gains on (e, e', e'', ...), lowest derivative first [unit of the input over that of
+        each error derivative, e.g. N/m and N s/m for a position loop].
     """
 
     loop: str
@@ -147,6 +174,23 @@ def chain_design(poles: np.ndarray, b: float, loop: str, monic: bool = False) ->
 
     With ``monic=True`` the gains are the monic coefficients (placed for b = 1) and the
     realized eigenvalues are those of the true loop with input gain ``b``.
+
+    Parameters
+    ----------
+    poles : ndarray of complex, shape (n,)
+        Requested closed-loop poles [1/s] (conjugate pairs).
+    b : float
+        Input gain of the chain (e.g. 1/m [1/kg], 1/J_x [1/(kg m^2)]).
+    loop : str
+        Name of the loop, for the design record and messages.
+    monic : bool
+        Place for b = 1 (the ``MONIC`` reading) instead of the true ``b``.
+
+    Returns
+    -------
+    LoopDesign
+        The gains (lowest derivative first; unit: that of u over that of e^(k)) and the requested
+        and realized poles.
     """
     order = len(poles)
     A, B = _chain(order, 1.0 if monic else b)
@@ -232,6 +276,18 @@ def snap_gains(
 
     The same poles are used on the three world axes.  Gain conventions coincide for
     the Snap controller (its design model has no m or J).
+
+    Parameters
+    ----------
+    position_poles : sequence of complex
+        Four poles of the position error [1/s].
+    yaw_poles : sequence of complex
+        Two poles of the yaw error [1/s].
+
+    Returns
+    -------
+    SnapGains
+        K_1 ... K_4 [1/s^4 ... 1/s], K_5, K_6 [1/s, 1/s^2] with their designs.
     """
     pos = validate_poles(position_poles, 4, "Snap position poles")
     yaw = validate_poles(yaw_poles, 2, "Snap yaw poles")
@@ -328,7 +384,18 @@ def mellinger_gains(
 
 
 def stack_gains(gains: Sequence[SnapGains] | Sequence[MellingerGains]):
-    """Stack N gain sets into one with a leading batch axis (for pole studies)."""
+    """Stack N gain sets into one with a leading batch axis (for pole studies).
+
+    Parameters
+    ----------
+    gains : sequence of SnapGains or sequence of MellingerGains
+        N gain sets of one type.
+
+    Returns
+    -------
+    SnapGains or MellingerGains
+        Every gain array with a leading axis of length N (units unchanged); no designs.
+    """
     if not gains:
         raise ValueError("stack_gains: need at least one gain set")
     kind = type(gains[0])

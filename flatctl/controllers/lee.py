@@ -142,6 +142,11 @@ def lee_gains(
     convention : GainConvention
         PLANT (scaled by m and J_i: the design models realize the requested poles) or MONIC
         (unscaled monic coefficients), as for the Mellinger gains.
+
+    Returns
+    -------
+    LeeGains
+        k_x [N/m], k_v [N s/m], k_R [N m], k_Omega [N m s] and the loop designs.
     """
     dp, da = cascade_designs(position_poles, attitude_poles, params, convention, "Lee")
     k_x, k_v = dp.gains

@@ -60,7 +60,17 @@ class Loop(Enum):
 
 
 def pole_label(poles: Sequence[complex]) -> str:
-    """Compact text of a pole set, e.g. ``-0.5±3j`` or ``-10 x4``."""
+    """Compact text of a pole set, e.g. ``-0.5±3j`` or ``-10 x4``.
+
+    Parameters
+    ----------
+    poles : sequence of complex
+        The poles [1/s].
+
+    Returns
+    -------
+    str
+    """
     poles = [complex(p) for p in poles]
     if all(p == poles[0] for p in poles):
         p = poles[0]
@@ -85,6 +95,19 @@ def pole_label(poles: Sequence[complex]) -> str:
 
 def parse_poles(text: str, name: str) -> tuple[complex, ...]:
     """Poles from text such as ``"-10,-10"`` or ``"-0.5+3j,-0.5-3j"``.
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated real or complex numbers [1/s].
+    name : str
+        The option that gave them, for the message.
+
+    Returns
+    -------
+    tuple of complex
+        The poles [1/s] (not yet checked for stability: see
+        :func:`~flatctl.controllers.validate_poles`).
 
     Raises
     ------
@@ -218,6 +241,16 @@ class ControllerSpec(ABC):
 def spec_from_dict(d: Mapping[str, Any]) -> ControllerSpec:
     """The spec of a :meth:`ControllerSpec.to_dict` dictionary (dispatch on its ``kind``).
 
+    Parameters
+    ----------
+    d : mapping
+        A dictionary written by ``to_dict`` (a ``kind`` and the spec's fields).
+
+    Returns
+    -------
+    ControllerSpec
+        The spec, of the class registered for the kind (user specs included).
+
     Raises
     ------
     ValueError
@@ -321,7 +354,18 @@ class _CascadeSpec(ControllerSpec):
 
 @dataclass(frozen=True)
 class MellingerSpec(_CascadeSpec):
-    """A Mellinger controller configuration (attitude poles, position poles, gain convention)."""
+    """A Mellinger controller configuration (attitude poles, position poles, gain convention).
+
+    Attributes
+    ----------
+    attitude_poles : tuple of complex
+        Attitude loop poles [1/s], the same on the three body axes (default: the paper's complex
+        set, -0.5 +- 3j).
+    position_poles : tuple of complex
+        Position loop poles [1/s] (default -5, -5).
+    convention : GainConvention
+        Reading of the gains: ``PLANT`` (scaled by m and J, the default) or ``MONIC``.
+    """
 
     kind: ClassVar[str] = "mellinger"
     name: ClassVar[str] = "Mellinger"
@@ -335,7 +379,18 @@ class MellingerSpec(_CascadeSpec):
 
 @dataclass(frozen=True)
 class LeeSpec(_CascadeSpec):
-    """A Lee et al. (CDC 2010) geometric controller configuration (same pole design as Mellinger)."""
+    """A Lee et al. (CDC 2010) geometric controller configuration (same pole design as Mellinger).
+
+    Attributes
+    ----------
+    attitude_poles : tuple of complex
+        Attitude loop poles [1/s], the same on the three body axes (default: the paper's complex
+        set, -0.5 +- 3j).
+    position_poles : tuple of complex
+        Position loop poles [1/s] (default -5, -5).
+    convention : GainConvention
+        Reading of the gains: ``PLANT`` (scaled by m and J, the default) or ``MONIC``.
+    """
 
     kind: ClassVar[str] = "lee"
     name: ClassVar[str] = "Lee"
@@ -357,6 +412,20 @@ def build_batch(specs: Sequence[ControllerSpec], params: QuadParams = QuadParams
     The specs must share their :attr:`~ControllerSpec.batch_key` (the kind, and for the Snap
     controller the law and anti-windup); poles and gain conventions may differ per vehicle.
     Gains are placed once per distinct spec.
+
+    Parameters
+    ----------
+    specs : sequence of ControllerSpec
+        One per vehicle, of one kind.
+    params : QuadParams
+        The vehicle the gains are placed for.
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    Controller
+        One controller for the batch of ``len(specs)`` vehicles.
     """
     if not specs:
         raise ValueError("build_batch: need at least one spec")
@@ -432,6 +501,11 @@ def spec_from_options(
     given : set of str
         Names of the options the user set explicitly; one that does not apply to
         ``controller`` is an error (not silently ignored).
+
+    Returns
+    -------
+    ControllerSpec
+        SnapSpec, MellingerSpec or LeeSpec.
 
     Raises
     ------

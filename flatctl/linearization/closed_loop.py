@@ -113,7 +113,19 @@ class BreakPoint(Enum):
 
 
 def reference_vector(reference) -> np.ndarray:
-    """The 18 numbers of one reference instant (a :class:`~flatctl.trajectories.FlatOutput` of shape ())."""
+    """The 18 numbers of one reference instant.
+
+    Parameters
+    ----------
+    reference : FlatOutput
+        One instant (shape ()).
+
+    Returns
+    -------
+    ndarray, shape (18,)
+        Position [m], velocity [m/s], acceleration [m/s^2], jerk [m/s^3], snap [m/s^4] (3 each),
+        psi [rad], psi' [rad/s], psi'' [rad/s^2].
+    """
     if reference.shape != ():
         raise ValueError(f"reference_vector: need one instant (FlatOutput of shape ()), got shape {reference.shape}")
     return np.concatenate(
@@ -143,6 +155,16 @@ def gain_vector(gains) -> np.ndarray:
     """Gains of one (unbatched) gain set as the flat vector the symbolic laws take.
 
     The order is the generated law's gain groups (``GAINS`` of ``flatctl/_generated/control_laws.py``).
+
+    Parameters
+    ----------
+    gains : SnapGains, MellingerGains or LeeGains
+        One gain set (no batch axis).
+
+    Returns
+    -------
+    ndarray, shape (n_gains,)
+        The gains, each in its own unit (see the gain set's attributes).
     """
     law = _LAW_OF_GAINS.get(type(gains))
     if law is None:
@@ -495,6 +517,20 @@ def closed_loop_model(spec, params: QuadParams = QuadParams(), dt: float = 0.01)
 
     The cache key is the kind (and the Snap law), the vehicle model and Delta t: the poles
     of ``spec`` do not matter (gains are an input).
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        SnapSpec, MellingerSpec or LeeSpec.
+    params : QuadParams
+        The vehicle model.
+    dt : float
+        Control period Delta t [s].
+
+    Returns
+    -------
+    ClosedLoopModel
+        The closed loop on CasADi symbols (state, gains and reference as inputs).
     """
     if isinstance(spec, SnapSpec):
         key = SnapSpec(law=spec.law)

@@ -136,7 +136,19 @@ def minimal_realization(sys: control.StateSpace, tol: float = 1e-10) -> control.
 
     Orthogonal Krylov bases of the controllable subspace of (A, B), then of the observable
     subspace of the result (python-control's ``minreal`` needs slycot, which flatctl does not
-    require).  ``tol`` is the relative rank tolerance.
+    require).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A continuous or sampled model.
+    tol : float
+        Relative rank tolerance [-].
+
+    Returns
+    -------
+    control.StateSpace
+        The minimal realization, with the same time base.
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
 
@@ -185,7 +197,25 @@ class TimeScales:
 
 
 def time_scales(spec, params: QuadParams = QuadParams()) -> TimeScales:
-    """Time-scale separation of a Mellinger or Lee spec's realized design loops."""
+    """Time-scale separation of a Mellinger or Lee spec's realized design loops.
+
+    Parameters
+    ----------
+    spec : MellingerSpec or LeeSpec
+        A cascaded controller.
+    params : QuadParams
+        The vehicle the gains are placed for.
+
+    Returns
+    -------
+    TimeScales
+        The slowest attitude rate [1/s], the fastest position rate [1/s] and their ratio [-].
+
+    Raises
+    ------
+    TypeError
+        For a controller that is not a cascade.
+    """
     if not isinstance(spec, (MellingerSpec, LeeSpec)):
         raise TypeError(f"time_scales: only cascaded controllers (MellingerSpec, LeeSpec), got {type(spec).__name__}")
     designs = spec.gains(params).designs
@@ -216,8 +246,8 @@ class ClosedLoop:
     sampled : control.StateSpace
         The sampled (zero-order hold, ``dt``) closed loop, same inputs and outputs.
     forcing : ndarray, shape (n_states,)
-        Continuous error derivative at zero error (nonzero where the law does not realize
-        the reference exactly).
+        Continuous error derivative at zero error [unit of each error state per second]
+        (nonzero where the law does not realize the reference exactly).
     """
 
     spec: object

@@ -63,6 +63,18 @@ def settling_time(natural_frequency: float, damping_ratio: float) -> float:
 
     Its step response is that of w_n^2 / (s^2 + 2 zeta w_n s + w_n^2) (plant convention), so the
     settling time is T_s(zeta) / w_n with T_s computed once per zeta by ``control.step_info``.
+
+    Parameters
+    ----------
+    natural_frequency : float
+        w_n [rad/s].
+    damping_ratio : float
+        zeta [-].
+
+    Returns
+    -------
+    float
+        The 2 % settling time [s].
     """
     pole_pair(natural_frequency, damping_ratio)  # validates
     return _unit_settling(round(float(damping_ratio), 12)) / float(natural_frequency)
@@ -76,9 +88,9 @@ class MatchedPair:
     ----------
     matching : Matching
     complex_wn, complex_zeta : float
-        The complex pair's natural frequency [rad/s] and damping ratio (< 1).
+        The complex pair's natural frequency [rad/s] and damping ratio [-] (< 1).
     real_wn, real_zeta : float
-        The partner's (zeta = 1).
+        The partner's natural frequency [rad/s] and damping ratio [-] (1).
     """
 
     matching: Matching
@@ -135,7 +147,21 @@ def matched_pairs(
     damping_ratios: Sequence[float],
     matchings: Sequence[Matching] = tuple(Matching),
 ) -> tuple[MatchedPair, ...]:
-    """Every (w_n, zeta < 1) x matching rule."""
+    """Every (w_n, zeta < 1) x matching rule.
+
+    Parameters
+    ----------
+    natural_frequencies : sequence of float
+        w_n of the complex pairs [rad/s].
+    damping_ratios : sequence of float
+        zeta of the complex pairs [-] (< 1).
+    matchings : sequence of Matching
+        The rules that give each complex pair its real partner.
+
+    Returns
+    -------
+    tuple of MatchedPair
+    """
     return tuple(real_partner(wn, z, m) for m in matchings for wn in natural_frequencies for z in damping_ratios)
 
 
@@ -223,6 +249,28 @@ def run_hypothesis(
 
     The runs go through :func:`~flatctl.studies.sweep.run_sweep` (``config``: control period,
     physics, divergence criteria).
+
+    Parameters
+    ----------
+    base : MellingerSpec or LeeSpec
+        The cascade whose attitude poles are replaced.
+    pairs : sequence of MatchedPair
+        The complex pairs and their real partners.
+    sweep : HelixSweep
+        The helices flown.
+    params : QuadParams
+        The vehicle.
+    executor : Executor, optional
+        Where the runs go (default: this process).
+    chunk_size : int
+        Runs per batched simulation.
+    config : SimConfig
+        Control period, physics step, divergence criteria.
+
+    Returns
+    -------
+    HypothesisResult
+        Breaking points [rad/s] and tracking errors [m] of every pair, complex and real.
     """
     if not isinstance(base, (MellingerSpec, LeeSpec)):
         raise TypeError(f"run_hypothesis: base must be a MellingerSpec or LeeSpec, got {type(base).__name__}")

@@ -78,7 +78,14 @@ class PaperConfiguration:
 
 
 def paper_configurations() -> tuple[PaperConfiguration, ...]:
-    """The configurations flown (Table "Used poles" plus the readings and alternatives)."""
+    """The configurations flown (Table "Used poles" plus the readings and alternatives).
+
+    Returns
+    -------
+    tuple of PaperConfiguration
+        Snap (corrected, as printed, sign fixed, midpoint hold, complex poles) and Mellinger (real
+        and complex attitude poles, complex position poles; plant and monic gains).
+    """
     P = PAPER_POLES
     out = [
         PaperConfiguration(
@@ -222,6 +229,22 @@ def run_paper(
 
     Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.run_sweep`) run by
     ``executor`` (default: this process).
+
+    Parameters
+    ----------
+    experiment : PaperExperiment
+        The sweep, vehicle and simulation settings.
+    configurations : sequence of PaperConfiguration, optional
+        Default :func:`paper_configurations`.
+    progress : callable(str), optional
+        Called with a line of text per configuration.
+    executor : Executor, optional
+        Where the runs go (default: this process).
+
+    Returns
+    -------
+    PaperRun
+        Every configuration's sweep on the vehicle and with unbounded rotors.
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     sweep = experiment.sweep

@@ -64,6 +64,18 @@ def pole_pair(natural_frequency: float, damping_ratio: float) -> tuple[complex, 
     zeta < 1: the complex pair -zeta w_n +- j w_n sqrt(1 - zeta^2); zeta >= 1: the real pair
     -w_n (zeta -+ sqrt(zeta^2 - 1)) (repeated -w_n at zeta = 1).
 
+    Parameters
+    ----------
+    natural_frequency : float
+        w_n [rad/s] (> 0).
+    damping_ratio : float
+        zeta [-] (> 0).
+
+    Returns
+    -------
+    tuple of 2 complex
+        The poles [1/s].
+
     Raises
     ------
     ValueError
@@ -247,7 +259,7 @@ class StudyResult:
     hover_spectral_radius : ndarray, shape (n_wn, n_zeta)
         Largest |z| of the sampled (10 ms ZOH) closed loop at hover [-].
     separation : ndarray, shape (n_wn, n_zeta)
-        Time-scale separation of the design loops (Mellinger, Lee; NaN for Snap), see
+        Time-scale separation of the design loops [-] (Mellinger, Lee; NaN for Snap), see
         :class:`~flatctl.linearization.linearize.TimeScales`.
     wall_time : float
         Wall time of the simulations [s].
@@ -345,7 +357,20 @@ class StudyResult:
 def hover_linearization(study: PoleStudy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per grid point: largest real part (continuous), largest |z| (sampled) at hover, separation.
 
-    Shapes (n_wn, n_zeta); separation NaN for Snap (see :class:`~flatctl.linearization.linearize.TimeScales`).
+    Parameters
+    ----------
+    study : PoleStudy
+        The study whose grid points are linearized at hover.
+
+    Returns
+    -------
+    max_real : ndarray, shape (n_wn, n_zeta)
+        Largest real part of the continuous closed loop's eigenvalues [1/s].
+    spectral_radius : ndarray, shape (n_wn, n_zeta)
+        Largest eigenvalue modulus of the sampled (10 ms ZOH) closed loop [-].
+    separation : ndarray, shape (n_wn, n_zeta)
+        Time-scale separation of the design loops [-]; NaN for Snap (see
+        :class:`~flatctl.linearization.linearize.TimeScales`).
     """
     from ..linearization.linearize import linearize, time_scales
 
@@ -385,6 +410,12 @@ def run_study(
         Called after each chunk.
     linear : bool
         Also linearize every grid point at hover (``hover_max_real``, ...); NaN if False.
+
+    Returns
+    -------
+    StudyResult
+        Tracking error [m], status and breaking time [s] of every (grid point, helix speed), with
+        the hover linearization.
     """
     if not isinstance(study, PoleStudy):
         raise TypeError(f"run_study: study must be a PoleStudy, got {type(study).__name__}")
@@ -429,6 +460,18 @@ def run_study(
 
 
 def study_to_dict(study: PoleStudy) -> dict:
+    """The study as a JSON-ready dictionary (read back by :func:`study_from_dict`).
+
+    Parameters
+    ----------
+    study : PoleStudy
+        The study.
+
+    Returns
+    -------
+    dict
+        Its spec (``to_dict``), loop, grid, sweep, vehicle and settings.
+    """
     sw = study.sweep
     yaw = {"type": "tangent"} if isinstance(sw.yaw, TangentYaw) else {"type": "constant", "psi": sw.yaw.psi}
     return {
@@ -453,6 +496,17 @@ def study_to_dict(study: PoleStudy) -> dict:
 
 
 def study_from_dict(d: dict) -> PoleStudy:
+    """The study of a :func:`study_to_dict` dictionary.
+
+    Parameters
+    ----------
+    d : dict
+        A dictionary written by :func:`study_to_dict`.
+
+    Returns
+    -------
+    PoleStudy
+    """
     sw = d["sweep"]
     yaw = TangentYaw() if sw["yaw"]["type"] == "tangent" else ConstantYaw(sw["yaw"]["psi"])
     return PoleStudy(

@@ -84,7 +84,20 @@ DEFAULT_THRUST_TO_WEIGHT = (1.3, 1.4, 1.5, 1.6, 1.8, 2.0, 2.5, 3.0, 3.5, 4.0, 4.
 
 
 def s_max_grid(thrust_to_weight: Sequence[float], base: QuadParams = QuadParams()) -> tuple[float, ...]:
-    """Rotor bounds s_max [rad/s] for the given thrust-to-weight ratios plus ``base.s_max``, ascending."""
+    """Rotor bounds for the given thrust-to-weight ratios plus ``base.s_max``, ascending.
+
+    Parameters
+    ----------
+    thrust_to_weight : sequence of float
+        Ratios 4 k_F s_max^2 / (m g) [-].
+    base : QuadParams
+        The vehicle (its own s_max is included).
+
+    Returns
+    -------
+    tuple of float
+        s_max [rad/s], ascending, without duplicates.
+    """
     values = {float(base.with_thrust_to_weight(r).s_max) for r in thrust_to_weight}
     values.add(float(base.s_max))
     return tuple(sorted(values))
@@ -246,7 +259,12 @@ class SaturationStudySpec:
 
 
 def quick_spec() -> SaturationStudySpec:
-    """A small study (3 s_max, omega step 0.2, 3 cases, 3 allocators) for smoke runs."""
+    """A small study (3 s_max, omega step 0.2, 3 cases, 3 allocators) for smoke runs.
+
+    Returns
+    -------
+    SaturationStudySpec
+    """
     return SaturationStudySpec(
         omegas=_grid(2.0, 0.2),
         s_max=s_max_grid((1.5, 3.0)),

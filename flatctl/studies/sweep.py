@@ -158,7 +158,20 @@ class BreakingPoint:
 
 
 def breaking_points(omegas: Sequence[float], status: np.ndarray) -> np.ndarray:
-    """omega* of every sweep of a grid: ``status`` (..., W) -> (...) [rad/s], NO_BREAK where none broke."""
+    """omega* of every sweep of a grid.
+
+    Parameters
+    ----------
+    omegas : sequence of float, shape (W,)
+        Increasing helix angular speeds [rad/s].
+    status : ndarray of int, shape (..., W)
+        :class:`~flatctl.simulation.VehicleStatus` of every run.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The first omega whose run is not OK [rad/s]; :data:`NO_BREAK` (inf) where none broke.
+    """
     om = np.asarray(omegas, dtype=float)
     broke = np.asarray(status) != VehicleStatus.OK
     if broke.shape[-1:] != om.shape:
@@ -183,6 +196,12 @@ def breaking_point(
         :class:`VehicleStatus` per run.
     t_break, first_saturation : ndarray, shape (W,), optional
         From the :class:`SimResult` (time of breaking, first saturated instant) [s].
+
+    Returns
+    -------
+    BreakingPoint
+        omega* [rad/s] (:data:`NO_BREAK` if no run broke), the status and time of the break, whether
+        a rotor saturated before it, and the OK runs above it (non-monotone breaking).
     """
     om = np.asarray(omegas, dtype=float)
     st = np.asarray(status)
@@ -246,7 +265,18 @@ _SIM_LOCK = threading.Lock()
 
 
 def fly_chunk(chunk: RunChunk) -> SimResult:
-    """Simulate one chunk: one batched controller, one ``simulate`` call."""
+    """Simulate one chunk: one batched controller, one ``simulate`` call.
+
+    Parameters
+    ----------
+    chunk : RunChunk
+        The runs (specs, helix speeds, plants) of one chunk.
+
+    Returns
+    -------
+    SimResult
+        One vehicle per run of the chunk.
+    """
     n = chunk.stop - chunk.start
     specs = chunk.specs if len(chunk.specs) == n else chunk.specs * n
     controller = build_batch(specs, chunk.model, chunk.config.dt_control)
