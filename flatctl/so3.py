@@ -42,7 +42,7 @@ def hat(v: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (..., 3, 3)
-        ``hat(v)``, in the unit of ``v``.
+        ``hat(v)`` [the unit of v].
     """
     v = np.asarray(v, dtype=float)
     if v.shape[-1:] != (3,):
@@ -66,7 +66,7 @@ def vee(S: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (..., 3)
-        ``S^vee``, in the unit of ``S``.
+        ``S^vee`` [the unit of S].
     """
     S = np.asarray(S, dtype=float)
     if S.shape[-2:] != (3, 3):

@@ -206,6 +206,17 @@ class DrydenDiscrete:
     """Exact discrete-time Dryden filter: ``x_{k+1} = Ad x_k + Qd^(1/2) e_k``, ``y_k = C x_k`` (wind axes).
 
     ``x_0 = P^(1/2) e_0`` with P the stationary covariance, e_k standard normal (5,).
+
+    Attributes
+    ----------
+    Ad : ndarray, shape (5, 5)
+        State transition over one step [-].
+    Qd_sqrt : ndarray, shape (5, 5)
+        Square root of the discrete process noise covariance [m/s].
+    C : ndarray, shape (3, 5)
+        Output map to the gust velocity, wind axes [-].
+    P_sqrt : ndarray, shape (5, 5)
+        Square root of the stationary covariance [m/s].
     """
 
     Ad: np.ndarray

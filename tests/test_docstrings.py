@@ -74,7 +74,6 @@ def problems(o: ApiObject) -> list[str]:
 
 #: Public objects whose docstrings do not pass yet (may only shrink).
 PENDING: set[str] = {
-    "flatctl.controllers.base.check_rows",  # no unit for arr
     "flatctl.export.c_backend.CLeeController",  # parameters not documented
     "flatctl.export.c_backend.CMellingerController",  # parameters not documented
     "flatctl.export.c_backend.CSnapController",  # parameters not documented
@@ -84,38 +83,21 @@ PENDING: set[str] = {
     "flatctl.export.compiler.find_compiler",  # no Returns section
     "flatctl.export.sources.source_dir",  # no Returns section
     "flatctl.export.sources.sources_of",  # parameters not documented; no Returns section
-    "flatctl.linearization.closed_loop.gain_vector",  # no unit for ndarray, shape (n_gains,)
     "flatctl.linearization.linearize.ClosedLoop",  # parameters not documented
-    "flatctl.plants.mujoco.MuJoCoPlant",  # parameters not documented
-    "flatctl.plants.mujoco.mujoco_available",  # no Returns section
     "flatctl.simulation.effects.EffectsRun",  # parameters not documented
     "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
-    "flatctl.simulation.plant.RK4Plant",  # parameters not documented
     "flatctl.simulation.simulator.Recording",  # no unit for R; no unit for p, tau; no unit for r_sensed, r_dot_sensed, R_sensed, omega_sen
     "flatctl.simulation.simulator.SimResult",  # no unit for saturation_fraction
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.so3.hat",  # no unit for ndarray, shape (..., 3, 3)
-    "flatctl.so3.vee",  # no unit for ndarray, shape (..., 3)
     "flatctl.studies.claims.Claim",  # parameters not documented
     "flatctl.studies.claims.check_claims",  # parameters not documented; no Returns section
     "flatctl.studies.claims.growth_exponent",  # parameters not documented; no Returns section
     "flatctl.studies.claims.pole_type_responses",  # parameters not documented; no Returns section
-    "flatctl.studies.validation.ComparisonRow",  # no unit for rel_diff; no unit for rel_diff_fine; no unit for err_builtin, err_mujoco; no u
-    "flatctl.studies.validation.Headline",  # parameters not documented
-    "flatctl.studies.validation.breaking_points_agree",  # parameters not documented; no Returns section
-    "flatctl.studies.validation.compare",  # parameters not documented; no Returns section
-    "flatctl.studies.validation.headline",  # no docstring
-    "flatctl.studies.validation.observed_order",  # parameters not documented; no Returns section
-    "flatctl.studies.validation.omega_step",  # parameters not documented; no Returns section
-    "flatctl.studies.validation.order_study",  # parameters not documented; no Returns section
-    "flatctl.studies.validation.run_validation",  # parameters not documented; no Returns section
     "flatctl.trajectories.feasibility.FeasibilityCheck",  # no unit for violation
     "flatctl.trajectories.feasibility.FeasibilityLimits",  # no unit for heading_margin; no unit for tolerance
     "flatctl.trajectories.feasibility.check_feasibility",  # no Returns section
-    "flatctl.trajectories.flat_output.StackedTrajectory",  # parameters not documented
-    "flatctl.trajectories.flat_output.stack",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.FixedTotalTime",  # parameters not documented
     "flatctl.trajectories.minsnap.InfeasibleProblemError",  # no unit for violation
     "flatctl.trajectories.minsnap.MinSnapResult",  # no unit for cost; no unit for kkt_residual
@@ -127,9 +109,6 @@ PENDING: set[str] = {
     "flatctl.trajectories.polynomial.cost_matrix",  # parameters not documented; no Returns section
     "flatctl.trajectories.polynomial.endpoint_rows",  # parameters not documented; no Returns section
     "flatctl.trajectories.polynomial.falling_factorial",  # parameters not documented; no Returns section
-    "flatctl.trajectories.waypoints.Waypoints",  # parameters not documented
-    "flatctl.trajectories.waypoints.read_waypoints",  # parameters not documented; no Returns section
-    "flatctl.trajectories.yaw.ConstantYaw",  # parameters not documented
     "flatctl.vehicle.aero.body_wrench",  # parameters not documented; documented parameters that do not exist; no Returns section
     "flatctl.vehicle.aero.rotor_positions",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.advance",  # parameters not documented
@@ -139,14 +118,11 @@ PENDING: set[str] = {
     "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
     "flatctl.vehicle.effects.model_params",  # parameters not documented; no Returns section
-    "flatctl.vehicle.params.ParamArrays",  # parameters not documented
-    "flatctl.vehicle.params.stack_params",  # no Returns section
     "flatctl.vehicle.rotors.Clamp",  # parameters not documented
     "flatctl.vehicle.rotors.mix",  # no unit for p; no unit for tau
     "flatctl.vehicle.rotors.rotor_speeds",  # parameters not documented; no Returns section
     "flatctl.vehicle.rotors.unmix",  # parameters not documented; no Returns section
     "flatctl.vehicle.sensing.SensorBank",  # no unit for noise
-    "flatctl.wind.DrydenDiscrete",  # parameters not documented
 }
 
 

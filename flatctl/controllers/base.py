@@ -300,7 +300,7 @@ def check_rows(arr: np.ndarray, n: int, name: str) -> None:
     Parameters
     ----------
     arr : ndarray, shape (rows, ...)
-        The table (gains, parameters; any unit).
+        The table (gains, parameters) [the unit of its entries].
     n : int
         Number of vehicles of the batch.
     name : str

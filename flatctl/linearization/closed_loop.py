@@ -164,7 +164,7 @@ def gain_vector(gains) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_gains,)
-        The gains, each in its own unit (see the gain set's attributes).
+        The gains [each in its own unit: see the gain set's attributes].
     """
     law = _LAW_OF_GAINS.get(type(gains))
     if law is None:

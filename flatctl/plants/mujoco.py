@@ -101,7 +101,12 @@ def _mujoco() -> ModuleType:
 
 
 def mujoco_available() -> bool:
-    """True if the ``mujoco`` package can be imported."""
+    """True if the ``mujoco`` package can be imported.
+
+    Returns
+    -------
+    bool
+    """
     try:
         _mujoco()
     except ImportError:
@@ -288,6 +293,8 @@ class MuJoCoPlant(Plant):
         MuJoCo time step [s] (default 1 ms); must divide the control period.
     integrator : MuJoCoIntegrator
         Default RK4 (see :class:`MuJoCoIntegrator` for its order).
+    name : str
+        The plant's name in results and reports (``"mujoco"``).
     """
 
     dt: float = 0.001

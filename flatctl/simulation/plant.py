@@ -88,6 +88,8 @@ class RK4Plant(Plant):
     ----------
     dt : float
         RK4 step [s] (default 1 ms); must divide the control period.
+    name : str
+        The plant's name in results and reports (``"builtin"``).
     """
 
     dt: float = 0.001

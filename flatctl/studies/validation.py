@@ -202,7 +202,22 @@ def order_study(
     steps: Sequence[float] = ORDER_STEPS,
     plants: dict[str, Callable[[float], Plant]] | None = None,
 ) -> OrderStudy:
-    """Errors of each plant at each step against DOP853 (rtol 1e-13) on the tumbling manoeuvre."""
+    """Errors of each plant at each step against DOP853 (rtol 1e-13) on the tumbling manoeuvre.
+
+    Parameters
+    ----------
+    params : QuadParams
+        The vehicle.
+    steps : sequence of float
+        Integration steps [s].
+    plants : dict of str -> callable(step) -> Plant, optional
+        The plants (default: flatctl's RK4, MuJoCo RK4, MuJoCo Euler).
+
+    Returns
+    -------
+    OrderStudy
+        Position [m], attitude [-] and rate [rad/s] errors of every plant at every step.
+    """
     from scipy.integrate import solve_ivp
 
     if plants is None:
@@ -280,7 +295,22 @@ def run_validation(
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
 ) -> ValidationRun:
-    """Fly the selected configurations over the sweep on every plant of ``experiment``."""
+    """Fly the selected configurations over the sweep on every plant of ``experiment``.
+
+    Parameters
+    ----------
+    experiment : ValidationExperiment
+        The sweep, configurations, plants and steps.
+    progress : callable(str), optional
+        Called with a line of text per sweep.
+    executor : Executor, optional
+        Where the runs go (default: this process).
+
+    Returns
+    -------
+    ValidationRun
+        The sweeps of every configuration on every plant, and the integrator order study.
+    """
     e = experiment
     configs = e.selected()
     plants = e.plants()
@@ -330,15 +360,15 @@ class ComparisonRow:
     both_ok : bool
         Both plants at dt_physics tracked (the run is below the breaking point on both).
     rel_diff : float
-        |delta_MuJoCo - delta_builtin| / delta_builtin at dt_physics (nan unless both_ok).
+        |delta_MuJoCo - delta_builtin| / delta_builtin at dt_physics [-] (nan unless both_ok).
     rel_diff_fine : float
-        The same at dt_physics / refine.
+        The same at dt_physics / refine [-].
     err_builtin, err_mujoco : float
-        Estimated relative integration error of delta at dt_physics (Richardson, order 4).
+        Estimated relative integration error of delta at dt_physics [-] (Richardson, order 4).
     tolerance : float
-        2 (err_builtin + err_mujoco) + ROUNDING_FLOOR / delta_builtin (relative).
+        2 (err_builtin + err_mujoco) + ROUNDING_FLOOR / delta_builtin [-] (relative).
     rel_diff_euler : float
-        |delta_MuJoCo-Euler - delta_builtin| / delta_builtin (nan if not flown or not both ok).
+        |delta_MuJoCo-Euler - delta_builtin| / delta_builtin [-] (nan if not flown or not both ok).
     """
 
     config: str
@@ -370,7 +400,17 @@ def _richardson(coarse: float, fine: float, refine: int, order: int = 4) -> floa
 
 
 def compare(run: ValidationRun) -> list[ComparisonRow]:
-    """Every (configuration, helix speed) pair, compared across the plants."""
+    """Every (configuration, helix speed) pair, compared across the plants.
+
+    Parameters
+    ----------
+    run : ValidationRun
+        The sweeps on every plant.
+
+    Returns
+    -------
+    list of ComparisonRow
+    """
     rows = []
     r = run.experiment.refine
     for c in run.configurations:
@@ -411,13 +451,36 @@ def compare(run: ValidationRun) -> list[ComparisonRow]:
 
 
 def omega_step(omegas: Sequence[float]) -> float:
-    """Smallest spacing of a helix sweep [rad/s] (0 for one speed)."""
+    """Smallest spacing of a helix sweep (0 for one speed).
+
+    Parameters
+    ----------
+    omegas : sequence of float
+        Helix angular speeds [rad/s].
+
+    Returns
+    -------
+    float
+        The smallest spacing [rad/s].
+    """
     d = np.diff(np.sort(np.asarray(omegas, dtype=float)))
     return float(d.min()) if d.size else 0.0
 
 
 def breaking_points_agree(a: float, b: float, step: float) -> bool:
-    """Two breaking points [rad/s] within ``step`` of each other (NO_BREAK agrees only with NO_BREAK)."""
+    """Two breaking points within ``step`` of each other (NO_BREAK agrees only with NO_BREAK).
+
+    Parameters
+    ----------
+    a, b : float
+        Breaking points [rad/s] (NO_BREAK: none).
+    step : float
+        Spacing of the sweep [rad/s].
+
+    Returns
+    -------
+    bool
+    """
     if a == NO_BREAK or b == NO_BREAK:
         return a == b
     return abs(a - b) <= step * (1 + 1e-9)
@@ -425,7 +488,27 @@ def breaking_points_agree(a: float, b: float, step: float) -> bool:
 
 @dataclass(frozen=True)
 class Headline:
-    """The figures for the closing note."""
+    """The figures for the closing note.
+
+    Attributes
+    ----------
+    max_rel_diff : float
+        Largest relative difference of delta between the plants [-].
+    max_rel_diff_at : tuple of (str, float)
+        Where: configuration key and helix speed [rad/s].
+    max_tolerance_ratio : float
+        Largest relative difference over its tolerance [-].
+    n_compared, n_outside_tolerance : int
+        Runs compared, and how many differ by more than their tolerance.
+    breaking_points_agree, breaking_points_equal : bool
+        Every configuration breaks within one sweep step on both plants / at the same speed.
+    max_t_break_diff : float
+        Largest difference of the break times between the plants [s].
+    max_rel_diff_euler : float
+        Largest relative difference of MuJoCo's Euler integrator against flatctl's RK4 [-].
+    euler_breaking_points_agree : bool
+        The Euler plant's breaking points agree within one step.
+    """
 
     max_rel_diff: float
     max_rel_diff_at: tuple[str, float]
@@ -440,6 +523,19 @@ class Headline:
 
 
 def headline(run: ValidationRun, rows: list[ComparisonRow] | None = None) -> Headline:
+    """The closing note's figures of a validation run.
+
+    Parameters
+    ----------
+    run : ValidationRun
+        The sweeps on every plant.
+    rows : list of ComparisonRow, optional
+        :func:`compare` of ``run`` (computed when not given).
+
+    Returns
+    -------
+    Headline
+    """
     rows = compare(run) if rows is None else rows
     cmp = [r for r in rows if r.both_ok]
     worst = max(cmp, key=lambda r: r.rel_diff) if cmp else None
@@ -474,7 +570,22 @@ def headline(run: ValidationRun, rows: list[ComparisonRow] | None = None) -> Hea
 
 
 def observed_order(study: OrderStudy, key: str, floor: float = 1e-11) -> tuple[float, float]:
-    """Smallest and largest observed order of ``key`` over r, R, omega and the step pairs above ``floor``."""
+    """Smallest and largest observed order of ``key`` over r, R, omega and the step pairs above ``floor``.
+
+    Parameters
+    ----------
+    study : OrderStudy
+        Errors of each plant at each step.
+    key : str
+        The plant.
+    floor : float
+        Errors below it (rounding) are left out [unit of each error].
+
+    Returns
+    -------
+    tuple of 2 float
+        The smallest and largest observed order [-] (nan if no pair is above the floor).
+    """
     e = study.errors[key]
     o = study.orders(key)
     keep = (e[1:] > floor) & (e[:-1] > floor) & np.isfinite(o)

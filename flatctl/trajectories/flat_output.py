@@ -139,7 +139,13 @@ class Trajectory(ABC):
 
 @dataclass(frozen=True, eq=False)
 class StackedTrajectory(Trajectory):
-    """N independent trajectories evaluated as one batch (batch_shape (N,))."""
+    """N independent trajectories evaluated as one batch (batch_shape (N,)).
+
+    Attributes
+    ----------
+    members : tuple of Trajectory
+        The unbatched trajectories, one per vehicle.
+    """
 
     members: tuple[Trajectory, ...]
 
@@ -165,5 +171,16 @@ class StackedTrajectory(Trajectory):
 
 
 def stack(trajectories: Sequence[Trajectory]) -> StackedTrajectory:
-    """Stack single trajectories into a batch, one per vehicle."""
+    """Stack single trajectories into a batch, one per vehicle.
+
+    Parameters
+    ----------
+    trajectories : sequence of Trajectory
+        Unbatched trajectories (``batch_shape == ()``), possibly of different durations.
+
+    Returns
+    -------
+    StackedTrajectory
+        One trajectory of batch shape (N,); each member rests at its end after its duration.
+    """
     return StackedTrajectory(tuple(trajectories))

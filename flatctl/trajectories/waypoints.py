@@ -109,6 +109,8 @@ class Waypoints:
         (at the first and last waypoint nan means 0: rest).  Default all nan.
     psi_dot, psi_ddot : ndarray, shape (P,)
         Yaw rate [rad/s] and acceleration [rad/s^2] to pass with; nan as above.
+    source : str
+        Where the course came from (a file name, for messages); not compared.
     """
 
     position: np.ndarray
@@ -228,6 +230,16 @@ def _check_increasing(t: np.ndarray, position: np.ndarray, what: str, lines: lis
 
 def read_waypoints(path: str | Path) -> Waypoints:
     """Read a waypoint CSV file (format in this module's docstring).
+
+    Parameters
+    ----------
+    path : path
+        The CSV file.
+
+    Returns
+    -------
+    Waypoints
+        Positions [m], yaw [rad], times [s] and derivatives as the file gives them.
 
     Raises
     ------

@@ -19,7 +19,13 @@ class YawReference:
 
 @dataclass(frozen=True)
 class ConstantYaw(YawReference):
-    """psi_T(t) = psi [rad] (default 0: i_B towards world x)."""
+    """psi_T(t) = psi (default 0: i_B towards world x).
+
+    Attributes
+    ----------
+    psi : float
+        The constant yaw [rad] (finite).
+    """
 
     psi: float = 0.0
 

@@ -167,8 +167,24 @@ class QuadParams:
 class ParamArrays:
     """Parameters of N vehicles as arrays of shape (N,), for the batched kernels.
 
-    Fields mirror :class:`QuadParams` (same units); ``u_min``/``u_max`` are the bounds
-    on the signed squared rotor speed ``u_i = s_i |s_i|`` [rad^2/s^2].
+    Attributes
+    ----------
+    m : ndarray, shape (N,)
+        Mass [kg].
+    g : ndarray, shape (N,)
+        Gravity [m/s^2].
+    L : ndarray, shape (N,)
+        Arm length [m].
+    J_x, J_y, J_z : ndarray, shape (N,)
+        Principal moments of inertia [kg m^2].
+    k_F : ndarray, shape (N,)
+        Thrust coefficient [N s^2/rad^2].
+    k_M : ndarray, shape (N,)
+        Drag torque coefficient [N m s^2/rad^2].
+    s_max : ndarray, shape (N,)
+        Rotor speed bound [rad/s].
+    u_min, u_max : ndarray, shape (N,)
+        Bounds on the signed squared rotor speed ``u_i = s_i |s_i|`` [rad^2/s^2].
     """
 
     m: np.ndarray
@@ -198,6 +214,11 @@ def stack_params(params: QuadParams | Sequence[QuadParams], n: int) -> ParamArra
         A single set, used by every vehicle, or one set per vehicle.
     n : int
         Number of vehicles N.
+
+    Returns
+    -------
+    ParamArrays
+        Every parameter as an array of shape (N,) (units of :class:`QuadParams`).
     """
     if isinstance(params, QuadParams):
         plist = [params] * n
