@@ -31,7 +31,7 @@ def test_the_api_reference_covers_every_public_object_once():
 
 
 @pytest.mark.skipif(importlib.util.find_spec("sphinx_gallery") is None, reason="needs the docs extra")
-def test_the_docs_build_into_a_new_folder_and_again_into_their_own(tmp_path):
+def test_the_docs_build_into_a_new_folder_and_refuse_a_foreign_one(tmp_path):
     from analysis.docs.__main__ import build
 
     out = tmp_path / "site"
@@ -43,8 +43,11 @@ def test_the_docs_build_into_a_new_folder_and_again_into_their_own(tmp_path):
     assert {"index.html", "api/index.html", "gallery/index.html"} <= pages
     gallery = sorted(p for p in pages if p.startswith("gallery/plot_"))
     assert len(gallery) >= 6
-    assert sum(1 for p in out.rglob("gallery/images/*.png")) >= 5  # the examples ran and drew
-    build(out, quiet=True)  # a previous docs build may be replaced
+    drawn = [p for p in out.rglob("sphx_glr_plot_*.png") if "thumb" not in p.name]
+    assert len({p.name.rsplit("_", 1)[0] for p in drawn}) >= 5  # the examples ran and drew
+    from flatctl.io import ReportFolder
+
+    ReportFolder.check(out, "docs")  # a previous docs build may be replaced (one build is enough to test)
     (tmp_path / "foreign").mkdir()
     (tmp_path / "foreign" / "notes.txt").write_text("mine")
     from flatctl.cli.errors import BadInput

@@ -134,8 +134,8 @@ def _poles_from_json(items) -> tuple[complex, ...]:
 class ControllerSpec(ABC):
     """A controller configuration: kind, poles and options (subclasses are frozen dataclasses).
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     kind : str
         The vocabulary name (``"snap"``, ``"mellinger"``, ``"lee"``): ``--controller`` values
         and the ``kind`` of :meth:`to_dict`.
