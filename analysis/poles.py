@@ -525,7 +525,7 @@ def _fig_bode(data: _Data, path: Path):
     import control
     import matplotlib.pyplot as plt
 
-    from flatctl.plots import save_figure
+    from flatctl.plots import legend_below, save_figure
 
     params = data.config.params
     cases = [
@@ -533,7 +533,7 @@ def _fig_bode(data: _Data, path: Path):
         ("Mellinger, paper complex, monic", MellingerSpec(convention=GainConvention.MONIC)),
         ("Snap (corrected), paper poles", SnapSpec()),
     ]
-    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 7.0), sharex=True)
+    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 6.5), sharex=True)
     w = np.geomspace(0.1, math.pi / 0.01 * 0.999, 600)
     for c, (label, spec) in enumerate(cases):
         lin = linearize(spec, params)
@@ -553,10 +553,10 @@ def _fig_bode(data: _Data, path: Path):
         axes[0, c].axhline(1.0, color="k", lw=0.6)
         axes[1, c].axhline(-180.0, color="k", lw=0.6)
         axes[0, c].set_title(label)
-        axes[0, c].legend(loc="upper left", bbox_to_anchor=(0.0, -1.35), frameon=False)
         axes[1, c].set_xlabel("w [rad/s]")
     axes[0, 0].set_ylabel("|L(jw)| [-]")
     axes[1, 0].set_ylabel("phase L(jw) [deg]")
+    legend_below(fig, axes[0, :], ncol=3)
     fig.suptitle("Open loops broken at the torque and at the force (or snap) input: continuous and sampled")
     return save_figure(fig, path)
 

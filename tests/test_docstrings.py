@@ -60,7 +60,7 @@ def problems(o: ApiObject) -> list[str]:
         codes -= {"PR01", "PR02"}  # an enum's members and an exception's message are not parameters
     if inspect.isclass(obj) and dataclasses.is_dataclass(obj) and "PR01" in codes:
         documented = {n.strip() for p in [*doc["Parameters"], *doc["Attributes"]] for n in p.name.split(",")}
-        if all(f.name in documented for f in dataclasses.fields(obj) if f.init):
+        if all(f.name in documented for f in dataclasses.fields(obj) if f.init and not f.name.startswith("_")):
             codes.discard("PR01")  # a frozen dataclass documents its fields as Attributes
     out = [CODES[c] for c in sorted(codes)]
     entries = [*doc["Parameters"], *doc["Attributes"], *doc["Returns"], *doc["Yields"]]
@@ -83,7 +83,6 @@ PENDING: set[str] = {
     "flatctl.export.compiler.find_compiler",  # no Returns section
     "flatctl.export.sources.source_dir",  # no Returns section
     "flatctl.export.sources.sources_of",  # parameters not documented; no Returns section
-    "flatctl.linearization.linearize.ClosedLoop",  # parameters not documented
     "flatctl.simulation.effects.EffectsRun",  # parameters not documented
     "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section

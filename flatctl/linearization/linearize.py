@@ -248,6 +248,8 @@ class ClosedLoop:
     forcing : ndarray, shape (n_states,)
         Continuous error derivative at zero error [unit of each error state per second]
         (nonzero where the law does not realize the reference exactly).
+    open_loops : tuple of BreakPoint
+        Loops held open at their operating value (empty: the closed loop).
     """
 
     spec: object
