@@ -491,7 +491,7 @@ def _draw_figures(study: SaturationStudy, out: Path) -> dict[str, str]:
         for tr in traces:
             by_case.setdefault(spec.cases.index(tr.case), []).append(tr)
         rows = sorted(by_case)
-        fig, axes = plt.subplots(len(rows), 2, figsize=(13, 2.9 * len(rows)), squeeze=False)
+        fig, axes = plt.subplots(len(rows), 2, figsize=(13, 3.2 * len(rows)), squeeze=False)
         for r, ci in enumerate(rows):
             for c in range(2):
                 ax = axes[r, c]
@@ -507,7 +507,7 @@ def _draw_figures(study: SaturationStudy, out: Path) -> dict[str, str]:
                     continue
                 tr = by_case[ci][c]
                 plot_rotor_speeds(ax, tr.result, 0, tr.s_max, tr.bidirectional)
-                ax.set_title(f"{tr.case.label}, {tr.allocator.name}: omega = {tr.omega:g} rad/s, {tr.result.reason(0)}")
+                ax.set_title(f"{tr.case.label}, {tr.allocator.name}\nomega = {tr.omega:g} rad/s: {tr.result.reason(0)}")
         legend_below(fig, ncol=7)
         fig.suptitle(
             f"Rotor speeds at the breaking point, s_max = {spec.base.s_max:g} rad/s (left: clamp; right: best strategy)"
