@@ -136,6 +136,22 @@ def resolve_alias(target: str, documented: dict[str, ApiObject]) -> str | None:
 _DIRECTIVE = {"class": "autoclass", "function": "autofunction", "data": "autodata"}
 
 
+def _has_comment_doc(o: ApiObject) -> bool:
+    """The value has a ``#:`` comment in the module that documents it (autodoc shows that)."""
+    from sphinx.pycode import ModuleAnalyzer
+
+    try:
+        return ("", o.name) in ModuleAnalyzer.for_module(o.module).find_attr_docs()
+    except Exception:  # no source
+        return False
+
+
+def _instance_without_doc(value: object) -> bool:
+    """A module-level value whose docstring is only its class's (a dataclass or enum instance)."""
+    cls = type(value)
+    return cls.__module__.startswith("flatctl") and getattr(value, "__doc__", None) == cls.__doc__
+
+
 def write_pages(folder: Path) -> list[str]:
     """Write ``index.rst`` and one page per documenting module into ``folder``.
 
@@ -151,6 +167,10 @@ def write_pages(folder: Path) -> list[str]:
     """
     folder.mkdir(parents=True, exist_ok=True)
     objects = public_objects()
+    classes = {}
+    for o in objects:
+        if o.kind == "class":
+            classes[getattr(importlib.import_module(o.module), o.name)] = o.target
     by_module: dict[str, list[ApiObject]] = {}
     for o in objects:
         by_module.setdefault(o.module, []).append(o)
@@ -165,6 +185,13 @@ def write_pages(folder: Path) -> list[str]:
             if aliases:
                 lines += ["Also exported by " + ", ".join(f"``{m}``" for m in aliases) + ".", ""]
         for o in objs:
+            value = getattr(importlib.import_module(o.module), o.name)
+            if o.kind == "data" and _instance_without_doc(value) and not _has_comment_doc(o):
+                # an instance of a documented class: its __doc__ is the class's, not its own
+                cls = type(value)
+                where = classes.get(cls, f"{cls.__module__}.{cls.__qualname__}")
+                lines += [f".. py:data:: {o.name}", "", f"   An instance of :class:`{where}`.", ""]
+                continue
             lines += [f".. {_DIRECTIVE[o.kind]}:: {o.name}"]
             if o.kind == "class":
                 lines += ["   :members:", "   :show-inheritance:"]
