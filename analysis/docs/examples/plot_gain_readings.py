@@ -28,10 +28,10 @@ sweep = HelixSweep(tuple(np.round(np.arange(0.0, 1.61, 0.2), 10)))
 specs = [MellingerSpec(convention=c) for c in GainConvention]
 result = run_sweep(specs, sweep, params)
 with figure_style():
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8, 4))
     for row, spec in enumerate(specs):
         ok = result.ok[row]
-        ax.semilogy(np.asarray(sweep.omegas)[ok], result.delta[row][ok], "o-", label=spec.label)
+        ax.semilogy(np.asarray(sweep.omegas)[ok], result.delta[row][ok], "o-", label=f"{spec.convention.value} gains")
     ax.set_xlabel("helix angular speed w [rad/s]")
     ax.set_ylabel("delta = max |r - r_T| [m]")
     ax.set_title("Mellinger, paper's complex attitude poles (missing: broke)")

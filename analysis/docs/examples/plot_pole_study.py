@@ -27,6 +27,8 @@ with figure_style():
     fig, ax = plt.subplots(figsize=(6, 4))
     for j, zeta in enumerate(grid.damping_ratios):
         ax.semilogx(grid.natural_frequencies, bp[:, j], "o-", label=f"zeta = {zeta:g}")
+    ax.set_xticks(grid.natural_frequencies, [f"{w:.3g}" for w in grid.natural_frequencies], minor=False)
+    ax.set_xticks([], minor=True)
     ax.set_xlabel("attitude natural frequency w_n [rad/s]")
     ax.set_ylabel("breaking point omega* [rad/s]")
     ax.set_title("Mellinger attitude poles (missing: no break up to 1.5 rad/s)")
