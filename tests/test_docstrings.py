@@ -86,8 +86,6 @@ PENDING: set[str] = {
     "flatctl.simulation.effects.EffectsRun",  # parameters not documented
     "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
-    "flatctl.simulation.simulator.Recording",  # no unit for R; no unit for p, tau; no unit for r_sensed, r_dot_sensed, R_sensed, omega_sen
-    "flatctl.simulation.simulator.SimResult",  # no unit for saturation_fraction
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
     "flatctl.studies.claims.Claim",  # parameters not documented

@@ -161,7 +161,7 @@ class Recording:
     r, r_dot : ndarray, shape (K+1, N, 3)
         Position [m] and velocity [m/s], world axes.
     R : ndarray, shape (K+1, N, 3, 3)
-        Attitude body -> world.
+        Attitude body -> world [-].
     omega : ndarray, shape (K+1, N, 3)
         Body rates [rad/s].
     r_T : ndarray, shape (K+1, N, 3)
@@ -171,7 +171,7 @@ class Recording:
     p_cmd, tau_cmd : ndarray, shapes (K, N), (K, N, 3)
         Commanded thrust [N] and body torque [N m], held over [t_k, t_k+1).
     p, tau : ndarray, shapes (K, N), (K, N, 3)
-        Realized thrust and body torque after allocation.
+        Realized thrust [N] and body torque [N m] after allocation.
     s : ndarray, shape (K, N, 4)
         Rotor speeds the allocator commanded [rad/s] (the rotors' speeds without rotor dynamics).
     saturated : ndarray of bool, shape (K, N, 4)
@@ -183,8 +183,8 @@ class Recording:
     wind : ndarray, shape (K, N, 3), or None
         With plant-level effects: the wind [m/s, world] held over [t_k, t_k+1).
     r_sensed, r_dot_sensed, R_sensed, omega_sensed : ndarray or None
-        With sensing effects: what the controller read at t_k, shapes (K, N, 3), (K, N, 3),
-        (K, N, 3, 3), (K, N, 3).
+        With sensing effects: what the controller read at t_k [m, m/s, -, rad/s], shapes (K, N, 3),
+        (K, N, 3), (K, N, 3, 3), (K, N, 3).
     """
 
     r: np.ndarray
@@ -227,7 +227,7 @@ class SimResult:
     yaw_error_max : ndarray, shape (N,)
         Maximum |wrap(psi - psi_T)| [rad] (nan where the heading was undefined).
     saturation_fraction : ndarray, shape (N,)
-        Fraction of control steps with at least one rotor on a bound (up to the break).
+        Fraction of control steps with at least one rotor on a bound (up to the break) [-].
     first_saturation : ndarray, shape (N,)
         First control instant with a saturated rotor [s]; nan if none.
     final_state : VehicleState
