@@ -6,6 +6,8 @@
 * :func:`json_number` is the one encoding of floats in every report's JSON (NaN -> null,
   +-inf -> "inf"/"-inf", so the files are strict JSON);
 * :func:`table` renders a Markdown table;
+* :func:`pole_text` prints computed poles or eigenvalues: each root once with its
+  multiplicity, within the eigensolver's error (:func:`flatctl.linearization.group_roots`);
 * :func:`report_options` gives every report command the same ``--out``, ``--quiet`` and
   ``--debug`` options, and :func:`run_command` turns an expected failure into one line
   (:mod:`flatctl.cli.errors`: exit 2 for bad input, 1 for a failed environment).
@@ -25,11 +27,13 @@ import click
 
 from flatctl.cli.errors import BadInput, guarded
 from flatctl.io import OutputError, ReportFolder
+from flatctl.linearization import group_roots
 
 __all__ = [
     "ROOT",
     "default_out",
     "json_number",
+    "pole_text",
     "report_options",
     "run_command",
     "table",
@@ -56,6 +60,33 @@ def json_number(x: float | None, digits: int | None = None) -> float | str | Non
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
     return float(f"{x:.{digits}g}") if digits else x
+
+
+def pole_text(values: Sequence[complex], digits: int = 3) -> str:
+    """Poles or eigenvalues as a reader expects them: ``-10 ×4``, ``-0.5±3j``, ``-38.9, -12.1``.
+
+    The computed values are grouped by :func:`flatctl.linearization.group_roots`: m values
+    within 4 eps^(1/m) |lambda| of their mean are one m-fold root (the spread of an m-fold root
+    computed in double precision is about 2 eps^(1/m) |lambda|), printed once with ``×m``; a
+    complex root is printed with its conjugate as ``a±bj``; ``digits`` significant digits.
+    Reports keep the raw values in their data files.
+    """
+    groups = group_roots(values)
+    parts = []
+    for g in groups:
+        z = g.value
+        if z.imag < 0 and any(
+            h.value.imag > 0 and abs(h.value - z.conjugate()) <= max(g.tolerance, h.tolerance) for h in groups
+        ):
+            continue  # printed with its conjugate
+        if z.imag == 0:
+            txt = f"{z.real:.{digits}g}"
+        elif z.imag > 0:
+            txt = f"{z.real:.{digits}g}±{z.imag:.{digits}g}j"
+        else:
+            txt = f"{z.real:.{digits}g}{z.imag:+.{digits}g}j"
+        parts.append(txt + (f" ×{g.multiplicity}" if g.multiplicity > 1 else ""))
+    return ", ".join(parts)
 
 
 def table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:

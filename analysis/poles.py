@@ -18,7 +18,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from analysis._report import default_out, report_options, run_command, write_report
+from analysis._report import default_out, pole_text, report_options, run_command, write_report
 from flatctl.controllers import PAPER_POLES, GainConvention
 from flatctl.controllers.specs import LeeSpec, Loop, MellingerSpec, SnapSpec, pole_label
 from flatctl.io import atomic_write_text
@@ -148,40 +148,6 @@ def _fmt(x: float, digits: int = 3) -> str:
     if math.isinf(x):
         return "∞" if x > 0 else "-∞"
     return f"{x:.{digits}g}"
-
-
-def _eig_text(ev: np.ndarray, digits: int = 3) -> str:
-    """Eigenvalues grouped with multiplicities, conjugate pairs as a ± bj.
-
-    Values within a relative 1e-3 of each other count as one (a repeated pole splits by about
-    eps^(1/k) in floating point); imaginary parts below that are taken as zero.
-    """
-    ev = np.asarray(ev, dtype=complex)
-    scale = max(1.0, float(np.max(np.abs(ev)))) if ev.size else 1.0
-    tol = 1e-9 * scale
-
-    def close(a: complex, b: complex) -> bool:
-        return abs(a - b) <= max(tol, 1e-3 * abs(b))
-
-    items: list[tuple[complex, int]] = []
-    for z in ev:
-        if abs(z.imag) <= max(tol, 1e-3 * abs(z)):
-            z, weight = complex(z.real, 0.0), 1
-        elif z.imag < 0:
-            continue
-        else:
-            weight = 1  # one conjugate pair
-        for k, (w, c) in enumerate(items):
-            if close(z, w):
-                items[k] = (w, c + weight)
-                break
-        else:
-            items.append((z, weight))
-    parts = []
-    for z, c in sorted(items, key=lambda t: (t[0].real, t[0].imag)):
-        txt = f"{z.real:.{digits}g}" if z.imag == 0 else f"{z.real:.{digits}g}±{abs(z.imag):.{digits}g}j"
-        parts.append(txt + (f" ×{c}" if c > 1 else ""))
-    return ", ".join(parts)
 
 
 # ----------------------------------------------------------------------------- computation
@@ -763,12 +729,12 @@ def _readme(data: _Data, fig: dict[str, str]) -> str:
             g = gs[0]
             req = np.array([complex(*z) for z in g["requested"]])
             rea = np.array([complex(*z) for z in g["realized"]])
-            return f"{_eig_text(req)} → {_eig_text(rea)}"
+            return f"{pole_text(req)} → {pole_text(rea)}"
 
         ev = np.array([complex(*z) for z in d["eigenvalues"]])
         evs = np.array([complex(*z) for z in d["sampled_s"]])
         add(
-            f"| {label} | {arrow(att)} | {arrow(pos)} | {_eig_text(ev)} | {_fmt(float(np.max(evs.real)))} | "
+            f"| {label} | {arrow(att)} | {arrow(pos)} | {pole_text(ev)} | {_fmt(float(np.max(evs.real)))} | "
             f"{'yes' if d['max_real'] < 0 else '**no**'} / {'yes' if d['spectral_radius'] < 1 else '**no**'} |"
         )
     add("")
@@ -1025,9 +991,9 @@ def _verdict(data: _Data) -> list[str]:
         }
         out.append(
             f"- **The paper's sets, `{conv}` gains.** Real {pole_label(P.mellinger_attitude_real)} realizes attitude "
-            f"poles {_eig_text(att_r)}, complex {pole_label(P.mellinger_attitude_complex)} realizes "
-            f"{_eig_text(att_c)}{'' if c_is_complex else ' (**no complex pole is left**)'}; the position loop "
-            f"realizes {_eig_text(pos)}.  Time-scale separation {_fmt(dr['separation'])} (real) and "
+            f"poles {pole_text(att_r)}, complex {pole_label(P.mellinger_attitude_complex)} realizes "
+            f"{pole_text(att_c)}{'' if c_is_complex else ' (**no complex pole is left**)'}; the position loop "
+            f"realizes {pole_text(pos)}.  Time-scale separation {_fmt(dr['separation'])} (real) and "
             f"{_fmt(dc['separation'])} (complex); hover closed loop {stable(dr)} (real) / {stable(dc)} (complex); "
             f"breaking points {_bp_text(bp(real), limit)} (real) and {_bp_text(bp(cplx), limit)} (complex)."
         )

@@ -8,6 +8,8 @@ module             what it does
 ``linearize``      exact linearization about hover or a trajectory instant into
                    python-control ``StateSpace`` objects (continuous and 10 ms ZOH),
                    eigenvalues, time-scale separation, gain / phase / delay margins
+``roots``          computed eigenvalues as roots with multiplicities, within the
+                   eigensolver's error (an m-fold root spreads by ~ eps^(1/m) |lambda|)
 =================  ======================================================================
 
 Examples
@@ -28,6 +30,7 @@ from .linearize import (
     minimal_realization,
     time_scales,
 )
+from .roots import RootGroup, damping_ratios, group_roots, root_tolerance
 
 __all__ = [
     "BreakPoint",
@@ -35,9 +38,13 @@ __all__ = [
     "ClosedLoopModel",
     "LoopMargins",
     "OperatingPoint",
+    "RootGroup",
     "TimeScales",
     "closed_loop_model",
+    "damping_ratios",
+    "group_roots",
     "linearize",
     "minimal_realization",
+    "root_tolerance",
     "time_scales",
 ]
