@@ -158,9 +158,13 @@ class PairOutcome:
     complex_delta: tuple[float, ...]
     real_delta: tuple[float, ...]
 
-    def verdict(self, tol: float = 0.05) -> int:
-        """+1: complex breaks later (by more than ``tol`` rad/s); -1: real does; 0: same."""
-        c, r = self.complex_breaking, self.real_breaking
+    def verdict(self, tol: float = 0.05, limit: float = math.inf) -> int:
+        """+1: complex breaks later (by more than ``tol`` rad/s); -1: real does; 0: same.
+
+        Breaking points at or above ``limit`` [rad/s] count as ``limit`` (e.g. the sweep's
+        feasibility limit, :meth:`HelixSweep.feasibility_limit`: both track every feasible reference).
+        """
+        c, r = min(self.complex_breaking, limit), min(self.real_breaking, limit)
         if c == r or (math.isfinite(c) and math.isfinite(r) and abs(c - r) <= tol):
             return 0
         return 1 if c > r else -1
@@ -189,9 +193,9 @@ class HypothesisResult:
     def by_matching(self, matching: Matching) -> tuple[PairOutcome, ...]:
         return tuple(o for o in self.outcomes if o.pair.matching is matching)
 
-    def tally(self, matching: Matching, tol: float = 0.05) -> dict[str, int]:
-        """Counts of comparisons where complex / neither / real breaks later."""
-        v = [o.verdict(tol) for o in self.by_matching(matching)]
+    def tally(self, matching: Matching, tol: float = 0.05, limit: float = math.inf) -> dict[str, int]:
+        """Counts of comparisons where complex / neither / real breaks later (:meth:`PairOutcome.verdict`)."""
+        v = [o.verdict(tol, limit) for o in self.by_matching(matching)]
         return {"complex": v.count(1), "same": v.count(0), "real": v.count(-1), "n": len(v)}
 
     def delta_ratio(self, matching: Matching, omega: float) -> tuple[float, int]:

@@ -7,7 +7,11 @@ breaking point of each configuration are recorded, every figure of the paper is 
 and each claim of the paper is checked against the data (:mod:`flatctl.studies.claims`).
 
 The same configurations are also flown by a vehicle without rotor bounds (s_max = inf,
-bidirectional rotors) to test the paper's explanation of the breaking points.
+bidirectional rotors) to test the paper's explanation of the breaking points; each is
+linearized at hover (:func:`flatctl.linearization.linearize`: is its loop stable at all?), and a
+small matched-bandwidth comparison of complex and real attitude pairs
+(:func:`flatctl.studies.cascade.run_hypothesis`) is flown on the same vehicle and sweep for the
+claim on complex poles.
 """
 
 from __future__ import annotations
@@ -19,13 +23,17 @@ from dataclasses import dataclass, field
 from ..controllers.gains import PAPER_POLES, GainConvention
 from ..controllers.snap import SnapLaw
 from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec, pole_label
+from ..linearization import linearize
 from ..simulation.simulator import SimConfig
 from ..trajectories.yaw import ConstantYaw, TangentYaw
 from ..vehicle.params import QuadParams
+from .cascade import HypothesisResult, MatchedPair, matched_pairs, run_hypothesis
 from .executors import Executor
 from .sweep import PAPER_OMEGAS, HelixSweep, SweepResult, run_sweep
 
 __all__ = [
+    "HoverLoop",
+    "MATCHED_PAIRS",
     "PaperConfiguration",
     "PaperExperiment",
     "PaperRun",
@@ -42,6 +50,15 @@ SNAP_COMPLEX_POSITION = (-10 + 3j, -10 - 3j, -10 + 3j, -10 - 3j)
 SNAP_COMPLEX_YAW = (-10 + 3j, -10 - 3j)
 #: ... and of the Mellinger position controller (the paper: 'did not have any impact').
 MELLINGER_COMPLEX_POSITION = (-5 + 3j, -5 - 3j)
+
+#: The matched-bandwidth comparison flown with the experiment (claim 2): complex attitude pairs
+#: w_n = 10, 20, 40 rad/s (the usable attitude bandwidths: the paper's sets realize 1 ... 22 rad/s
+#: under either gain reading, and only the faster ones track) with zeta = 0.3 and 0.6, each
+#: against its critically damped partner under the three matchings of
+#: :class:`~flatctl.studies.cascade.Matching`; 18 comparisons.  A small version of the pole
+#: study's (``reports/poles``, 32 pairs per matching), flown on the run's own vehicle, plant and
+#: sweep so that the report depends on nothing but its inputs.
+MATCHED_PAIRS = matched_pairs((10.0, 20.0, 40.0), (0.3, 0.6))
 
 
 @dataclass(frozen=True)
@@ -152,6 +169,10 @@ class PaperExperiment:
         Helix duration T [s].
     yaw : YawReference
         The helix's yaw reference (the paper does not state it; default psi_T = 0).
+    matched_pairs : tuple of MatchedPair
+        The matched-bandwidth comparison flown with the experiment (default
+        :data:`MATCHED_PAIRS`; empty: none), Mellinger with the paper's position poles,
+        ``plant`` gains (the design loops realize the requested poles).
     """
 
     omegas: tuple[float, ...] = PAPER_OMEGAS
@@ -159,6 +180,7 @@ class PaperExperiment:
     config: SimConfig = field(default_factory=lambda: SimConfig(record=True))
     duration: float = 10.0
     yaw: ConstantYaw | TangentYaw = field(default_factory=ConstantYaw)
+    matched_pairs: tuple[MatchedPair, ...] = MATCHED_PAIRS
 
     @classmethod
     def quick(cls) -> PaperExperiment:
@@ -177,6 +199,7 @@ class PaperExperiment:
 
     @property
     def unbounded_config(self) -> SimConfig:
+        """The experiment's settings without recording (the runs without rotor bounds, the matched pairs)."""
         c = self.config
         return SimConfig(
             duration=c.duration,
@@ -187,6 +210,29 @@ class PaperExperiment:
             divergence=c.divergence,
             record=False,
         )
+
+
+@dataclass(frozen=True)
+class HoverLoop:
+    """A configuration's closed loop linearized at hover (:func:`flatctl.linearization.linearize`).
+
+    The controller's model of the vehicle (the experiment's ``params``), rotor limits inactive.
+
+    Attributes
+    ----------
+    max_real : float
+        Largest real part of the continuous loop's eigenvalues [1/s] (stable: < 0).
+    spectral_radius : float
+        Largest |z| of the sampled loop (the controller period, zero-order hold) [-] (stable: < 1).
+    """
+
+    max_real: float
+    spectral_radius: float
+
+    @property
+    def unstable(self) -> bool:
+        """The loop as flown (sampled) is linearly unstable at hover: spectral radius >= 1."""
+        return self.spectral_radius >= 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,12 +247,18 @@ class PaperRun:
         The sweeps on the vehicle of the experiment (recorded).
     unbounded : dict of str -> SweepResult
         The same sweeps without rotor bounds (summaries only).
+    hover : dict of str -> HoverLoop
+        Each configuration linearized at hover.
+    matched : HypothesisResult or None
+        The matched-bandwidth comparison (``experiment.matched_pairs``; None when empty).
     """
 
     experiment: PaperExperiment
     configurations: tuple[PaperConfiguration, ...]
     bounded: dict[str, SweepResult]
     unbounded: dict[str, SweepResult]
+    hover: dict[str, HoverLoop] = field(default_factory=dict)
+    matched: HypothesisResult | None = None
 
     def config(self, key: str) -> PaperConfiguration:
         return next(c for c in self.configurations if c.key == key)
@@ -221,7 +273,8 @@ def run_paper(
     """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
 
     Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.run_sweep`) run by
-    ``executor`` (default: this process).
+    ``executor`` (default: this process).  Then each configuration is linearized at hover and
+    the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     sweep = experiment.sweep
@@ -240,4 +293,22 @@ def run_paper(
         )
         if progress:
             progress(c.key + " (no rotor bounds)")
-    return PaperRun(experiment, configs, bounded, unbounded)
+    hover = {}
+    for c in configs:
+        lin = linearize(c.spec, experiment.params, dt=experiment.config.dt_control)
+        hover[c.key] = HoverLoop(lin.max_real, lin.spectral_radius)
+    if progress:
+        progress("linearizations")
+    matched = None
+    if experiment.matched_pairs:
+        matched = run_hypothesis(
+            MellingerSpec(PAPER_POLES.mellinger_attitude_complex, PAPER_POLES.mellinger_position, GainConvention.PLANT),
+            experiment.matched_pairs,
+            sweep,
+            experiment.params,
+            executor=executor,
+            config=experiment.unbounded_config,
+        )
+    if progress:
+        progress("matched bandwidth")
+    return PaperRun(experiment, configs, bounded, unbounded, hover, matched)
