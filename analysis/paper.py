@@ -9,21 +9,40 @@ written (never over foreign files, complete or absent).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import singledispatch
 from pathlib import Path
 
 import click
+import numpy as np
 
 from analysis import paper_figures as figures
-from analysis._report import default_out, json_number, report_options, run_command, write_report
+from analysis._report import default_out, json_number, pole_text, report_options, run_command, write_report
 from flatctl.cli.progress import progress_bar
 from flatctl.controllers.base import ControllerStatus
 from flatctl.simulation.simulator import VehicleStatus
-from flatctl.studies.claims import Claim, check_claims, growth_exponent
+from flatctl.studies.claims import (
+    BreakCause,
+    Claim,
+    ComplexAttitudeEvidence,
+    Criteria,
+    OscillationEvidence,
+    Outcome,
+    PoleTypeEvidence,
+    RotorBoundEvidence,
+    SameTestEvidence,
+    SpeedComparison,
+    breaking_causes,
+    check_claims,
+    growth_exponent,
+    readings,
+)
 from flatctl.studies.paper import PaperExperiment, PaperRun, run_paper
 from flatctl.studies.sweep import BreakingPoint
 
@@ -79,7 +98,8 @@ def _fmt_w(bp: BreakingPoint) -> str:
     return f"{bp.omega_star:g}" if bp.broke else "none"
 
 
-def _results_json(run: PaperRun, claims: list[Claim], command: str) -> dict:
+def _results_json(run: PaperRun, claims: list[Claim], command: str, criteria: Criteria | None = None) -> dict:
+    criteria = Criteria() if criteria is None else criteria
     e = run.experiment
     p = e.params
     out = {
@@ -97,8 +117,18 @@ def _results_json(run: PaperRun, claims: list[Claim], command: str) -> dict:
             "params": {k: getattr(p, k) for k in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M", "s_max")},
         },
         "configurations": [],
-        "claims": [c.__dict__ for c in claims],
+        "readings": [r.to_dict() for r in readings(run)],
+        "criteria": {
+            "values": dataclasses.asdict(criteria),
+            "oscillatory_damping": criteria.oscillatory_damping,
+            "statements": [
+                {"criterion": a, "rule": b, "derivation": c} for a, b, c in criteria.describe(e.sweep.radius)
+            ],
+        },
+        "claims": [c.to_dict() for c in claims],
+        "matched_bandwidth": _matched_json(run),
     }
+    causes = breaking_causes(run)
     for c in run.configurations:
         sw, free = run.bounded[c.key], run.unbounded[c.key]
         gains = c.spec.gains(p)
@@ -131,9 +161,35 @@ def _results_json(run: PaperRun, claims: list[Claim], command: str) -> dict:
                     "delta_m": free.delta.tolist(),
                     "status": [_status_text(free, i) for i in range(len(free.omegas))],
                 },
+                "breaking_cause": causes[c.key].to_dict(),
             }
         )
     return out
+
+
+def _matched_json(run: PaperRun) -> dict | None:
+    """The matched-bandwidth pairs flown with the run (raw breaking points and delta)."""
+    h = run.matched
+    if h is None:
+        return None
+    return {
+        "controller": h.kind,
+        "position_poles": [[z.real, z.imag] for z in h.base.position_poles],
+        "gain_convention": h.base.convention.value,
+        "pairs": [
+            {
+                "matching": o.pair.matching.name,
+                "complex_wn_rad_s": o.pair.complex_wn,
+                "complex_zeta": o.pair.complex_zeta,
+                "real_wn_rad_s": o.pair.real_wn,
+                "complex_breaking_rad_s": None if math.isinf(o.complex_breaking) else o.complex_breaking,
+                "real_breaking_rad_s": None if math.isinf(o.real_breaking) else o.real_breaking,
+                "complex_delta_m": [json_number(x) for x in o.complex_delta],
+                "real_delta_m": [json_number(x) for x in o.real_delta],
+            }
+            for o in h.outcomes
+        ],
+    }
 
 
 def _results_csv(run: PaperRun) -> str:
@@ -182,20 +238,231 @@ def _fmt_delta(sw, i: int) -> str:
 
 
 def _poles(designs) -> str:
-    def z(c: complex) -> str:
-        return f"{c.real:.3g}" if abs(c.imag) < 1e-9 * max(1, abs(c)) else f"{c.real:.3g}{c.imag:+.3g}j"
+    return "<br>".join(
+        f"{d.loop}: requested {pole_text(d.requested)}; realized {pole_text(d.realized)}" for d in designs
+    )
 
-    rows = []
+
+# ----------------------------------------------------------------------------- claims
+def _speeds(ws: Sequence[float], grid: Sequence[float]) -> str:
+    """Helix speeds as runs of the sweep grid: ``0.1–1.3, 1.5``; ``none``."""
+    if not ws:
+        return "none"
+    g = np.asarray(grid, dtype=float)
+    idx = sorted(int(np.argmin(np.abs(g - w))) for w in ws)
+    runs, start, prev = [], idx[0], idx[0]
+    for i in idx[1:]:
+        if i != prev + 1:
+            runs.append((start, prev))
+            start = i
+        prev = i
+    runs.append((start, prev))
+    return ", ".join(f"{g[a]:g}" if a == b else f"{g[a]:g}–{g[b]:g}" for a, b in runs)
+
+
+def _w(x: float) -> str:
+    return "none in the sweep" if math.isinf(x) else f"{x:g}"
+
+
+def _label(run: PaperRun, key: str) -> str:
+    return run.config(key).label
+
+
+def _axes_text(designs) -> str:
+    """Realized poles per loop, loops with the same poles merged: ``body x, y: -38.9, -12.1; body z: ...``."""
+    groups: dict[str, list[str]] = {}
     for d in designs:
-        rows.append(
-            f"{d.loop}: requested {', '.join(z(c) for c in d.requested)}; realized "
-            f"{', '.join(z(c) for c in d.realized)}"
+        groups.setdefault(pole_text(d.realized), []).append(d.loop.rsplit(" ", 1)[-1])
+    if len(groups) == 1:
+        return next(iter(groups))
+    return "; ".join(f"body {', '.join(axes)}: {txt}" for txt, axes in groups.items())
+
+
+@singledispatch
+def _evidence(ev, run: PaperRun) -> str:
+    raise TypeError(f"no rendering for {type(ev).__name__}")
+
+
+@_evidence.register
+def _(ev: PoleTypeEvidence, run: PaperRun) -> str:
+    return "; ".join(
+        f"\\|avg(t = {t:g} s)\\| real {r:.3f}, complex {c:.3f}"
+        for t, r, c in zip(ev.times, ev.real_average, ev.complex_average, strict=True)
+    )
+
+
+@_evidence.register
+def _(ev: SpeedComparison, run: PaperRun) -> str:
+    a, b = _label(run, ev.a), _label(run, ev.b)
+    grid = ev.omegas
+    a_wins, b_wins = ev.at(Outcome.A), ev.at(Outcome.B)
+    b_broke = [w for w, d in zip(grid, ev.delta_b, strict=True) if w in a_wins and math.isnan(d)]
+    a_broke = [w for w, d in zip(grid, ev.delta_a, strict=True) if w in b_wins and math.isnan(d)]
+    tol = (
+        f"tie tolerance {ev.tie_tolerance:.3g} m = hold floors {ev.floor_a:.3g} + {ev.floor_b:.3g} m"
+        if math.isfinite(ev.tie_tolerance)
+        else "no hold floor measured, no ties"
+    )
+    return (
+        f"{a} better at w = {_speeds(a_wins, grid)}"
+        + (f" (the other broke at {_speeds(b_broke, grid)})" if b_broke else "")
+        + f"; {b} better at w = {_speeds(b_wins, grid)}"
+        + (f" (the other broke at {_speeds(a_broke, grid)})" if a_broke else "")
+        + f"; ties at w = {_speeds(ev.at(Outcome.TIE), grid)} ({tol}); both broke at w = "
+        f"{_speeds(ev.at(Outcome.BOTH_BROKE), grid)}; breaking points {_w(ev.breaking_a)} and {_w(ev.breaking_b)} "
+        "rad/s"
+    )
+
+
+@_evidence.register
+def _(ev: ComplexAttitudeEvidence, run: PaperRun) -> str:
+    rq_c, rq_r = pole_text(ev.complex_designs[0].requested), pole_text(ev.real_designs[0].requested)
+    txt = (
+        f"the complex set {rq_c} realizes attitude poles {_axes_text(ev.complex_designs)}"
+        + ("" if ev.complex_realizes_complex else " (**no complex pole**)")
+        + f", the real set {rq_r} realizes {_axes_text(ev.real_designs)}; time-scale separation (slowest attitude "
+        f"rate / fastest position rate) {ev.separation_complex:.3g} (complex set) and {ev.separation_real:.3g} "
+        f"(real set).  Complex against real: {_evidence(ev.comparison, run)}; median delta ratio real/complex "
+        + ("– (no speed w > 0 where both fly)" if math.isnan(ev.median_ratio) else f"{ev.median_ratio:.3g}")
+        + f"; the real set unusable at {100 * ev.real_unusable:.0f} % of the speeds w > 0: the paper's "
+        f"observation is {'seen' if ev.observed else 'not seen'}."
+    )
+    m = ev.matched
+    if m is None:
+        return txt + "  No matched-bandwidth comparison was flown."
+    tallies = "; ".join(
+        f"{t.matching.value}: complex later {t.complex_later}, real later {t.real_later}, same {t.same} of {t.n}"
+        for t in m.tallies
+    )
+    return txt + (
+        f"  Matched bandwidth (flown with this run: complex pairs w_n = "
+        f"{', '.join(f'{w:g}' for w in m.natural_frequencies)} rad/s, zeta = "
+        f"{', '.join(f'{z:g}' for z in m.damping_ratios)}, each against its critically damped partner; Mellinger "
+        f"position poles -5, -5, plant gains; breaking points at or above the feasibility limit "
+        f"{_w(m.feasibility_limit)} rad/s equal): {tallies}."
+    )
+
+
+@_evidence.register
+def _(ev: SameTestEvidence, run: PaperRun) -> str:
+    parts = []
+    for t in ev.parts:
+        if t.real is None or t.complex is None:
+            parts.append(f"{t.part}: not flown under this reading")
+            continue
+        req = " / ".join(pole_text(d.requested) for d in t.complex_designs)
+        rea = " / ".join(pole_text(d.realized) for d in t.complex_designs)
+        ratio = f"{t.ratio_min:.3g}–{t.ratio_max:.3g}" if t.shared else "–"
+        parts.append(
+            f"{t.part} ({t.complex} against {t.real}): requested {req}, realized {rea}"
+            + ("" if t.realizes_complex else " (**no complex pole**)")
+            + f"; delta ratio complex/real {ratio} over {len(t.shared)} speeds both fly (w > 0); breaking points "
+            f"{_w(t.breaking_real)} (real) and {_w(t.breaking_complex)} (complex) rad/s: "
+            + (
+                ("same performance" if t.same else "not the same performance")
+                if t.enough_speeds
+                else "too few speeds to compare"
+            )
         )
-    return "<br>".join(rows)
+    return "; ".join(parts)
 
 
-def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
+@_evidence.register
+def _(ev: OscillationEvidence, run: PaperRun) -> str:
+    radius = run.experiment.sweep.radius
+    rows = []
+    for r in ev.runs:
+        what = (
+            f"delta = {r.delta:.3g} m ({100 * r.delta / radius:.2g} % of the radius)"
+            if r.tracked
+            else f"the run broke ({r.status})"
+        )
+        rows.append(
+            f"{r.key}: smallest realized damping ratio {r.min_damping:.3g} "
+            f"({'can' if r.tests_claim else 'cannot'} oscillate visibly), {what}"
+        )
+    return f"at w = {ev.omega:g}: " + ("; ".join(rows) if rows else "no configuration with complex poles")
+
+
+def _cause_text(c: BreakCause) -> str:
+    if not c.broke:
+        return f"{c.key}: no breaking point in the sweep"
+    sat = "never" if math.isnan(c.first_saturation) else f"first at t = {c.first_saturation:.2f} s"
+    hover = (
+        ""
+        if c.hover is None
+        else f"; hover loop max Re {c.hover.max_real:.3g} 1/s, sampled max \\|z\\| {c.hover.spectral_radius:.4g}"
+    )
+    verdict = (
+        "caused by the bounds"
+        if c.caused_by_bounds
+        else "not caused by the bounds"
+        + (" (finite-horizon artefact of an unstable loop)" if c.horizon_artefact else "")
+    )
+    return (
+        f"{c.key}: breaks at {c.omega_star:g} rad/s (t = {c.t_break:.2f} s), rotors saturated {sat}, without "
+        f"rotor bounds {c.without_bounds_status}{hover}: {verdict}"
+    )
+
+
+@_evidence.register
+def _(ev: RotorBoundEvidence, run: PaperRun) -> str:
+    caused = [c.key for c in ev.causes if c.caused_by_bounds]
+    rows = [f"caused by the bounds: {', '.join(caused) if caused else 'none'}"]
+    rows += [_cause_text(c) for c in ev.causes if not c.caused_by_bounds]
+    return "; ".join(rows) + " (every configuration: the breaking-point table below)"
+
+
+def _claims_lines(run: PaperRun, claims: list[Claim], criteria: Criteria) -> list[str]:
+    rs = readings(run)
+    radius = run.experiment.sweep.radius
+    lines = [
+        "## Claims of the paper, checked against this run under every reading",
+        "",
+        "The paper leaves open choices that change results (see *Readings where the paper is silent or wrong* "
+        "below): the Mellinger gain convention and the Snap law (its hold and whether the sign fix alone was "
+        "applied).  A *reading* is one combination; each claim gets one verdict per reading: **reproduced**, "
+        "**refuted**, or **inconclusive** (this run cannot tell).  The Snap law exactly as printed is not a "
+        "reading: its jerk sign makes the linearized lateral error dynamics s^4 - K_1 s^3 + ... unstable for "
+        "every positive K_1, so it cannot have produced the paper's results; it is flown and reported below.",
+        "",
+        "| # | claim (section) | " + " | ".join(r.label for r in rs) + " |",
+        "|---|---|" + "---|" * len(rs),
+    ]
+    for c in claims:
+        cells = [f"**{c.verdict(r).value}**" for r in rs]
+        lines.append(f"| {c.number} | {c.claim} ({c.where}) | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Verdicts are computed by `flatctl/studies/claims.py` from the data of this run by the criteria below "
+        "(`flatctl.studies.claims.Criteria`, every threshold in one place); `results.json` gives each verdict "
+        "with the numbers it rests on (`claims[i].readings[j]`).",
+        "",
+        "### Criteria",
+        "",
+        "| criterion | rule | derivation |",
+        "|---|---|---|",
+    ]
+    for name, rule, why in criteria.describe(radius):
+        lines.append(f"| {name} | {rule} | {why} |")
+    for c in claims:
+        lines += ["", f"### Claim {c.number}: {c.claim}", "", f"*Test.* {c.criterion}", ""]
+        shown: dict[tuple[str, str, str], list[str]] = {}
+        for rv in c.readings:
+            key = (rv.verdict.value, rv.why, _evidence(rv.evidence, run))
+            shown.setdefault(key, []).append(rv.reading.label)
+        for (verdict, why, ev), labels in shown.items():
+            which = "every reading" if len(labels) == len(rs) else "; ".join(labels)
+            ev = ev.rstrip(".")
+            lines.append(f"- *{which}* — **{verdict}**: {why}.  {ev[:1].upper() + ev[1:]}.")
+        for note in c.notes:
+            lines.append(f"- {note}")
+    return lines
+
+
+def render_readme(run: PaperRun, claims: list[Claim], command: str, criteria: Criteria | None = None) -> str:
     """The report text (figures referenced from ``figures/``)."""
+    criteria = Criteria() if criteria is None else criteria
     e = run.experiment
     p = e.params
     cfgs = run.configurations
@@ -210,16 +477,9 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
         f"same experiment in simulation (physics: {e.config.physics.name} plant; every configuration's sweep is one "
         "batch of vehicles).",
         "",
-        "## Claims of the paper, checked against this run",
-        "",
-        "| # | claim (section) | evidence from this run | verdict |",
-        "|---|---|---|---|",
     ]
-    for c in claims:
-        lines.append(f"| {c.number} | {c.claim} ({c.where}) | {c.evidence} | **{c.verdict}** |")
+    lines += _claims_lines(run, claims, criteria)
     lines += [
-        "",
-        "Verdicts are computed by `flatctl/studies/claims.py` from the data of this run.",
         "",
         "## Set-up",
         "",
@@ -266,21 +526,27 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
     ]
     for c in cfgs:
         lines.append(f"| {c.label} | {c.note} | {_poles(c.spec.gains(p).designs)} |")
+    causes = breaking_causes(run)
     lines += [
         "",
         "## Breaking points",
         "",
         "| configuration | breaking point w* [rad/s] | all runs above w* broken | how it broke | rotors saturated first at | "
-        "w* without rotor bounds | delta growth below w* (delta ~ w^k) | delta just below w* [m] |",
-        "|---|---|---|---|---|---|---|---|",
+        "w* without rotor bounds | hover loop: max Re λ [1/s] / sampled max \\|z\\| | "
+        "delta growth below w* (delta ~ w^k) | delta just below w* [m] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cfgs:
         sw, free = run.bounded[c.key], run.unbounded[c.key]
-        bp = sw.breaking_point
+        bp, cause = sw.breaking_point, causes[c.key]
         k = growth_exponent(sw.omegas, sw.delta, sw.ok)
+        hover = "-" if cause.hover is None else (
+            f"{cause.hover.max_real:.3g} / {cause.hover.spectral_radius:.4g}"
+            + (" (**unstable**)" if cause.unstable else "")
+        )  # fmt: skip
         if not bp.broke:
             lines.append(
-                f"| {c.label} | none up to {sw.omegas.max():g} | - | - | - | {_fmt_w(free.breaking_point)} | "
+                f"| {c.label} | none up to {sw.omegas.max():g} | - | - | - | {_fmt_w(free.breaking_point)} | {hover} | "
                 f"k = {k:.2f} | - |"
             )
             continue
@@ -288,10 +554,31 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
         fs = sw.result.first_saturation[i]
         below = sw.delta[i - 1] if i > 0 and sw.ok[i - 1] else float("nan")
         lines.append(
-            f"| {c.label} | {bp.omega_star:g} | {'yes' if bp.monotone else 'no'} | {sw.result.reason(i)} | "
-            f"{'never' if math.isnan(fs) else f't = {fs:.2f} s'} | {_fmt_w(free.breaking_point)} | "
+            f"| {c.label} | {bp.omega_star:g}{' †' if cause.horizon_artefact else ''} | "
+            f"{'yes' if bp.monotone else 'no'} | {sw.result.reason(i)} | "
+            f"{'never' if math.isnan(fs) else f't = {fs:.2f} s'} | {_fmt_w(free.breaking_point)} | {hover} | "
             f"{'-' if math.isnan(k) else f'k = {k:.2f}'} | {'-' if math.isnan(below) else f'{below:.2e}'} |"
         )
+    artefacts = [causes[c.key] for c in cfgs if causes[c.key].horizon_artefact]
+    unstable = [causes[c.key] for c in cfgs if causes[c.key].unstable]
+    div = e.config.divergence.max_position_error
+    lines += [
+        "",
+        f"Hover loop: the configuration linearized at hover (`flatctl.linearization.linearize`, the controller's "
+        f"vehicle model, rotor limits inactive), continuous and sampled at {e.config.dt_control * 1e3:g} ms "
+        f"(zero-order hold); unstable when the sampled loop, the one flown, has an eigenvalue \\|z\\| >= 1.  "
+        f"{len(unstable)} of {len(cfgs)} configurations are linearly unstable at hover.",
+    ]
+    if artefacts:
+        lines += [
+            "",
+            f"† **Finite-horizon artefact**: the run at w* broke without any rotor saturating, and the loop is "
+            f"linearly unstable at hover.  Such a loop drifts from the start and 'breaks' when the error reaches "
+            f"the {div:g} m threshold within T = {e.duration:g} s, so w* here depends on T and the threshold, not "
+            "on the rotor bounds; a longer helix or a larger threshold moves it.  "
+            + "; ".join(f"{run.config(a.key).label}: broke at t = {a.t_break:.2f} s" for a in artefacts)
+            + ".",
+        ]
     lines += [
         "",
         "## Maximum tracking error delta [m] for every w and configuration",
@@ -329,16 +616,17 @@ def reproduce(
     out_dir = Path(out_dir)
     with write_report(out_dir, "paper") as staging:
         run = run_paper(experiment, progress=progress)
-        claims = check_claims(run)
+        criteria = Criteria()
+        claims = check_claims(run, criteria)
         with staging() as tmp:
             _write_figures(run, tmp / "figures")
             if progress:
                 progress("figures")
             (tmp / "results.json").write_text(
-                json.dumps(_results_json(run, claims, command), indent=1, allow_nan=False) + "\n"
+                json.dumps(_results_json(run, claims, command, criteria), indent=1, allow_nan=False) + "\n"
             )
             (tmp / "results.csv").write_text(_results_csv(run))
-            (tmp / "README.md").write_text(render_readme(run, claims, command))
+            (tmp / "README.md").write_text(render_readme(run, claims, command, criteria))
     return ReproduceSummary(out_dir, run, claims)
 
 
@@ -392,13 +680,15 @@ def command(out, quiet, debug, quick, yaw, max_error, plant_name) -> None:
     cmd += f" --plant {plant_name}" if plant_name != "builtin" else ""
     cmd += f" --yaw {yaw}" if yaw != "constant" else ""
     cmd += f" --max-error {max_error:g}" if max_error != 2.0 else ""
-    n_steps = 2 * len(paper_configurations()) + 1
+    n_steps = 2 * len(paper_configurations()) + 3  # sweeps, linearizations, matched bandwidth, figures
     with progress_bar(
         n_steps, f"{len(experiment.omegas)} helix speeds x {len(paper_configurations())} configurations", quiet
     ) as step:
         summary = run_command(debug, lambda: reproduce(target, experiment, command=cmd, progress=step))
     for c in summary.claims:
-        click.echo(f"claim {c.number}: {c.verdict} — {c.claim}")
+        counts = Counter(r.verdict.value for r in c.readings)
+        tally = ", ".join(f"{v} {n}" for v, n in sorted(counts.items()))
+        click.echo(f"claim {c.number}: {tally} of {len(c.readings)} readings — {c.claim}")
     click.echo(f"report: {summary.out_dir / 'README.md'}")
 
 

@@ -1,10 +1,8 @@
-"""The paper reproduction: report, data and figures consistent; runs reproducible; claims from data."""
+"""The paper reproduction: report, data and figures consistent; runs reproducible (claims: test_claims.py)."""
 
 from __future__ import annotations
 
-import copy
 import json
-import re
 
 import numpy as np
 import pytest
@@ -12,7 +10,6 @@ from click.testing import CliRunner
 
 from analysis.paper import FIGURES
 from analysis.paper import command as paper_command
-from flatctl.studies.claims import check_claims
 from flatctl.studies.paper import PaperExperiment, run_paper
 
 
@@ -41,9 +38,32 @@ def test_report_data_and_figures_exist_and_agree(quick_report):
         for d, status, tb in zip(cfg["delta_m"], cfg["status"], cfg["t_break_s"], strict=True):
             cell = f"{d:.2e}" if status == "ok" else f"✗ {tb:.1f} s"
             assert cell in readme
-    # the claims table shows each computed verdict
+    # the claims table shows each computed verdict, one per reading, in the order of the readings
+    labels = [f"{r['snap_law']} Snap, {r['gain_convention']} gains" for r in data["readings"]]
+    assert "| # | claim (section) | " + " | ".join(labels) + " |" in readme
+    assert [c["number"] for c in data["claims"]] == list(range(6))
     for claim in data["claims"]:
-        assert f"**{claim['verdict']}**" in readme
+        assert [r["reading"] for r in claim["readings"]] == data["readings"]
+        verdicts = [r["verdict"] for r in claim["readings"]]
+        assert set(verdicts) <= {"reproduced", "refuted", "inconclusive"}
+        assert all(r["numbers"] and r["why"] for r in claim["readings"])
+        row = next(line for line in readme.splitlines() if line.startswith(f"| {claim['number']} | "))
+        assert row.endswith(" | ".join(f"**{v}**" for v in verdicts) + " |")
+    # every criterion is stated in the report
+    for crit in data["criteria"]["statements"]:
+        assert f"| {crit['criterion']} | {crit['rule']} |" in readme
+    # the breaking-point table marks the finite-horizon artefacts, and only them
+    n_cfg = len(data["configurations"])
+    table_lines = readme.split("## Breaking points")[1].splitlines()[4 : 4 + n_cfg]
+    rows = {line.split(" | ")[0][2:]: line for line in table_lines}
+    for cfg in data["configurations"]:
+        cause = cfg["breaking_cause"]
+        assert cause["finite_horizon_artefact"] == (
+            cause["breaking_point_rad_s"] is not None
+            and not cause["saturated_before_break"]
+            and cause["hover_spectral_radius"] >= 1
+        )
+        assert (" †" in rows[cfg["label"]].split(" | ")[1]) == cause["finite_horizon_artefact"]
     assert not [p.name for p in out.iterdir() if p.name.startswith(".") and p.name != ".flatctl-report.json"]
 
 
@@ -62,20 +82,3 @@ def test_runs_are_bit_identical():
     for key in a.bounded:
         np.testing.assert_array_equal(a.bounded[key].delta, b.bounded[key].delta)
         np.testing.assert_array_equal(a.bounded[key].result.status, b.bounded[key].result.status)
-
-
-def test_claims_follow_the_data():
-    run = run_paper(PaperExperiment(omegas=(0.0, 0.5, 1.0, 1.5)))
-    before = {c.number: c.verdict for c in check_claims(run)}
-    # make the complex-pole Mellinger (monic) 1000x worse: claim 1 must then hold for the corrected Snap
-    # with monic gains, and claim 2 (complex poles greatly improve Mellinger) must fail for monic gains
-    tampered = copy.copy(run)
-    bounded = dict(run.bounded)
-    sw = bounded["mellinger-complex-monic"]
-    res = copy.copy(sw.result)
-    object.__setattr__(res, "delta", sw.delta * 1e3)
-    bounded["mellinger-complex-monic"] = type(sw)(sw.label, sw.omegas, res)
-    object.__setattr__(tampered, "bounded", bounded)
-    after = {c.number: c.verdict for c in check_claims(tampered)}
-    assert before[2] != after[2] and "monic" not in after[2]
-    assert re.search("corrected Snap with monic", after[1])
