@@ -307,6 +307,7 @@ def run_paper(
             sweep,
             experiment.params,
             executor=executor,
+            chunk_size=len(sweep.omegas),  # one sweep per batch, as the configurations (5x faster than one batch)
             config=experiment.unbounded_config,
         )
     if progress:
