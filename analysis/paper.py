@@ -26,6 +26,7 @@ from analysis import paper_figures as figures
 from analysis._report import default_out, json_number, pole_text, report_options, run_command, write_report
 from flatctl.cli.progress import progress_bar
 from flatctl.controllers.base import ControllerStatus
+from flatctl.linearization.roots import EPS, ROOT_SAFETY
 from flatctl.simulation.simulator import VehicleStatus
 from flatctl.studies.claims import (
     BreakCause,
@@ -122,7 +123,8 @@ def _results_json(run: PaperRun, claims: list[Claim], command: str, criteria: Cr
             "values": dataclasses.asdict(criteria),
             "oscillatory_damping": criteria.oscillatory_damping,
             "statements": [
-                {"criterion": a, "rule": b, "derivation": c} for a, b, c in criteria.describe(e.sweep.radius)
+                {"criterion": a, "rule": b, "derivation": c}
+                for a, b, c in criteria.describe(e.sweep.radius, e.config.dt_control)
             ],
         },
         "claims": [c.to_dict() for c in claims],
@@ -443,7 +445,7 @@ def _claims_lines(run: PaperRun, claims: list[Claim], criteria: Criteria) -> lis
         "| criterion | rule | derivation |",
         "|---|---|---|",
     ]
-    for name, rule, why in criteria.describe(radius):
+    for name, rule, why in criteria.describe(radius, run.experiment.config.dt_control):
         lines.append(f"| {name} | {rule} | {why} |")
     for c in claims:
         lines += ["", f"### Claim {c.number}: {c.claim}", "", f"*Test.* {c.criterion}", ""]
@@ -526,6 +528,13 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str, criteria: Cr
     ]
     for c in cfgs:
         lines.append(f"| {c.label} | {c.note} | {_poles(c.spec.gains(p).designs)} |")
+    lines += [
+        "",
+        "Realized poles are the eigenvalues of the design loops with the gains applied.  A repeated root is printed "
+        f"once with its multiplicity (×m) when its m computed values lie within {ROOT_SAFETY:g} eps^(1/m) "
+        f"\\|lambda\\| of their mean (eps = {EPS:.2g}: an m-fold root computed in double precision spreads by about 2 eps^(1/m) "
+        "\\|lambda\\|); `results.json` keeps the computed values.",
+    ]
     causes = breaking_causes(run)
     lines += [
         "",

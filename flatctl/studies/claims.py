@@ -38,11 +38,18 @@ import numpy as np
 
 from ..controllers.gains import PAPER_POLES, GainConvention, LoopDesign
 from ..controllers.snap import SnapLaw
-from ..controllers.specs import MellingerSpec, SnapSpec
+from ..controllers.specs import MellingerSpec, SnapSpec, pole_label
 from ..linearization import group_roots, time_scales
-from ..linearization.roots import ROOT_SAFETY
+from ..linearization.roots import EPS, ROOT_SAFETY
 from .cascade import Matching
-from .paper import MELLINGER_COMPLEX_POSITION, HoverLoop, PaperConfiguration, PaperRun
+from .paper import (
+    MELLINGER_COMPLEX_POSITION,
+    SNAP_COMPLEX_POSITION,
+    SNAP_COMPLEX_YAW,
+    HoverLoop,
+    PaperConfiguration,
+    PaperRun,
+)
 from .sweep import SweepResult
 
 __all__ = [
@@ -171,14 +178,18 @@ class Criteria:
         L = -math.log(self.visible_overshoot)
         return L / math.sqrt(math.pi**2 + L**2)
 
-    def describe(self, radius: float) -> tuple[tuple[str, str, str], ...]:
-        """(criterion, value, how it is derived) of every criterion, for reports."""
+    def describe(self, radius: float, dt_control: float) -> tuple[tuple[str, str, str], ...]:
+        """(criterion, value, how it is derived) of every criterion, for reports.
+
+        ``radius``: the helix radius [m]; ``dt_control``: the control period [s].
+        """
+        hold = f"{dt_control * 1e3:g} ms"
         return (
             (
                 "tie tolerance",
                 f"delta_floor(Snap) + delta_floor(Mellinger), delta_floor = delta at w = {self.hold_floor_omega:g} rad/s",
                 "the zero-order-hold floor of both controllers: at w = 0 the corrected Snap law and the Mellinger law "
-                "realize the climb exactly in continuous time, so their delta there is the error of the 10 ms hold "
+                f"realize the climb exactly in continuous time, so their delta there is the error of the {hold} hold "
                 "(it vanishes with the period: first order for the end hold, second for the midpoint hold; the "
                 "printed law with only the sign fixed adds the error of its omitted snap feedforward); each delta "
                 "is its law's error moved by at most its hold error, so a difference below the sum of the two floors "
@@ -220,7 +231,7 @@ class Criteria:
                 "a comparison tests complex poles only if the complex configuration realizes a complex pole in "
                 "the loop that differs",
                 f"realized poles: the eigenvalues of the design loops with the gains applied, m values within "
-                f"{self.root_safety:g} eps^(1/m) |lambda| of their mean (eps = 2.2e-16) counted as one m-fold root "
+                f"{self.root_safety:g} eps^(1/m) |lambda| of their mean (eps = {EPS:.2g}) counted as one m-fold root "
                 f"(an m-fold root computed in double precision spreads by about 2 eps^(1/m) |lambda|)",
             ),
             (
@@ -230,13 +241,15 @@ class Criteria:
                 f"partner; breaking points within {self.matched_tolerance:g} rad/s, or both at or above the "
                 "sweep's feasibility limit, are equal",
                 "the paper's own explanation (complex poles make the mean attitude converge faster) predicts "
-                "complex pairs beat real pairs of the same bandwidth",
+                "complex pairs beat real pairs of the same bandwidth; the comparison is flown with the run (a small "
+                "set, a fraction of its cost) rather than read from reports/poles, so the report depends on its "
+                "inputs only (same inputs, same bytes) and uses the run's own vehicle and plant",
             ),
             (
                 "negligible oscillation",
                 f"delta < {self.negligible_fraction * radius:g} m ({100 * self.negligible_fraction:g} % of the "
                 f"radius) at w = {self.figure_omega:g} rad/s",
-                "the paper's Figs. 3d/2d (w = 0.5): the whole tracking error bounds the oscillation",
+                f"the paper's Figs. 3d/2d (w = {self.figure_omega:g}): the whole tracking error bounds the oscillation",
             ),
             (
                 "can oscillate",
@@ -955,7 +968,8 @@ def _claim_pole_types(rs: Sequence[Reading], cr: Criteria) -> Claim:
         "with real poles (Fig. pole_types).",
         "Theoretical Comparison",
         f"|cumulative average| of the complex response smaller than the real one at t = "
-        f"{', '.join(f'{x:g}' for x in cr.pole_type_times)} s (poles -1, -1 versus -0.5 ± 3j from x(0) = 1).",
+        f"{', '.join(f'{x:g}' for x in cr.pole_type_times)} s (poles {pole_label(PAPER_POLES.mellinger_attitude_real)} "
+        f"versus {pole_label(PAPER_POLES.mellinger_attitude_complex)} from x(0) = 1).",
         tuple(ReadingVerdict(r, verdict, why, ev) for r in rs),
     )
 
@@ -1122,7 +1136,9 @@ def _claim_snap_indifferent(run: PaperRun, rs: Sequence[Reading], cr: Criteria) 
         3,
         "Complex poles do not affect the Snap controller (nor the Mellinger position controller).",
         "Contributions; Discussion",
-        "Each half (Snap: poles -10 x4 / -10 x2 against -10 ± 3j; Mellinger position: -5, -5 against -5 ± 3j, "
+        f"Each half (Snap: poles {pole_label(PAPER_POLES.snap_position)} / {pole_label(PAPER_POLES.snap_yaw)} against "
+        f"{pole_label(SNAP_COMPLEX_POSITION)} / {pole_label(SNAP_COMPLEX_YAW)}; Mellinger position: "
+        f"{pole_label(PAPER_POLES.mellinger_position)} against {pole_label(MELLINGER_COMPLEX_POSITION)}, "
         f"complex attitude poles) is not affected: delta within a factor {cr.same_factor:g} (or a tie) at every "
         f"speed both fly with w > 0, at least {cr.min_speeds} of them, and breaking points within "
         f"{cr.same_breaking_steps} step; a half tests complex poles only if its complex set realizes one.  "
