@@ -104,7 +104,7 @@ def _results_json(run: PaperRun, claims: list[Claim], command: str, criteria: Cr
     e = run.experiment
     p = e.params
     out = {
-        "format": "flatctl paper reproduction v1",
+        "format": "flatctl paper reproduction v2",  # v2: claims[i].readings[j], criteria, readings
         "command": command,
         "experiment": {
             "omegas_rad_s": list(e.omegas),
