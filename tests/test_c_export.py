@@ -14,24 +14,18 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from flatctl import QuadParams, VehicleState, so3
+from flatctl import QuadParams
 from flatctl.cli import main
 from flatctl.controllers import (
-    Command,
     GainConvention,
-    LeeController,
-    MellingerController,
     SnapController,
-    SnapLaw,
-    SnapMemory,
-    lee_gains,
-    mellinger_gains,
 )
 from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from flatctl.export import MARKER, CompilerError, OutputError, c_controller, export_c, find_compiler, source_dir
 from flatctl.export.compiler import STRICT_FLAGS, check_compiles
 from flatctl.simulation import SimConfig, simulate
-from flatctl.trajectories import FlatOutput, Helix
+from flatctl.trajectories import Helix
+from tests.c_cases import CONTROLLERS, flat_inputs, law_groups, random_inputs, singular_cases, step
 from tests.float_bound import FloatBound
 
 try:
@@ -195,42 +189,13 @@ def test_cli_export_checks_compiles_and_rejects_bad_folders(tmp_path):
 # ----------------------------------------------------------------------------- C against Python
 
 
-def _random_inputs(rng, n):
-    """Seeded random states and references (orientations spread over the ball of tilt ~70 deg)."""
-    R = so3.exp_map(rng.uniform(-1, 1, (n, 3)) * np.array([[1.2, 1.2, 3.0]]))
-    state = VehicleState(rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, (n, 3)), R, rng.uniform(-2, 2, (n, 3)))
-
-    def v(scale):
-        return scale * rng.uniform(-1, 1, (n, 3))
-
-    ref = FlatOutput(v(1), v(1), v(3), v(5), v(10), rng.uniform(-3, 3, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n))
-    memory = SnapMemory(rng.uniform(2, 8, n), rng.uniform(-5, 5, n))
-    return state, ref, memory
-
-
-CONTROLLERS = {
-    "snap": lambda: SnapController(),
-    "snap-paper": lambda: SnapController(law=SnapLaw.PAPER),
-    "snap-midpoint": lambda: SnapController(law=SnapLaw(midpoint_hold=True)),
-    "mellinger": lambda: MellingerController(mellinger_gains(convention=GainConvention.MONIC)),
-    "lee": lambda: LeeController(lee_gains(convention=GainConvention.PLANT)),
-}
-
-
-def _step(ctrl, state, ref, memory):
-    """The batched step with its raw statuses (codes >= 100 included, no exception)."""
-    out = Command.empty(state.n)
-    mem = ctrl.step_into(state, ref, memory, out)
-    return out.p, out.tau, out.status, mem
-
-
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 def test_c_double_equals_python_at_1000_random_states(name, rng):
-    state, ref, memory = _random_inputs(rng, N)
+    state, ref, memory = random_inputs(rng, N)
     ctrl = CONTROLLERS[name]()
     mem = memory if isinstance(ctrl, SnapController) else None
-    p, tau, status, m1 = _step(ctrl, state, ref, mem)
-    cp, ctau, cstatus, m2 = _step(c_controller(ctrl, "double"), state, ref, mem)
+    p, tau, status, m1 = step(ctrl, state, ref, mem)
+    cp, ctau, cstatus, m2 = step(c_controller(ctrl, "double"), state, ref, mem)
     np.testing.assert_array_equal(cstatus, status)
     assert (status == 0).sum() > 0.95 * N
     np.testing.assert_allclose(cp, p, rtol=1e-12, atol=0)
@@ -240,49 +205,17 @@ def test_c_double_equals_python_at_1000_random_states(name, rng):
         np.testing.assert_allclose(m2.p_dot, m1.p_dot, rtol=1e-12, atol=1e-12 * np.abs(m1.p_dot).max())
 
 
-def _law_groups(kind: str):
-    S3, S33, S = (3,), (3, 3), ()
-    base = [("r", S3), ("r_dot", S3), ("R", S33), ("omega", S3), ("r_T", S3), ("r_dot_T", S3), ("r_ddot_T", S3)]
-    base.append(("r_dddot_T", S3))
-    if kind == "mellinger":
-        gains = [("K_p", S3), ("K_v", S3), ("K_R", S3), ("K_omega", S3)]
-        return base + [("psi_T", S), ("psi_dot_T", S)] + gains + [("m", S), ("g", S)]
-    ref = base + [("r_ddddot_T", S3), ("psi_T", S), ("psi_dot_T", S), ("psi_ddot_T", S)]
-    model = [("m", S), ("g", S), ("J_x", S), ("J_y", S), ("J_z", S)]
-    if kind == "lee":
-        return ref + [("k_x", S3), ("k_v", S3), ("k_R", S3), ("k_Omega", S3)] + model
-    gains = [("K_1", S3), ("K_2", S3), ("K_3", S3), ("K_4", S3), ("K_5", S), ("K_6", S)]
-    return ref + [("p", S), ("p_dot", S)] + gains + model + [("dt", S)]
-
-
-def _flat_inputs(kind, ctrl, state, ref, memory, n):
-    parts = [state.r[n], state.r_dot[n], state.R[n].ravel(), state.omega[n]]
-    parts += [ref.r[n], ref.r_dot[n], ref.r_ddot[n], ref.r_dddot[n]]
-    if kind != "mellinger":
-        parts.append(ref.r_ddddot[n])
-    parts += [[ref.psi[n]], [ref.psi_dot[n]]] + ([[ref.psi_ddot[n]]] if kind != "mellinger" else [])
-    g = ctrl.gains
-    if kind == "snap":
-        parts += [[memory.p[n]], [memory.p_dot[n]], g.K_1, g.K_2, g.K_3, g.K_4, [float(g.K_5)], [float(g.K_6)]]
-        parts.append([P.m, P.g, P.J_x, P.J_y, P.J_z, ctrl.dt])
-    elif kind == "mellinger":
-        parts += [g.K_p, g.K_v, g.K_R, g.K_omega, [P.m, P.g]]
-    else:
-        parts += [g.k_x, g.k_v, g.k_R, g.k_Omega, [P.m, P.g, P.J_x, P.J_y, P.J_z]]
-    return np.concatenate([np.atleast_1d(np.asarray(x, dtype=float)) for x in parts])
-
-
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 def test_c_float_error_is_within_the_first_order_rounding_bound(name, rng):
     """|C float - Python double| <= u sum_k w_k |dy/de_k| (tests/float_bound.py) for every output
     at every point: the bound is float's unit roundoff times the kernel's condition, operation by
     operation (observed: at most ~0.7 of it)."""
-    state, ref, memory = _random_inputs(rng, N)
+    state, ref, memory = random_inputs(rng, N)
     ctrl = CONTROLLERS[name]()
     kind = name.split("-")[0]
     mem = memory if kind == "snap" else None
-    p, tau, status, m1 = _step(ctrl, state, ref, mem)
-    fp, ftau, fstatus, m2 = _step(c_controller(ctrl, "float"), state, ref, mem)
+    p, tau, status, m1 = step(ctrl, state, ref, mem)
+    fp, ftau, fstatus, m2 = step(c_controller(ctrl, "float"), state, ref, mem)
     np.testing.assert_array_equal(fstatus, status)
     options = {}
     outputs = ["p_cmd", "tau_x", "tau_y", "tau_z"]
@@ -295,10 +228,10 @@ def test_c_float_error_is_within_the_first_order_rounding_bound(name, rng):
             midpoint_hold=law.midpoint_hold,
         )
         outputs += ["p_next", "p_dot_next"]
-    bound = FloatBound(f"{kind}_law", _law_groups(kind), options, outputs)
+    bound = FloatBound(f"{kind}_law", law_groups(kind), options, outputs)
     worst = 0.0
     for n in np.flatnonzero(status == 0):
-        y, b = bound(_flat_inputs(kind, ctrl, state, ref, memory, n))
+        y, b = bound(flat_inputs(kind, ctrl, state, ref, memory, n, P))
         want = np.r_[p[n], tau[n]] if kind != "snap" else np.r_[p[n], tau[n], m1.p[n], m1.p_dot[n]]
         got = np.r_[fp[n], ftau[n]] if kind != "snap" else np.r_[fp[n], ftau[n], m2.p[n], m2.p_dot[n]]
         np.testing.assert_allclose(y, want, rtol=1e-12, atol=1e-12)  # the traced law is the law
@@ -308,46 +241,17 @@ def test_c_float_error_is_within_the_first_order_rounding_bound(name, rng):
     assert worst > 1e-3  # float did round: the comparison is not vacuous
 
 
-def _singular_cases():
-    """(label, controller kinds, state, reference, memory, expected status) of each singular point."""
-    hover_R = np.eye(3)
-    zero3 = np.zeros(3)
-    g = np.array([0.0, 0.0, -9.81])
-
-    def ref(a=zero3, psi=0.0):
-        return FlatOutput(zero3, zero3, np.asarray(a, float), zero3, zero3, psi, 0.0, 0.0)
-
-    def state(R=hover_R, r=zero3, w=zero3):
-        return VehicleState(np.asarray(r, float), zero3, np.asarray(R, float), np.asarray(w, float))
-
-    roll = so3.exp_map(np.array([-np.pi / 2, 0.0, 0.0]))  # j_B vertical, i_B horizontal: (k x h) . j_B = 0
-    pitch = so3.exp_map(np.array([0.0, -np.pi / 2, 0.0]))  # i_B vertical: heading undefined
-    mem = SnapMemory(np.array([P.m * P.g]), np.zeros(1))
-    nan3 = np.array([np.nan, 0.0, 0.0])
-    return [
-        ("non-finite state", "all", state(r=nan3), ref(), mem, 100),
-        ("non-finite reference", "all", state(), FlatOutput(nan3, zero3, zero3, zero3, zero3, 0.0, 0.0, 0.0), mem, 101),
-        ("non-finite memory", "snap", state(), ref(), SnapMemory(np.array([np.inf]), np.zeros(1)), 102),
-        ("zero thrust", "snap", state(), ref(), SnapMemory(np.zeros(1), np.zeros(1)), 1),
-        ("i_B vertical", "snap", state(R=pitch), ref(), mem, 2),
-        ("eq. (al_k) denominator", "snap", state(R=roll), ref(), mem, 3),
-        ("F_des = 0", "cascade", state(), ref(a=g), mem, 4),
-        ("eq. (i_b) singular", "cascade", state(), ref(a=[0.0, 1.0, -9.81]), mem, 5),
-        ("reference singular", "cascade", state(r=[0.0, 0.0, -1.0]), ref(a=g), mem, 6),
-    ]
-
-
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_singular_inputs_give_the_same_status_in_c(precision):
-    for label, kinds, st, rf, mem, code in _singular_cases():
+    for label, kinds, st, rf, mem, code in singular_cases(P):
         for name in ("snap", "mellinger", "lee"):
             if kinds not in ("all", name) and not (kinds == "cascade" and name != "snap"):
                 continue
             ctrl = CONTROLLERS[name]()
             m = mem if name == "snap" else None
             bst, brf = st.batched(), rf[None]
-            _, _, py, _ = _step(ctrl, bst, brf, m)
-            cp, ctau, cs, _ = _step(c_controller(ctrl, precision), bst, brf, m)
+            _, _, py, _ = step(ctrl, bst, brf, m)
+            cp, ctau, cs, _ = step(c_controller(ctrl, precision), bst, brf, m)
             assert int(py[0]) == code, (label, name, int(py[0]))
             assert int(cs[0]) == code, (label, name, precision, int(cs[0]))
             assert cp[0] == 0.0 and np.all(ctau[0] == 0.0), (label, name)

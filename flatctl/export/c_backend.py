@@ -28,7 +28,20 @@ from ..controllers.base import check_rows
 from .compiler import build_shared_library
 from .sources import source_dir, sources_of
 
-__all__ = ["PRECISIONS", "CController", "CLeeController", "CMellingerController", "CSnapController", "c_controller"]
+__all__ = [
+    "PRECISIONS",
+    "CController",
+    "CLeeController",
+    "CMellingerController",
+    "CSnapController",
+    "c_controller",
+    "config_struct",
+    "controller_kind",
+    "memory_struct",
+    "reference_struct",
+    "state_struct",
+    "struct_dtype",
+]
 
 #: Precisions of the C build: name -> numpy type of ``flatctl_real``.
 PRECISIONS = {"double": np.float64, "float": np.float32}
@@ -49,6 +62,70 @@ def struct_dtype(name: str, precision: str) -> np.dtype:
             base = struct_dtype(typ, precision)
         fields.append((field, base, shape) if shape else (field, base))
     return np.dtype(fields, align=True)
+
+
+def controller_kind(controller: Controller) -> str:
+    """``snap``, ``mellinger`` or ``lee``: which generated C step runs ``controller``.
+
+    Raises
+    ------
+    TypeError
+        For any other controller (including user subclasses: their step is not generated).
+    """
+    for cls, kind in _KIND_OF.items():
+        if type(controller) is cls or type(controller) is _C_CLASS.get(kind):
+            return kind
+    raise TypeError(
+        "the generated C exists for SnapController, MellingerController and LeeController, "
+        f"got {type(controller).__name__}"
+    )
+
+
+def config_struct(controller: Controller, precision: str) -> np.ndarray:
+    """The ``flatctl_<law>_config_t`` structs of a controller (vehicle model, gains, Snap law
+    options and dt), one row per distinct gain / parameter row."""
+    kind = controller_kind(controller)
+    pa = controller.params
+    rows = max(controller._G.shape[0], controller._M.shape[0])
+    cfg = np.zeros(rows, dtype=struct_dtype(f"flatctl_{kind}_config_t", precision))
+    prm = cfg["params"]
+    for name in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "L", "s_max"):
+        prm[name] = np.broadcast_to(getattr(pa, name), (rows,))
+    prm["bidirectional"] = np.broadcast_to(pa.u_min < 0, (rows,))
+    gains = cfg["gains"]
+    for name, size in GAINS[kind]:
+        value = np.asarray(getattr(controller.gains, name), dtype=float).reshape(-1, size)
+        gains[name] = np.broadcast_to(value, (rows, size)) if size > 1 else np.broadcast_to(value[:, 0], (rows,))
+    if kind == "snap":
+        law = cfg["law"]
+        law["snap_feedforward"] = controller.law.snap_feedforward
+        law["yaw_feedforward"] = controller.law.yaw_feedforward
+        law["jerk_sign_as_printed"] = controller.law.jerk_sign_as_printed
+        law["midpoint_hold"] = controller.law.midpoint_hold
+        law["dt"] = controller.dt
+    return cfg
+
+
+def state_struct(state, precision: str) -> np.ndarray:
+    """``flatctl_state_t`` of each vehicle of a batched :class:`~flatctl.VehicleState`."""
+    x = np.empty(state.n, dtype=struct_dtype("flatctl_state_t", precision))
+    x["r"], x["r_dot"], x["R"], x["omega"] = state.r, state.r_dot, state.R, state.omega
+    return x
+
+
+def reference_struct(reference, precision: str) -> np.ndarray:
+    """``flatctl_flat_ref_t`` of each row of a batched :class:`~flatctl.trajectories.FlatOutput`."""
+    ref = np.empty(np.shape(reference.psi)[0], dtype=struct_dtype("flatctl_flat_ref_t", precision))
+    for name in ("r", "r_dot", "r_ddot", "r_dddot", "r_ddddot", "psi", "psi_dot", "psi_ddot"):
+        ref[name] = getattr(reference, name)
+    return ref
+
+
+def memory_struct(memory: SnapMemory, precision: str) -> np.ndarray:
+    """``flatctl_snap_memory_t`` of each vehicle of a :class:`~flatctl.controllers.SnapMemory`."""
+    mem = np.empty(np.shape(memory.p)[0], dtype=struct_dtype("flatctl_snap_memory_t", precision))
+    mem["p"], mem["p_dot"] = memory.p, memory.p_dot
+    return mem
 
 
 def _structs_of(kind: str) -> list[str]:
@@ -138,42 +215,19 @@ class CController:
         self._config = self._pack_config()
 
     def _pack_config(self) -> np.ndarray:
-        pa = self.params
-        rows = max(self._G.shape[0], self._M.shape[0])
-        cfg = np.zeros(rows, dtype=struct_dtype(f"flatctl_{self._kind}_config_t", self.precision))
-        prm = cfg["params"]
-        for name in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "L", "s_max"):
-            prm[name] = np.broadcast_to(getattr(pa, name), (rows,))
-        prm["bidirectional"] = np.broadcast_to(pa.u_min < 0, (rows,))
-        gains = cfg["gains"]
-        for name, size in GAINS[self._kind]:
-            value = np.asarray(getattr(self.gains, name), dtype=float).reshape(-1, size)
-            gains[name] = np.broadcast_to(value, (rows, size)) if size > 1 else np.broadcast_to(value[:, 0], (rows,))
-        if self._kind == "snap":
-            law = cfg["law"]
-            law["snap_feedforward"] = self.law.snap_feedforward
-            law["yaw_feedforward"] = self.law.yaw_feedforward
-            law["jerk_sign_as_printed"] = self.law.jerk_sign_as_printed
-            law["midpoint_hold"] = self.law.midpoint_hold
-            law["dt"] = self.dt
-        return cfg
+        return config_struct(self, self.precision)
 
     def _run(self, state, reference, memory, out_p, out_tau, out_status):
         """Pack, call the C batch loop, unpack; returns the new memory structs (Snap) or None."""
         n = state.n
         check_rows(self._config, n, f"{type(self.gains).__name__} / params")
-        x = np.empty(n, dtype=struct_dtype("flatctl_state_t", self.precision))
-        x["r"], x["r_dot"], x["R"], x["omega"] = state.r, state.r_dot, state.R, state.omega
-        ref = np.empty(n, dtype=struct_dtype("flatctl_flat_ref_t", self.precision))
-        ref["r"], ref["r_dot"], ref["r_ddot"] = reference.r, reference.r_dot, reference.r_ddot
-        ref["r_dddot"], ref["r_ddddot"] = reference.r_dddot, reference.r_ddddot
-        ref["psi"], ref["psi_dot"], ref["psi_ddot"] = reference.psi, reference.psi_dot, reference.psi_ddot
+        x = state_struct(state, self.precision)
+        ref = reference_struct(reference, self.precision)
         cmd = np.empty(n, dtype=struct_dtype("flatctl_command_t", self.precision))
         ptrs = [x.ctypes.data, ref.ctypes.data]
         mem_next = None
         if memory is not None:
-            mem = np.empty(n, dtype=struct_dtype("flatctl_snap_memory_t", self.precision))
-            mem["p"], mem["p_dot"] = memory.p, memory.p_dot
+            mem = memory_struct(memory, self.precision)
             mem_next = np.empty_like(mem)
             ptrs += [mem.ctypes.data, cmd.ctypes.data, mem_next.ctypes.data]
         else:
