@@ -10,7 +10,12 @@ module              what it does
                     compile checks (both precisions)
 ``c_backend``       ctypes wrappers: :func:`c_controller` turns a Snap, Mellinger or Lee
                     controller into one whose step runs the generated C (``flatctl simulate
-                    --backend c``)
+                    --backend c``); the structs packed as numpy arrays
+``cortex_m4f``      the Cortex-M4F build (``flatctl export c --target cortex-m4f``): flags,
+                    code size, worst-case stack, no double-precision code, against a budget
+``stack``           worst-case stack of a function from its disassembly (for newlib's code)
+``emulator``        the bare-metal harness (``harness/``: start-up, semihosting, linker
+                    script) under ``qemu-system-arm``: outputs, instructions, stack per step
 ==================  ==========================================================================
 
 Examples

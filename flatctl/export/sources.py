@@ -13,7 +13,17 @@ from pathlib import Path
 
 from ..io import MARKER, OutputError, ReportFolder
 
-__all__ = ["CONTROLLERS", "KIND", "MARKER", "ExportError", "OutputError", "export_c", "source_dir", "sources_of"]
+__all__ = [
+    "CONTROLLERS",
+    "KIND",
+    "MARKER",
+    "ExportError",
+    "OutputError",
+    "export_c",
+    "source_dir",
+    "sources_of",
+    "write_sources",
+]
 
 #: Controllers with generated C, by the name their files carry (``flatctl_<name>.c``).
 CONTROLLERS = ("snap", "mellinger", "lee")
@@ -70,11 +80,22 @@ def export_c(out: str | Path, controllers: Sequence[str] = CONTROLLERS, option: 
         overwrite a file it did not write.
     """
     names = sources_of(controllers)
+    _check_generated(names)
+    with ReportFolder.claim(out, KIND, option) as folder, folder.staging() as tmp:
+        write_sources(tmp, names)
+    return [Path(out) / name for name in names]
+
+
+def _check_generated(names: Sequence[str]) -> None:
     src = source_dir()
     missing = [n for n in names if not (src / n).is_file()]
     if missing:
         raise ExportError(f"generated sources missing ({', '.join(missing)}): run `python -m derivations`")
-    with ReportFolder.claim(out, KIND, option) as folder, folder.staging() as tmp:
-        for name in names:
-            (tmp / name).write_text((src / name).read_text(encoding="utf-8"), encoding="utf-8")
-    return [Path(out) / name for name in names]
+
+
+def write_sources(folder: Path, names: Sequence[str]) -> None:
+    """Copy the generated files ``names`` (of :func:`sources_of`) into ``folder``."""
+    _check_generated(names)
+    src = source_dir()
+    for name in names:
+        (folder / name).write_text((src / name).read_text(encoding="utf-8"), encoding="utf-8")
