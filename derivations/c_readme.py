@@ -1,6 +1,15 @@
-"""README of the generated C controllers (copied by ``flatctl export c`` into the folder it writes)."""
+"""README of the generated C controllers (copied by ``flatctl export c`` into the folder it writes).
+
+Its Cortex-M4F section renders the measurements of ``reports/benchmarks/cortex_m4f.json``
+(``python -m analysis.benchmarks.cortex_m4f``: flags, code size, worst-case stack, instructions
+per step, all deterministic for the toolchain the report records); regenerate the report first,
+then this README with ``python -m derivations``.
+"""
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import sympy
 
@@ -26,6 +35,74 @@ def _paper_gains() -> tuple[list[int], list[int], str]:
     yaw = [int(c) for c in sympy.Poly((s + 10) ** 2, s).all_coeffs()[1:]]
     text = f"(s + 10)^4 = s^4 + {position[0]} s^3 + {position[1]} s^2 + {position[2]} s + {position[3]}"
     return position, yaw, text
+
+
+#: The Cortex-M4F report the README's section renders.
+CORTEX_M4F_REPORT = Path(__file__).resolve().parents[1] / "reports" / "benchmarks" / "cortex_m4f.json"
+
+
+def _cortex_m4f() -> list[str]:
+    lines = [
+        "## On a Cortex-M4F (the Crazyflie 2.x's STM32F405)",
+        "",
+        "`flatctl export c --target cortex-m4f --out DIR` also cross-compiles the controllers for the "
+        "Cortex-M4F (thumbv7em, FPv4-SP single-precision FPU, hard-float ABI) at `-O2` and `-Os` into "
+        "`DIR/cortex-m4f/` (objects, `-fstack-usage` files, call graphs, and a bare-metal harness that runs "
+        "under `qemu-system-arm -M mps2-an386`); `make -C DIR/cortex-m4f` rebuilds them.  It needs Debian's "
+        "`gcc-arm-none-eabi` and `libnewlib-arm-none-eabi` (and `qemu-system-arm` for `--emulate`).",
+        "",
+    ]
+    if not CORTEX_M4F_REPORT.is_file():
+        return lines + ["(No measurements yet: run `python -m analysis.benchmarks.cortex_m4f`.)", ""]
+    data = json.loads(CORTEX_M4F_REPORT.read_text(encoding="utf-8"))
+    tc, budget = data["toolchain"], data["budget"]
+    lines += [
+        "```sh",
+        f"arm-none-eabi-gcc {' '.join(data['flags'])} -O2 -c flatctl_snap.c",
+        "```",
+        "",
+        "`-fno-math-errno` is the Crazyflie firmware's own flag (sqrtf becomes the FPU's `vsqrt.f32`); "
+        "`-DFLATCTL_USE_FLOAT` leaves no double-precision code: no `.f64` instruction and no soft-double "
+        "helper (`__aeabi_d*`) in the objects or in the libm code they link.",
+        "",
+        f"Measured with {tc['gcc']}, newlib {tc['newlib']}, {tc['qemu']} (flatctl's "
+        "`reports/benchmarks/cortex_m4f.md`, `python -m analysis.benchmarks.cortex_m4f`), against a budget of "
+        f"{budget['flash']} B of flash and {budget['stack']} B of stack per controller:",
+        "",
+        "| controller | opt | object text [B] | with libm [B] | stack, worst case [B] | instructions per step, mean / max |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in data["controllers"]:
+        ins = c["emulated"]["instructions"]
+        lines.append(
+            f"| {c['controller']} | `{c['optimization']}` | {c['object']['text']} | "
+            f"{c['linked']['text'] + c['linked']['data']} | {c['stack']['bytes']} | {ins['mean']:.0f} / {ins['max']} |"
+        )
+    frames = {f: b for c in data["controllers"] for f, b in c["stack"]["chain"]}
+    deepest = max(frames, key=lambda f: frames[f] if not f.startswith("flatctl_") else -1)
+    typical = max(c["emulated"]["instructions"]["max"] for c in data["controllers"])
+    large = max(c["emulated_large_yaw"]["instructions"]["max"] for c in data["controllers"])
+    rel = max(c["emulated"]["max_relative_to_host_float"] for c in data["controllers"])
+    lines += [
+        "",
+        'The objects have no data and no bss.  "With libm": the step linked alone with newlib, i.e. with the '
+        "libm functions it calls (Snap: `atan2f`; Mellinger and Lee: `cosf`, `sinf`), which a firmware that "
+        "already links them does not pay again.  The worst-case stack adds gcc's frames and newlib's (read from "
+        "the machine code) along the deepest call chain; the deepest libm frame is newlib's large-argument "
+        f"reduction of `cosf`/`sinf` (`{deepest}`, {frames[deepest]} B), run only when |psi_T| is large: keep "
+        "`ref.psi` wrapped to (-pi, pi], which also keeps the step short (with |psi_T| up to "
+        f"{data['inputs']['large_yaw_psi_range']:g} rad a step took up to {large} instructions).  Add 104 B "
+        "for the exception frame an interrupt pushes with the FPU context.  Instructions are counted by the "
+        "emulator; the M4 issues at most one per cycle, so they are a lower bound of the cycles (the largest "
+        f"count above, {typical}, takes at least {typical / 168:.1f} us at 168 MHz, of the 2 ms of a 500 Hz "
+        "control period).",
+        "",
+        "Under emulation the steps give the same statuses as the host's float build and the same bits wherever "
+        "newlib and the host's libm agree; where `cosf`/`sinf`/`atan2f` differ in their last bit, thrust and "
+        f"torque agree to single-precision rounding (largest relative difference {rel:.1e}).",
+        "",
+    ]
+    return lines
 
 
 def readme(laws: tuple[Law, ...], structs: dict) -> str:
@@ -119,6 +196,7 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
     ]
     for name in structs:
         lines += _fields(structs, name)
+    lines += _cortex_m4f()
     lines += [
         "## In a Crazyflie (out-of-tree controller)",
         "",

@@ -34,20 +34,31 @@ def best_of(fn: Callable[[], object], repeat: int = 5, number: int = 1) -> float
 
 
 def write(
-    name: str, title: str, command: str, table: list[list[str]], header: list[str], notes: list[str], data: dict
+    name: str,
+    title: str,
+    command: str,
+    table: list[list[str]],
+    header: list[str],
+    notes: list[str],
+    data: dict,
+    with_machine: bool = True,
 ) -> Path:
-    """Write reports/benchmarks/<name>.md and <name>.json atomically."""
+    """Write reports/benchmarks/<name>.md and <name>.json atomically.
+
+    ``with_machine=False`` for a deterministic report (no timings): no machine description, so
+    regenerating it on another machine leaves git clean.
+    """
     OUT.mkdir(parents=True, exist_ok=True)
-    info = machine()
-    lines = [
-        f"# {title}",
-        "",
-        f"Measured by `{command}` (all figures from one run).",
-        "",
-        f"Machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, numpy {info['numpy']}, "
-        f"numba {info['numba']} ({info['numba_threads']} threads); "
-        f"OPENBLAS_NUM_THREADS={info['OPENBLAS_NUM_THREADS']}.",
-        "",
+    info = machine() if with_machine else None
+    lines = [f"# {title}", "", f"Measured by `{command}` (all figures from one run).", ""]
+    if info is not None:
+        lines += [
+            f"Machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}, numpy {info['numpy']}, "
+            f"numba {info['numba']} ({info['numba_threads']} threads); "
+            f"OPENBLAS_NUM_THREADS={info['OPENBLAS_NUM_THREADS']}.",
+            "",
+        ]
+    lines += [
         "| " + " | ".join(header) + " |",
         "|" + "---|" * len(header),
     ]
@@ -55,7 +66,7 @@ def write(
     lines += [""] + [f"- {n}" for n in notes] + [""]
     for suffix, text in (
         (".md", "\n".join(lines)),
-        (".json", json.dumps({"machine": info, **data}, indent=2, sort_keys=True)),
+        (".json", json.dumps({"machine": info, **data} if info else data, indent=2, sort_keys=True)),
     ):
         fd, tmp = tempfile.mkstemp(dir=OUT, prefix=".tmp-", suffix=suffix)
         with os.fdopen(fd, "w") as fh:

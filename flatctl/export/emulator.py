@@ -328,8 +328,8 @@ class HostComparison:
         Per libm function the step calls: the difference in units in the last place between
         the two libraries, per record.
     max_relative : float
-        Largest |target - host| / max(|host|, 1e-30 scale of the output) over the ok records and
-        the command's thrust and torque.
+        Largest difference of the commanded thrust and torque over the records both builds
+        call ok, relative to the largest magnitude of that output over them.
     """
 
     controller: str
