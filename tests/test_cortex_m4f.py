@@ -330,9 +330,11 @@ def test_instruction_count_is_a_single_step_trace_plus_the_call(target, tmp_path
 def test_cli_export_target_cortex_m4f_writes_the_build_and_refuses_bad_combinations(tmp_path, monkeypatch):
     runner = CliRunner()
     out = tmp_path / "fc"
-    res = runner.invoke(main, ["export", "c", "--target", "cortex-m4f", "--out", str(out), "--controller", "snap"])
+    args = ["export", "c", "--target", "cortex-m4f", "--out", str(out), "--controller", "snap", "--emulate"]
+    res = runner.invoke(main, args)
     assert res.exit_code == 0, res.output
     assert "within budget" in res.output and "no double" in res.output and "OVER" not in res.output
+    assert res.output.count("statuses equal 300/300") == 2 and "instructions per step" in res.output
     marker = json.loads((out / MARKER).read_text())
     for f in ("flatctl_snap.c", "cortex-m4f/Makefile", "cortex-m4f/flatctl_harness.c", "cortex-m4f/mps2_an386.ld"):
         assert f in marker["files"], f
