@@ -110,11 +110,22 @@ def _resolve_alias(app, env, node, contnode):
         hits = [o for o in documented.values() if o.name == head]
         if len(hits) == 1:
             candidates.append(hits[0].target + (f".{rest}" if rest else ""))
+    # a field of a documented class (listed in its Attributes section, not an object of its own):
+    # the reference goes to the class
+    for cand in [c for c in candidates if c] + ([target] if target.startswith("flatctl") else []):
+        head, _, field = cand.rpartition(".")
+        owner = documented.get(head) or (documented.get(resolve_alias(head, documented) or ""))
+        if owner is not None and owner.kind == "class":
+            import importlib
+
+            cls = getattr(importlib.import_module(owner.module), owner.name)
+            if field in getattr(cls, "__dataclass_fields__", {}) or hasattr(cls, field):
+                candidates.append(owner.target)
     domain = env.get_domain("py")
     for canonical in candidates:
         if canonical is None or canonical == node.get("reftarget"):
             continue
-        for reftype in dict.fromkeys((node["reftype"], "obj")):
+        for reftype in dict.fromkeys((node["reftype"], "obj", "class")):
             new = node.deepcopy()
             new["reftarget"] = canonical
             found = domain.resolve_xref(env, node.get("refdoc"), app.builder, reftype, canonical, new, contnode)
