@@ -260,4 +260,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    from analysis.benchmarks._common import parse_command_line
+
+    parse_command_line("analysis.benchmarks.cortex_m4f", __doc__)
     main()
