@@ -7,7 +7,7 @@ from .yaw import ConstantYaw, TangentYaw, YawReference
 # isort: split
 # minimum-snap trajectories (issue 7)
 from .feasibility import FeasibilityCheck, FeasibilityLimits, check_feasibility
-from .minsnap import (
+from .minsnap import (  # the subpackage flatctl/trajectories/minsnap/
     Backend,
     Corridor,
     FixedTimes,

@@ -3,7 +3,7 @@
 Decision variables: the Bernstein control points b of every segment and channel, and,
 when the times are optimized, the duration scale factors tau_j (T_j = T0_j tau_j, so
 the variables stay of order one).  The equality constraints are those of the QP
-(:class:`~flatctl.trajectories.minsnap._Structure`) with the durations symbolic:
+(:class:`~.constraints.ChannelConstraints`) with the durations symbolic:
 
     fix rows         E[end, r] b_seg - value T_seg^r / (n!/(n-r)!) = 0
     continuity rows  (T0_R/T0_L)^(r/2) tau_R^r E[1, r] b_L - (T0_L/T0_R)^(r/2) tau_L^r E[0, r] b_R = 0
@@ -28,22 +28,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 
-from .. import kernels
-from .feasibility import FeasibilityCheck, check_feasibility
-from .minsnap import (
-    FixedTimes,
-    FixedTotalTime,
-    InfeasibleProblemError,
-    MinimumTime,
-    MinSnapProblem,
-    SnapTimeTradeoff,
-    _solve_kkt,
-    _Structure,
-    _to_casadi,
-    costs,
-)
-from .polynomial import PiecewisePolynomial, PolynomialTrajectory, bernstein_derivative_rows, cost_matrix
-from .polynomial import falling_factorial as ff
+from ... import kernels
+from ..feasibility import FeasibilityCheck, check_feasibility, violations
+from ..polynomial import PiecewisePolynomial, PolynomialTrajectory, bernstein_derivative_rows, cost_matrix
+from ..polynomial import falling_factorial as ff
+from .constraints import ChannelConstraints, InfeasibleProblemError
+from .kkt import solve_kkt
+from .problem import FixedTimes, FixedTotalTime, MinimumTime, MinSnapProblem, SnapTimeTradeoff, costs
+from .qp import to_casadi
 
 __all__ = ["NLPOutcome", "solve_nlp"]
 
@@ -52,6 +44,25 @@ _IPOPT_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 @dataclass(frozen=True, eq=False)
 class NLPOutcome:
+    """What :func:`solve_nlp` found (the solver turns it into a :class:`~.problem.MinSnapResult`).
+
+    Attributes
+    ----------
+    control_points : ndarray, shape (M, 4, n+1)
+    durations : ndarray, shape (M,)
+        Segment durations [s].
+    status : str
+        IPOPT's return status.
+    iterations : int
+        IPOPT iterations, summed over the solves.
+    refinements : int
+        Re-solves after adding constraint points (and minimum-time phase-2 tries).
+    points : int
+        Feasibility constraint points in the final solve.
+    feasibility : FeasibilityCheck or None
+        The dense re-check of the final solution (None without limits).
+    """
+
     control_points: np.ndarray
     durations: np.ndarray
     status: str
@@ -61,7 +72,7 @@ class NLPOutcome:
     feasibility: FeasibilityCheck | None
 
 
-def _side_matrices(st: _Structure):
+def _side_matrices(st: ChannelConstraints):
     out = []
     for side in (0, 1, 2):
         m = st.nz_side == side
@@ -148,7 +159,7 @@ class _NLP:
 
         # equality constraints of the QP, durations symbolic
         for d, st in enumerate(problem.structures):
-            Af, AL, AR = (_to_casadi(A) for A in _side_matrices(st))
+            Af, AL, AR = (to_casadi(A) for A in _side_matrices(st))
             ci = st.is_cont
             r = st.order.astype(float)
             seg = st.seg
@@ -158,7 +169,7 @@ class _NLP:
                 cR = np.zeros(st.n_rows)
                 cL[ci] = (T0[seg[ci] + 1] / T0[seg[ci]]) ** (0.5 * r[ci])
                 cR[ci] = (T0[seg[ci]] / T0[seg[ci] + 1]) ** (0.5 * r[ci])
-                fac = st._fac[st.order]
+                fac = st.factorials[st.order]
                 rhs = np.where(ci, 0.0, st.value * T0[seg] ** r / fac)
                 rv = ca.DM(r)
                 tau_seg = _take(tau, seg) ** rv
@@ -183,7 +194,7 @@ class _NLP:
             cor = problem.corridor
             S = cor.sample_s
             seg = np.repeat(np.arange(M), S.shape[0])
-            E0 = _to_casadi(_sample_matrix(n, M, seg, np.tile(S, M), 0))
+            E0 = to_casadi(_sample_matrix(n, M, seg, np.tile(S, M), 0))
             for a in range(3):
                 add(
                     ca.mtimes(E0, bd[a]),
@@ -199,7 +210,7 @@ class _NLP:
             self.point_seg, self.point_s = seg, s
             w = x[nx - 12 * K :]
             L = _lift_matrix(n, M, seg, s)
-            add(w - ca.mtimes(_to_casadi(L), b), np.zeros(12 * K), np.zeros(12 * K), "lift")
+            add(w - ca.mtimes(to_casadi(L), b), np.zeros(12 * K), np.zeros(12 * K), "lift")
             F, lo, hi, names = _point_function(lim, n)
             out = F.map(K)(ca.reshape(w, 12, K), _take(T, seg).T)  # (C, K)
             C = len(names)
@@ -418,8 +429,6 @@ def _describe_limit(lim, name, value: float) -> str:
 
 def _refine(problem: MinSnapProblem, check: FeasibilityCheck, points, T: np.ndarray):
     """Add every local maximum of the dense-grid violation that exceeds the tolerance."""
-    from .feasibility import violations
-
     lim = problem.feasibility
     V, _ = violations(lim, check.s, check.p, check.tilt, check.omega, check.norm_kxk)
     v = np.max(np.where(np.isfinite(V), V, np.inf), axis=1)
@@ -501,7 +510,7 @@ def solve_nlp(problem: MinSnapProblem, T0: np.ndarray) -> NLPOutcome:
 
 
 def _solve_one(problem: MinSnapProblem, T0: np.ndarray, refine: bool) -> NLPOutcome:
-    cp0, _ = _solve_kkt(problem, T0)
+    cp0, _ = solve_kkt(problem, T0)
     Jp, Jy = costs(problem, cp0, T0)
     J0 = Jp + problem.yaw_weight * Jy
     points = initial_points(problem) if problem.feasibility is not None else None

@@ -1,0 +1,609 @@
+"""The equality constraints of a minimum-snap problem, one channel at a time.
+
+Every solver path shares them: the closed-form KKT system (:mod:`.kkt`), the CasADi QP
+(:mod:`.qp`) and the CasADi NLP (:mod:`.nlp`, with the durations symbolic).
+
+Unknowns of channel d (x, y, z or psi): the Bernstein control points ``b`` of every
+segment, ``M (n+1)`` of them, segment by segment.  Rows come in waypoint order (which
+makes the KKT system banded) and are of two kinds:
+
+* *fix* rows ``E[end, r] @ b_seg = value T_seg^r / (n!/(n-r)!)``: a value or derivative
+  at a segment end (the waypoint itself, rest at the ends, a derivative the file fixes);
+* *continuity* rows ``a_L E[1, r] @ b_left - a_R E[0, r] @ b_right = 0`` with
+  ``a_L = (T_R/T_L)^(r/2)``, ``a_R = (T_L/T_R)^(r/2)``: derivative r equal on both sides,
+  both sides scaled by ``(T_L T_R)^(r/2)`` for conditioning.
+
+``E`` are the scaled end-point derivative rows of :func:`~..polynomial.endpoint_rows`.
+
+What depends only on the course's shape -- the degree, the number of segments, the
+continuity order and which derivatives are fixed where -- is a :class:`ConstraintPattern`:
+rows, nonzeros and the canonical sparse layout.  Patterns are cached by that shape
+(:func:`constraint_pattern`), so solving many small problems of one shape builds them
+once.  A :class:`ChannelConstraints` adds a channel's values (its fixed derivatives, its
+cost order and weight) and evaluates the matrices at given durations.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..polynomial import cost_matrix, endpoint_rows, falling_factorial
+from ..waypoints import Waypoints
+
+__all__ = [
+    "CHANNELS",
+    "PATTERN_CACHE_MAX_SEGMENTS",
+    "ChannelConstraints",
+    "ChannelGroup",
+    "ConstraintPattern",
+    "InfeasibleProblemError",
+    "build_channels",
+    "check_determined",
+    "constraint_pattern",
+    "derivative_name",
+    "hessian_blocks",
+]
+
+#: Names of the four channels (x, y, z [m]; psi [rad]).
+CHANNELS = ("x", "y", "z", "psi")
+_DERIV_NAMES = ("position", "velocity", "acceleration", "jerk", "snap", "crackle", "pop")
+_YAW_DERIV_NAMES = ("yaw", "yaw rate", "yaw acceleration", "yaw jerk", "yaw snap", "yaw d5", "yaw d6")
+
+#: Patterns (and the KKT layouts built on them) of courses up to this many segments are
+#: cached and shared between problems of the same shape; larger ones are built per problem,
+#: so that a huge course does not stay in memory after its solve.
+PATTERN_CACHE_MAX_SEGMENTS = 2000
+
+
+def derivative_name(channel: int, order: int) -> str:
+    """Name of derivative ``order`` of ``channel`` (0..3), e.g. "acceleration", "yaw rate"."""
+    return (_DERIV_NAMES if channel < 3 else _YAW_DERIV_NAMES)[order]
+
+
+class InfeasibleProblemError(ValueError):
+    """The problem has no solution; the message says which constraint fails.
+
+    Attributes
+    ----------
+    constraint : str
+        The constraint that could not be met (most violated at the solver's last iterate).
+    violation : float
+        How much it is violated, in the constraint's own units (stated in ``constraint``).
+    """
+
+    def __init__(self, message: str, constraint: str = "", violation: float = math.nan) -> None:
+        super().__init__(message)
+        self.constraint = constraint
+        self.violation = violation
+
+
+class _RowIndex(NamedTuple):
+    """Index arrays of a pattern's rows (fix rows f, continuity rows c) and nonzeros."""
+
+    cont: np.ndarray  # continuity rows
+    fix: np.ndarray  # fix rows
+    seg_f: np.ndarray  # their segment
+    order_f: np.ndarray  # their derivative order
+    fac_f: np.ndarray  # n!/(n-r)! of that order
+    seg_l: np.ndarray  # left segment of the continuity rows
+    seg_r: np.ndarray  # right segment
+    half: np.ndarray  # r/2 of the continuity rows
+    table_idx: np.ndarray  # factor of each nonzero (CSR order) in [1, a_L (cont rows), -a_R (cont rows)]
+    val: np.ndarray  # nonzero values at unit durations, CSR order
+
+
+def _readonly(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.setflags(write=False)
+
+
+# ------------------------------------------------------------------ pattern
+@dataclass(frozen=True, eq=False)
+class ConstraintPattern:
+    """Rows and nonzeros of one channel's equality constraints, independent of values and durations.
+
+    Built by :func:`constraint_pattern`; channels (and problems) with the same shape share one.
+    All arrays are read-only.
+
+    Attributes
+    ----------
+    n, M, continuity, R : int
+        Degree, number of segments, highest continuous derivative, highest derivative that
+        can be fixed (3 for position, 2 for yaw).
+    node, is_cont, seg, end, order : ndarray, shape (rows,)
+        Per row: its waypoint; continuity (True) or fix row; the segment (fix rows) or the
+        left segment (continuity rows); 0 start / 1 end of ``seg`` (fix rows; -1 for
+        continuity rows); the derivative order r.
+    nz_row, nz_col, nz_val, nz_side : ndarray, shape (nnz,)
+        Nonzeros of A at unit durations (row, column, value, side: 0 fix, 1 left, 2 right
+        of a continuity row), in construction order.
+    csr_order : ndarray, shape (nnz,)
+        Permutation of the nonzeros into canonical CSR order (by row, then column): what
+        ``scipy.sparse.csr_matrix((v, (nz_row, nz_col)))`` stores.
+    csr_indptr, csr_indices : ndarray
+        That CSR layout (int32).
+    """
+
+    n: int
+    M: int
+    continuity: int
+    R: int
+    node: np.ndarray
+    is_cont: np.ndarray
+    seg: np.ndarray
+    end: np.ndarray
+    order: np.ndarray
+    nz_row: np.ndarray
+    nz_col: np.ndarray
+    nz_val: np.ndarray
+    nz_side: np.ndarray
+    csr_order: np.ndarray
+    csr_indptr: np.ndarray
+    csr_indices: np.ndarray
+    _derived: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    @property
+    def n_rows(self) -> int:
+        return self.node.shape[0]
+
+    @property
+    def n_vars(self) -> int:
+        return self.M * (self.n + 1)
+
+    @cached_property
+    def factorials(self) -> np.ndarray:
+        """n!/(n-r)! for r = 0..n (floats): the factor of the r-th derivative."""
+        f = np.array([float(falling_factorial(self.n, r)) for r in range(self.n + 1)])
+        f.setflags(write=False)
+        return f
+
+    @cached_property
+    def value_index(self) -> np.ndarray:
+        """Index of each row's value in a channel's (P, R+1) table of fixed values, flattened (0 for continuity)."""
+        idx = self.node * (self.R + 1) + self.order * ~self.is_cont
+        idx.setflags(write=False)
+        return idx
+
+    @cached_property
+    def _rows(self) -> _RowIndex:
+        """Index arrays of the row factors and right-hand sides (fix rows, continuity rows)."""
+        ci = np.flatnonzero(self.is_cont)
+        fi = np.flatnonzero(~self.is_cont)
+        seg_f = self.seg[fi]
+        order_f = self.order[fi]
+        fac_f = self.factorials[order_f]
+        seg_l = self.seg[ci]
+        seg_r = seg_l + 1
+        half = 0.5 * self.order[ci]
+        # factor of each nonzero (canonical CSR order) in the table [1, a_L(cont rows), -a_R(cont rows)]
+        pos_in_cont = np.zeros(self.n_rows, dtype=np.intp)
+        pos_in_cont[ci] = np.arange(ci.shape[0])
+        side = self.nz_side[self.csr_order]
+        row = self.nz_row[self.csr_order]
+        table_idx = np.where(
+            side == 0, 0, np.where(side == 1, 1 + pos_in_cont[row], 1 + ci.shape[0] + pos_in_cont[row])
+        )
+        val = self.nz_val[self.csr_order]
+        _readonly(ci, fi, seg_f, order_f, fac_f, seg_l, seg_r, half, table_idx, val)
+        return _RowIndex(ci, fi, seg_f, order_f, fac_f, seg_l, seg_r, half, table_idx, val)
+
+    def continuity_factors(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """a_L = (T_R/T_L)^(r/2) and a_R = (T_L/T_R)^(r/2) of the continuity rows at durations T."""
+        ix = self._rows
+        TL = T[ix.seg_l]
+        TR = T[ix.seg_r]
+        return (TR / TL) ** ix.half, (TL / TR) ** ix.half
+
+    def row_factors(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """a_L, a_R per row at durations T (1 for fix rows)."""
+        ci = self._rows.cont
+        aL = np.ones(self.n_rows)
+        aR = np.ones(self.n_rows)
+        aL[ci], aR[ci] = self.continuity_factors(T)
+        return aL, aR
+
+    def A_values(self, T: np.ndarray) -> np.ndarray:
+        """Values of A's nonzeros (``nz_row``, ``nz_col``, construction order) at durations T."""
+        aL, aR = self.row_factors(T)
+        side = self.nz_side
+        return self.nz_val * np.where(side == 0, 1.0, np.where(side == 1, aL[self.nz_row], -aR[self.nz_row]))
+
+    def csr_values(self, T: np.ndarray) -> np.ndarray:
+        """Values of A's nonzeros in canonical CSR order (``A_values(T)[csr_order]``, same floats)."""
+        ix = self._rows
+        aL, aR = self.continuity_factors(T)
+        return ix.val * np.concatenate([np.ones(1), aL, -aR])[ix.table_idx]
+
+    def A(self, T: np.ndarray) -> sp.csr_matrix:
+        """Equality constraint matrix at durations T, shape (rows, M (n+1)); the last one is cached."""
+        key = np.asarray(T, dtype=float).tobytes()
+        hit = self._derived.get("A")
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        A = sp.csr_matrix(
+            (self.csr_values(T), self.csr_indices, self.csr_indptr), shape=(self.n_rows, self.n_vars), copy=False
+        )
+        A.has_sorted_indices = True
+        A.has_canonical_format = True
+        self._derived["A"] = (key, A)
+        return A
+
+    def fixed_rhs_powers(self, T: np.ndarray) -> np.ndarray:
+        """T_seg^r of the fix rows at durations T (the rows' duration scaling, before the value)."""
+        ix = self._rows
+        return T[ix.seg_f] ** ix.order_f
+
+    def derived(self, key, build: Callable[[], object]):
+        """A structure derived from this pattern (e.g. a KKT layout), built once and kept with it."""
+        hit = self._derived.get(key)
+        if hit is None:
+            with self._lock:
+                hit = self._derived.get(key)
+                if hit is None:
+                    hit = build()
+                    self._derived[key] = hit
+        return hit
+
+
+def _build_pattern(n: int, M: int, c: int, R: int, free: np.ndarray) -> ConstraintPattern:
+    """Rows (in waypoint order) and nonzeros of one channel's constraints.
+
+    ``free`` (P, R+1): True where a derivative (order 0..R) is not fixed at a waypoint.
+    Candidate rows are columns of a (waypoint, slot) table, masked and read row-major so
+    the rows come out in waypoint order.
+    """
+    nc = n + 1
+    E = endpoint_rows(n)
+    P = M + 1
+    nodes = np.arange(P)
+    interior = (nodes > 0) & (nodes < M)
+    first, last = nodes == 0, nodes == M
+    segL = np.maximum(nodes - 1, 0)
+    segR = np.minimum(nodes, M - 1)
+    # slots: (mask (P,), is_cont, seg (P,), end, order)
+    slots = [(first, False, segR, 0, r) for r in range(R + 1)]
+    slots.append((interior, False, segL, 1, 0))
+    slots.append((interior, False, segR, 0, 0))
+    for r in range(1, R + 1):
+        has = interior & ~free[:, r]
+        slots.append((has, False, segL, 1, r))
+        if r > c:  # no continuity row carries it to the right segment
+            slots.append((has, False, segR, 0, r))
+    slots += [(interior, True, segL, -1, r) for r in range(1, c + 1)]
+    slots += [(last, False, segL, 1, r) for r in range(R + 1)]
+    mask = np.column_stack([sl[0] for sl in slots])  # (P, S)
+    S = len(slots)
+
+    def scalar(i, dtype):
+        return np.broadcast_to(np.array([sl[i] for sl in slots], dtype=dtype), (P, S))[mask]
+
+    is_cont = scalar(1, bool)
+    end = scalar(3, np.intp)
+    order = scalar(4, np.intp)
+    seg = np.column_stack([sl[2] for sl in slots])[mask].astype(np.intp)
+    node = np.broadcast_to(nodes[:, None], (P, S))[mask].astype(np.intp)
+    # nonzeros: part A (fix rows: E[end, r] at seg; continuity: E[1, r] at the left segment),
+    # part B (continuity only: E[0, r] at the right segment)
+    q = np.arange(nc)
+    rows = np.arange(node.shape[0])
+    valA = E[np.where(is_cont, 1, end), order]  # (rows, nc)
+    colA = seg[:, None] * nc + q
+    ci = np.flatnonzero(is_cont)
+    valB = E[0, order[ci]]
+    colB = (seg[ci] + 1)[:, None] * nc + q
+    nz_row = np.concatenate([np.repeat(rows, nc), np.repeat(ci, nc)])
+    nz_col = np.concatenate([colA.reshape(-1), colB.reshape(-1)])
+    nz_val = np.concatenate([valA.reshape(-1), valB.reshape(-1)])
+    nz_side = np.concatenate([np.repeat(is_cont.astype(np.intp), nc), np.full(ci.shape[0] * nc, 2)])
+    keep = nz_val != 0
+    nz_row, nz_col, nz_val, nz_side = nz_row[keep], nz_col[keep], nz_val[keep], nz_side[keep]
+    # canonical CSR layout (rows, then columns; no two nonzeros share a position)
+    csr_order = np.lexsort((nz_col, nz_row))
+    n_rows = node.shape[0]
+    csr_indptr = np.zeros(n_rows + 1, dtype=np.int32)
+    np.cumsum(np.bincount(nz_row, minlength=n_rows), out=csr_indptr[1:])
+    csr_indices = nz_col[csr_order].astype(np.int32)
+    _readonly(node, is_cont, seg, end, order, nz_row, nz_col, nz_val, nz_side, csr_order, csr_indptr, csr_indices)
+    return ConstraintPattern(
+        n=n,
+        M=M,
+        continuity=c,
+        R=R,
+        node=node,
+        is_cont=is_cont,
+        seg=seg,
+        end=end,
+        order=order,
+        nz_row=nz_row,
+        nz_col=nz_col,
+        nz_val=nz_val,
+        nz_side=nz_side,
+        csr_order=csr_order,
+        csr_indptr=csr_indptr,
+        csr_indices=csr_indices,
+    )
+
+
+@lru_cache(maxsize=64)
+def _cached_pattern(n: int, M: int, c: int, R: int, free: bytes) -> ConstraintPattern:
+    return _build_pattern(n, M, c, R, np.frombuffer(free, dtype=bool).reshape(M + 1, R + 1))
+
+
+def constraint_pattern(n: int, M: int, continuity: int, free: np.ndarray) -> ConstraintPattern:
+    """The constraint pattern of a channel: degree n, M segments, ``free`` (M+1, R+1) bool.
+
+    ``free[i, r]``: derivative r is not fixed at waypoint i (column 0, the value, is always
+    fixed).  Patterns of up to :data:`PATTERN_CACHE_MAX_SEGMENTS` segments are cached.
+    """
+    free = np.ascontiguousarray(free, dtype=bool)
+    R = free.shape[1] - 1
+    if M <= PATTERN_CACHE_MAX_SEGMENTS:
+        return _cached_pattern(int(n), int(M), int(continuity), R, free.tobytes())
+    return _build_pattern(int(n), int(M), int(continuity), R, free)
+
+
+def check_determined(pattern: ConstraintPattern, channel: int) -> None:
+    """Refuse fixed derivatives that over-determine adjacent segments (no solution).
+
+    Raises
+    ------
+    InfeasibleProblemError
+        Naming the channel, the segment(s) and what to change.
+    """
+    n, M, c = pattern.n, pattern.M, pattern.continuity
+    node, is_cont, order = pattern.node, pattern.is_cont, pattern.order
+    f = ~is_cont & (order > 0)
+    pairs = np.unique(node[f] * 64 + order[f])  # distinct (waypoint, order) fixed
+    count = np.bincount(pairs // 64, minlength=M + 1)
+    low = np.bincount(pairs[(pairs % 64) <= c] // 64, minlength=M + 1)  # fixed orders <= continuity
+    pinned = 2 + count[:-1] + count[1:]
+    name = CHANNELS[channel]
+    if np.any(pinned > n + 1):
+        j = int(np.argmax(pinned > n + 1))
+        raise InfeasibleProblemError(
+            f"{name}: segment {j} has {pinned[j]} end conditions for {n + 1} polynomial coefficients "
+            f"(degree {n}); raise the degree or leave some derivatives free",
+            constraint=f"{name}: end conditions of segment {j}",
+        )
+    full = pinned == n + 1
+    bad = np.flatnonzero(full[:-1] & full[1:] & (low[1:M] < c)) + 1
+    if bad.size:
+        i = int(bad[0])
+        fixed_here = set((pairs[pairs // 64 == i] % 64).tolist())
+        r = min(q for q in range(1, c + 1) if q not in fixed_here)
+        dname = derivative_name(channel, r)
+        raise InfeasibleProblemError(
+            f"{name}: segments {i - 1} and {i} are both fully determined by the derivatives fixed at "
+            f"their ends (degree {n}: {n + 1} coefficients each), so the {dname} cannot also be continuous at "
+            f"waypoint {i}; raise the degree (e.g. degree={n + 2}) or leave a derivative free at waypoints "
+            f"{i - 1}..{i + 1}",
+            constraint=f"{name}: continuity of the {dname} at waypoint {i}",
+        )
+
+
+# ------------------------------------------------------------------ one channel
+@dataclass(frozen=True, eq=False)
+class ChannelConstraints:
+    """Equality constraints of one channel: a :class:`ConstraintPattern` and the channel's values.
+
+    Attributes
+    ----------
+    channel : int
+        0, 1, 2 (x, y, z) or 3 (psi).
+    pattern : ConstraintPattern
+    k : int
+        Cost order: the derivative whose squared integral is minimized (4 for position).
+    weight : float
+        Weight of the channel's cost (1 for x, y, z; mu_psi for psi).
+    value : ndarray, shape (rows,)
+        The fixed value or derivative of each fix row (0 for continuity rows), in the
+        channel's units per s^r.
+    """
+
+    channel: int
+    pattern: ConstraintPattern
+    k: int
+    weight: float
+    value: np.ndarray
+
+    # pattern views (the names the solvers use)
+    n = property(lambda self: self.pattern.n)
+    M = property(lambda self: self.pattern.M)
+    node = property(lambda self: self.pattern.node)
+    is_cont = property(lambda self: self.pattern.is_cont)
+    seg = property(lambda self: self.pattern.seg)
+    end = property(lambda self: self.pattern.end)
+    order = property(lambda self: self.pattern.order)
+    nz_row = property(lambda self: self.pattern.nz_row)
+    nz_col = property(lambda self: self.pattern.nz_col)
+    nz_val = property(lambda self: self.pattern.nz_val)
+    nz_side = property(lambda self: self.pattern.nz_side)
+    factorials = property(lambda self: self.pattern.factorials)
+
+    @property
+    def n_rows(self) -> int:
+        return self.pattern.n_rows
+
+    @property
+    def n_vars(self) -> int:
+        return self.pattern.n_vars
+
+    @property
+    def pattern_key(self) -> tuple:
+        """Channels with equal keys share A's pattern and values and H (one KKT factorization)."""
+        return (id(self.pattern), self.k)
+
+    def label(self, i: int) -> str:
+        """What row i of the constraints says, in words."""
+        name = CHANNELS[self.channel]
+        dname = derivative_name(self.channel, int(self.order[i]))
+        node = int(self.node[i])
+        if self.is_cont[i]:
+            return f"{name}: continuity of the {dname} at waypoint {node}"
+        if node == 0 or node == self.M:
+            what = ("start" if node == 0 else "end") + (" boundary condition" if self.order[i] > 0 else "")
+        elif self.order[i] == 0:
+            what = f"{'end' if self.end[i] else 'start'} of segment {int(self.seg[i])}"
+        else:
+            what = "fixed"
+        return f"{name}: {dname} = {self.value[i]:g} at waypoint {node} ({what})"
+
+    def row_factors(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """a_L, a_R per row (1 for fix rows)."""
+        return self.pattern.row_factors(T)
+
+    def A_values(self, T: np.ndarray) -> np.ndarray:
+        """Values of A's nonzeros (``nz_row``, ``nz_col``) at durations T."""
+        return self.pattern.A_values(T)
+
+    def A(self, T: np.ndarray) -> sp.csr_matrix:
+        """Equality constraint matrix at durations T, shape (rows, M (n+1)) (shared by the pattern's channels)."""
+        return self.pattern.A(T)
+
+    def b(self, T: np.ndarray) -> np.ndarray:
+        """Right-hand side at durations T, shape (rows,)."""
+        pat = self.pattern
+        fi = pat._rows.fix
+        out = np.zeros(pat.n_rows)
+        out[fi] = self.value[fi] * pat.fixed_rhs_powers(T) / pat._rows.fac_f
+        return out
+
+    def hessian_blocks(self, T: np.ndarray, weighted: bool = True) -> np.ndarray:
+        """Per-segment blocks (M, n+1, n+1) of the cost: J_d = sum_j b_j @ H_j @ b_j.
+
+        ``weighted``: times the channel's weight (1 for x, y, z; yaw_weight for psi).
+        """
+        return hessian_blocks(self.n, self.k, T, self.weight if weighted else 1.0)
+
+
+def hessian_blocks(n: int, k: int, T: np.ndarray, weight: float = 1.0) -> np.ndarray:
+    """Per-segment cost blocks (M, n+1, n+1) of derivative k, degree n, at durations T, times ``weight``.
+
+    ``weight (n!/(n-k)!)^2 T_j^(1-2k) Q``, Q the :func:`~..polynomial.cost_matrix`.
+    """
+    fac = float(falling_factorial(n, k))
+    Q = cost_matrix(n, k)
+    return (weight * fac**2) * T[:, None, None] ** (1 - 2 * k) * Q
+
+
+def _fixed_tables(wp: Waypoints) -> tuple[np.ndarray, np.ndarray]:
+    """Position (3, P, 4) and yaw (1, P, 3) tables: the value (order 0) and the fixed derivatives.
+
+    nan: free.  The same numbers as :meth:`Waypoints.fixed` (a nan derivative at the first or
+    last waypoint is 0: rest).
+    """
+    P = wp.n_points
+    pos = np.empty((3, P, 4))
+    pos[:, :, 0] = wp.position.T
+    pos[:, :, 1] = wp.velocity.T
+    pos[:, :, 2] = wp.acceleration.T
+    pos[:, :, 3] = wp.jerk.T
+    yaw = np.empty((1, P, 3))
+    yaw[0, :, 0] = wp.psi
+    yaw[0, :, 1] = wp.psi_dot
+    yaw[0, :, 2] = wp.psi_ddot
+    for tab in (pos, yaw):
+        ends = tab[:, [0, -1], 1:]
+        ends[np.isnan(ends)] = 0.0
+        tab[:, [0, -1], 1:] = ends
+    return pos, yaw
+
+
+@dataclass(frozen=True, eq=False)
+class ChannelGroup:
+    """Channels that share a :class:`ConstraintPattern` and a cost order (one KKT factorization).
+
+    Attributes
+    ----------
+    pattern : ConstraintPattern
+    channels : tuple of int
+        In increasing order (usually (0, 1, 2) and (3,)).
+    k : int
+        Their cost order.
+    values : ndarray, shape (len(channels), rows)
+        Each channel's :attr:`ChannelConstraints.value`.
+    fixed_values : ndarray, shape (len(channels), fix rows)
+        The values of the fix rows only.
+    """
+
+    pattern: ConstraintPattern
+    channels: tuple[int, ...]
+    k: int
+    values: np.ndarray
+    fixed_values: np.ndarray
+
+    @cached_property
+    def index(self) -> slice | list[int]:
+        """Index of the group's channels on a channel axis: a slice when they are contiguous."""
+        c = self.channels
+        return slice(c[0], c[-1] + 1) if c == tuple(range(c[0], c[0] + len(c))) else list(c)
+
+    def take(self, a: np.ndarray) -> np.ndarray:
+        """The group's channels of an array (M, 4, ...) of all channels: (M, len(channels), ...)."""
+        return a[:, self.index]
+
+    def rhs(self, T: np.ndarray) -> np.ndarray:
+        """Right-hand sides (len(channels), rows) at durations T."""
+        pat = self.pattern
+        out = np.zeros(self.values.shape)
+        out[:, pat._rows.fix] = self.fixed_values * pat.fixed_rhs_powers(T) / pat._rows.fac_f
+        return out
+
+
+def build_channels(
+    waypoints: Waypoints, degree: int, continuity: int, cost_orders, weights
+) -> tuple[tuple[ChannelConstraints, ...], tuple[ChannelGroup, ...]]:
+    """The :class:`ChannelConstraints` of x, y, z, psi and their :class:`ChannelGroup` s.
+
+    ``cost_orders`` and ``weights``: per channel (x, y, z, psi).  Channels whose
+    fixed-derivative pattern is the same (usually x, y and z) share one
+    :class:`ConstraintPattern`; only the values differ.
+
+    Raises
+    ------
+    InfeasibleProblemError
+        Fixed derivatives that over-determine a segment (see :func:`check_determined`).
+    """
+    M = waypoints.n_segments
+    channels: list = [None] * 4
+    groups = []
+    pos, yaw = _fixed_tables(waypoints)
+    for table, first in ((pos, 0), (yaw, 3)):
+        free = np.isnan(table)  # (q, P, R+1)
+        q = table.shape[0]
+        if q == 1 or np.array_equal(free[0], free[1]) and np.array_equal(free[0], free[2]):
+            members = [list(range(q))]
+        else:
+            by_mask: dict[bytes, list[int]] = {}
+            for c in range(q):
+                by_mask.setdefault(free[c].tobytes(), []).append(c)
+            members = list(by_mask.values())
+        for idx in members:
+            d0 = first + idx[0]
+            pat = constraint_pattern(degree, M, continuity, free[idx[0]])
+            # raises for the first channel with this pattern; a pattern that passed is remembered
+            pat.derived("determined", lambda pat=pat, d0=d0: check_determined(pat, d0) or True)
+            flat = table[idx].reshape(len(idx), -1)
+            values = np.where(pat.is_cont, 0.0, flat[:, pat.value_index])
+            fixed_values = values[:, pat._rows.fix]
+            _readonly(values, fixed_values)
+            ks = {int(cost_orders[first + c]) for c in idx}
+            if len(ks) > 1:  # pragma: no cover - position channels share one cost order
+                raise ValueError("channels sharing a constraint pattern must share the cost order")
+            chans = tuple(first + c for c in idx)
+            groups.append(ChannelGroup(pat, chans, ks.pop(), values, fixed_values))
+            for row, d in enumerate(chans):
+                channels[d] = ChannelConstraints(
+                    channel=d, pattern=pat, k=int(cost_orders[d]), weight=float(weights[d]), value=values[row]
+                )
+    groups.sort(key=lambda g: g.channels[0])
+    return tuple(channels), tuple(groups)
