@@ -44,8 +44,10 @@ __all__ = [
     "ChannelConstraints",
     "ChannelGroup",
     "ConstraintPattern",
+    "ConstraintSet",
     "InfeasibleProblemError",
-    "build_channels",
+    "channel_constraints",
+    "constraint_set",
     "check_determined",
     "constraint_pattern",
     "derivative_name",
@@ -223,19 +225,16 @@ class ConstraintPattern:
         aL, aR = self.continuity_factors(T)
         return ix.val * np.concatenate([np.ones(1), aL, -aR])[ix.table_idx]
 
-    def A(self, T: np.ndarray) -> sp.csr_matrix:
-        """Equality constraint matrix at durations T, shape (rows, M (n+1)); the last one is cached."""
-        key = np.asarray(T, dtype=float).tobytes()
-        hit = self._derived.get("A")
-        if hit is not None and hit[0] == key:
-            return hit[1]
-        A = sp.csr_matrix(
-            (self.csr_values(T), self.csr_indices, self.csr_indptr), shape=(self.n_rows, self.n_vars), copy=False
-        )
+    def csr_matrix(self, values: np.ndarray) -> sp.csr_matrix:
+        """A (rows, M (n+1)) with the given values in canonical CSR order (:meth:`csr_values`)."""
+        A = sp.csr_matrix((values, self.csr_indices, self.csr_indptr), shape=(self.n_rows, self.n_vars), copy=False)
         A.has_sorted_indices = True
         A.has_canonical_format = True
-        self._derived["A"] = (key, A)
         return A
+
+    def A(self, T: np.ndarray) -> sp.csr_matrix:
+        """Equality constraint matrix at durations T, shape (rows, M (n+1))."""
+        return self.csr_matrix(self.csr_values(T))
 
     def fixed_rhs_powers(self, T: np.ndarray) -> np.ndarray:
         """T_seg^r of the fix rows at durations T (the rows' duration scaling, before the value)."""
@@ -512,9 +511,9 @@ def _fixed_tables(wp: Waypoints) -> tuple[np.ndarray, np.ndarray]:
     yaw[0, :, 1] = wp.psi_dot
     yaw[0, :, 2] = wp.psi_ddot
     for tab in (pos, yaw):
-        ends = tab[:, [0, -1], 1:]
-        ends[np.isnan(ends)] = 0.0
-        tab[:, [0, -1], 1:] = ends
+        for end in (0, -1):
+            v = tab[:, end, 1:]  # a view
+            v[np.isnan(v)] = 0.0
     return pos, yaw
 
 
@@ -529,21 +528,16 @@ class ChannelGroup:
         In increasing order (usually (0, 1, 2) and (3,)).
     k : int
         Their cost order.
-    values : ndarray, shape (len(channels), rows)
-        Each channel's :attr:`ChannelConstraints.value`.
-    fixed_values : ndarray, shape (len(channels), fix rows)
-        The values of the fix rows only.
+    index : slice or list of int
+        The channels on a channel axis (a slice when they are contiguous).
     """
 
     pattern: ConstraintPattern
     channels: tuple[int, ...]
     k: int
-    values: np.ndarray
-    fixed_values: np.ndarray
 
     @cached_property
     def index(self) -> slice | list[int]:
-        """Index of the group's channels on a channel axis: a slice when they are contiguous."""
         c = self.channels
         return slice(c[0], c[-1] + 1) if c == tuple(range(c[0], c[0] + len(c))) else list(c)
 
@@ -551,22 +545,207 @@ class ChannelGroup:
         """The group's channels of an array (M, 4, ...) of all channels: (M, len(channels), ...)."""
         return a[:, self.index]
 
-    def rhs(self, T: np.ndarray) -> np.ndarray:
-        """Right-hand sides (len(channels), rows) at durations T."""
-        pat = self.pattern
-        out = np.zeros(self.values.shape)
-        out[:, pat._rows.fix] = self.fixed_values * pat.fixed_rhs_powers(T) / pat._rows.fac_f
+
+class _Blocks(NamedTuple):
+    """Where each (group, channel) block of rows and each group's nonzeros sit in the flat vectors."""
+
+    rows: tuple[tuple[int, int], ...]  # per group: (start, stop) of its (channels x rows) block of rows
+    channel_rows: tuple[tuple[int, int], ...]  # per channel 0..3: (start, stop)
+    nnz: tuple[tuple[int, int], ...]  # per group: (start, stop) of its A values
+    starts: np.ndarray  # start of each channel's rows, in the order of the vector
+    channels: tuple[int, ...]  # the channel of each of those blocks
+
+
+@dataclass(frozen=True, eq=False)
+class ConstraintSet:
+    """The equality constraints of all four channels, laid out to be evaluated together.
+
+    Depends only on the course's shape (degree, segments, continuity, which derivatives are
+    fixed where, cost orders), so it is cached like the patterns (:func:`constraint_set`).
+    Vectors over "all rows" stack the rows of every channel: for each group in order, its
+    channels' rows one channel after the other (channel-major).
+
+    Attributes
+    ----------
+    groups : tuple of ChannelGroup
+    n_rows : int
+        Rows of all channels together.
+    """
+
+    groups: tuple[ChannelGroup, ...]
+    n_rows: int
+    blocks: _Blocks
+    # right-hand sides: fix rows of all channels
+    fix_pos: np.ndarray  # position in the vector of all rows
+    fix_seg: np.ndarray
+    fix_order: np.ndarray
+    fix_fac: np.ndarray
+    fix_table: np.ndarray  # index of the fixed value in concat(position table, yaw table) (flattened)
+    # A's values: continuity rows of all groups, nonzeros of all groups (canonical CSR order per group)
+    cont_seg_l: np.ndarray
+    cont_seg_r: np.ndarray
+    cont_half: np.ndarray
+    nz_val: np.ndarray
+    nz_factor: np.ndarray  # index of each nonzero's factor in [1, a_L (all cont rows), -a_R (all cont rows)]
+    # residual A b - rhs of every row, summed in CSR order: (width, all rows) indices
+    res_value: np.ndarray  # into concat(A values, [0])
+    res_point: np.ndarray  # into concat(control points (M, 4, n+1) flattened, [0])
+
+    def rhs(self, fixed_values: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Right-hand sides of all rows at durations T: ``value T_seg^r / (n!/(n-r)!)`` on fix rows, 0 elsewhere."""
+        out = np.zeros(self.n_rows)
+        out[self.fix_pos] = fixed_values * T[self.fix_seg] ** self.fix_order / self.fix_fac
         return out
 
+    def fixed_values(self, tables: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The fixed values of all fix rows (the order of :meth:`rhs`) from the position and yaw tables."""
+        return np.concatenate([tables[0].reshape(-1), tables[1].reshape(-1)])[self.fix_table]
 
-def build_channels(
-    waypoints: Waypoints, degree: int, continuity: int, cost_orders, weights
-) -> tuple[tuple[ChannelConstraints, ...], tuple[ChannelGroup, ...]]:
-    """The :class:`ChannelConstraints` of x, y, z, psi and their :class:`ChannelGroup` s.
+    def a_values(self, T: np.ndarray) -> np.ndarray:
+        """Values of every group's A at durations T, canonical CSR order, groups one after the other.
 
-    ``cost_orders`` and ``weights``: per channel (x, y, z, psi).  Channels whose
-    fixed-derivative pattern is the same (usually x, y and z) share one
-    :class:`ConstraintPattern`; only the values differ.
+        The same floats as :meth:`ConstraintPattern.csr_values` of each group.
+        """
+        TL = T[self.cont_seg_l]
+        TR = T[self.cont_seg_r]
+        aL = (TR / TL) ** self.cont_half
+        aR = (TL / TR) ** self.cont_half
+        return self.nz_val * np.concatenate([np.ones(1), aL, -aR])[self.nz_factor]
+
+    def residual(self, a_values: np.ndarray, rhs: np.ndarray, control_points: np.ndarray) -> np.ndarray:
+        """A b - rhs of all rows at control points (M, 4, n+1).
+
+        Each row is summed in CSR order from the first term, as scipy's CSR product does:
+        the same floats.
+        """
+        a = np.concatenate([a_values, np.zeros(1)])
+        b = np.concatenate([control_points.reshape(-1), np.zeros(1)])
+        return np.add.reduce(a[self.res_value] * b[self.res_point], axis=0) - rhs
+
+
+def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
+    """The :class:`ConstraintSet` of groups ``grouping``: ((table, channels in the table), ...)."""
+    groups = []
+    rows_blocks, nnz_blocks = [], []
+    channel_rows: list = [None] * 4
+    fix_pos, fix_seg, fix_order, fix_fac, fix_table = [], [], [], [], []
+    cont_l, cont_r, cont_half, nz_val, nz_factor = [], [], [], [], []
+    res_value, res_point = [], []
+    row0 = nnz0 = 0
+    P = None
+    pats = []
+    for (table, idx), pat in zip(grouping, patterns, strict=True):
+        first = 0 if table == 0 else 3
+        chans = tuple(first + c for c in idx)
+        groups.append(ChannelGroup(pat, chans, int(cost_orders[chans[0]])))
+        pats.append(pat)
+        P = pat.M + 1
+    n_cont = sum(p._rows.cont.shape[0] for p in pats)
+    cont0 = 0
+    width = max(int(np.max(np.diff(p.csr_indptr))) for p in pats)
+    for (table, idx), g in zip(grouping, groups, strict=True):
+        pat = g.pattern
+        ix = pat._rows
+        R1 = pat.R + 1
+        nc = pat.n + 1
+        q = len(idx)
+        rows_blocks.append((row0, row0 + q * pat.n_rows))
+        # fixed values: index into concat(pos table (3, P, 4) flat, yaw table (1, P, 3) flat)
+        base = 0 if table == 0 else 3 * P * 4
+        for c, ch in zip(idx, g.channels, strict=True):
+            start = row0 + pat.n_rows * idx.index(c)
+            channel_rows[ch] = (start, start + pat.n_rows)
+            fix_pos.append(start + ix.fix)
+            fix_seg.append(ix.seg_f)
+            fix_order.append(ix.order_f)
+            fix_fac.append(ix.fac_f)
+            fix_table.append(base + c * P * R1 + pat.value_index[ix.fix])
+            # residual of this channel's rows: CSR terms padded to the width
+            counts = np.diff(pat.csr_indptr)
+            k = np.arange(width)[:, None]
+            has = k < counts[None, :]
+            jj = np.where(has, pat.csr_indptr[:-1][None, :] + k, 0)
+            col = pat.csr_indices[jj]
+            res_value.append(np.where(has, nnz0 + jj, -1))
+            res_point.append(np.where(has, (col // nc) * 4 * nc + ch * nc + col % nc, -1))
+        cont_l.append(ix.seg_l)
+        cont_r.append(ix.seg_r)
+        cont_half.append(ix.half)
+        # the pattern's factor table [1, aL (its cont rows), -aR] -> the joint one
+        t = ix.table_idx
+        nc_g = ix.cont.shape[0]
+        joint = np.where(t == 0, 0, np.where(t <= nc_g, t + cont0, t - nc_g + n_cont + cont0))
+        nz_factor.append(joint)
+        nz_val.append(ix.val)
+        nnz_blocks.append((nnz0, nnz0 + ix.val.shape[0]))
+        row0 += q * pat.n_rows
+        nnz0 += ix.val.shape[0]
+        cont0 += nc_g
+    res_value = np.concatenate(res_value, axis=1)
+    res_point = np.concatenate(res_point, axis=1)
+    res_value[res_value < 0] = nnz0  # the appended 0
+    res_point[res_point < 0] = (P - 1) * 4 * (pats[0].n + 1)  # the appended 0 (after the M x 4 x (n+1) points)
+    arrays = dict(
+        fix_pos=np.concatenate(fix_pos),
+        fix_seg=np.concatenate(fix_seg),
+        fix_order=np.concatenate(fix_order),
+        fix_fac=np.concatenate(fix_fac),
+        fix_table=np.concatenate(fix_table),
+        cont_seg_l=np.concatenate(cont_l),
+        cont_seg_r=np.concatenate(cont_r),
+        cont_half=np.concatenate(cont_half),
+        nz_val=np.concatenate(nz_val),
+        nz_factor=np.concatenate(nz_factor),
+        res_value=np.ascontiguousarray(res_value),
+        res_point=np.ascontiguousarray(res_point),
+    )
+    order = sorted(range(4), key=lambda d: channel_rows[d][0])
+    starts = np.array([channel_rows[d][0] for d in order], dtype=np.intp)
+    _readonly(starts, *arrays.values())
+    blocks = _Blocks(tuple(rows_blocks), tuple(channel_rows), tuple(nnz_blocks), starts, tuple(order))
+    return ConstraintSet(groups=tuple(groups), n_rows=row0, blocks=blocks, **arrays)
+
+
+def _grouping(free_pos: np.ndarray) -> tuple:
+    """Which position channels share a free mask: ((0, channels), (1, (0,))) with the yaw group last."""
+    if free_pos[0].tobytes() == free_pos[1].tobytes() == free_pos[2].tobytes():
+        pos = ((0, (0, 1, 2)),)
+    else:
+        by_mask: dict[bytes, list[int]] = {}
+        for c in range(3):
+            by_mask.setdefault(free_pos[c].tobytes(), []).append(c)
+        pos = tuple((0, tuple(v)) for v in by_mask.values())
+    return (*pos, (1, (0,)))
+
+
+def _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw) -> ConstraintSet:
+    grouping = _grouping(free_pos)
+    patterns = []
+    for table, idx in grouping:
+        free = free_pos[idx[0]] if table == 0 else free_yaw[0]
+        pat = constraint_pattern(degree, M, continuity, free)
+        d0 = idx[0] if table == 0 else 3
+        # raises for the first channel with this pattern; a pattern that passed is remembered
+        pat.derived("determined", lambda pat=pat, d0=d0: check_determined(pat, d0) or True)
+        patterns.append(pat)
+    return _build_set(patterns, grouping, cost_orders)
+
+
+@lru_cache(maxsize=64)
+def _cached_set(degree, M, continuity, cost_orders, free_pos: bytes, free_yaw: bytes) -> ConstraintSet:
+    fp = np.frombuffer(free_pos, dtype=bool).reshape(3, M + 1, 4)
+    fy = np.frombuffer(free_yaw, dtype=bool).reshape(1, M + 1, 3)
+    return _make_set(degree, M, continuity, cost_orders, fp, fy)
+
+
+def constraint_set(
+    waypoints: Waypoints, degree: int, continuity: int, cost_orders: tuple[int, ...]
+) -> tuple[ConstraintSet, np.ndarray]:
+    """The :class:`ConstraintSet` of a course and the fixed values of its fix rows (see :meth:`ConstraintSet.rhs`).
+
+    ``cost_orders``: per channel (x, y, z, psi).  Channels whose fixed-derivative pattern is
+    the same (usually x, y and z) share one :class:`ConstraintPattern`.  Courses of up to
+    :data:`PATTERN_CACHE_MAX_SEGMENTS` segments share cached sets.
 
     Raises
     ------
@@ -574,36 +753,27 @@ def build_channels(
         Fixed derivatives that over-determine a segment (see :func:`check_determined`).
     """
     M = waypoints.n_segments
-    channels: list = [None] * 4
-    groups = []
-    pos, yaw = _fixed_tables(waypoints)
-    for table, first in ((pos, 0), (yaw, 3)):
-        free = np.isnan(table)  # (q, P, R+1)
-        q = table.shape[0]
-        if q == 1 or np.array_equal(free[0], free[1]) and np.array_equal(free[0], free[2]):
-            members = [list(range(q))]
-        else:
-            by_mask: dict[bytes, list[int]] = {}
-            for c in range(q):
-                by_mask.setdefault(free[c].tobytes(), []).append(c)
-            members = list(by_mask.values())
-        for idx in members:
-            d0 = first + idx[0]
-            pat = constraint_pattern(degree, M, continuity, free[idx[0]])
-            # raises for the first channel with this pattern; a pattern that passed is remembered
-            pat.derived("determined", lambda pat=pat, d0=d0: check_determined(pat, d0) or True)
-            flat = table[idx].reshape(len(idx), -1)
-            values = np.where(pat.is_cont, 0.0, flat[:, pat.value_index])
-            fixed_values = values[:, pat._rows.fix]
-            _readonly(values, fixed_values)
-            ks = {int(cost_orders[first + c]) for c in idx}
-            if len(ks) > 1:  # pragma: no cover - position channels share one cost order
-                raise ValueError("channels sharing a constraint pattern must share the cost order")
-            chans = tuple(first + c for c in idx)
-            groups.append(ChannelGroup(pat, chans, ks.pop(), values, fixed_values))
-            for row, d in enumerate(chans):
-                channels[d] = ChannelConstraints(
-                    channel=d, pattern=pat, k=int(cost_orders[d]), weight=float(weights[d]), value=values[row]
-                )
-    groups.sort(key=lambda g: g.channels[0])
-    return tuple(channels), tuple(groups)
+    tables = _fixed_tables(waypoints)
+    free_pos, free_yaw = np.isnan(tables[0]), np.isnan(tables[1])
+    orders = tuple(int(k) for k in cost_orders)
+    if M <= PATTERN_CACHE_MAX_SEGMENTS:
+        cs = _cached_set(int(degree), M, int(continuity), orders, free_pos.tobytes(), free_yaw.tobytes())
+    else:
+        cs = _make_set(int(degree), M, int(continuity), orders, free_pos, free_yaw)
+    return cs, cs.fixed_values(tables)
+
+
+def channel_constraints(cs: ConstraintSet, fixed_values: np.ndarray, weights) -> tuple[ChannelConstraints, ...]:
+    """The :class:`ChannelConstraints` of x, y, z, psi (``weights``: per channel)."""
+    out: list = [None] * 4
+    fix_start = 0
+    for g in cs.groups:
+        ix = g.pattern._rows
+        nf = ix.fix.shape[0]
+        for d in g.channels:
+            value = np.zeros(g.pattern.n_rows)
+            value[ix.fix] = fixed_values[fix_start : fix_start + nf]
+            value.setflags(write=False)
+            out[d] = ChannelConstraints(channel=d, pattern=g.pattern, k=g.k, weight=float(weights[d]), value=value)
+            fix_start += nf
+    return tuple(out)

@@ -20,6 +20,7 @@ places, as building the matrix from its coordinates.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ import scipy.sparse.linalg as spla
 
 from ..polynomial import falling_factorial
 from .constraints import CHANNELS, ChannelConstraints, ConstraintPattern, InfeasibleProblemError, hessian_blocks
-from .problem import MinSnapProblem
+from .problem import DurationTerms, MinSnapProblem
 
 __all__ = ["KKTLayout", "kkt_layout", "kkt_matrix", "kkt_order", "solve_kkt"]
 
@@ -50,6 +51,8 @@ class KKTLayout:
         (M, n+1, n+1) and ``a`` A's values in canonical CSR order.
     indptr, indices : ndarray (int32)
         The CSC layout.
+    template : scipy.sparse.csc_matrix
+        A matrix of that layout (zero values) that :meth:`matrix` copies.
     """
 
     size: int
@@ -58,6 +61,18 @@ class KKTLayout:
     order: np.ndarray
     indptr: np.ndarray
     indices: np.ndarray
+    template: sp.csc_matrix
+
+    def matrix(self, values: np.ndarray) -> sp.csc_matrix:
+        """The KKT matrix with ``values`` in canonical CSC order.
+
+        A shallow copy of :attr:`template` with its own ``data``: the layout arrays are
+        shared (read-only), and scipy's constructor checks (a tenth of a small solve) are
+        not repeated.
+        """
+        K = copy.copy(self.template)
+        K.data = values
+        return K
 
 
 def kkt_order(pattern: ConstraintPattern) -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +105,10 @@ def _build_layout(pattern: ConstraintPattern) -> KKTLayout:
         raise AssertionError("KKT layout: two entries share a position")
     for a in (pos_x, pos_l, order, indptr, indices):
         a.setflags(write=False)
-    return KKTLayout(size=N, pos_x=pos_x, pos_l=pos_l, order=order, indptr=indptr, indices=indices)
+    template = sp.csc_matrix((np.zeros(indices.shape[0]), indices, indptr), shape=(N, N), copy=False)
+    template.has_sorted_indices = True
+    template.has_canonical_format = True
+    return KKTLayout(size=N, pos_x=pos_x, pos_l=pos_l, order=order, indptr=indptr, indices=indices, template=template)
 
 
 def kkt_layout(pattern: ConstraintPattern) -> KKTLayout:
@@ -98,15 +116,12 @@ def kkt_layout(pattern: ConstraintPattern) -> KKTLayout:
     return pattern.derived("kkt-layout", lambda: _build_layout(pattern))
 
 
-def _kkt_matrix(st: ChannelConstraints, T: np.ndarray, layout: KKTLayout, H: np.ndarray, t_ref: float):
+def _kkt_matrix(n: int, k: int, layout: KKTLayout, H: np.ndarray, a: np.ndarray, t_ref: float):
+    """The KKT matrix from the unweighted Hessian blocks H, A's values a (CSR order) and the scale t_ref."""
     # Hessian scaled by its geometric-mean segment (same minimizer)
-    Hb = H * (t_ref ** (2 * st.k - 1) / falling_factorial(st.n, st.k) ** 2)
-    a = st.pattern.csr_values(T)
+    Hb = H * (t_ref ** (2 * k - 1) / falling_factorial(n, k) ** 2)
     v = np.concatenate([2.0 * Hb.reshape(-1), a, a])
-    K = sp.csc_matrix((v[layout.order], layout.indices, layout.indptr), shape=(layout.size, layout.size), copy=False)
-    K.has_sorted_indices = True
-    K.has_canonical_format = True
-    return K
+    return layout.matrix(v[layout.order])
 
 
 def kkt_matrix(st: ChannelConstraints, T: np.ndarray) -> sp.csc_matrix:
@@ -117,11 +132,14 @@ def kkt_matrix(st: ChannelConstraints, T: np.ndarray) -> sp.csc_matrix:
     """
     T = np.asarray(T, dtype=float)
     t_ref = float(np.exp(np.mean(np.log(T))))
-    return _kkt_matrix(st, T, kkt_layout(st.pattern), hessian_blocks(st.n, st.k, T), t_ref)
+    H = hessian_blocks(st.n, st.k, T)
+    return _kkt_matrix(st.n, st.k, kkt_layout(st.pattern), H, st.pattern.csr_values(T), t_ref)
 
 
-def solve_kkt(problem: MinSnapProblem, T: np.ndarray) -> tuple[np.ndarray, int]:
+def solve_kkt(problem: MinSnapProblem, T: np.ndarray, terms: DurationTerms | None = None) -> tuple[np.ndarray, int]:
     """Control points (M, 4, n+1) of the equality-constrained QP at durations T, and the factorizations used.
+
+    ``terms``: :meth:`~.problem.MinSnapProblem.terms_at` T, when the caller has them.
 
     Raises
     ------
@@ -130,12 +148,12 @@ def solve_kkt(problem: MinSnapProblem, T: np.ndarray) -> tuple[np.ndarray, int]:
     """
     M, nc = problem.n_segments, problem.degree + 1
     cp = np.empty((M, 4, nc))
-    terms = problem.terms_at(T)
+    if terms is None:
+        terms = problem.terms_at(T)
     groups = problem.channel_groups
-    for g, g_rhs in zip(groups, terms.group_rhs, strict=True):
-        st = problem.structures[g.channels[0]]
+    for g, g_rhs, a in zip(groups, terms.group_rhs, terms.group_values, strict=True):
         layout = kkt_layout(g.pattern)
-        K = _kkt_matrix(st, T, layout, terms.hessian[g.k], terms.t_ref)
+        K = _kkt_matrix(g.pattern.n, g.k, layout, terms.hessian[g.k], a, terms.t_ref)
         q = len(g.channels)
         rhs = np.zeros((layout.size, q))
         rhs[layout.pos_l] = g_rhs.T

@@ -510,8 +510,9 @@ def solve_nlp(problem: MinSnapProblem, T0: np.ndarray) -> NLPOutcome:
 
 
 def _solve_one(problem: MinSnapProblem, T0: np.ndarray, refine: bool) -> NLPOutcome:
-    cp0, _ = solve_kkt(problem, T0)
-    Jp, Jy = costs(problem, cp0, T0)
+    terms = problem.terms_at(T0)
+    cp0, _ = solve_kkt(problem, T0, terms)
+    Jp, Jy = costs(problem, cp0, T0, terms)
     J0 = Jp + problem.yaw_weight * Jy
     points = initial_points(problem) if problem.feasibility is not None else None
     cp, T = cp0, np.array(T0)

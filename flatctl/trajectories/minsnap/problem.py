@@ -20,7 +20,15 @@ import numpy as np
 from ..feasibility import FeasibilityCheck, FeasibilityLimits
 from ..polynomial import PolynomialTrajectory
 from ..waypoints import Waypoints
-from .constraints import ChannelConstraints, ChannelGroup, InfeasibleProblemError, build_channels, hessian_blocks
+from .constraints import (
+    ChannelConstraints,
+    ChannelGroup,
+    ConstraintSet,
+    InfeasibleProblemError,
+    channel_constraints,
+    constraint_set,
+    hessian_blocks,
+)
 
 __all__ = [
     "Backend",
@@ -305,6 +313,8 @@ class MinSnapProblem:
             )
         if isinstance(self.time_allocation, MinimumTime) and self.feasibility is None:
             raise ValueError("MinimumTime needs limits to be bounded: give feasibility=FeasibilityLimits(...)")
+        if self.time_allocation.optimizes_times:
+            _check_moving(wp)
         if isinstance(self.time_allocation, FixedTotalTime) and self.time_allocation.total is not None:
             if self.time_allocation.total < self.time_allocation.min_duration * wp.n_segments:
                 raise ValueError(
@@ -343,7 +353,32 @@ class MinSnapProblem:
     def cost_weight(self, channel: int) -> float:
         return 1.0 if channel < 3 else float(self.yaw_weight)
 
+    @cached_property
+    def _constraints(self) -> tuple[ConstraintSet, np.ndarray]:
+        return constraint_set(self.waypoints, self.degree, self.continuity, tuple(self.cost_order(d) for d in range(4)))
+
     @property
+    def constraint_set(self) -> ConstraintSet:
+        """The equality constraints of the four channels, laid out to be evaluated together.
+
+        Raises
+        ------
+        InfeasibleProblemError
+            Fixed derivatives that over-determine a segment.
+        """
+        return self._constraints[0]
+
+    @property
+    def fixed_values(self) -> np.ndarray:
+        """The values of every fix row (the order of :meth:`ConstraintSet.rhs`)."""
+        return self._constraints[1]
+
+    @property
+    def channel_groups(self) -> tuple[ChannelGroup, ...]:
+        """The channels grouped by shared pattern and cost order (one KKT factorization each)."""
+        return self._constraints[0].groups
+
+    @cached_property
     def structures(self) -> tuple[ChannelConstraints, ...]:
         """Equality constraints of each channel (x, y, z, psi).
 
@@ -355,51 +390,32 @@ class MinSnapProblem:
         InfeasibleProblemError
             Fixed derivatives that over-determine a segment.
         """
-        return self._channels[0]
-
-    @property
-    def channel_groups(self) -> tuple[ChannelGroup, ...]:
-        """The channels grouped by shared pattern and cost order (one KKT factorization each)."""
-        return self._channels[1]
-
-    @cached_property
-    def _channels(self):
-        return build_channels(
-            self.waypoints,
-            self.degree,
-            self.continuity,
-            tuple(self.cost_order(d) for d in range(4)),
-            tuple(self.cost_weight(d) for d in range(4)),
-        )
+        cs, values = self._constraints
+        return channel_constraints(cs, values, tuple(self.cost_weight(d) for d in range(4)))
 
     def terms_at(self, T: np.ndarray) -> DurationTerms:
-        """The constraint right-hand sides and cost blocks at durations T (the last T's are kept)."""
-        T = np.asarray(T, dtype=float)
-        key = T.tobytes()
-        hit = self._terms_memo[0]
-        if hit is not None and hit[0] == key:
-            return hit[1]
-        terms = DurationTerms.build(self, T)
-        self._terms_memo[0] = (key, terms)
-        return terms
-
-    @cached_property
-    def _terms_memo(self) -> list:
-        return [None]
+        """The constraint right-hand sides, A's values and the cost blocks at durations T."""
+        return DurationTerms.build(self, T)
 
 
 @dataclass(frozen=True, eq=False)
 class DurationTerms:
     """What depends on the segment durations T: computed once per T, shared by a solve and its result.
 
+    Built by :meth:`MinSnapProblem.terms_at`; the arrays are the solver's own, not to be modified.
+
     Attributes
     ----------
     T : ndarray, shape (M,)
         The durations [s].
+    rhs : ndarray
+        Right-hand sides of all rows (:meth:`~.constraints.ConstraintSet.rhs`).
+    values : ndarray
+        A's values of every group (:meth:`~.constraints.ConstraintSet.a_values`).
     group_rhs : tuple of ndarray
-        Right-hand sides (channels, rows) of each of the problem's channel groups.
-    rhs : tuple of ndarray
-        Right-hand side (rows,) of each channel (x, y, z, psi): rows of ``group_rhs``.
+        Per channel group: right-hand sides (channels, rows), a view of ``rhs``.
+    group_values : tuple of ndarray
+        Per channel group: A's values in canonical CSR order, a view of ``values``.
     hessian : dict
         Unweighted cost blocks (M, n+1, n+1) per cost order k (see :func:`~.constraints.hessian_blocks`).
     t_ref : float
@@ -407,31 +423,55 @@ class DurationTerms:
     """
 
     T: np.ndarray
+    rhs: np.ndarray
+    values: np.ndarray
     group_rhs: tuple[np.ndarray, ...]
-    rhs: tuple[np.ndarray, ...]
+    group_values: tuple[np.ndarray, ...]
     hessian: dict
     t_ref: float
 
     @staticmethod
     def build(problem: MinSnapProblem, T: np.ndarray) -> DurationTerms:
         T = np.array(T, dtype=float)
-        group_rhs = []
-        rhs: list = [None] * 4
+        cs = problem.constraint_set
+        rhs = cs.rhs(problem.fixed_values, T)
+        values = cs.a_values(T)
+        group_rhs, group_values = [], []
         hessian = {}
-        for g in problem.channel_groups:
-            r = g.rhs(T)
-            r.setflags(write=False)
-            group_rhs.append(r)
-            for row, d in enumerate(g.channels):
-                rhs[d] = r[row]
+        for g, (r0, r1), (v0, v1) in zip(cs.groups, cs.blocks.rows, cs.blocks.nnz, strict=True):
+            group_rhs.append(rhs[r0:r1].reshape(len(g.channels), -1))
+            group_values.append(values[v0:v1])
             if g.k not in hessian:
-                H = hessian_blocks(g.pattern.n, g.k, T)
-                H.setflags(write=False)
-                hessian[g.k] = H
+                hessian[g.k] = hessian_blocks(g.pattern.n, g.k, T)
         logT = np.log(T)
         t_ref = float(np.exp(logT.sum() / logT.shape[0]))  # = exp(mean(log T)), the same float
-        T.setflags(write=False)
-        return DurationTerms(T=T, group_rhs=tuple(group_rhs), rhs=tuple(rhs), hessian=hessian, t_ref=t_ref)
+        return DurationTerms(T, rhs, values, tuple(group_rhs), tuple(group_values), hessian, t_ref)
+
+
+def _check_moving(wp: Waypoints) -> None:
+    """Refuse a segment that need not move (a repeated point) when the times are optimized.
+
+    Between two equal waypoints (position and yaw) whose derivatives are free or zero, the
+    segment can stand still at no cost for any duration: its best duration is zero, and
+    the NLP degenerates (IPOPT fails without a useful message).
+    """
+    same = np.all(wp.position[1:] == wp.position[:-1], axis=1) & (wp.psi[1:] == wp.psi[:-1])
+    if not same.any():
+        return
+    still = np.ones(wp.n_points, dtype=bool)  # every fixed derivative is 0 (or free)
+    for d, orders in ((0, (1, 2, 3)), (1, (1, 2, 3)), (2, (1, 2, 3)), (3, (1, 2))):
+        for r in orders:
+            v = wp.fixed(d, r)
+            still &= np.isnan(v) | (v == 0)
+    stuck = same & still[1:] & still[:-1]
+    if stuck.any():
+        j = int(np.argmax(stuck))
+        x, y, z = wp.position[j]
+        raise ValueError(
+            f"{wp.describe(j)} and {wp.describe(j + 1)} are the same point (x, y, z = {x:g}, {y:g}, {z:g} m, psi = "
+            f"{wp.psi[j]:g} rad): the segment between them need not move, so its best duration is zero and the "
+            "segment times cannot be optimized; remove the repeated waypoint, or keep the times fixed to hover there"
+        )
 
 
 def _check_corridor(corridor: Corridor, wp: Waypoints) -> None:
@@ -516,19 +556,32 @@ class MinSnapResult:
         return float(np.sum(self.durations))
 
 
-def costs(problem: MinSnapProblem, control_points: np.ndarray, T: np.ndarray) -> tuple[float, float]:
-    """(J_position [m^2/s^7], J_yaw) of control points (M, 4, n+1) at durations T."""
+def costs(
+    problem: MinSnapProblem, control_points: np.ndarray, T: np.ndarray, terms: DurationTerms | None = None
+) -> tuple[float, float]:
+    """(J_position [m^2/s^7], J_yaw) of control points (M, 4, n+1) at durations T.
+
+    ``terms``: :meth:`MinSnapProblem.terms_at` T, when the caller has them.
+    """
+    blocks = (problem.terms_at(T) if terms is None else terms).hessian
     out = []
-    blocks = problem.terms_at(T).hessian  # unweighted blocks depend on the cost order only
-    for d, st in enumerate(problem.structures):
-        H = blocks[st.k]
+    for d in range(4):
+        H = blocks[problem.cost_order(d)]  # unweighted blocks depend on the cost order only
         b = control_points[:, d, :]
         out.append(float(np.einsum("mi,mij,mj->", b, H, b)))
     return out[0] + out[1] + out[2], out[3]
 
 
-def equality_residual(problem: MinSnapProblem, cp: np.ndarray, T: np.ndarray, tol: float = 1e-7) -> float:
+def equality_residual(
+    problem: MinSnapProblem,
+    cp: np.ndarray,
+    T: np.ndarray,
+    tol: float = 1e-7,
+    terms: DurationTerms | None = None,
+) -> float:
     """Largest scaled residual max |A b - rhs| of the equality constraints at control points (M, 4, n+1).
+
+    ``terms``: :meth:`MinSnapProblem.terms_at` T, when the caller has them.
 
     Raises
     ------
@@ -536,29 +589,26 @@ def equality_residual(problem: MinSnapProblem, cp: np.ndarray, T: np.ndarray, to
         A residual above ``tol`` times (1 + the largest right-hand side) of its channel,
         naming the row (the first such channel in x, y, z, psi order).
     """
-    terms = problem.terms_at(T)
-    worst = 0.0
-    found = []  # (channel, row, residual) of the violated rows
-    for g, rhs in zip(problem.channel_groups, terms.group_rhs, strict=True):
-        q = len(g.channels)
-        b = g.take(cp).transpose(0, 2, 1).reshape(-1, q)  # (M (n+1), channels)
-        res = g.pattern.A(T) @ b - rhs.T  # (rows, channels)
-        scale = 1.0 + np.max(np.abs(rhs), axis=1, initial=0.0)
-        absres = np.abs(res)
-        largest = np.max(absres, axis=0)
-        if not np.all(largest <= tol * scale):  # a violated row, or nan
-            i = np.argmax(absres, axis=0)
-            bad = ~np.all(np.isfinite(res), axis=0) | (absres[i, np.arange(q)] > tol * scale)
-            for c in np.flatnonzero(bad):
-                found.append((g.channels[c], int(i[c]), float(res[i[c], c])))
-        worst = max(worst, float(np.max(largest)))
-    if found:
-        d, i, r = min(found)
-        label = problem.structures[d].label(i)
-        raise InfeasibleProblemError(
-            f"the equality constraints have no solution: {label} is violated by {r:.3g} (scaled); "
-            "fixed derivatives over-determine the polynomials: raise the degree or free some derivatives",
-            constraint=label,
-            violation=r,
-        )
-    return worst
+    if terms is None:
+        terms = problem.terms_at(T)
+    cs = problem.constraint_set
+    res = cs.residual(terms.values, terms.rhs, cp)
+    absres = np.abs(res)
+    starts = cs.blocks.starts
+    largest = np.maximum.reduceat(absres, starts)  # per channel, in the order of cs.blocks.channels
+    limit = tol * (1.0 + np.maximum.reduceat(np.abs(terms.rhs), starts))
+    if not (largest <= limit).all():  # a violated row, or nan
+        for d in range(4):
+            r0, r1 = cs.blocks.channel_rows[d]
+            r = res[r0:r1]
+            i = int(np.argmax(absres[r0:r1]))
+            lim = limit[cs.blocks.channels.index(d)]
+            if not np.isfinite(r).all() or abs(r[i]) > lim:
+                label = problem.structures[d].label(i)
+                raise InfeasibleProblemError(
+                    f"the equality constraints have no solution: {label} is violated by {r[i]:.3g} (scaled); "
+                    "fixed derivatives over-determine the polynomials: raise the degree or free some derivatives",
+                    constraint=label,
+                    violation=float(r[i]),
+                )
+    return float(largest.max())

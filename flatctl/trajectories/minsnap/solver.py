@@ -10,7 +10,7 @@ from ..feasibility import check_feasibility
 from ..polynomial import PiecewisePolynomial, PolynomialTrajectory
 from ..waypoints import Waypoints
 from .kkt import solve_kkt
-from .problem import Backend, MinSnapProblem, MinSnapResult, QPSolver, costs, equality_residual
+from .problem import Backend, DurationTerms, MinSnapProblem, MinSnapResult, QPSolver, costs, equality_residual
 from .qp import solve_casadi_qp
 
 __all__ = ["make_result", "minimum_snap", "solve"]
@@ -28,6 +28,7 @@ def make_result(
     refinements: int = 0,
     points: int = 0,
     feasibility=None,
+    terms: DurationTerms | None = None,
 ) -> MinSnapResult:
     """The :class:`MinSnapResult` of control points (M, 4, n+1) at durations T (checks the equalities).
 
@@ -38,8 +39,10 @@ def make_result(
     """
     t = problem.start_time + np.concatenate([[0.0], np.cumsum(T)])
     traj = PolynomialTrajectory(PiecewisePolynomial(t, cp))
-    res = equality_residual(problem, cp, T)
-    Jp, Jy = costs(problem, cp, T)
+    if terms is None:
+        terms = problem.terms_at(T)
+    res = equality_residual(problem, cp, T, terms=terms)
+    Jp, Jy = costs(problem, cp, T, terms)
     if problem.feasibility is not None and feasibility is None:
         feasibility = check_feasibility(traj, problem.feasibility)
     cp = np.array(cp)
@@ -110,8 +113,10 @@ def solve(
     T = np.array(problem.initial_durations)
     t0 = time.perf_counter()
     if backend is Backend.KKT:
-        cp, groups = solve_kkt(problem, T)
-        return make_result(problem, cp, T, backend, "scipy splu (banded KKT)", "solved", 0, time.perf_counter() - t0)
+        terms = problem.terms_at(T)
+        cp, _ = solve_kkt(problem, T, terms)
+        wall = time.perf_counter() - t0
+        return make_result(problem, cp, T, backend, "scipy splu (banded KKT)", "solved", 0, wall, terms=terms)
     if backend is Backend.CASADI_QP:
         cp, status, iters = solve_casadi_qp(problem, T, qp_solver)
         return make_result(problem, cp, T, backend, qp_solver.value, status, iters, time.perf_counter() - t0)
