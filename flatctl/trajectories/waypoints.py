@@ -2,17 +2,18 @@
 
 File format (``flatctl minsnap WAYPOINTS.csv``)
 -----------------------------------------------
-A comma-separated file with one header row naming the columns, then one row per
-waypoint, in the order flown.  Lines starting with ``#`` and blank lines are ignored;
-spaces around values are ignored.  Units are SI, angles in radians, world axes (z up).
+A comma-separated file (UTF-8; a byte-order mark, as spreadsheets write it, is fine) with
+one header row naming the columns, then one row per waypoint, in the order flown.  Lines
+starting with ``#`` and blank lines are ignored; spaces around values are ignored.  Units
+are SI, angles in radians, world axes (z up).  At most :data:`MAX_WAYPOINTS` rows.
 
 ==========================  ========  ======================================================
 column                      unit      meaning
 ==========================  ========  ======================================================
 ``x``, ``y``, ``z``         m         position (required, every row)
 ``t``                       s         time of arrival (optional; if present, every row,
-                                      strictly increasing).  Without it, give segment
-                                      durations (``--times``) or optimize them.
+                                      t >= 0 and strictly increasing).  Without it, give
+                                      segment durations (``--times``) or optimize them.
 ``psi``                     rad       yaw (optional, default 0).  Taken literally as a
                                       continuous angle: 0 then 6.2832 is one full turn
                                       (``--yaw-shortest`` turns the short way instead).
@@ -43,12 +44,18 @@ from __future__ import annotations
 
 import csv
 import math
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["WAYPOINT_COLUMNS", "WaypointFileError", "Waypoints", "read_waypoints"]
+__all__ = ["MAX_WAYPOINTS", "WAYPOINT_COLUMNS", "WaypointFileError", "Waypoints", "read_waypoints"]
+
+#: Most waypoints a file may have.  Reading, solving (KKT) and the dense rotor check of
+#: ``flatctl minsnap`` take about 20 kB per waypoint (``python -m analysis.benchmarks.minsnap``),
+#: so the limit keeps a command within a few GB.
+MAX_WAYPOINTS = 200_000
 
 #: Columns the waypoint file may have (x, y, z required).
 WAYPOINT_COLUMNS = (
@@ -109,6 +116,10 @@ class Waypoints:
         (at the first and last waypoint nan means 0: rest).  Default all nan.
     psi_dot, psi_ddot : ndarray, shape (P,)
         Yaw rate [rad/s] and acceleration [rad/s^2] to pass with; nan as above.
+    source : str
+        Where the course comes from (the file, for messages); "" if built in code.
+    lines : ndarray of int, shape (P,), or None
+        The file line of each waypoint (for messages); None if built in code.
     """
 
     position: np.ndarray
@@ -120,6 +131,7 @@ class Waypoints:
     psi_dot: np.ndarray | None = None
     psi_ddot: np.ndarray | None = None
     source: str = field(default="", compare=False)
+    lines: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         pos = np.array(self.position, dtype=float)
@@ -139,7 +151,21 @@ class Waypoints:
         if self.times is not None:
             t = _as_array(self.times, (P,), "times", allow_nan=False)
             object.__setattr__(self, "times", t)
+            if t[0] < 0:
+                raise ValueError(f"Waypoints.times must be >= 0 s: {self.describe(0)} has t = {t[0]:g} s")
             _check_increasing(t, self.position, "Waypoints.times")
+        if self.lines is not None:
+            lines = np.array(self.lines, dtype=np.int64).reshape(-1)
+            if lines.shape != (P,):
+                raise ValueError(f"Waypoints.lines must give one line per waypoint ({P}), got {lines.shape[0]}")
+            lines.setflags(write=False)
+            object.__setattr__(self, "lines", lines)
+
+    def describe(self, i: int) -> str:
+        """Waypoint i for a message: "waypoint 3", or "waypoint 3 (course.csv line 5)" for a file's course."""
+        if self.lines is None:
+            return f"waypoint {i}"
+        return f"waypoint {i} ({self.source or 'file'} line {int(self.lines[i])})"
 
     @property
     def n_points(self) -> int:
@@ -182,6 +208,7 @@ class Waypoints:
         return self.replace(psi=psi)
 
     def replace(self, **changes) -> Waypoints:
+        """A copy with some fields changed (the same waypoints: ``source`` and ``lines`` are kept)."""
         values = {n: getattr(self, n) for n in self.__dataclass_fields__}
         values.update(changes)
         return Waypoints(**values)
@@ -214,10 +241,10 @@ class Waypoints:
         return np.maximum(np.maximum(d, y), minimum)
 
 
-def _check_increasing(t: np.ndarray, position: np.ndarray, what: str, lines: list[int] | None = None) -> None:
+def _check_increasing(t: np.ndarray, position: np.ndarray, what: str, lines=None) -> None:
     dt = np.diff(t)
     for j in np.flatnonzero(~(dt > 0)):
-        where = f"lines {lines[j]} and {lines[j + 1]}" if lines else f"waypoints {j} and {j + 1}"
+        where = f"lines {lines[j]} and {lines[j + 1]}" if lines is not None else f"waypoints {j} and {j + 1}"
         if dt[j] == 0 and np.array_equal(position[j], position[j + 1]):
             raise ValueError(
                 f"{what}: {where} repeat the same point at the same time t = {t[j]:g} s (a segment of zero "
@@ -226,32 +253,102 @@ def _check_increasing(t: np.ndarray, position: np.ndarray, what: str, lines: lis
         raise ValueError(f"{what} must be strictly increasing: {where} have t = {t[j]:g} s then {t[j + 1]:g} s")
 
 
+def _decode(path: Path, data: bytes) -> str:
+    """UTF-8 text (a leading byte-order mark dropped), or an error naming the line of the first bad byte."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        start = exc.start
+        line = data.count(b"\n", 0, start) + 1
+        column = start - (data.rfind(b"\n", 0, start) + 1) + 1
+        raise WaypointFileError(
+            f"{path}:{line}: not UTF-8 text (byte 0x{data[start]:02x} at column {column}); save the file as UTF-8 "
+            "(in a spreadsheet: CSV UTF-8)"
+        ) from None
+
+
 def read_waypoints(path: str | Path) -> Waypoints:
     """Read a waypoint CSV file (format in this module's docstring).
+
+    Memory: about 100 bytes per waypoint beyond the file's text (values are parsed row by
+    row into packed arrays).
 
     Raises
     ------
     WaypointFileError
-        Naming the file, the line and the column of the first problem: a missing file,
-        no header, unknown, duplicate or missing required columns, a cell that is not a
-        number, a non-finite value, fewer than two waypoints, non-increasing times, a
-        repeated waypoint at the same time.
+        Naming the file, the line and the column of the first problem: a missing file, text
+        that is not UTF-8, no header, unknown, duplicate or missing required columns, a cell
+        that is not a number, a non-finite value, a negative time, fewer than two waypoints
+        or more than :data:`MAX_WAYPOINTS`, non-increasing times, a repeated waypoint at the
+        same time.
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as exc:
         raise WaypointFileError(f"{path}: cannot read the waypoint file ({exc.strerror or exc})") from exc
-    rows: list[tuple[int, list[str]]] = []
+    text = _decode(path, data)
+    del data
+    header: list[str] | None = None
+    values: dict[str, array] = {}
+    lines = array("q")
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
-        cells = next(csv.reader([line]))
-        rows.append((lineno, [c.strip() for c in cells]))
-    if not rows:
+        cells = [c.strip() for c in next(csv.reader([line]))]
+        if header is None:
+            header = _read_header(path, lineno, cells)
+            values = {name: array("d") for name in header}
+            continue
+        if len(lines) >= MAX_WAYPOINTS:
+            raise WaypointFileError(
+                f"{path}:{lineno}: more than {MAX_WAYPOINTS} waypoints; a course may have at most {MAX_WAYPOINTS} "
+                "(about 20 kB of memory each): split it into shorter courses"
+            )
+        if len(cells) != len(header):
+            raise WaypointFileError(
+                f"{path}:{lineno}: {len(cells)} value(s) for {len(header)} column(s) ({', '.join(header)})"
+            )
+        for name, cell in zip(header, cells, strict=True):
+            values[name].append(_read_cell(path, lineno, name, cell))
+        lines.append(lineno)
+    del text
+    if header is None:
         raise WaypointFileError(f"{path}: empty file; expected a header row such as 't,x,y,z' and one row per waypoint")
-    head_line, header = rows[0]
-    header = [h.lower() for h in header]
+    P = len(lines)
+    if P < 2:
+        raise WaypointFileError(f"{path}: a course needs at least two waypoints, found {P}")
+    cols = {name: np.frombuffer(v, dtype=float) if len(v) else np.zeros(0) for name, v in values.items()}
+    line_numbers = np.frombuffer(lines, dtype=np.int64)
+    times = cols.get("t")
+    if times is not None:
+        try:
+            _check_increasing(times, np.stack([cols[c] for c in "xyz"], 1), f"{path}: column 't'", line_numbers)
+        except ValueError as exc:
+            raise WaypointFileError(str(exc)) from None
+
+    def vec(names):
+        return np.stack([cols[c] if c in cols else np.full(P, np.nan) for c in names], 1)
+
+    try:
+        return Waypoints(
+            position=vec(("x", "y", "z")),
+            psi=cols.get("psi"),
+            times=times,
+            velocity=vec(("vx", "vy", "vz")),
+            acceleration=vec(("ax", "ay", "az")),
+            jerk=vec(("jx", "jy", "jz")),
+            psi_dot=cols.get("psi_dot"),
+            psi_ddot=cols.get("psi_ddot"),
+            source=str(path),
+            lines=line_numbers,
+        )
+    except ValueError as exc:  # pragma: no cover - the checks above catch these first
+        raise WaypointFileError(f"{path}: {exc}") from None
+
+
+def _read_header(path: Path, lineno: int, cells: list[str]) -> list[str]:
+    header = [h.lower() for h in cells]
     for name in header:
         if name not in WAYPOINT_COLUMNS:
             try:
@@ -260,59 +357,30 @@ def read_waypoints(path: str | Path) -> Waypoints:
             except ValueError:
                 hint = ""
             raise WaypointFileError(
-                f"{path}:{head_line}: unknown column {name!r}{hint}; allowed columns: {', '.join(WAYPOINT_COLUMNS)}"
+                f"{path}:{lineno}: unknown column {name!r}{hint}; allowed columns: {', '.join(WAYPOINT_COLUMNS)}"
             )
     dup = {h for h in header if header.count(h) > 1}
     if dup:
-        raise WaypointFileError(f"{path}:{head_line}: column(s) {sorted(dup)} appear more than once")
+        raise WaypointFileError(f"{path}:{lineno}: column(s) {sorted(dup)} appear more than once")
     missing = [c for c in ("x", "y", "z") if c not in header]
     if missing:
-        raise WaypointFileError(f"{path}:{head_line}: missing required column(s) {', '.join(missing)}")
-    data = rows[1:]
-    if len(data) < 2:
-        raise WaypointFileError(f"{path}: a course needs at least two waypoints, found {len(data)}")
-    values = {name: np.full(len(data), np.nan) for name in header}
-    lines = []
-    for i, (lineno, cells) in enumerate(data):
-        lines.append(lineno)
-        if len(cells) != len(header):
-            raise WaypointFileError(
-                f"{path}:{lineno}: {len(cells)} value(s) for {len(header)} column(s) ({', '.join(header)})"
-            )
-        for name, cell in zip(header, cells, strict=True):
-            if cell == "":
-                if name in _DERIVATIVE_COLUMNS:
-                    continue
-                raise WaypointFileError(f"{path}:{lineno}: column {name!r} is empty; it needs a value on every row")
-            try:
-                v = float(cell)
-            except ValueError:
-                raise WaypointFileError(f"{path}:{lineno}: column {name!r}: {cell!r} is not a number") from None
-            if not math.isfinite(v):
-                extra = " (leave the cell empty to keep the derivative free)" if name in _DERIVATIVE_COLUMNS else ""
-                raise WaypointFileError(f"{path}:{lineno}: column {name!r}: {cell!r} is not finite{extra}")
-            values[name][i] = v
-    times = values.get("t")
-    if times is not None:
-        try:
-            _check_increasing(times, np.stack([values[c] for c in "xyz"], 1), f"{path}: column 't'", lines)
-        except ValueError as exc:
-            raise WaypointFileError(str(exc)) from None
+        raise WaypointFileError(f"{path}:{lineno}: missing required column(s) {', '.join(missing)}")
+    return header
 
-    def vec(names):
-        return np.stack([values[c] if c in values else np.full(len(data), np.nan) for c in names], 1)
 
+def _read_cell(path: Path, lineno: int, name: str, cell: str) -> float:
+    """The value of one cell (nan for an empty derivative cell)."""
+    if cell == "":
+        if name in _DERIVATIVE_COLUMNS:
+            return math.nan
+        raise WaypointFileError(f"{path}:{lineno}: column {name!r} is empty; it needs a value on every row")
     try:
-        return Waypoints(
-            position=vec(("x", "y", "z")),
-            psi=values.get("psi"),
-            times=times,
-            velocity=vec(("vx", "vy", "vz")),
-            acceleration=vec(("ax", "ay", "az")),
-            jerk=vec(("jx", "jy", "jz")),
-            psi_dot=values.get("psi_dot"),
-            psi_ddot=values.get("psi_ddot"),
-            source=str(path),
-        )
-    except ValueError as exc:  # pragma: no cover - the checks above catch these first
-        raise WaypointFileError(f"{path}: {exc}") from None
+        v = float(cell)
+    except ValueError:
+        raise WaypointFileError(f"{path}:{lineno}: column {name!r}: {cell!r} is not a number") from None
+    if not math.isfinite(v):
+        extra = " (leave the cell empty to keep the derivative free)" if name in _DERIVATIVE_COLUMNS else ""
+        raise WaypointFileError(f"{path}:{lineno}: column {name!r}: {cell!r} is not finite{extra}")
+    if name == "t" and v < 0:
+        raise WaypointFileError(f"{path}:{lineno}: column 't': {cell!r} is negative; times must be >= 0 s")
+    return v
