@@ -188,7 +188,7 @@ def plot_minsnap(
     ----------
     result : MinSnapResult
     path : path
-        Figure path (PNG and SVG are written beside it).
+        Figure path; its extension names the format (.png, .pdf or .svg).
     params : QuadParams
     simulations : sequence of (label, SimResult)
         Recorded closed-loop runs on this trajectory (vehicle 0 of each).
@@ -248,4 +248,4 @@ def plot_minsnap(
     fig.suptitle(
         title or f"minimum snap: {wp.n_segments} segments, T = {result.total_time:.3g} s, J = {result.cost:.4g}"
     )
-    return save_figure(fig, path)
+    return save_figure(fig, path, formats=(figure_format(path),))

@@ -7,37 +7,142 @@ from pathlib import Path
 
 import click
 
-from .options import build_params, params_options
+from .errors import BadInput, debug_option
+from .options import build_params, given, params_options
 
 FORMAT_HELP = """\b
-Waypoint file (CSV, header row, one row per waypoint, SI units, radians):
+Waypoint file (CSV, UTF-8, header row, one row per waypoint, SI units, radians):
   x,y,z             position [m] (required)
-  t                 time of arrival [s] (optional; strictly increasing)
+  t                 time of arrival [s] (optional; t >= 0, strictly increasing)
   psi               yaw [rad] (optional, default 0; a continuous angle)
   vx,vy,vz ax,ay,az jx,jy,jz psi_dot,psi_ddot
                     derivatives to pass with (optional; an empty cell is
                     free, and at the first/last waypoint means 0: rest)
-Lines starting with # are comments."""
+Lines starting with # are comments; at most 200000 waypoints."""
+
+#: Extensions of the output files.
+SAVE_FORMATS = (".json",)
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+#: Options that set a limit of the rotor-feasible problem (they need --feasible).
+FEASIBLE_OPTIONS = ("margin", "tilt_max", "body_rate_max", "thrust_min", "thrust_max", "samples")
+#: Options of the simulation (they need --simulate).
+SIMULATION_OPTIONS = ("hold", "dt_physics")
+#: FeasibilityLimits fields and the options that set them (to name the option in an error).
+_LIMIT_OPTIONS = (
+    ("margin", "--margin"),
+    ("thrust_min", "--thrust-min"),
+    ("thrust_max", "--thrust-max"),
+    ("tilt_max", "--tilt-max"),
+    ("body_rate_max", "--body-rate-max"),
+    ("samples_per_segment", "--samples"),
+)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _in_range(option: str, value, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise BadInput(f"{option} must lie in {allowed}, got {value!r}")
 
 
 def _parse_times(text: str, n_segments: int) -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise click.BadParameter(
-            f"cannot read {text!r}: give segment durations in s, e.g. 1.5,2,1.5", param_hint="--times"
-        ) from None
+        raise BadInput(f"--times: cannot read {text!r}; give segment durations in s, e.g. 1.5,2,1.5") from None
+    if not values:
+        raise BadInput(f"--times: no durations in {text!r}; give segment durations in s, e.g. 1.5,2,1.5")
     if len(values) == 1:
         values = values * n_segments
     if len(values) != n_segments:
-        raise click.BadParameter(
-            f"{len(values)} duration(s) for {n_segments} segments: give one per segment, or a single value",
-            param_hint="--times",
+        raise BadInput(
+            f"--times: {len(values)} duration(s) for {n_segments} segments: give one per segment, or a single value"
         )
     for j, v in enumerate(values):
         if not (math.isfinite(v) and v > 0):
-            raise click.BadParameter(f"segment {j} duration must be finite and > 0 s, got {v!r}", param_hint="--times")
+            raise BadInput(f"--times: segment {j} duration must be finite and > 0 s (allowed (0, inf)), got {v!r}")
     return values
+
+
+def _check_options(ctx: click.Context, o: dict) -> None:
+    """Every check that needs no file: ranges, combinations, options that do not apply (BadInput)."""
+    set_by_user = given(ctx, o)
+    _in_range("--degree", o["degree"], 7 <= o["degree"] <= 15, "[7, 15] (minimum snap needs 7)")
+    y = o["yaw_weight"]
+    _in_range("--yaw-weight", y, math.isfinite(y) and y > 0, "(0, inf)")
+    v = o["speed"]
+    _in_range("--speed", v, math.isfinite(v) and v > 0, "(0, inf) m/s")
+    if o["rho"] is not None:
+        _in_range("--rho", o["rho"], math.isfinite(o["rho"]) and o["rho"] > 0, "(0, inf) (units of J per second)")
+        if not o["optimize_times"]:
+            raise BadInput("--rho needs --optimize-times (it prices the total time of the time allocation)")
+    if o["min_time"] and (o["optimize_times"] or o["rho"] is not None):
+        raise BadInput("give either --min-time or --optimize-times, not both")
+    if o["min_time"] and not o["feasible"]:
+        raise BadInput("--min-time needs --feasible (the limits bound the time from below)")
+    if not o["feasible"]:
+        extra = [_flag(n) for n in FEASIBLE_OPTIONS if n in set_by_user]
+        if extra:
+            raise BadInput(f"{', '.join(extra)} set(s) a limit of the rotor-feasible problem: add --feasible")
+    m = o["margin"]
+    _in_range("--margin", m, math.isfinite(m) and 0.0 <= m < 0.5, "[0, 0.5) (a fraction of s_max)")
+    if o["tilt_max"] is not None:
+        t = o["tilt_max"]
+        _in_range("--tilt-max", t, math.isfinite(t) and 0 < t < 90, "(0, 90) deg")
+    if o["body_rate_max"] is not None:
+        w = o["body_rate_max"]
+        _in_range("--body-rate-max", w, math.isfinite(w) and w > 0, "(0, inf) rad/s")
+    for name in ("thrust_min", "thrust_max"):
+        if o[name] is not None:
+            _in_range(_flag(name), o[name], math.isfinite(o[name]) and o[name] > 0, "(0, inf) N")
+    if o["thrust_min"] is not None and o["thrust_max"] is not None and o["thrust_min"] >= o["thrust_max"]:
+        raise BadInput(f"--thrust-min ({o['thrust_min']:g} N) must be below --thrust-max ({o['thrust_max']:g} N)")
+    _in_range("--samples", o["samples"], o["samples"] >= 2, "[2, inf) points per segment")
+    if o["corridor"] is not None:
+        c = o["corridor"]
+        _in_range("--corridor", c, math.isfinite(c) and c > 0, "(0, inf) m")
+    nonlinear = o["feasible"] or o["optimize_times"] or o["min_time"]
+    backend = o["backend"]
+    if backend in ("kkt", "casadi-qp") and nonlinear:
+        raise BadInput(
+            f"--backend {backend} solves fixed-time problems without --feasible; use --backend casadi-nlp (or auto)"
+        )
+    if backend == "kkt" and o["corridor"] is not None:
+        raise BadInput("--backend kkt cannot keep a --corridor (no inequalities); use --backend casadi-qp (or auto)")
+    resolved = (
+        backend if backend != "auto" else ("casadi-nlp" if nonlinear else "casadi-qp" if o["corridor"] else "kkt")
+    )
+    if "qp_solver" in set_by_user and resolved != "casadi-qp":
+        raise BadInput(
+            f"--qp-solver applies to the CasADi QP only (--backend casadi-qp, or auto with --corridor and fixed "
+            f"times); this problem is solved by {resolved}"
+        )
+    if not o["controllers"]:
+        extra = [_flag(n) for n in SIMULATION_OPTIONS if n in set_by_user]
+        if extra:
+            raise BadInput(f"{', '.join(extra)} set(s) the simulation: add --simulate CONTROLLER")
+    h = o["hold"]
+    _in_range("--hold", h, math.isfinite(h) and h >= 0, "[0, inf) s")
+    dt = o["dt_physics"]
+    from ..simulation import SimConfig
+
+    try:
+        SimConfig(duration=1.0, dt_physics=dt)  # the simulator's own rule: > 0 and dividing the 10 ms period
+    except ValueError:
+        raise BadInput(
+            f"--dt-physics must lie in (0, 0.01] s and divide the 10 ms control period, got {dt!r}"
+        ) from None
+
+
+def _limits_error(exc: ValueError) -> BadInput:
+    """A FeasibilityLimits error, named by the option that set the field."""
+    text = str(exc)
+    for field, option in _LIMIT_OPTIONS:
+        if f"FeasibilityLimits.{field} " in text or f"FeasibilityLimits.{field} =" in text:
+            return BadInput(f"{option}: {text}")
+    return BadInput(f"--feasible: {text}")
 
 
 @click.command("minsnap", epilog=FORMAT_HELP)
@@ -151,17 +256,20 @@ def _parse_times(text: str, n_segments: int) -> list[float]:
 @params_options
 @click.option(
     "--save",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
-    help="Write the trajectory as JSON (PolynomialTrajectory.load reads it).",
+    help="Write the trajectory as .json (PolynomialTrajectory.load reads it).",
 )
 @click.option(
     "--plot",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     default=None,
-    help="Write a summary figure (PNG and SVG).",
+    help="Write a summary figure: .png, .pdf or .svg.",
 )
+@debug_option
+@click.pass_context
 def command(
+    ctx,
     waypoints,
     times,
     optimize_times,
@@ -192,8 +300,10 @@ def command(
     bidirectional,
     save,
     plot,
+    debug,
 ) -> None:
     """Minimum-snap reference through the waypoints in WAYPOINTS (CSV); print it, fly it, plot it."""
+    _check_options(ctx, ctx.params)  # before any work
     import numpy as np
 
     from ..trajectories import (
@@ -214,51 +324,45 @@ def command(
     from ..trajectories.minsnap import solve
 
     params = build_params(s_max, thrust_to_weight, bidirectional)
+    from ..io import OutputError, check_output_file
+
+    for path, option, formats in ((save, "--save", SAVE_FORMATS), (plot, "--plot", PLOT_FORMATS)):
+        if path is not None:
+            try:
+                check_output_file(path, option, formats)
+            except OutputError as exc:
+                raise BadInput(str(exc)) from None
     try:
         wp = read_waypoints(waypoints)
     except WaypointFileError as exc:
-        raise click.BadParameter(str(exc), param_hint="WAYPOINTS") from None
+        raise BadInput(f"WAYPOINTS: {exc}") from None
     if yaw_shortest:
         wp = wp.with_shortest_yaw()
-    if not feasible:
-        ctx = click.get_current_context()
-        given = [
-            f"--{name.replace('_', '-')}"
-            for name in ("margin", "tilt_max", "body_rate_max", "thrust_min", "thrust_max", "samples")
-            if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT
-        ]
-        if given:
-            raise click.UsageError(f"{', '.join(given)} set(s) a limit of the rotor-feasible problem: add --feasible")
-    if rho is not None and not optimize_times:
-        raise click.UsageError("--rho needs --optimize-times")
-    if min_time and (optimize_times or rho is not None):
-        raise click.UsageError("give either --min-time or --optimize-times, not both")
-    if min_time and not feasible:
-        raise click.UsageError("--min-time needs --feasible (the limits bound the time from below)")
-    if backend in ("kkt", "casadi-qp") and (feasible or optimize_times or min_time):
-        raise click.UsageError(f"--backend {backend} solves fixed-time problems without --feasible; use casadi-nlp")
     durations = None
+    optimized = optimize_times or min_time
     if times is not None:
         durations = _parse_times(times, wp.n_segments)
     elif wp.times is None:
-        if not (optimize_times or min_time):
-            raise click.UsageError(
-                f"{waypoints} has no t column: give --times, or --optimize-times / --min-time (with a first guess "
-                "of distance / --speed)"
+        if not optimized:
+            raise BadInput(
+                f"WAYPOINTS: {waypoints} has no t column: give --times, or --optimize-times / --min-time (with a "
+                "first guess of distance / --speed)"
             )
+        durations = list(wp.nominal_durations(speed=speed))
+    if "speed" in given(ctx, ["speed"]) and not (times is None and wp.times is None and optimized):
+        raise BadInput(
+            "--speed sets the first guess of optimized times of a course without times (no t column, no --times); "
+            "it does not apply here"
+        )
+    if min_time:
+        allocation = MinimumTime()
+    elif optimize_times:
+        allocation = SnapTimeTradeoff(rho=rho) if rho is not None else FixedTotalTime()
+    else:
+        allocation = FixedTimes()
+    limits = None
+    if feasible:
         try:
-            durations = list(wp.nominal_durations(speed=speed))
-        except ValueError as exc:
-            raise click.BadParameter(str(exc), param_hint="--speed") from None
-    try:
-        if min_time:
-            allocation = MinimumTime()
-        elif optimize_times:
-            allocation = SnapTimeTradeoff(rho=rho) if rho is not None else FixedTotalTime()
-        else:
-            allocation = FixedTimes()
-        limits = None
-        if feasible:
             limits = FeasibilityLimits(
                 params=params,
                 margin=margin,
@@ -269,6 +373,9 @@ def command(
                 thrust_min=thrust_min,
                 thrust_max=thrust_max,
             )
+        except ValueError as exc:
+            raise _limits_error(exc) from None
+    try:
         problem = MinSnapProblem(
             wp,
             durations=durations,
@@ -279,16 +386,15 @@ def command(
             feasibility=limits,
             corridor=None if corridor is None else Corridor.around_segments(wp, corridor),
         )
-    except InfeasibleProblemError as exc:
-        raise click.ClickException(str(exc)) from None
-    except (ValueError, TypeError) as exc:
-        raise click.BadParameter(str(exc)) from None
+        _ = problem.constraint_set  # fixed derivatives that over-determine a segment: the file
+    except (ValueError, TypeError) as exc:  # the options are checked: what is left is the course
+        raise BadInput(f"WAYPOINTS: {exc}") from None
     try:
         result = solve(problem, Backend(backend), QPSolver(qp_solver))
-    except InfeasibleProblemError as exc:
+    except InfeasibleProblemError as exc:  # a result: no reference meets the limits (exit 1)
+        if debug:
+            raise
         raise click.ClickException(str(exc)) from None
-    except ValueError as exc:
-        raise click.UsageError(str(exc)) from None
 
     from ..trajectories import check_feasibility
     from ..trajectories.feasibility import FeasibilityLimits as _FL

@@ -23,7 +23,7 @@ from .minsnap import (  # the subpackage flatctl/trajectories/minsnap/
     minimum_snap,
 )
 from .polynomial import PiecewisePolynomial, PolynomialTrajectory
-from .waypoints import WaypointFileError, Waypoints, read_waypoints
+from .waypoints import MAX_WAYPOINTS, WaypointFileError, Waypoints, read_waypoints
 
 __all__ = [
     "ConstantYaw",
@@ -41,6 +41,7 @@ __all__ = [
     "FeasibilityLimits",
     "FixedTimes",
     "FixedTotalTime",
+    "MAX_WAYPOINTS",
     "InfeasibleProblemError",
     "MinSnapProblem",
     "MinSnapResult",
