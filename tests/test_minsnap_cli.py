@@ -126,6 +126,7 @@ def test_negative_times_are_refused_by_the_api():
 def test_format_help_states_the_time_rules():
     out = CliRunner().invoke(main, ["minsnap", "--help"]).output
     assert "t >= 0, strictly increasing" in out and "UTF-8" in out
+    assert f"at most {MAX_WAYPOINTS} waypoints" in out
 
 
 # ----------------------------------------------------------------------------- solving and output

@@ -158,3 +158,19 @@ def test_bidirectional_rotors_may_reverse_but_stay_within_s_max(rng):
     ri = reference_inputs(res.trajectory.flat_output(t), bi)
     assert np.abs(ri.s).max() <= hi + limits.tolerance * bi.s_max
     assert ri.p.min() >= 0.1 * bi.hover_thrust * (1 - 1e-3)  # the default thrust floor of a bidirectional vehicle
+
+
+def test_the_dense_check_is_the_same_in_chunks(monkeypatch):
+    """check_feasibility evaluates long courses in chunks: every sample and the worst point are unchanged."""
+    from flatctl.trajectories import feasibility
+
+    traj = minimum_snap(ZIGZAG).trajectory
+    limits = FeasibilityLimits(params=P, tilt_max=0.6, body_rate_max=3.0)
+    whole = check_feasibility(traj, limits)
+    monkeypatch.setattr(feasibility, "CHECK_CHUNK", 37)  # 601 points in 17 chunks, the worst not in the first
+    parts = check_feasibility(traj, limits)
+    for name in ("t", "s", "p", "tilt", "omega", "norm_kxk"):
+        np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name))
+    assert (parts.violation, parts.worst, parts.worst_time) == (whole.violation, whole.worst, whole.worst_time)
+    assert parts.rotor_range_violation == whole.rotor_range_violation
+    assert whole.t.shape[0] > 37 and whole.worst_time > whole.t[37]

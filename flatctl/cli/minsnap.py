@@ -18,7 +18,7 @@ Waypoint file (CSV, UTF-8, header row, one row per waypoint, SI units, radians):
   vx,vy,vz ax,ay,az jx,jy,jz psi_dot,psi_ddot
                     derivatives to pass with (optional; an empty cell is
                     free, and at the first/last waypoint means 0: rest)
-Lines starting with # are comments; at most 200000 waypoints."""
+Lines starting with # are comments; at most 100000 waypoints."""
 
 #: Extensions of the output files.
 SAVE_FORMATS = (".json",)

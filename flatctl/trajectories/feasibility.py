@@ -22,7 +22,11 @@ import numpy as np
 from ..vehicle.params import QuadParams
 from .flat_output import Trajectory
 
-__all__ = ["FeasibilityCheck", "FeasibilityLimits", "check_feasibility"]
+__all__ = ["CHECK_CHUNK", "FeasibilityCheck", "FeasibilityLimits", "check_feasibility"]
+
+#: Points evaluated at once by :func:`check_feasibility` (memory of the flat-output map's
+#: intermediates, about 1 kB per point, independent of the course's length).
+CHECK_CHUNK = 32768
 
 
 @dataclass(frozen=True)
@@ -284,23 +288,38 @@ def check_feasibility(
     if n < 2:
         raise ValueError(f"points_per_segment must be >= 2, got {n}")
     t = _grid(trajectory, n)
-    ref = reference_inputs(trajectory.flat_output(t), limits.params)
-    tilt = np.arccos(np.clip(ref.R[:, 2, 2], -1.0, 1.0))
-    V, labels = violations(limits, ref.s, ref.p, tilt, ref.omega, ref.norm_kxk)
-    V = np.where(np.isfinite(V), V, np.inf)
-    k, c = np.unravel_index(int(np.argmax(V)), V.shape)
+    K = t.shape[0]
+    s = np.empty((K, 4))
+    p = np.empty(K)
+    tilt = np.empty(K)
+    omega = np.empty((K, 3))
+    norm_kxk = np.empty(K)
+    worst = (-np.inf, 0, 0)  # (violation, point, limit)
+    labels: list[str] = []
+    # in chunks: the map's intermediates (~1 kB per point) stay small for long courses
+    for a in range(0, K, CHECK_CHUNK):
+        b = min(a + CHECK_CHUNK, K)
+        ref = reference_inputs(trajectory.flat_output(t[a:b]), limits.params)
+        s[a:b], p[a:b], omega[a:b], norm_kxk[a:b] = ref.s, ref.p, ref.omega, ref.norm_kxk
+        tilt[a:b] = np.arccos(np.clip(ref.R[:, 2, 2], -1.0, 1.0))
+        V, labels = violations(limits, s[a:b], p[a:b], tilt[a:b], omega[a:b], norm_kxk[a:b])
+        V = np.where(np.isfinite(V), V, np.inf)
+        k, c = np.unravel_index(int(np.argmax(V)), V.shape)
+        if V[k, c] > worst[0]:  # the first point of the largest violation, as one argmax over all points
+            worst = (float(V[k, c]), a + int(k), int(c))
+    violation, k, c = worst
     if limits.params.bidirectional:
-        out = np.abs(ref.s) - limits.params.s_max
+        out = np.abs(s) - limits.params.s_max
     else:
-        out = np.maximum(-ref.s, ref.s - limits.params.s_max)
+        out = np.maximum(-s, s - limits.params.s_max)
     return FeasibilityCheck(
         t=t,
-        s=ref.s,
-        p=ref.p,
+        s=s,
+        p=p,
         tilt=tilt,
-        omega=ref.omega,
-        norm_kxk=ref.norm_kxk,
-        violation=float(V[k, c]),
+        omega=omega,
+        norm_kxk=norm_kxk,
+        violation=violation,
         worst=f"{labels[c]} at t = {t[k]:.4g} s",
         worst_time=float(t[k]),
         rotor_range_violation=float(np.max(out)),

@@ -52,10 +52,10 @@ import numpy as np
 
 __all__ = ["MAX_WAYPOINTS", "WAYPOINT_COLUMNS", "WaypointFileError", "Waypoints", "read_waypoints"]
 
-#: Most waypoints a file may have.  Reading, solving (KKT) and the dense rotor check of
-#: ``flatctl minsnap`` take about 20 kB per waypoint (``python -m analysis.benchmarks.minsnap``),
-#: so the limit keeps a command within a few GB.
-MAX_WAYPOINTS = 200_000
+#: Most waypoints a file may have.  ``flatctl minsnap`` (read, KKT solve, the dense rotor check
+#: at 120 points per segment) needs some tens of kB per waypoint (measured by
+#: ``python -m analysis.benchmarks.minsnap``): the limit keeps a command within a few GB.
+MAX_WAYPOINTS = 100_000
 
 #: Columns the waypoint file may have (x, y, z required).
 WAYPOINT_COLUMNS = (
@@ -303,7 +303,7 @@ def read_waypoints(path: str | Path) -> Waypoints:
         if len(lines) >= MAX_WAYPOINTS:
             raise WaypointFileError(
                 f"{path}:{lineno}: more than {MAX_WAYPOINTS} waypoints; a course may have at most {MAX_WAYPOINTS} "
-                "(about 20 kB of memory each): split it into shorter courses"
+                "(each takes some tens of kB of memory): split it into shorter courses"
             )
         if len(cells) != len(header):
             raise WaypointFileError(

@@ -696,8 +696,8 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         cont_half=np.concatenate(cont_half),
         nz_val=np.concatenate(nz_val),
         nz_factor=np.concatenate(nz_factor),
-        res_value=np.ascontiguousarray(res_value),
-        res_point=np.ascontiguousarray(res_point),
+        res_value=np.ascontiguousarray(res_value, dtype=np.int32 if nnz0 < 2**31 else np.intp),
+        res_point=np.ascontiguousarray(res_point, dtype=np.int32 if (P - 1) * 4 * nc < 2**31 else np.intp),
     )
     order = sorted(range(4), key=lambda d: channel_rows[d][0])
     starts = np.array([channel_rows[d][0] for d in order], dtype=np.intp)

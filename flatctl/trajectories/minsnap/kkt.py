@@ -28,7 +28,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..polynomial import falling_factorial
-from .constraints import CHANNELS, ChannelConstraints, ConstraintPattern, InfeasibleProblemError, hessian_blocks
+from .constraints import (
+    CHANNELS,
+    PATTERN_CACHE_MAX_SEGMENTS,
+    ChannelConstraints,
+    ConstraintPattern,
+    InfeasibleProblemError,
+    hessian_blocks,
+)
 from .problem import DurationTerms, MinSnapProblem
 
 __all__ = ["KKTLayout", "kkt_layout", "kkt_matrix", "kkt_order", "solve_kkt"]
@@ -112,7 +119,10 @@ def _build_layout(pattern: ConstraintPattern) -> KKTLayout:
 
 
 def kkt_layout(pattern: ConstraintPattern) -> KKTLayout:
-    """The :class:`KKTLayout` of a pattern (built once, kept with the pattern)."""
+    """The :class:`KKTLayout` of a pattern: built once and kept with a cached pattern, built per call for a
+    course longer than :data:`~.constraints.PATTERN_CACHE_MAX_SEGMENTS` (whose result should not carry it)."""
+    if pattern.M > PATTERN_CACHE_MAX_SEGMENTS:
+        return _build_layout(pattern)
     return pattern.derived("kkt-layout", lambda: _build_layout(pattern))
 
 
@@ -136,6 +146,27 @@ def kkt_matrix(st: ChannelConstraints, T: np.ndarray) -> sp.csc_matrix:
     return _kkt_matrix(st.n, st.k, kkt_layout(st.pattern), H, st.pattern.csr_values(T), t_ref)
 
 
+def _solve_group(g, g_rhs: np.ndarray, a: np.ndarray, terms: DurationTerms, M: int, nc: int) -> np.ndarray:
+    """Control points (M, channels, n+1) of one channel group (its matrices are freed on return)."""
+    layout = kkt_layout(g.pattern)
+    K = _kkt_matrix(g.pattern.n, g.k, layout, terms.hessian[g.k], a, terms.t_ref)
+    q = len(g.channels)
+    rhs = np.zeros((layout.size, q))
+    rhs[layout.pos_l] = g_rhs.T
+    try:
+        lu = spla.splu(K, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+    except RuntimeError as exc:  # exactly singular
+        raise InfeasibleProblemError(
+            f"{', '.join(CHANNELS[d] for d in g.channels)}: the equality constraints are inconsistent or the KKT "
+            f"system is singular ({exc}); fixed derivatives over-determine the polynomials: raise the degree or "
+            "free some derivatives",
+            constraint="equality constraints",
+        ) from exc
+    x = lu.solve(rhs)
+    x += lu.solve(rhs - K @ x)  # one step of iterative refinement
+    return x[layout.pos_x].reshape(M, nc, q).transpose(0, 2, 1)
+
+
 def solve_kkt(problem: MinSnapProblem, T: np.ndarray, terms: DurationTerms | None = None) -> tuple[np.ndarray, int]:
     """Control points (M, 4, n+1) of the equality-constrained QP at durations T, and the factorizations used.
 
@@ -152,21 +183,5 @@ def solve_kkt(problem: MinSnapProblem, T: np.ndarray, terms: DurationTerms | Non
         terms = problem.terms_at(T)
     groups = problem.channel_groups
     for g, g_rhs, a in zip(groups, terms.group_rhs, terms.group_values, strict=True):
-        layout = kkt_layout(g.pattern)
-        K = _kkt_matrix(g.pattern.n, g.k, layout, terms.hessian[g.k], a, terms.t_ref)
-        q = len(g.channels)
-        rhs = np.zeros((layout.size, q))
-        rhs[layout.pos_l] = g_rhs.T
-        try:
-            lu = spla.splu(K, permc_spec="NATURAL", diag_pivot_thresh=1.0)
-        except RuntimeError as exc:  # exactly singular
-            raise InfeasibleProblemError(
-                f"{', '.join(CHANNELS[d] for d in g.channels)}: the equality constraints are inconsistent or the KKT "
-                f"system is singular ({exc}); fixed derivatives over-determine the polynomials: raise the degree or "
-                "free some derivatives",
-                constraint="equality constraints",
-            ) from exc
-        x = lu.solve(rhs)
-        x += lu.solve(rhs - K @ x)  # one step of iterative refinement
-        cp[:, g.index] = x[layout.pos_x].reshape(M, nc, q).transpose(0, 2, 1)
+        cp[:, g.index] = _solve_group(g, g_rhs, a, terms, M, nc)
     return cp, len(groups)
