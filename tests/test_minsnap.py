@@ -114,6 +114,64 @@ def test_kkt_and_casadi_agree_with_fixed_derivatives_and_yaw_acceleration_cost(r
     assert fo.psi_dot[1] == pytest.approx(0.3, abs=1e-9)
 
 
+def _course_with_fixed_derivatives(rng, M=6):
+    """A course whose x, y, z have different fixed derivatives (three constraint patterns)."""
+    wp = random_course(rng, M)
+    vel = np.full((M + 1, 3), np.nan)
+    vel[2, 1] = 0.4
+    jerk = np.full((M + 1, 3), np.nan)
+    jerk[3, 2] = -0.2
+    return wp.replace(velocity=vel, jerk=jerk, psi_ddot=np.where(np.arange(M + 1) == 1, 0.1, np.nan))
+
+
+@pytest.mark.parametrize("fixed", [False, True])
+def test_fast_assembly_gives_the_floats_of_scipys_generic_construction(rng, fixed):
+    """The cached layouts give bit for bit what building the matrices from coordinates gives.
+
+    A's values, the KKT matrix (banded order, canonical CSC), the right-hand sides and the
+    residual A b - rhs (summed as scipy's CSR product sums) equal the plain scipy.sparse
+    construction: the KKT solve, its refinement and the reported residual are those of the
+    straightforward code.
+    """
+    import scipy.sparse as sp
+
+    from flatctl.trajectories.minsnap import kkt
+    from flatctl.trajectories.minsnap.constraints import hessian_blocks
+
+    wp = _course_with_fixed_derivatives(rng) if fixed else random_course(rng, 7)
+    problem = MinSnapProblem(wp)
+    T = np.array(problem.initial_durations)
+    terms = problem.terms_at(T)
+    cs = problem.constraint_set
+    assert len(cs.groups) == (4 if fixed else 2)
+    cp = rng.standard_normal((problem.n_segments, 4, 8))
+    res = cs.residual(terms.values, terms.rhs, cp)
+    for g, a in zip(cs.groups, terms.group_values, strict=True):
+        st = problem.structures[g.channels[0]]
+        A = sp.csr_matrix((st.A_values(T), (st.nz_row, st.nz_col)), shape=(st.n_rows, st.n_vars))
+        assert np.array_equal(A.data, a) and np.array_equal(A.indices, g.pattern.csr_indices)
+        # the KKT matrix from its coordinates (banded order; Hessian scaled by the geometric-mean segment)
+        pos_x, pos_l = kkt.kkt_order(g.pattern)
+        nc = 8
+        Tref = float(np.exp(np.mean(np.log(T))))
+        Hb = hessian_blocks(7, g.k, T) * (Tref ** (2 * g.k - 1) / falling_factorial(7, g.k) ** 2)
+        ii, jj = np.meshgrid(np.arange(nc), np.arange(nc), indexing="ij")
+        rows_h = (np.arange(problem.n_segments)[:, None, None] * nc + ii).reshape(-1)
+        cols_h = (np.arange(problem.n_segments)[:, None, None] * nc + jj).reshape(-1)
+        Ac = A.tocoo()
+        r = np.concatenate([pos_x[rows_h], pos_l[Ac.row], pos_x[Ac.col]])
+        c = np.concatenate([pos_x[cols_h], pos_x[Ac.col], pos_l[Ac.row]])
+        v = np.concatenate([2.0 * Hb.reshape(-1), Ac.data, Ac.data])
+        K = sp.csc_matrix((v, (r, c)), shape=(pos_x.size + pos_l.size,) * 2)
+        K2 = kkt.kkt_matrix(st, T)
+        for name in ("data", "indices", "indptr"):
+            assert np.array_equal(getattr(K, name), getattr(K2, name)), name
+        for d in g.channels:
+            r0, r1 = cs.blocks.channel_rows[d]
+            assert np.array_equal(terms.rhs[r0:r1], problem.structures[d].b(T))
+            assert np.array_equal(res[r0:r1], A @ cp[:, d, :].reshape(-1) - problem.structures[d].b(T))
+
+
 def test_kkt_solution_is_the_minimum_on_the_constraint_set(rng):
     """Gradient orthogonal to the feasible directions; every feasible perturbation costs more."""
     wp = random_course(rng, 4)

@@ -41,6 +41,7 @@ from ..waypoints import Waypoints
 __all__ = [
     "CHANNELS",
     "PATTERN_CACHE_MAX_SEGMENTS",
+    "RowBlocks",
     "ChannelConstraints",
     "ChannelGroup",
     "ConstraintPattern",
@@ -100,6 +101,10 @@ class _RowIndex(NamedTuple):
     half: np.ndarray  # r/2 of the continuity rows
     table_idx: np.ndarray  # factor of each nonzero (CSR order) in [1, a_L (cont rows), -a_R (cont rows)]
     val: np.ndarray  # nonzero values at unit durations, CSR order
+
+
+_ONE = np.ones(1)
+_ONE.setflags(write=False)
 
 
 def _readonly(*arrays: np.ndarray) -> None:
@@ -167,13 +172,6 @@ class ConstraintPattern:
         f = np.array([float(falling_factorial(self.n, r)) for r in range(self.n + 1)])
         f.setflags(write=False)
         return f
-
-    @cached_property
-    def value_index(self) -> np.ndarray:
-        """Index of each row's value in a channel's (P, R+1) table of fixed values, flattened (0 for continuity)."""
-        idx = self.node * (self.R + 1) + self.order * ~self.is_cont
-        idx.setflags(write=False)
-        return idx
 
     @cached_property
     def _rows(self) -> _RowIndex:
@@ -495,25 +493,16 @@ def hessian_blocks(n: int, k: int, T: np.ndarray, weight: float = 1.0) -> np.nda
 
 
 def _fixed_tables(wp: Waypoints) -> tuple[np.ndarray, np.ndarray]:
-    """Position (3, P, 4) and yaw (1, P, 3) tables: the value (order 0) and the fixed derivatives.
+    """Position (4, P, 3) [order r, waypoint, axis] and yaw (3, P) [order r, waypoint] tables.
 
-    nan: free.  The same numbers as :meth:`Waypoints.fixed` (a nan derivative at the first or
-    last waypoint is 0: rest).
+    Order 0 is the value, 1.. the fixed derivatives (nan: free).  The same numbers as
+    :meth:`Waypoints.fixed` (a nan derivative at the first or last waypoint is 0: rest).
     """
     P = wp.n_points
-    pos = np.empty((3, P, 4))
-    pos[:, :, 0] = wp.position.T
-    pos[:, :, 1] = wp.velocity.T
-    pos[:, :, 2] = wp.acceleration.T
-    pos[:, :, 3] = wp.jerk.T
-    yaw = np.empty((1, P, 3))
-    yaw[0, :, 0] = wp.psi
-    yaw[0, :, 1] = wp.psi_dot
-    yaw[0, :, 2] = wp.psi_ddot
-    for tab in (pos, yaw):
-        for end in (0, -1):
-            v = tab[:, end, 1:]  # a view
-            v[np.isnan(v)] = 0.0
+    pos = np.stack((wp.position, wp.velocity, wp.acceleration, wp.jerk))
+    yaw = np.stack((wp.psi, wp.psi_dot, wp.psi_ddot))
+    for ends in (pos[1:, :: P - 1], yaw[1:, :: P - 1]):  # views: the derivatives at the first and last waypoint
+        ends[np.isnan(ends)] = 0.0
     return pos, yaw
 
 
@@ -546,8 +535,9 @@ class ChannelGroup:
         return a[:, self.index]
 
 
-class _Blocks(NamedTuple):
-    """Where each (group, channel) block of rows and each group's nonzeros sit in the flat vectors."""
+class RowBlocks(NamedTuple):
+    """Where each (group, channel) block of rows and each group's nonzeros sit in a :class:`ConstraintSet`'s
+    vectors over all rows and all nonzeros (slices ``start:stop``)."""
 
     rows: tuple[tuple[int, int], ...]  # per group: (start, stop) of its (channels x rows) block of rows
     channel_rows: tuple[tuple[int, int], ...]  # per channel 0..3: (start, stop)
@@ -570,23 +560,28 @@ class ConstraintSet:
     groups : tuple of ChannelGroup
     n_rows : int
         Rows of all channels together.
+    blocks : RowBlocks
+        Where each group's and channel's rows and each group's nonzeros are.
+
+    The other attributes are index arrays of :meth:`rhs`, :meth:`a_values` and
+    :meth:`residual` (read-only).
     """
 
     groups: tuple[ChannelGroup, ...]
     n_rows: int
-    blocks: _Blocks
+    blocks: RowBlocks
     # right-hand sides: fix rows of all channels
     fix_pos: np.ndarray  # position in the vector of all rows
     fix_seg: np.ndarray
     fix_order: np.ndarray
     fix_fac: np.ndarray
-    fix_table: np.ndarray  # index of the fixed value in concat(position table, yaw table) (flattened)
+    fix_table: np.ndarray  # index of the fixed value in concat(position table (4, P, 3), yaw table (3, P)) (flattened)
     # A's values: continuity rows of all groups, nonzeros of all groups (canonical CSR order per group)
-    cont_seg_l: np.ndarray
-    cont_seg_r: np.ndarray
-    cont_half: np.ndarray
-    nz_val: np.ndarray
-    nz_factor: np.ndarray  # index of each nonzero's factor in [1, a_L (all cont rows), -a_R (all cont rows)]
+    cont_num: np.ndarray  # (2, cont rows): segments [right; left] of the continuity rows
+    cont_den: np.ndarray  # (2, cont rows): segments [left; right]
+    cont_half: np.ndarray  # (2, cont rows): r/2 (twice)
+    nz_val: np.ndarray  # at unit durations, the sign of -a_R included
+    nz_factor: np.ndarray  # index of each nonzero's factor in [1, a_L (all cont rows), a_R (all cont rows)]
     # residual A b - rhs of every row, summed in CSR order: (width, all rows) indices
     res_value: np.ndarray  # into concat(A values, [0])
     res_point: np.ndarray  # into concat(control points (M, 4, n+1) flattened, [0])
@@ -597,20 +592,14 @@ class ConstraintSet:
         out[self.fix_pos] = fixed_values * T[self.fix_seg] ** self.fix_order / self.fix_fac
         return out
 
-    def fixed_values(self, tables: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The fixed values of all fix rows (the order of :meth:`rhs`) from the position and yaw tables."""
-        return np.concatenate([tables[0].reshape(-1), tables[1].reshape(-1)])[self.fix_table]
-
     def a_values(self, T: np.ndarray) -> np.ndarray:
         """Values of every group's A at durations T, canonical CSR order, groups one after the other.
 
         The same floats as :meth:`ConstraintPattern.csr_values` of each group.
         """
-        TL = T[self.cont_seg_l]
-        TR = T[self.cont_seg_r]
-        aL = (TR / TL) ** self.cont_half
-        aR = (TL / TR) ** self.cont_half
-        return self.nz_val * np.concatenate([np.ones(1), aL, -aR])[self.nz_factor]
+        # [a_L; a_R] = [(T_R/T_L)^(r/2); (T_L/T_R)^(r/2)], elementwise as for each pattern alone
+        factors = (T[self.cont_num] / T[self.cont_den]) ** self.cont_half
+        return self.nz_val * np.concatenate((_ONE, factors.reshape(-1)))[self.nz_factor]
 
     def residual(self, a_values: np.ndarray, rhs: np.ndarray, control_points: np.ndarray) -> np.ndarray:
         """A b - rhs of all rows at control points (M, 4, n+1).
@@ -646,12 +635,10 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
     for (table, idx), g in zip(grouping, groups, strict=True):
         pat = g.pattern
         ix = pat._rows
-        R1 = pat.R + 1
         nc = pat.n + 1
         q = len(idx)
         rows_blocks.append((row0, row0 + q * pat.n_rows))
-        # fixed values: index into concat(pos table (3, P, 4) flat, yaw table (1, P, 3) flat)
-        base = 0 if table == 0 else 3 * P * 4
+        node_f = pat.node[ix.fix]
         for c, ch in zip(idx, g.channels, strict=True):
             start = row0 + pat.n_rows * idx.index(c)
             channel_rows[ch] = (start, start + pat.n_rows)
@@ -659,7 +646,11 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
             fix_seg.append(ix.seg_f)
             fix_order.append(ix.order_f)
             fix_fac.append(ix.fac_f)
-            fix_table.append(base + c * P * R1 + pat.value_index[ix.fix])
+            # fixed values: index into concat(pos table (4, P, 3) flat, yaw table (3, P) flat)
+            if table == 0:
+                fix_table.append((ix.order_f * P + node_f) * 3 + c)
+            else:
+                fix_table.append(4 * P * 3 + ix.order_f * P + node_f)
             # residual of this channel's rows: CSR terms padded to the width
             counts = np.diff(pat.csr_indptr)
             k = np.arange(width)[:, None]
@@ -676,7 +667,7 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         nc_g = ix.cont.shape[0]
         joint = np.where(t == 0, 0, np.where(t <= nc_g, t + cont0, t - nc_g + n_cont + cont0))
         nz_factor.append(joint)
-        nz_val.append(ix.val)
+        nz_val.append(np.where(t > nc_g, -ix.val, ix.val))  # v (-a_R) = (-v) a_R exactly
         nnz_blocks.append((nnz0, nnz0 + ix.val.shape[0]))
         row0 += q * pat.n_rows
         nnz0 += ix.val.shape[0]
@@ -691,9 +682,9 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         fix_order=np.concatenate(fix_order),
         fix_fac=np.concatenate(fix_fac),
         fix_table=np.concatenate(fix_table),
-        cont_seg_l=np.concatenate(cont_l),
-        cont_seg_r=np.concatenate(cont_r),
-        cont_half=np.concatenate(cont_half),
+        cont_num=np.stack((np.concatenate(cont_r), np.concatenate(cont_l))),
+        cont_den=np.stack((np.concatenate(cont_l), np.concatenate(cont_r))),
+        cont_half=np.stack((np.concatenate(cont_half), np.concatenate(cont_half))),
         nz_val=np.concatenate(nz_val),
         nz_factor=np.concatenate(nz_factor),
         res_value=np.ascontiguousarray(res_value, dtype=np.int32 if nnz0 < 2**31 else np.intp),
@@ -702,18 +693,22 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
     order = sorted(range(4), key=lambda d: channel_rows[d][0])
     starts = np.array([channel_rows[d][0] for d in order], dtype=np.intp)
     _readonly(starts, *arrays.values())
-    blocks = _Blocks(tuple(rows_blocks), tuple(channel_rows), tuple(nnz_blocks), starts, tuple(order))
+    blocks = RowBlocks(tuple(rows_blocks), tuple(channel_rows), tuple(nnz_blocks), starts, tuple(order))
     return ConstraintSet(groups=tuple(groups), n_rows=row0, blocks=blocks, **arrays)
 
 
 def _grouping(free_pos: np.ndarray) -> tuple:
-    """Which position channels share a free mask: ((0, channels), (1, (0,))) with the yaw group last."""
-    if free_pos[0].tobytes() == free_pos[1].tobytes() == free_pos[2].tobytes():
+    """Which position channels share a free mask: ((0, channels), ..., (1, (0,))), the yaw group last.
+
+    ``free_pos`` (4, P, 3): the position table's nan mask.
+    """
+    masks = [free_pos[:, :, c].tobytes() for c in range(3)]
+    if masks[0] == masks[1] == masks[2]:
         pos = ((0, (0, 1, 2)),)
     else:
         by_mask: dict[bytes, list[int]] = {}
         for c in range(3):
-            by_mask.setdefault(free_pos[c].tobytes(), []).append(c)
+            by_mask.setdefault(masks[c], []).append(c)
         pos = tuple((0, tuple(v)) for v in by_mask.values())
     return (*pos, (1, (0,)))
 
@@ -722,7 +717,7 @@ def _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw) -> Constra
     grouping = _grouping(free_pos)
     patterns = []
     for table, idx in grouping:
-        free = free_pos[idx[0]] if table == 0 else free_yaw[0]
+        free = free_pos[:, :, idx[0]].T if table == 0 else free_yaw.T  # (P, R+1)
         pat = constraint_pattern(degree, M, continuity, free)
         d0 = idx[0] if table == 0 else 3
         # raises for the first channel with this pattern; a pattern that passed is remembered
@@ -733,8 +728,8 @@ def _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw) -> Constra
 
 @lru_cache(maxsize=64)
 def _cached_set(degree, M, continuity, cost_orders, free_pos: bytes, free_yaw: bytes) -> ConstraintSet:
-    fp = np.frombuffer(free_pos, dtype=bool).reshape(3, M + 1, 4)
-    fy = np.frombuffer(free_yaw, dtype=bool).reshape(1, M + 1, 3)
+    fp = np.frombuffer(free_pos, dtype=bool).reshape(4, M + 1, 3)
+    fy = np.frombuffer(free_yaw, dtype=bool).reshape(3, M + 1)
     return _make_set(degree, M, continuity, cost_orders, fp, fy)
 
 
@@ -753,14 +748,13 @@ def constraint_set(
         Fixed derivatives that over-determine a segment (see :func:`check_determined`).
     """
     M = waypoints.n_segments
-    tables = _fixed_tables(waypoints)
-    free_pos, free_yaw = np.isnan(tables[0]), np.isnan(tables[1])
-    orders = tuple(int(k) for k in cost_orders)
+    pos, yaw = _fixed_tables(waypoints)
+    free_pos, free_yaw = np.isnan(pos), np.isnan(yaw)
     if M <= PATTERN_CACHE_MAX_SEGMENTS:
-        cs = _cached_set(int(degree), M, int(continuity), orders, free_pos.tobytes(), free_yaw.tobytes())
+        cs = _cached_set(degree, M, continuity, cost_orders, free_pos.tobytes(), free_yaw.tobytes())
     else:
-        cs = _make_set(int(degree), M, int(continuity), orders, free_pos, free_yaw)
-    return cs, cs.fixed_values(tables)
+        cs = _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw)
+    return cs, np.concatenate((pos.reshape(-1), yaw.reshape(-1)))[cs.fix_table]
 
 
 def channel_constraints(cs: ConstraintSet, fixed_values: np.ndarray, weights) -> tuple[ChannelConstraints, ...]:

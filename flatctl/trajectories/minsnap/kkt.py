@@ -20,7 +20,6 @@ places, as building the matrix from its coordinates.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +76,8 @@ class KKTLayout:
         shared (read-only), and scipy's constructor checks (a tenth of a small solve) are
         not repeated.
         """
-        K = copy.copy(self.template)
+        K = object.__new__(type(self.template))
+        K.__dict__.update(self.template.__dict__)
         K.data = values
         return K
 

@@ -594,6 +594,9 @@ def equality_residual(
     cs = problem.constraint_set
     res = cs.residual(terms.values, terms.rhs, cp)
     absres = np.abs(res)
+    worst = float(absres.max())
+    if worst <= tol:  # within every channel's limit tol (1 + max |rhs|) (nan compares false)
+        return worst
     starts = cs.blocks.starts
     largest = np.maximum.reduceat(absres, starts)  # per channel, in the order of cs.blocks.channels
     limit = tol * (1.0 + np.maximum.reduceat(np.abs(terms.rhs), starts))
@@ -611,4 +614,4 @@ def equality_residual(
                     constraint=label,
                     violation=float(r[i]),
                 )
-    return float(largest.max())
+    return worst

@@ -110,7 +110,7 @@ def solve(
         )
     if backend is Backend.CASADI_QP and nonlinear:
         raise ValueError("Backend.CASADI_QP needs fixed times and no feasibility limits; use Backend.CASADI_NLP")
-    T = np.array(problem.initial_durations)
+    T = problem.initial_durations  # read-only; the solvers and the result copy what they keep
     t0 = time.perf_counter()
     if backend is Backend.KKT:
         terms = problem.terms_at(T)
