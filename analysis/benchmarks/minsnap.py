@@ -1,37 +1,80 @@
-"""Minimum-snap solve times (issue 7): the banded sparse KKT path against the CasADi QP path.
+"""Minimum-snap solve time and memory (issues 7, 12, 18), before and after in one run.
 
-Solve time against the number of segments M = 5, 20, 100, 400 (random course, seeded;
-end to end: problem set-up, assembly, solve, the result with its residual and cost), for
-the closed-form KKT path (``Backend.KKT``) and the CasADi QP path (``Backend.CASADI_QP``,
-OSQP, the solver built on every call), both solutions compared in the same run; and the
-time of a rotor-feasible solve (CasADi NLP, IPOPT) for 10 segments.
+* KKT path (``solve(MinSnapProblem(waypoints), Backend.KKT)``, end to end: problem set-up,
+  constraints, assembly, factorization, solves, the result with its residual and cost) on
+  random courses (seeded) of 10, 100 and 1000 waypoints, for this tree ("after") and for
+  :data:`BASELINE` ("before", extracted with ``git archive``).  Each measurement runs in a
+  fresh process (``minsnap_worker.py``); the two trees alternate for :data:`ROUNDS` rounds
+  and the best time counts, so both see the same machine load.  Both trees' results are
+  hashed: equal hashes mean bit-identical control points, costs and residuals.
+* The split of this tree's KKT time: the SuperLU factorizations alone, the triangular solves
+  with one refinement step, and the rest (set-up and result).
+* The CasADi QP path (OSQP) at the same sizes and its agreement with the KKT solution, and a
+  rotor-feasible solve (CasADi NLP, IPOPT) of a 10-segment zigzag.
+* Memory: peak resident memory of ``flatctl minsnap FILE`` (read, solve, the dense rotor
+  check) in a fresh process on waypoint files of 10, 1 000, 10 000 and 100 000 rows, and the
+  bytes each extra waypoint costs between sizes; the baseline only up to
+  :data:`BASELINE_MEMORY_MAX` rows (it needs ~100 kB per waypoint: 11 GB at 100 000).
 
-Run: OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap
+Run: OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap [--baseline REV]
 """
 
 from __future__ import annotations
 
-from ._common import best_of, pin_blas, write
+from ._common import ROOT, best_of, pin_blas, write
 
 pin_blas()
 
+import argparse  # noqa: E402
+import io  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tarfile  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-import scipy.sparse.linalg as spla  # noqa: E402
 
-from flatctl.trajectories import Backend, FeasibilityLimits, MinSnapProblem, QPSolver, Waypoints  # noqa: E402
-from flatctl.trajectories.minsnap import _kkt_matrix, solve  # noqa: E402
+from flatctl.trajectories import (  # noqa: E402
+    Backend,
+    FeasibilityLimits,
+    MinSnapProblem,
+    QPSolver,
+    Waypoints,
+    check_feasibility,  # noqa: E402
+)
+from flatctl.trajectories.minsnap import solve  # noqa: E402
 
-SEGMENTS = (5, 20, 100, 400)
+from .minsnap_worker import course, write_course_csv  # noqa: E402
+
+#: The "before" tree: main before the minsnap subpackage (issue 13) and its fast KKT set-up (issue 18).
+BASELINE = "60cb12c"
+WAYPOINTS = (10, 100, 1000)
+MEMORY_WAYPOINTS = (1000, 10_000, 100_000)
+BASELINE_MEMORY_MAX = 10_000
+MEMORY_REFERENCE = 10  # waypoints of the smallest run (the command's fixed memory)
+ROUNDS = 3
+REPEAT = 7
+WORKER = Path(__file__).with_name("minsnap_worker.py")
 
 
-def course(M: int, seed: int = 0) -> Waypoints:
-    rng = np.random.default_rng(seed)
-    pos = np.cumsum(rng.uniform(-1.0, 1.0, (M + 1, 3)), axis=0) + [0.0, 0.0, 2.0]
-    psi = np.cumsum(rng.uniform(-0.5, 0.5, M + 1))
-    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.8, 1.6, M))])
-    return Waypoints(pos, psi=psi, times=t)
+def extract(rev: str, into: Path) -> Path:
+    """The ``flatctl`` package of git revision ``rev`` in a folder (for PYTHONPATH)."""
+    data = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", "--format=tar", rev, "flatctl"], check=True, capture_output=True
+    ).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(into, filter="data")
+    return into
+
+
+def worker(tree: Path, *args: str) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, str(WORKER), *args], env=env, check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def zigzag(M: int = 10, T: float = 0.95) -> Waypoints:
@@ -41,52 +84,78 @@ def zigzag(M: int = 10, T: float = 0.95) -> Waypoints:
     return Waypoints(pos, times=T * i)
 
 
-def main() -> None:
-    rows, data = [], {"kkt_ms": {}, "casadi_qp_ms": {}, "kkt_factor_solve_ms": {}, "agreement": {}}
-    for M in SEGMENTS:
-        wp = course(M)
+def timings(after: Path, before: Path) -> dict:
+    sizes = ",".join(map(str, WAYPOINTS))
+    runs: dict[str, list[dict]] = {"after": [], "before": []}
+    for _ in range(ROUNDS):
+        runs["after"].append(worker(after, "timing", sizes, str(REPEAT)))
+        runs["before"].append(worker(before, "timing", sizes, str(REPEAT)))
+    out = {}
+    for which, rounds in runs.items():
+        out[which] = {}
+        for P in map(str, WAYPOINTS):
+            rows = [r[P] for r in rounds]
+            out[which][P] = {k: min(r[k] for r in rows) for k in rows[0] if k.endswith("_s")}
+            digests = {r["result_sha256"] for r in rows}
+            if len(digests) != 1:
+                raise RuntimeError(f"{which}: the {P}-waypoint result differs between runs")
+            out[which][P]["result_sha256"] = digests.pop()
+            if "factorizations" in rows[0]:
+                out[which][P]["factorizations"] = rows[0]["factorizations"]
+    return out
+
+
+def peak_memory(tree: Path, folder: Path, n_waypoints: int) -> int:
+    """Peak resident memory [kB] of ``flatctl minsnap`` on a file of ``n_waypoints`` rows."""
+    path = folder / f"course-{n_waypoints}.csv"
+    if not path.exists():
+        write_course_csv(str(path), n_waypoints)
+    return int(worker(tree, "memory", str(path))["peak_rss_kB"])
+
+
+def memory(after: Path, before: Path, folder: Path) -> dict:
+    """Peak memory per file size, and the bytes each extra waypoint costs between consecutive sizes."""
+    out: dict[str, dict] = {}
+    for which, tree, sizes in (
+        ("after", after, MEMORY_WAYPOINTS),
+        ("before", before, [P for P in MEMORY_WAYPOINTS if P <= BASELINE_MEMORY_MAX]),
+    ):
+        ref = peak_memory(tree, folder, MEMORY_REFERENCE)
+        peaks = {P: peak_memory(tree, folder, P) for P in sizes}
+        out[which] = {"peak_kB": {str(MEMORY_REFERENCE): ref, **{str(P): v for P, v in peaks.items()}}}
+        out[which]["bytes_per_waypoint"] = {
+            f"{a}-{b}": (peaks[b] - peaks[a]) * 1024 / (b - a) for a, b in zip(sizes[:-1], sizes[1:], strict=True)
+        }
+    return out
+
+
+def casadi_rows() -> dict:
+    out = {}
+    for P in WAYPOINTS:
+        wp = course(P - 1)
         kkt = solve(MinSnapProblem(wp), Backend.KKT)
         qp = solve(MinSnapProblem(wp), Backend.CASADI_QP, QPSolver.OSQP)
-        d_cost = abs(qp.cost - kkt.cost) / kkt.cost
-        d_coef = float(np.max(np.abs(qp.control_points - kkt.control_points)) / np.max(np.abs(kkt.control_points)))
-        t_kkt = best_of(lambda wp=wp: solve(MinSnapProblem(wp), Backend.KKT), repeat=7)
-        t_qp = best_of(lambda wp=wp: solve(MinSnapProblem(wp), Backend.CASADI_QP, QPSolver.OSQP), repeat=5)
-        pr = MinSnapProblem(wp)
-        T = np.array(pr.initial_durations)
-        K = [_kkt_matrix(st, T) for st in (pr.structures[0], pr.structures[3])]  # position group, yaw
-        t_lu = best_of(lambda K=K: [spla.splu(k, permc_spec="NATURAL", diag_pivot_thresh=1.0) for k in K], repeat=7)
-        data["kkt_ms"][str(M)] = t_kkt * 1e3
-        data["casadi_qp_ms"][str(M)] = t_qp * 1e3
-        data["kkt_factor_solve_ms"][str(M)] = t_lu * 1e3
-        data["agreement"][str(M)] = {"cost": d_cost, "coefficients": d_coef}
-        rows.append(
-            [
-                str(M),
-                str(4 * M * (pr.degree + 1)),
-                f"{t_kkt * 1e3:.2f}",
-                f"{t_lu * 1e3:.2f}",
-                f"{t_qp * 1e3:.1f}",
-                f"{t_qp / t_kkt:.1f}",
-                f"{d_cost:.1e}",
-                f"{d_coef:.1e}",
-            ]
-        )
-    growth_kkt = data["kkt_ms"]["400"] / data["kkt_ms"]["100"]
-    growth_qp = data["casadi_qp_ms"]["400"] / data["casadi_qp_ms"]["100"]
-    data["growth_100_to_400"] = {"kkt": growth_kkt, "casadi_qp": growth_qp}
+        out[str(P)] = {
+            "casadi_qp_s": best_of(lambda wp=wp: solve(MinSnapProblem(wp), Backend.CASADI_QP, QPSolver.OSQP), repeat=3),
+            "cost_rel_diff": abs(qp.cost - kkt.cost) / kkt.cost,
+            "coef_rel_diff": float(
+                np.max(np.abs(qp.control_points - kkt.control_points)) / np.max(np.abs(kkt.control_points))
+            ),
+            "unknowns": 4 * (P - 1) * (kkt.problem.degree + 1),
+        }
+    return out
 
+
+def feasible_zigzag() -> dict:
     wp = zigzag()
-    limits = FeasibilityLimits()
     free = solve(MinSnapProblem(wp), Backend.KKT)
-    from flatctl.trajectories import check_feasibility
-
     free_check = check_feasibility(free.trajectory, FeasibilityLimits(margin=0.0, heading_margin=0.0))
     walls = []
     for _ in range(3):
         t0 = time.perf_counter()
-        feas = solve(MinSnapProblem(wp, feasibility=limits))
+        feas = solve(MinSnapProblem(wp, feasibility=FeasibilityLimits()))
         walls.append(time.perf_counter() - t0)
-    data["feasible_10_segments"] = {
+    return {
         "wall_s": min(walls),
         "iterations": feas.iterations,
         "refinements": feas.refinements,
@@ -95,33 +164,105 @@ def main() -> None:
         "feasible_rotor_speeds": [feas.feasibility.s_min, feas.feasibility.s_max],
         "dense_check_ok": feas.feasibility.ok,
     }
-    notes = [
-        "End to end: `solve(MinSnapProblem(waypoints), backend)` for x, y, z and yaw together (degree 7, continuity "
-        "up to snap, rest at both ends), best of 7 (KKT) or 5 (CasADi) calls after a warm-up; the CasADi conic solver "
-        "(OSQP, polishing on) is built on every call, as a one-off solve would.",
-        "KKT factor: the SuperLU factorizations alone (two: x, y, z share one KKT matrix; yaw has its own), in the "
-        "banded order (multipliers of waypoint i before the control points of segment i).",
-        f"Growth from 100 to 400 segments (linear: 4): KKT x{growth_kkt:.2f}, CasADi QP x{growth_qp:.2f}.",
-        "Targets (issue 7, this machine): 100 segments under 5 ms by KKT and under 50 ms by CasADi.",
-        f"Rotor-feasible solve, 10 segments (zigzag, 0.95 s per 2.2 m segment; unconstrained rotor speeds "
-        f"{free_check.s_min:.0f}..{free_check.s_max:.0f} rad/s, feasible {feas.feasibility.s_min:.0f}.."
-        f"{feas.feasibility.s_max:.0f} rad/s, margin 5 %): {min(walls):.2f} s wall (best of 3), "
-        f"{feas.iterations} IPOPT iterations, {feas.refinements} refinement(s), {feas.constraint_points} constraint "
-        f"points; dense re-check {'passes' if feas.feasibility.ok else 'FAILS'}.",
-    ]
+
+
+def _kb(x: float) -> str:
+    return f"{x / 1024:.1f} kB"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m analysis.benchmarks.minsnap", description=__doc__.split("\n")[0])
+    parser.add_argument("--baseline", default=BASELINE, help=f"git revision of the 'before' tree (default {BASELINE})")
+    args = parser.parse_args(argv)
+    load_start = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="flatctl-minsnap-bench-") as tmp:
+        before = extract(args.baseline, Path(tmp) / "before")
+        after = ROOT
+        times = timings(after, before)
+        mem = memory(after, before, Path(tmp))
+    qp = casadi_rows()
+    feas = feasible_zigzag()
+    load_end = os.getloadavg()
+
+    rows = []
+    identical = {}
+    for P in map(str, WAYPOINTS):
+        a, b, c = times["after"][P], times["before"][P], qp[P]
+        identical[P] = a["result_sha256"] == b["result_sha256"]
+        rest = a["end_to_end_s"] - a["factorization_s"] - a["solves_s"]
+        rows.append(
+            [
+                P,
+                str(c["unknowns"]),
+                f"{b['end_to_end_s'] * 1e3:.3f}",
+                f"{a['end_to_end_s'] * 1e3:.3f}",
+                f"{b['end_to_end_s'] / a['end_to_end_s']:.2f}",
+                f"{rest * 1e3:.3f}",
+                f"{a['factorization_s'] * 1e3:.3f}",
+                f"{a['solves_s'] * 1e3:.3f}",
+                "yes" if identical[P] else "NO",
+                f"{c['casadi_qp_s'] * 1e3:.1f}",
+                f"{c['cost_rel_diff']:.1e}",
+                f"{c['coef_rel_diff']:.1e}",
+            ]
+        )
     header = [
-        "segments M",
+        "waypoints",
         "unknowns",
-        "KKT end to end [ms]",
-        "KKT factorizations [ms]",
-        "CasADi QP end to end [ms]",
-        "CasADi / KKT",
-        "cost rel. diff",
-        "coef. rel. diff",
+        "KKT before [ms]",
+        "KKT after [ms]",
+        "speed-up",
+        "after: set-up and result [ms]",
+        "after: factorizations [ms]",
+        "after: solves [ms]",
+        "bit-identical",
+        "CasADi QP [ms]",
+        "QP cost rel. diff",
+        "QP coef. rel. diff",
     ]
+    ma, mb = mem["after"], mem["before"]
+    skipped = [P for P in MEMORY_WAYPOINTS if str(P) not in mb["peak_kB"]]
+    first = f"{MEMORY_WAYPOINTS[0]}-{MEMORY_WAYPOINTS[1]}"
+    last = f"{MEMORY_WAYPOINTS[-2]}-{MEMORY_WAYPOINTS[-1]}"
+    notes = [
+        f"Before: git revision {args.baseline}; after: this tree.  KKT end to end: `solve(MinSnapProblem(waypoints), "
+        f"Backend.KKT)` for x, y, z and yaw (degree 7, continuity up to snap, rest at both ends), best of "
+        f"{ROUNDS} x {REPEAT} rounds in fresh processes, the two trees alternating.  Bit-identical: the SHA-256 of "
+        "the control points, costs and equality residual agree between the trees.",
+        "Split of the after time: factorizations = the SuperLU factorizations alone (x, y, z share one KKT matrix, yaw "
+        "has its own), solves = the triangular solves with one refinement step, set-up and result = the rest "
+        "(problem, constraints, KKT assembly, trajectory, residual, cost).",
+        f"Targets (issue 18): 10 waypoints <= 0.5 ms by KKT, 100 unchanged or better.  Machine load (1-minute "
+        f"average) {load_start[0]:.2f} at the start, {load_end[0]:.2f} at the end.",
+        "Memory of `flatctl minsnap FILE` (read, KKT solve, dense rotor check at 120 points per segment; peak "
+        "resident memory of a fresh process): after "
+        + ", ".join(f"{int(P):,} rows {v / 1024:.0f} MB" for P, v in ma["peak_kB"].items())
+        + "; before "
+        + ", ".join(f"{int(P):,} rows {v / 1024:.0f} MB" for P, v in mb["peak_kB"].items())
+        + (f" ({', '.join(f'{P:,}' for P in skipped)} rows not run: about 11 GB)" if skipped else "")
+        + f".  Bytes per extra waypoint from {MEMORY_WAYPOINTS[0]:,} to {MEMORY_WAYPOINTS[1]:,} rows: before "
+        f"{_kb(mb['bytes_per_waypoint'][first])}, after {_kb(ma['bytes_per_waypoint'][first])}; after, from "
+        f"{MEMORY_WAYPOINTS[-2]:,} to {MEMORY_WAYPOINTS[-1]:,} rows: {_kb(ma['bytes_per_waypoint'][last])}.",
+        f"Rotor-feasible solve, 10 segments (zigzag, 0.95 s per 2.2 m segment; unconstrained rotor speeds "
+        f"{feas['unconstrained_rotor_speeds'][0]:.0f}..{feas['unconstrained_rotor_speeds'][1]:.0f} rad/s, feasible "
+        f"{feas['feasible_rotor_speeds'][0]:.0f}..{feas['feasible_rotor_speeds'][1]:.0f} rad/s, margin 5 %): "
+        f"{feas['wall_s']:.2f} s wall (best of 3), {feas['iterations']} IPOPT iterations, {feas['refinements']} "
+        f"refinement(s), {feas['constraint_points']} constraint points; dense re-check "
+        f"{'passes' if feas['dense_check_ok'] else 'FAILS'}.",
+        "CasADi QP: `Backend.CASADI_QP` with OSQP (polishing on), the conic solver built on every call, best of 3.",
+    ]
+    data = {
+        "baseline": args.baseline,
+        "kkt": times,
+        "bit_identical": identical,
+        "memory": mem,
+        "casadi_qp": qp,
+        "feasible_10_segments": feas,
+        "load_average_1min": {"start": load_start[0], "end": load_end[0]},
+    }
     write(
         "minsnap",
-        "Minimum-snap solve time",
+        "Minimum-snap solve time and memory",
         "OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap",
         rows,
         header,
