@@ -125,15 +125,16 @@ def _check_options(ctx: click.Context, o: dict) -> None:
             raise BadInput(f"{', '.join(extra)} set(s) the simulation: add --simulate CONTROLLER")
     h = o["hold"]
     _in_range("--hold", h, math.isfinite(h) and h >= 0, "[0, inf) s")
-    dt = o["dt_physics"]
-    from ..simulation import SimConfig
+    if o["controllers"]:  # the simulator is imported only to simulate
+        from ..simulation import SimConfig
 
-    try:
-        SimConfig(duration=1.0, dt_physics=dt)  # the simulator's own rule: > 0 and dividing the 10 ms period
-    except ValueError:
-        raise BadInput(
-            f"--dt-physics must lie in (0, 0.01] s and divide the 10 ms control period, got {dt!r}"
-        ) from None
+        dt = o["dt_physics"]
+        try:
+            SimConfig(duration=1.0, dt_physics=dt)  # the simulator's own rule: > 0, dividing the 10 ms period
+        except ValueError:
+            raise BadInput(
+                f"--dt-physics must lie in (0, 0.01] s and divide the 10 ms control period, got {dt!r}"
+            ) from None
 
 
 def _limits_error(exc: ValueError) -> BadInput:
