@@ -39,14 +39,13 @@ def make_result(
     """
     t = problem.start_time + np.concatenate([[0.0], np.cumsum(T)])
     traj = PolynomialTrajectory(PiecewisePolynomial(t, cp))
+    cp = traj.polynomial.control_points  # the trajectory's own read-only copy: the same floats
     if terms is None:
         terms = problem.terms_at(T)
     res = equality_residual(problem, cp, T, terms=terms)
     Jp, Jy = costs(problem, cp, T, terms)
     if problem.feasibility is not None and feasibility is None:
         feasibility = check_feasibility(traj, problem.feasibility)
-    cp = np.array(cp)
-    cp.setflags(write=False)
     T = np.array(T)
     T.setflags(write=False)
     return MinSnapResult(
