@@ -302,3 +302,15 @@ def test_over_determined_derivatives_are_bad_input(tmp_path):
     message = assert_bad_input(run(path), "WAYPOINTS")
     assert "fully determined" in message and "raise the degree" in message
     assert run(path, "--degree", "9").exit_code == 0
+
+
+def test_a_failing_disk_is_one_line_exit_1(tmp_path, monkeypatch):
+    def full(self, path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(PolynomialTrajectory, "save", full)
+    result = run(write(tmp_path, SQUARE), "--save", tmp_path / "t.json")
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert [ln for ln in result.output.splitlines() if ln.startswith("Error")] == [
+        "Error: [Errno 28] No space left on device"
+    ]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from .errors import BadInput, debug_option
+from .errors import BadInput, debug_option, guarded
 from .options import build_params, given, params_options
 
 FORMAT_HELP = """\b
@@ -135,6 +135,20 @@ def _check_options(ctx: click.Context, o: dict) -> None:
             raise BadInput(
                 f"--dt-physics must lie in (0, 0.01] s and divide the 10 ms control period, got {dt!r}"
             ) from None
+
+
+class _Infeasible(click.ClickException):
+    """No reference meets the problem's constraints: a result, exit status 1 (not bad input)."""
+
+
+def _solve(problem, backend, qp_solver):
+    from ..trajectories import InfeasibleProblemError
+    from ..trajectories.minsnap import solve
+
+    try:
+        return solve(problem, backend, qp_solver)
+    except InfeasibleProblemError as exc:
+        raise _Infeasible(str(exc)) from exc
 
 
 def _limits_error(exc: ValueError) -> BadInput:
@@ -313,7 +327,6 @@ def command(
         FeasibilityLimits,
         FixedTimes,
         FixedTotalTime,
-        InfeasibleProblemError,
         MinimumTime,
         MinSnapProblem,
         QPSolver,
@@ -322,7 +335,6 @@ def command(
         YawCost,
         read_waypoints,
     )
-    from ..trajectories.minsnap import solve
 
     params = build_params(s_max, thrust_to_weight, bidirectional)
     from ..io import OutputError, check_output_file
@@ -390,12 +402,8 @@ def command(
         _ = problem.constraint_set  # fixed derivatives that over-determine a segment: the file
     except (ValueError, TypeError) as exc:  # the options are checked: what is left is the course
         raise BadInput(f"WAYPOINTS: {exc}") from None
-    try:
-        result = solve(problem, Backend(backend), QPSolver(qp_solver))
-    except InfeasibleProblemError as exc:  # a result: no reference meets the limits (exit 1)
-        if debug:
-            raise
-        raise click.ClickException(str(exc)) from None
+    # no reference meets the limits: _Infeasible, exit 1; any other failure: one line (guarded)
+    result = guarded(debug, lambda: _solve(problem, Backend(backend), QPSolver(qp_solver)))
 
     from ..trajectories import check_feasibility
     from ..trajectories.feasibility import FeasibilityLimits as _FL
@@ -458,9 +466,9 @@ def command(
                 f"bound in {100 * sim.saturation_fraction[0]:.1f} % of control steps"
             )
     if save is not None:
-        click.echo(f"saved      : {traj.save(save)}")
+        click.echo(f"saved      : {guarded(debug, lambda: traj.save(save))}")
     if plot is not None:
         from ..plots import plot_minsnap
 
-        paths = plot_minsnap(result, plot, params, sims)
+        paths = guarded(debug, lambda: plot_minsnap(result, plot, params, sims))
         click.echo(f"plot       : {', '.join(map(str, paths))}")
