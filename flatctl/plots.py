@@ -465,7 +465,7 @@ def plot_minsnap(
     result : MinSnapResult
         A solved minimum-snap problem.
     path : path
-        Figure path (PNG and SVG are written beside it, whatever its extension).
+        Figure path; its extension names the format (.png, .pdf or .svg).
     params : QuadParams
         The vehicle of the reference rotor speeds.
     simulations : sequence of (str, SimResult)
@@ -476,7 +476,12 @@ def plot_minsnap(
     Returns
     -------
     list of Path
-        The PNG and SVG files written.
+        The file written.
+
+    Raises
+    ------
+    ValueError
+        If the extension is not a figure format.
     """
     traj = result.trajectory
     wp = result.problem.waypoints
@@ -531,4 +536,4 @@ def plot_minsnap(
     fig.suptitle(
         title or f"minimum snap: {wp.n_segments} segments, T = {result.total_time:.3g} s, J = {result.cost:.4g}"
     )
-    return save_figure(fig, path)
+    return save_figure(fig, path, formats=(figure_format(path),))

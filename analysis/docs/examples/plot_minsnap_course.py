@@ -30,7 +30,7 @@ for spec in (SnapSpec(), MellingerSpec()):
     runs.append((spec.name, sim))
 
 # %%
-# The summary figure ``flatctl minsnap --plot`` draws (written to a file, shown here):
+# The summary figure ``flatctl minsnap --plot`` draws (written to a PNG file, shown here):
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -38,7 +38,7 @@ import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 with tempfile.TemporaryDirectory() as tmp:
-    png, _svg = plot_minsnap(course, Path(tmp) / "course.png", params, simulations=runs)
+    (png,) = plot_minsnap(course, Path(tmp) / "course.png", params, simulations=runs)
     fig, ax = plt.subplots(figsize=(10, 7))
     ax.imshow(mpimg.imread(png))
     ax.set_axis_off()
