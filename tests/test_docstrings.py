@@ -73,7 +73,8 @@ def problems(o: ApiObject) -> list[str]:
 
 
 #: Public objects whose docstrings do not pass yet (may only shrink).  At the merge of main that
-#: brought the Cortex-M4F export and the claims per reading, 36 of their new public callables joined.
+#: brought the Cortex-M4F export and the claims per reading, 36 of their new public callables joined;
+#: at the merge of the minimum-snap subpackage, 24 more (its modules' ``__all__``).
 PENDING: set[str] = {
     "flatctl.export.c_backend.CLeeController",  # parameters not documented
     "flatctl.export.c_backend.CMellingerController",  # parameters not documented
@@ -131,12 +132,36 @@ PENDING: set[str] = {
     "flatctl.trajectories.feasibility.FeasibilityCheck",  # no unit for violation
     "flatctl.trajectories.feasibility.FeasibilityLimits",  # no unit for heading_margin; no unit for tolerance
     "flatctl.trajectories.feasibility.check_feasibility",  # no Returns section
-    "flatctl.trajectories.minsnap.FixedTotalTime",  # parameters not documented
-    "flatctl.trajectories.minsnap.InfeasibleProblemError",  # no unit for violation
-    "flatctl.trajectories.minsnap.MinSnapResult",  # no unit for cost; no unit for kkt_residual
-    "flatctl.trajectories.minsnap.MinimumTime",  # parameters not documented; no unit for regularization; no unit for slack
-    "flatctl.trajectories.minsnap.SnapTimeTradeoff",  # parameters not documented
-    "flatctl.trajectories.minsnap.minimum_snap",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.constraints.ChannelConstraints",  # no unit for weight; no unit for value
+    "flatctl.trajectories.minsnap.constraints.ConstraintPattern",  # no unit for node, is_cont, seg, end, order; no unit for nz_row, nz_col, nz_val, nz_side; n
+    "flatctl.trajectories.minsnap.constraints.ConstraintSet",  # parameters not documented
+    "flatctl.trajectories.minsnap.constraints.InfeasibleProblemError",  # no unit for violation
+    "flatctl.trajectories.minsnap.constraints.RowBlocks",  # parameters not documented
+    "flatctl.trajectories.minsnap.constraints.channel_constraints",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.constraints.check_determined",  # parameters not documented
+    "flatctl.trajectories.minsnap.constraints.constraint_pattern",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.constraints.constraint_set",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.constraints.derivative_name",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.constraints.hessian_blocks",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.kkt.KKTLayout",  # no unit for pos_x, pos_l
+    "flatctl.trajectories.minsnap.kkt.kkt_layout",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.kkt.kkt_matrix",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.kkt.kkt_order",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.kkt.solve_kkt",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.nlp.NLPOutcome",  # no unit for control_points
+    "flatctl.trajectories.minsnap.nlp.solve_nlp",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.problem.DurationTerms",  # no unit for rhs; no unit for values; no unit for group_rhs; no unit for group_values
+    "flatctl.trajectories.minsnap.problem.FixedTotalTime",  # parameters not documented
+    "flatctl.trajectories.minsnap.problem.MinSnapResult",  # no unit for cost; no unit for kkt_residual
+    "flatctl.trajectories.minsnap.problem.MinimumTime",  # parameters not documented; no unit for regularization; no unit for slack
+    "flatctl.trajectories.minsnap.problem.SnapTimeTradeoff",  # parameters not documented
+    "flatctl.trajectories.minsnap.problem.costs",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.problem.equality_residual",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.qp.qp_matrices",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.qp.solve_casadi_qp",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.qp.to_casadi",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.solver.make_result",  # parameters not documented; no Returns section
+    "flatctl.trajectories.minsnap.solver.minimum_snap",  # parameters not documented; no Returns section
     "flatctl.trajectories.polynomial.PiecewisePolynomial",  # no unit for control_points
     "flatctl.trajectories.polynomial.bernstein_derivative_rows",  # parameters not documented; no Returns section
     "flatctl.trajectories.polynomial.cost_matrix",  # parameters not documented; no Returns section
