@@ -110,6 +110,10 @@ def _resolve_alias(app, env, node, contnode):
         hits = [o for o in documented.values() if o.name == head]
         if len(hits) == 1:
             candidates.append(hits[0].target + (f".{rest}" if rest else ""))
+    # a relative name (``.polynomial.cost_matrix``): against the current module and its parents
+    if node.get("reftarget", "").startswith(".") and module.startswith("flatctl"):
+        parts = module.split(".")
+        candidates += [".".join(parts[:k]) + "." + target for k in range(len(parts), 0, -1)]
     # a field of a documented class (listed in its Attributes section, not an object of its own):
     # the reference goes to the class
     for cand in [c for c in candidates if c] + ([target] if target.startswith("flatctl") else []):
