@@ -128,7 +128,12 @@ def memory(path: str) -> dict:
 
 
 if __name__ == "__main__":
-    mode = sys.argv[1]
+    mode = sys.argv[1] if len(sys.argv) > 1 else "--help"
+    if mode in ("-h", "--help"):  # answers --help without measuring anything
+        print(
+            f"usage: python -m analysis.benchmarks.minsnap_worker {{timing N,N,... REPEAT | memory FILE.csv}}\n\n{__doc__}"
+        )
+        raise SystemExit(0)
     if mode == "timing":
         result = timing([int(v) for v in sys.argv[2].split(",")], int(sys.argv[3]))
     elif mode == "memory":
