@@ -230,6 +230,7 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str) -> str:
         src = {
             "s_max": "flatctl's choice (the paper gives none)",
             "rotors": "the paper's vehicle",
+            "layout": "the paper's '+' formation (section Quadcopter Model)",
             "s_hover": "derived",
             "T/W": "derived",
         }.get(sym, "Table I")

@@ -26,7 +26,7 @@ from . import model
 from .codegen import REGENERATE
 from .lawgen import Inline, Law, _c_lines, _dce, _lower, c_law_body, c_literal
 
-__all__ = ["STATUS", "c_layout", "structs", "write_c_sources"]
+__all__ = ["LAYOUT_CODES", "STATUS", "c_layout", "structs", "write_c_sources"]
 
 #: Status codes (flatctl.controllers.ControllerStatus and the non-finite-input codes; a test
 #: checks that they agree).
@@ -58,7 +58,17 @@ _PARAMS = (
     ("L", "real", (), "arm length, centre of mass to rotor [m]"),
     ("s_max", "real", (), "rotor speed bound [rad/s] (HUGE_VAL: unbounded)"),
     ("bidirectional", "int", (), "0 (the paper's): u_i = s_i |s_i| in [0, s_max^2]; 1: in [-s_max^2, s_max^2]"),
+    (
+        "layout",
+        "int",
+        (),
+        "rotor layout of the clamp allocation: FLATCTL_LAYOUT_PLUS (0, the paper's) or FLATCTL_LAYOUT_X (1)",
+    ),
 )
+
+#: Rotor layouts of the C allocation (codes of flatctl.vehicle.params.LAYOUTS; a test checks they agree).
+LAYOUT_CODES = (("PLUS", 0, "+", "the paper's '+': rotor 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B"),
+                ("X", 1, "x", "'x': rotor i at L (+-1, +-1, 0)/sqrt(2), 1 front left, numbered clockwise"))  # fmt: skip
 _STATE = (
     ("r", "real", (3,), "position of the centre of mass, world axes (z up) [m]"),
     ("r_dot", "real", (3,), "velocity, world axes [m/s]"),
@@ -82,7 +92,8 @@ _COMMAND = (
         "s",
         "real",
         (4,),
-        "rotor speeds after the clamp allocation [rad/s]; rotor i of the '+' layout: 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B",
+        "rotor speeds after the clamp allocation [rad/s], rotor i of params.layout ('+': 1 on +i_B, 2 on -j_B, "
+        "3 on -i_B, 4 on +j_B; 'x': 1 front left, 2 front right, 3 rear right, 4 rear left)",
     ),
     ("p_realized", "real", (), "thrust the clamped rotor speeds deliver [N]"),
     ("tau_realized", "real", (3,), "torque the clamped rotor speeds deliver, body axes [N m]"),
@@ -172,25 +183,40 @@ def _struct_text(name: str, fields: tuple, doc: str) -> str:
 
 
 def _allocation_body() -> list[str]:
-    """The clamp allocation: the generated inverse of eq. (rotors), clip, speeds, eq. (rotors)."""
+    """The clamp allocation: the generated inverse of eq. (rotors) of the layout, clip, speeds, eq. (rotors)."""
+    from .model import KERNEL_SUFFIX
+
     kernels = {k.name: k for k in model.kernels()}
-    inv = Inline(
-        kernels["mixer_inverse"],
-        "derivations/model.py",
-        inputs={"p": "p", "tau_x": "tau_x", "tau_y": "tau_y", "tau_z": "tau_z"},
-        outputs={f"u_{i}": f"u_{i}" for i in range(1, 5)},
-        comment="inverse of eq. (rotors): signed squared speeds u_i = s_i |s_i| of the command",
-    )
-    mix = Inline(
-        kernels["mixer"],
-        "derivations/model.py",
-        inputs={f"u_{i}": f"v_{i}" for i in range(1, 5)},
-        outputs={"p": "p_realized", "tau_x": "tau_x_realized", "tau_y": "tau_y_realized", "tau_z": "tau_z_realized"},
-        comment="eq. (rotors): what the clamped rotors deliver",
-    )
     names = {"k_F": "prm->k_F", "k_M": "prm->k_M", "L": "prm->L"}
     tag = [0]
-    nodes, _ = _dce(_lower([inv], tag), {f"u_{i}" for i in range(1, 5)})
+    inverse, forward = {}, {}
+    for layout, suffix in KERNEL_SUFFIX.items():
+        inv = Inline(
+            kernels[f"mixer_inverse{suffix}"],
+            "derivations/model.py",
+            inputs={"p": "p", "tau_x": "tau_x", "tau_y": "tau_y", "tau_z": "tau_z"},
+            outputs={f"u_{i}": f"u_{i}" for i in range(1, 5)},
+            comment=f"inverse of eq. (rotors), '{layout}' layout: signed squared speeds u_i = s_i |s_i| of the command",
+        )
+        inverse[layout], _ = _dce(_lower([inv], tag), {f"u_{i}" for i in range(1, 5)})
+    for layout, suffix in KERNEL_SUFFIX.items():
+        mix = Inline(
+            kernels[f"mixer{suffix}"],
+            "derivations/model.py",
+            inputs={f"u_{i}": f"v_{i}" for i in range(1, 5)},
+            outputs={
+                "p": "p_realized",
+                "tau_x": "tau_x_realized",
+                "tau_y": "tau_y_realized",
+                "tau_z": "tau_z_realized",
+            },
+            comment=f"eq. (rotors), '{layout}' layout: what the clamped rotors deliver",
+        )
+        forward[layout], _ = _dce(
+            _lower([mix], tag), {"p_realized", "tau_x_realized", "tau_y_realized", "tau_z_realized"}
+        )
+    us = {f"u_{i}" for i in range(1, 5)}
+    realized = {"p_realized", "tau_x_realized", "tau_y_realized", "tau_z_realized"}
     lines = [
         "    const flatctl_real p = cmd->p;",
         "    const flatctl_real tau_x = cmd->tau[0];",
@@ -198,9 +224,12 @@ def _allocation_body() -> list[str]:
         "    const flatctl_real tau_z = cmd->tau[2];",
         "    const flatctl_real u_max = prm->s_max * prm->s_max;",
         "    const flatctl_real u_min = prm->bidirectional ? -u_max : FLATCTL_R(0.0);",
-    ]
-    lines += _c_lines(nodes, names, "    ", set())
-    lines += [
+        "    flatctl_real u_1, u_2, u_3, u_4;",
+        "    if (prm->layout == FLATCTL_LAYOUT_X) {",
+        *_c_lines(inverse["x"], names, "        ", set(us)),
+        "    } else {",
+        *_c_lines(inverse["+"], names, "        ", set(us)),
+        "    }",
         "    /* the paper's clamp: each u_i clipped to [u_min, u_max] */",
         "    const flatctl_real v_1 = flatctl_clip(u_1, u_min, u_max);",
         "    const flatctl_real v_2 = flatctl_clip(u_2, u_min, u_max);",
@@ -210,10 +239,12 @@ def _allocation_body() -> list[str]:
         "    cmd->s[1] = flatctl_speed(v_2);",
         "    cmd->s[2] = flatctl_speed(v_3);",
         "    cmd->s[3] = flatctl_speed(v_4);",
-    ]
-    nodes, _ = _dce(_lower([mix], tag), {"p_realized", "tau_x_realized", "tau_y_realized", "tau_z_realized"})
-    lines += _c_lines(nodes, names, "    ", set())
-    lines += [
+        "    flatctl_real p_realized, tau_x_realized, tau_y_realized, tau_z_realized;",
+        "    if (prm->layout == FLATCTL_LAYOUT_X) {",
+        *_c_lines(forward["x"], names, "        ", set(realized)),
+        "    } else {",
+        *_c_lines(forward["+"], names, "        ", set(realized)),
+        "    }",
         "    cmd->p_realized = p_realized;",
         "    cmd->tau_realized[0] = tau_x_realized;",
         "    cmd->tau_realized[1] = tau_y_realized;",
@@ -260,7 +291,9 @@ def _common_header(laws: tuple[Law, ...]) -> str:
         "enum flatctl_status {",
     ]
     parts += [f"    FLATCTL_{n} = {v}, /**< {d} */" for n, v, d in STATUS]
-    parts += ["};", "", "/* Thresholds of the singularity tests. */"]
+    parts += ["};", "", "/** Rotor layouts of flatctl_params_t.layout (flatctl.vehicle.params.LAYOUTS). */"]
+    parts += [f"#define FLATCTL_LAYOUT_{n} {v} /**< {d} */" for n, v, _, d in LAYOUT_CODES]
+    parts += ["", "/* Thresholds of the singularity tests. */"]
     for name, (value, doc) in THRESHOLDS.items():
         parts.append(f"#define FLATCTL_{name} {c_literal(value)} /**< {doc} */")
     parts.append("")
@@ -322,9 +355,9 @@ def _common_header(laws: tuple[Law, ...]) -> str:
         "    return u >= FLATCTL_R(0.0) ? FLATCTL_SQRT(u) : -FLATCTL_SQRT(-u);",
         "}",
         "",
-        "/** The paper's allocation: solve eq. (rotors) for the command, clip each squared rotor",
-        " *  speed to its bounds, and report the speeds and what they deliver (fills s, p_realized,",
-        " *  tau_realized of cmd from its p and tau). */",
+        "/** The paper's allocation: solve eq. (rotors) of the vehicle's rotor layout (prm->layout) for",
+        " *  the command, clip each squared rotor speed to its bounds, and report the speeds and what they",
+        " *  deliver (fills s, p_realized, tau_realized of cmd from its p and tau). */",
         "static inline void flatctl_allocate_clamp(const flatctl_params_t *prm, flatctl_command_t *cmd)",
         "{",
         *_allocation_body(),

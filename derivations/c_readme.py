@@ -154,10 +154,12 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
         "| `command.p` | `control->thrustSi` | N |",
         "| `command.tau[0..2]` | `control->torqueX/Y/Z` (`control->torque[3]`) | N m, body axes; set `control->controlMode = controlModeForceTorque` |",
         "",
-        "The Crazyflie is an X quadcopter and `command.s` is the allocation for the paper's '+' layout: "
-        "leave the mixing to the firmware's force-torque power distribution.  Set `cfg.params` to the "
-        "Crazyflie's own mass and inertia (Table I is the paper's 0.5 kg vehicle); `s_max` only matters "
-        "for `command.s`.",
+        "The Crazyflie is an X quadcopter: `command.s` is the clamp allocation of `cfg.params.layout` "
+        "(`FLATCTL_LAYOUT_PLUS`, the paper's, is 0 and the default of a zeroed struct; `FLATCTL_LAYOUT_X` is "
+        "flatctl's 'x', rotor 1 front left, numbered clockwise, RotorPy's numbering, which need not be the "
+        "firmware's motor numbering): leave the mixing to the firmware's force-torque power distribution.  "
+        "Set `cfg.params` to the Crazyflie's own mass and inertia (Table I is the paper's 0.5 kg vehicle); "
+        "`s_max` and `layout` only matter for `command.s`.",
         "",
         "```c",
         '#include "controller.h"',

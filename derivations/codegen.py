@@ -151,7 +151,9 @@ def _render_kernel(kernel: Kernel) -> str:
     return "\n".join(lines)
 
 
-def render_module(title: str, derivation: str, description: str, kernels: Sequence[Kernel]) -> str:
+def render_module(
+    title: str, derivation: str, description: str, kernels: Sequence[Kernel], constants: dict | None = None
+) -> str:
     """Source text of a generated module.
 
     Parameters
@@ -163,11 +165,17 @@ def render_module(title: str, derivation: str, description: str, kernels: Sequen
     description : str
         Module docstring body (what the kernels compute, equations of the paper).
     kernels : sequence of Kernel
+    constants : dict, optional
+        Module-level constants ``NAME = value`` (plain data: numbers, strings, tuples, dicts),
+        written with ``repr`` after ``KERNELS``.
     """
     header = generated_header(derivation, title)
     used = sorted({f for k in kernels for f in k.functions})
     parts = [header, f'"""{title}.\n\n{textwrap.fill(description, 88)}\n"""\n', ""]
-    parts.append(f"KERNELS = {tuple(k.name for k in kernels)!r}\n\n")
+    parts.append(f"KERNELS = {tuple(k.name for k in kernels)!r}\n")
+    for name, value in (constants or {}).items():
+        parts.append(f"{name} = {value!r}\n")
+    parts.append("")
     parts.append("def build(xp):")
     parts.append(
         textwrap.indent(

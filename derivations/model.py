@@ -1,8 +1,9 @@
-"""Topic 0: rigid-body model and rotor mixing of the "+" quadcopter.
+"""Topic 0: rigid-body model and rotor mixing of the "+" quadcopter and of the "x" layout.
 
 Derives
 * the mixing matrix of eq. (rotors) from the rotor geometry (rotor positions on the
-  body axes, spin directions) and its inverse;
+  body axes, spin directions) and its inverse, for the paper's "+" layout and for the
+  "x" layout of the published vehicles (:data:`LAYOUTS`);
 * the state derivative of eqs. (translation) and (rotational) with R' = R hat(omega),
   omega in body axes, torque in body axes;
 and checks them against the paper.  Generates ``flatctl/_generated/dynamics.py``.
@@ -39,11 +40,25 @@ J_x, J_y, J_z = sp.symbols("J_x J_y J_z", positive=True)
 k_F, k_M, L = sp.symbols("k_F k_M L", positive=True)
 u = sp.Matrix(sp.symbols("u_1:5", real=True))  # signed squared rotor speeds s_i |s_i|
 
-# Rotor geometry of the "+" layout implied by eq. (rotors): rotor i sits on a body
-# axis at distance L; its reaction (drag) torque is -k_M u (rotors 1, 3) or +k_M u
-# (rotors 2, 4) about k_B.
-ROTOR_POSITIONS = [(L, 0, 0), (0, -L, 0), (-L, 0, 0), (0, L, 0)]
-DRAG_SIGNS = [-1, 1, -1, 1]
+# Rotor geometry, per unit arm length L: rotor i at L * position_i (body frame), drag
+# (reaction) torque sign_i * k_M u_i about k_B.
+#
+# "+" (the paper's, implied by eq. (rotors)): rotor i on a body axis, 1 on +i_B, 2 on -j_B,
+#     3 on -i_B, 4 on +j_B (numbered clockwise seen from above); drag torque -k_M u (rotors
+#     1, 3) or +k_M u (rotors 2, 4).
+# "x" (RotorPy's crazyflie_params.py and hummingbird_params.py, the geometry of the Crazyflie
+#     2.x and the AscTec Hummingbird): the arms at 45 degrees to the body axes, rotor 1 at
+#     (+i_B + j_B)/sqrt(2), 2 at (+i_B - j_B)/sqrt(2), 3 at (-i_B - j_B)/sqrt(2), 4 at
+#     (-i_B + j_B)/sqrt(2) (the "+" positions turned by +45 degrees about k_B, same numbering);
+#     drag torque +k_M u (rotors 1, 3) and -k_M u (rotors 2, 4): RotorPy's rotor_directions
+#     (1, -1, 1, -1), so that rotor i of flatctl's "x" is rotor i of RotorPy's vehicles.
+_S = sp.sqrt(2) / 2
+LAYOUTS: dict[str, tuple[tuple[tuple, ...], tuple[int, ...]]] = {
+    "+": (((1, 0, 0), (0, -1, 0), (-1, 0, 0), (0, 1, 0)), (-1, 1, -1, 1)),
+    "x": (((_S, _S, 0), (_S, -_S, 0), (-_S, -_S, 0), (-_S, _S, 0)), (1, -1, 1, -1)),
+}
+ROTOR_POSITIONS = [tuple(L * c for c in pos) for pos in LAYOUTS["+"][0]]
+DRAG_SIGNS = list(LAYOUTS["+"][1])
 
 PAPER_MIXER = sp.Matrix(
     [
@@ -54,16 +69,35 @@ PAPER_MIXER = sp.Matrix(
     ]
 )
 
+#: Generated-kernel suffix of each layout ("+" keeps the unsuffixed names of the paper's kernels).
+KERNEL_SUFFIX = {"+": "", "x": "_x"}
 
-def mixing_matrix() -> sp.Matrix:
-    """[p; tau_B] = M u from rotor positions and drag directions."""
+
+def mixing_matrix(layout: str = "+") -> sp.Matrix:
+    """[p; tau_B] = M u from the rotor positions and drag directions of ``layout`` ("+" or "x")."""
+    positions, signs = LAYOUTS[layout]
     e3 = sp.Matrix([0, 0, 1])
     cols = []
-    for pos, sign in zip(ROTOR_POSITIONS, DRAG_SIGNS, strict=True):
+    for pos, sign in zip(positions, signs, strict=True):
         force = k_F * e3  # per unit u
-        torque = sp.Matrix(pos).cross(force) + sign * k_M * e3
+        torque = (L * sp.Matrix(pos)).cross(force) + sign * k_M * e3
         cols.append(sp.Matrix([force[2], *torque]))
     return sp.Matrix.hstack(*cols)
+
+
+def pairs_decouple(M: sp.Matrix) -> bool:
+    """Roll and pitch depend only on u_3 - u_1 and u_4 - u_2; thrust and yaw only on u_1 + u_3, u_2 + u_4.
+
+    The structure :class:`flatctl.vehicle.allocation.TorquePriority` relies on: in the
+    coordinates (a, b, d_1, d_2) = (u_1 + u_3, u_2 + u_4, u_3 - u_1, u_4 - u_2) the mixer is
+    block diagonal, thrust and yaw on (a, b), roll and pitch on (d_1, d_2).
+    """
+    a, b, d1, d2 = sp.symbols("a b d_1 d_2")
+    sub = {u[0]: (a - d1) / 2, u[2]: (a + d1) / 2, u[1]: (b - d2) / 2, u[3]: (b + d2) / 2}
+    w = (M * u).xreplace(sub).applyfunc(sp.expand)
+    return all(not (w[i].free_symbols & {d1, d2}) for i in (0, 3)) and all(
+        not (w[i].free_symbols & {a, b}) for i in (1, 2)
+    )
 
 
 def rigid_body_rhs() -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
@@ -164,7 +198,6 @@ def _unit_check() -> Check:
 
 
 def kernels() -> list[Kernel]:
-    M = mixing_matrix()
     r_ddot, R_dot, omega_dot = rigid_body_rhs()
     R_in = [
         Arg(R[i, j], f"R[{i},{j}], rotation body->world (column j = body axis j) [-]")
@@ -199,28 +232,60 @@ def kernels() -> list[Kernel]:
         Arg(k_M, "rotor drag constant [N m s^2/rad^2]"),
         Arg(L, "arm length [m]"),
     ]
-    wrench = M * u
-    mixer = Kernel(
-        name="mixer",
-        summary="Eq. (rotors): collective thrust and body torque from signed squared rotor speeds.",
-        inputs=[*[Arg(u[i], f"rotor {i + 1} signed squared speed s|s| [rad^2/s^2]") for i in range(4)], *rot],
-        outputs=[
-            Out("p", wrench[0], "collective thrust along k_B [N]"),
-            *[Out(f"tau_{a}", wrench[i + 1], f"torque, body {a} [N m]") for i, a in enumerate("xyz")],
-        ],
-        functions=(),
-    )
-    uu = M.inv() * sp.Matrix([p, *tau])
-    mixer_inverse = Kernel(
-        name="mixer_inverse",
-        summary="Inverse of eq. (rotors): signed squared rotor speeds for a thrust and body torque.",
-        inputs=[Arg(p, "collective thrust along k_B [N]"), *tau_in, *rot],
-        outputs=[
-            Out(f"u_{i + 1}", sp.simplify(uu[i]), f"rotor {i + 1} signed squared speed [rad^2/s^2]") for i in range(4)
-        ],
-        functions=(),
-    )
-    return [rhs, mixer, mixer_inverse]
+    out = [rhs]
+    for layout, suffix in KERNEL_SUFFIX.items():
+        M = mixing_matrix(layout)
+        funcs = ("sqrt",) if layout == "x" else ()
+        where = "the 'x' layout (arms at 45 degrees, RotorPy's)"
+        wrench = M * u
+        out.append(
+            Kernel(
+                name=f"mixer{suffix}",
+                summary=(
+                    "Eq. (rotors): collective thrust and body torque from signed squared rotor speeds."
+                    if layout == "+"
+                    else f"Eq. (rotors) for {where}: collective thrust and body torque from signed squared rotor speeds."
+                ),
+                inputs=[
+                    *[Arg(u[i], f"rotor {i + 1} signed squared speed s|s| [rad^2/s^2]") for i in range(4)],
+                    *rot,
+                ],
+                outputs=[
+                    Out("p", wrench[0], "collective thrust along k_B [N]"),
+                    *[Out(f"tau_{a}", wrench[i + 1], f"torque, body {a} [N m]") for i, a in enumerate("xyz")],
+                ],
+                functions=funcs,
+            )
+        )
+        uu = M.inv() * sp.Matrix([p, *tau])
+        out.append(
+            Kernel(
+                name=f"mixer_inverse{suffix}",
+                summary=(
+                    "Inverse of eq. (rotors): signed squared rotor speeds for a thrust and body torque."
+                    if layout == "+"
+                    else f"Inverse of eq. (rotors) for {where}: signed squared rotor speeds for a thrust and body torque."
+                ),
+                inputs=[Arg(p, "collective thrust along k_B [N]"), *tau_in, *rot],
+                outputs=[
+                    Out(f"u_{i + 1}", sp.simplify(uu[i]), f"rotor {i + 1} signed squared speed [rad^2/s^2]")
+                    for i in range(4)
+                ],
+                functions=funcs,
+            )
+        )
+    return out
+
+
+def _layout_table() -> dict:
+    """The rotor geometry as numbers (the generated ROTOR_LAYOUTS): positions per unit L, drag signs."""
+    return {
+        name: {
+            "positions": tuple(tuple(float(c) for c in pos) for pos in positions),
+            "drag_signs": tuple(float(sg) for sg in signs),
+        }
+        for name, (positions, signs) in LAYOUTS.items()
+    }
 
 
 def generate(out_dir: Path) -> TopicResult:
@@ -229,8 +294,12 @@ def generate(out_dir: Path) -> TopicResult:
         SOURCE,
         "State derivative of the rigid body (eqs. translation and rotational of the paper, "
         "with R' = R hat(w) and body-axis torque) and the rotor mixing of eq. (rotors) with its "
-        "inverse.  Rotor i on the '+' layout: 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B.",
+        "inverse.  Rotor i on the '+' layout: 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B.  The '_x' "
+        "kernels are the same for the 'x' layout: rotor i at L (+-1, +-1, 0)/sqrt(2) (1 front left, "
+        "numbered clockwise seen from above), drag torque signs +, -, +, - (RotorPy's vehicles).  "
+        "ROTOR_LAYOUTS gives each layout's rotor positions per unit arm length and drag-torque signs.",
         kernels(),
+        constants={"ROTOR_LAYOUTS": _layout_table()},
     )
     result = TopicResult(topic=TITLE, module=SOURCE)
     result.files.append(write_module(out_dir, "dynamics.py", source))

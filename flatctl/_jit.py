@@ -47,6 +47,29 @@ def _compile(module, name: str, **extra):
 rigid_body_rhs = _compile(dynamics, "rigid_body_rhs")
 mixer = _compile(dynamics, "mixer")
 mixer_inverse = _compile(dynamics, "mixer_inverse")
+mixer_x = _compile(dynamics, "mixer_x")
+mixer_inverse_x = _compile(dynamics, "mixer_inverse_x")
+
+#: Code of the "x" rotor layout in :attr:`flatctl.vehicle.params.ParamArrays.layout` ("+" is 0).
+LAYOUT_X = 1
+
+
+@njit(inline="always")
+def mixer_of(layout, u_1, u_2, u_3, u_4, k_F, k_M, L):
+    """Eq. (rotors) of a vehicle's rotor layout (code 0 "+", 1 "x"): (p, tau_x, tau_y, tau_z)."""
+    if layout == LAYOUT_X:
+        return mixer_x(u_1, u_2, u_3, u_4, k_F, k_M, L)
+    return mixer(u_1, u_2, u_3, u_4, k_F, k_M, L)
+
+
+@njit(inline="always")
+def mixer_inverse_of(layout, p, tau_x, tau_y, tau_z, k_F, k_M, L):
+    """Inverse of eq. (rotors) of a vehicle's rotor layout: (u_1, u_2, u_3, u_4)."""
+    if layout == LAYOUT_X:
+        return mixer_inverse_x(p, tau_x, tau_y, tau_z, k_F, k_M, L)
+    return mixer_inverse(p, tau_x, tau_y, tau_z, k_F, k_M, L)
+
+
 acceleration_jerk = _compile(translational, "acceleration_jerk")
 acceleration_jerk_as_printed = _compile(translational, "acceleration_jerk_as_printed")
 yaw_and_rate = _compile(heading, "yaw_and_rate")

@@ -4,6 +4,11 @@
 (``derivations/flat_outputs.py``) on a :class:`~flatctl.trajectories.FlatOutput`:
 the attitude, thrust and its derivatives, body rates and accelerations, torque and
 rotor speeds that realize the reference exactly.
+
+The rotor speeds depend on the vehicle's rotor layout and nothing else does: the generated map
+gives them for the paper's "+" layout (its inverse of eq. (rotors) is inlined); for the "x"
+layout they are the generated ``mixer_inverse_x`` (``derivations/model.py``) of the map's thrust
+and torque.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ class ReferenceInputs:
     tau : ndarray, S + (3,)
         Body torque [N m].
     u : ndarray, S + (4,)
-        Signed squared rotor speeds [rad^2/s^2].
+        Signed squared rotor speeds [rad^2/s^2] of the vehicle's rotor layout.
     s : ndarray, S + (4,)
         Rotor speeds [rad/s] (negative where the reference needs reversed rotors).
     norm_f, norm_kxk, den_alpha_k : ndarray, S
@@ -89,6 +94,10 @@ def reference_inputs(reference: FlatOutput, params: QuadParams) -> ReferenceInpu
             params.L,
         )
     out = [np.broadcast_to(np.asarray(o, dtype=float), f.shape) for o in out]
+    if params.layout != "+":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ux = kernels.get("mixer_inverse_x")(out[9], out[18], out[19], out[20], params.k_F, params.k_M, params.L)
+        out[21:25] = [np.broadcast_to(np.asarray(o, dtype=float), f.shape) for o in ux]
     u = np.stack(out[21:25], -1)
     return ReferenceInputs(
         R=np.stack(out[0:9], -1).reshape(*f.shape, 3, 3),

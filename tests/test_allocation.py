@@ -16,7 +16,15 @@ P = QuadParams()
 BI = QuadParams(bidirectional=True)
 UNBOUNDED_UNI = QuadParams(s_max=math.inf)
 UNBOUNDED_BI = QuadParams(s_max=math.inf, bidirectional=True)
-VEHICLES = {"unidirectional": P, "bidirectional": BI, "unidirectional-inf": UNBOUNDED_UNI}
+X = P.replace(layout="x")
+X_BI = BI.replace(layout="x")
+VEHICLES = {
+    "unidirectional": P,
+    "bidirectional": BI,
+    "unidirectional-inf": UNBOUNDED_UNI,
+    "x-unidirectional": X,
+    "x-bidirectional": X_BI,
+}
 ALL = [
     Clamp(),
     TorquePriority(),
@@ -104,10 +112,10 @@ def test_deterministic_and_row_independent(allocator, rng):
     perm = rng.permutation(64)
     c = allocator.allocate(p[perm], tau[perm], P)
     np.testing.assert_array_equal(c.u, a.u[perm])
-    # per-vehicle parameters: each row uses its own bounds
-    plist = [P, BI] * 32
+    # per-vehicle parameters: each row uses its own bounds and layout
+    plist = [P, BI, X, X_BI] * 16
     mixed = allocator.allocate(p, tau, _stack(plist))
-    for i in (0, 1, 2, 3):
+    for i in (0, 1, 2, 3, 4, 5, 6, 7):
         single = allocator.allocate(p[i : i + 1], tau[i : i + 1], plist[i])
         np.testing.assert_array_equal(mixed.u[i], single.u[0])
 
@@ -143,12 +151,12 @@ def _lp_min_abs_error(row, target, eq_rows, eq_targets, extra_ub, lo, hi, scale)
 
 
 @pytest.mark.parametrize("yaw_over_thrust", [True, False])
-@pytest.mark.parametrize("kind", ["unidirectional", "bidirectional"])
+@pytest.mark.parametrize("kind", ["unidirectional", "bidirectional", "x-unidirectional", "x-bidirectional"])
 def test_torque_priority_is_the_lexicographic_optimum(yaw_over_thrust, kind, rng):
     params = VEHICLES[kind]
     lo, hi = bounds(params)
     M = mixer_matrix(params)
-    p, tau = random_commands(rng, 60, scale=1.5)
+    p, tau = random_commands(rng, 90, scale=1.5)
     res = TorquePriority(yaw_over_thrust).allocate(p, tau, params)
     n_feasible_rp = 0
     for i in range(p.size):
@@ -197,6 +205,20 @@ def test_torque_priority_gives_up_thrust_before_yaw_and_the_other_order():
     assert thrust_first.tau[0, 2] == pytest.approx(P.k_M * p[0] / P.k_F, rel=1e-9)  # pair {1, 3} off
     for res in (yaw_first, thrust_first):
         np.testing.assert_allclose(res.tau[0, :2], 0.0, atol=1e-15)
+
+
+def test_x_layout_pair_sums_and_differences_decouple_as_torque_priority_needs():
+    """On "x": thrust and yaw depend only on u_1 + u_3, u_2 + u_4; roll and pitch only on u_3 - u_1, u_4 - u_2."""
+    M = mixer_matrix(X)
+    # columns of the change of variables u = T (a, b, d_1, d_2)
+    T = 0.5 * np.array([[1, 0, -1, 0], [0, 1, 0, -1], [1, 0, 1, 0], [0, 1, 0, 1]], dtype=float)
+    B = M @ T
+    scale = np.abs(B).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(B[[0, 3]][:, 2:] / scale[[0, 3]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(B[[1, 2]][:, :2] / scale[[1, 2]], 0.0, atol=1e-15)
+    assert abs(np.linalg.det(B[1:3, 2:])) > 0  # roll/pitch an invertible map of (d_1, d_2)
+    l = X.k_F * X.L / math.sqrt(2)
+    np.testing.assert_allclose(B[1:3, 2:], [[-l, l], [l, l]], rtol=1e-14)
 
 
 def test_mixer_has_the_plus_layout_torque_priority_relies_on():

@@ -77,6 +77,7 @@ C_STRUCTS = {
         ('L', 'real', ()),
         ('s_max', 'real', ()),
         ('bidirectional', 'int', ()),
+        ('layout', 'int', ()),
     ),
     'flatctl_state_t': (
         ('r', 'real', (3,)),

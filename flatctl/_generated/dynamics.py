@@ -7,11 +7,17 @@
 
 State derivative of the rigid body (eqs. translation and rotational of the paper, with
 R' = R hat(w) and body-axis torque) and the rotor mixing of eq. (rotors) with its
-inverse.  Rotor i on the '+' layout: 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B.
+inverse.  Rotor i on the '+' layout: 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B.  The
+'_x' kernels are the same for the 'x' layout: rotor i at L (+-1, +-1, 0)/sqrt(2) (1
+front left, numbered clockwise seen from above), drag torque signs +, -, +, - (RotorPy's
+vehicles).  ROTOR_LAYOUTS gives each layout's rotor positions per unit arm length and
+drag-torque signs.
 """
 
 
-KERNELS = ('rigid_body_rhs', 'mixer', 'mixer_inverse')
+KERNELS = ('rigid_body_rhs', 'mixer', 'mixer_inverse', 'mixer_x', 'mixer_inverse_x')
+
+ROTOR_LAYOUTS = {'+': {'positions': ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), 'drag_signs': (-1.0, 1.0, -1.0, 1.0)}, 'x': {'positions': ((0.7071067811865476, 0.7071067811865476, 0.0), (0.7071067811865476, -0.7071067811865476, 0.0), (-0.7071067811865476, -0.7071067811865476, 0.0), (-0.7071067811865476, 0.7071067811865476, 0.0)), 'drag_signs': (1.0, -1.0, 1.0, -1.0)}}
 
 
 def build(xp):
@@ -163,4 +169,73 @@ def build(xp):
         u_4 = _x4 + _x6
         return (u_1, u_2, u_3, u_4)
 
-    return {'rigid_body_rhs': rigid_body_rhs, 'mixer': mixer, 'mixer_inverse': mixer_inverse}
+    def mixer_x(u_1, u_2, u_3, u_4, k_F, k_M, L):
+        """Eq. (rotors) for the 'x' layout (arms at 45 degrees, RotorPy's): collective thrust and body torque from signed squared rotor speeds.
+
+        Parameters
+        ----------
+        u_1 : rotor 1 signed squared speed s|s| [rad^2/s^2]
+        u_2 : rotor 2 signed squared speed s|s| [rad^2/s^2]
+        u_3 : rotor 3 signed squared speed s|s| [rad^2/s^2]
+        u_4 : rotor 4 signed squared speed s|s| [rad^2/s^2]
+        k_F : rotor thrust constant [N s^2/rad^2]
+        k_M : rotor drag constant [N m s^2/rad^2]
+        L : arm length [m]
+
+        Returns
+        -------
+        tuple
+            p : collective thrust along k_B [N]
+            tau_x : torque, body x [N m]
+            tau_y : torque, body y [N m]
+            tau_z : torque, body z [N m]
+        """
+        _x0 = k_F*u_1
+        _x1 = k_F*u_2
+        _x2 = k_F*u_3
+        _x3 = k_F*u_4
+        _x4 = sqrt(2)
+        _x5 = (1/2)*L*_x4
+        _x6 = _x1*_x5
+        _x7 = _x0*_x5 - _x2*_x5
+        p = _x0 + _x1 + _x2 + _x3
+        tau_x = _x3*_x5 - _x6 + _x7
+        tau_y = (1/2)*L*_x4*k_F*u_4 - _x6 - _x7
+        tau_z = k_M*u_1 - k_M*u_2 + k_M*u_3 - k_M*u_4
+        return (p, tau_x, tau_y, tau_z)
+
+    def mixer_inverse_x(p, tau_x, tau_y, tau_z, k_F, k_M, L):
+        """Inverse of eq. (rotors) for the 'x' layout (arms at 45 degrees, RotorPy's): signed squared rotor speeds for a thrust and body torque.
+
+        Parameters
+        ----------
+        p : collective thrust along k_B [N]
+        tau_x : torque, body axis x [N m]
+        tau_y : torque, body axis y [N m]
+        tau_z : torque, body axis z [N m]
+        k_F : rotor thrust constant [N s^2/rad^2]
+        k_M : rotor drag constant [N m s^2/rad^2]
+        L : arm length [m]
+
+        Returns
+        -------
+        tuple
+            u_1 : rotor 1 signed squared speed [rad^2/s^2]
+            u_2 : rotor 2 signed squared speed [rad^2/s^2]
+            u_3 : rotor 3 signed squared speed [rad^2/s^2]
+            u_4 : rotor 4 signed squared speed [rad^2/s^2]
+        """
+        _x0 = tau_x - tau_y
+        _x1 = sqrt(2)*k_M
+        _x2 = L*k_F*tau_z
+        _x3 = L*k_M*p
+        _x4 = _x2 + _x3
+        _x5 = (1/4)/(L*k_F*k_M)
+        _x6 = _x1*(tau_x + tau_y)
+        u_1 = _x5*(_x0*_x1 + _x4)
+        u_2 = _x5*(L*k_M*p - _x2 - _x6)
+        u_3 = _x5*(-_x0*_x1 + _x4)
+        u_4 = _x5*(-_x2 + _x3 + _x6)
+        return (u_1, u_2, u_3, u_4)
+
+    return {'rigid_body_rhs': rigid_body_rhs, 'mixer': mixer, 'mixer_inverse': mixer_inverse, 'mixer_x': mixer_x, 'mixer_inverse_x': mixer_inverse_x}

@@ -4,6 +4,7 @@ Options (every one off by default; the run is then the paper's):
 
 =========================  ==================================================================
 ``--vehicle NAME``         paper (default, Table I), crazyflie, hummingbird (:mod:`flatctl.vehicle.presets`)
+``--layout +|x``           rotor layout (default: the vehicle's; the paper's is "+", the others "x")
 ``--effects FILE.toml``    the whole set, :meth:`flatctl.vehicle.effects.Effects.from_dict` vocabulary
 ``--motor-time-constant``  rotor lag tau_m [s] >= 0, or ``vehicle`` (the vehicle's published value)
 ``--motor-noise``          motor speed noise [rad/s] >= 0 per control period (needs a lag)
@@ -77,6 +78,13 @@ def effects_options(f):
             default="paper",
             show_default=True,
             help="Vehicle parameters: the paper's Table I, or a published vehicle.",
+        ),
+        click.option(
+            "--layout",
+            type=click.Choice(["+", "x"]),
+            default=None,
+            help="Rotor layout: + (arms along the body axes, the paper's) or x (arms at 45 degrees); "
+            "default: the vehicle's (paper +, crazyflie and hummingbird x).",
         ),
         click.option(
             "--effects",
@@ -155,7 +163,8 @@ def build_effects(options: dict, s_max, thrust_to_weight, bidirectional, plant_n
     from ..wind import TURBULENCE_W20, Dryden, Wind
 
     preset = VEHICLES[options["vehicle"]]
-    params = build_params(s_max, thrust_to_weight, bidirectional, base=preset.params)
+    base = preset.params if options.get("layout") is None else preset.params.replace(layout=options["layout"])
+    params = build_params(s_max, thrust_to_weight, bidirectional, base=base)
     source = "effect options"
     data: dict = {}
     if options["effects_file"] is not None:

@@ -122,7 +122,7 @@ def command(ctx: click.Context, **kwargs) -> None:
     click.echo(f"helix      : omega = {omega:g} rad/s, T = {duration:g} s, yaw {yaw}")
     click.echo(
         f"vehicle    : {setup.vehicle}, s_max = {params.s_max:g} rad/s (T/W {params.thrust_to_weight:.3g}), "
-        f"{'bidirectional' if params.bidirectional else 'unidirectional'} rotors"
+        f"{'bidirectional' if params.bidirectional else 'unidirectional'} rotors, '{params.layout}' layout"
     )
     click.echo(f"plant      : {config.physics.describe()}")
     for line in setup.describe():
@@ -140,6 +140,7 @@ def command(ctx: click.Context, **kwargs) -> None:
         "yaw": yaw,
         "s_max": params.s_max,
         "bidirectional": params.bidirectional,
+        "layout": params.layout,
         "command": "flatctl simulate",
         "backend": backend,
     }

@@ -145,6 +145,7 @@ class CController:
         for name in ("m", "g", "J_x", "J_y", "J_z", "k_F", "k_M", "L", "s_max"):
             prm[name] = np.broadcast_to(getattr(pa, name), (rows,))
         prm["bidirectional"] = np.broadcast_to(pa.u_min < 0, (rows,))
+        prm["layout"] = np.broadcast_to(pa.layout, (rows,))  # codes of LAYOUTS = FLATCTL_LAYOUT_PLUS, _X
         gains = cfg["gains"]
         for name, size in GAINS[self._kind]:
             value = np.asarray(getattr(self.gains, name), dtype=float).reshape(-1, size)

@@ -7,18 +7,20 @@ state array through MuJoCo (the ``mujoco`` package, optional extra ``flatctl[muj
 * the vehicle is one body on a free joint, with the mass ``m`` and the diagonal inertia ``J`` of
   :class:`~flatctl.vehicle.params.QuadParams` at its origin (``<inertial>``; geoms carry no mass),
   gravity ``-g k``, contacts disabled, no damping, no air (density and viscosity 0);
-* four ``<motor>`` actuators with *site* transmission act at the rotor sites of the "+" layout of
-  eq. (rotors): rotor 1 at ``+L i_B``, 2 at ``-L j_B``, 3 at ``-L i_B``, 4 at ``+L j_B``.  The control of
-  rotor i is its signed squared speed ``u_i = s_i |s_i|`` and its gear ``(0, 0, k_F, 0, 0, -+k_M)`` in
-  the site frame: thrust ``k_F u_i`` along ``k_B`` applied *at the site* (MuJoCo forms the roll and
+* four ``<motor>`` actuators with *site* transmission act at the rotor sites of the vehicle's layout
+  (:attr:`~flatctl.vehicle.params.QuadParams.layout`): on the paper's "+" layout of eq. (rotors)
+  rotor 1 at ``+L i_B``, 2 at ``-L j_B``, 3 at ``-L i_B``, 4 at ``+L j_B``; on the "x" layout rotor i at
+  ``L (+-1, +-1, 0)/sqrt(2)`` (:func:`flatctl.vehicle.aero.rotor_positions`).  The control of
+  rotor i is its signed squared speed ``u_i = s_i |s_i|`` and its gear ``(0, 0, k_F, 0, 0, sigma_i k_M)``
+  in the site frame: thrust ``k_F u_i`` along ``k_B`` applied *at the site* (MuJoCo forms the roll and
   pitch torques from the geometry, an independent check of flatctl's mixer) and drag torque
-  ``-k_M u_i`` (rotors 1, 3) or ``+k_M u_i`` (rotors 2, 4) about ``k_B``;
+  ``sigma_i k_M u_i`` about ``k_B`` (sigma = -, +, -, + on "+", +, -, +, - on "x");
 * the integrator is MuJoCo's RK4 at ``dt`` = 1 ms by default (``<option integrator="RK4"
   timestep="0.001"/>``); see :class:`MuJoCoIntegrator` for the others and their orders.
 
 Per control period the simulator hands the plant the realized wrench (thrust ``p``, body torque
 ``tau``, after the allocator).  The plant recovers the rotor controls with the inverse of eq. (rotors)
-(exact: the mixer of the "+" layout is invertible, so ``u`` are the allocator's rotor values to
+(exact: the mixer of either layout is invertible, so ``u`` are the allocator's rotor values to
 rounding), writes the state into ``qpos``/``qvel``, holds ``ctrl`` for ``duration / dt`` MuJoCo steps
 (zero-order hold) and reads the state back:
 
@@ -82,7 +84,7 @@ import numpy as np
 from .. import kernels
 from ..extras import install_hint
 from ..simulation.plant import Plant
-from ..vehicle.params import ParamArrays, QuadParams
+from ..vehicle.params import LAYOUTS, ParamArrays, QuadParams
 
 __all__ = ["MuJoCoIntegrator", "MuJoCoPlant", "mujoco_available", "quad_mjcf", "MJ_MAXVAL"]
 
@@ -144,7 +146,7 @@ def quad_mjcf(
     integrator: MuJoCoIntegrator = MuJoCoIntegrator.RK4,
     rotor_limits: bool = False,
 ) -> str:
-    """MJCF text of the "+" quadcopter of ``params`` (see the module docstring for the model).
+    """MJCF text of the quadcopter of ``params`` (see the module docstring for the model).
 
     Parameters
     ----------
@@ -171,10 +173,26 @@ def quad_mjcf(
         raise TypeError(f"quad_mjcf: integrator must be a MuJoCoIntegrator, got {integrator!r}")
     p = params
     L = p.L
-    # eq. (rotors): rotor i at its arm end, drag torque sign -, +, -, + about k_B
-    rotors = ((L, 0.0), (0.0, -L), (-L, 0.0), (0.0, L))
-    drag = (-1.0, 1.0, -1.0, 1.0)
-    colors = ("0.85 0.2 0.2 1", "0.3 0.3 0.3 1", "0.3 0.3 0.3 1", "0.3 0.3 0.3 1")  # rotor 1 (front, +i_B) red
+    arm = 0.01 * L / 0.25
+    if p.layout == "+":
+        # eq. (rotors): rotor i at its arm end, drag torque sign -, +, -, + about k_B
+        rotors = ((L, 0.0), (0.0, -L), (-L, 0.0), (0.0, L))
+        drag = (-1.0, 1.0, -1.0, 1.0)
+        frame = (
+            f'      <geom name="arm_x" type="box" size="{_num(L)} {_num(arm)} {_num(arm)}" contype="0" conaffinity="0" rgba="0.2 0.2 0.8 1"/>\n'
+            f'      <geom name="arm_y" type="box" size="{_num(arm)} {_num(L)} {_num(arm)}" contype="0" conaffinity="0" rgba="0.2 0.2 0.8 1"/>'
+        )
+    else:
+        from ..vehicle.aero import rotor_drag_signs, rotor_positions
+
+        rotors = tuple((float(x), float(y)) for x, y, _ in rotor_positions(L, p.layout))
+        drag = tuple(float(v) for v in rotor_drag_signs(p.layout))
+        frame = "\n".join(
+            f'      <geom name="arm_{k}" type="box" size="{_num(L)} {_num(arm)} {_num(arm)}" '
+            f'euler="0 0 {_num(angle)}" contype="0" conaffinity="0" rgba="0.2 0.2 0.8 1"/>'
+            for k, angle in ((1, math.pi / 4), (2, -math.pi / 4))
+        )
+    colors = ("0.85 0.2 0.2 1", "0.3 0.3 0.3 1", "0.3 0.3 0.3 1", "0.3 0.3 0.3 1")  # rotor 1 (front) red
     u_max = p.s_max**2
     u_min = -u_max if p.bidirectional else 0.0
     limit = (
@@ -192,10 +210,14 @@ def quad_mjcf(
         f'gear="0 0 {_num(p.k_F)} 0 0 {_num(drag[i] * p.k_M)}"{limit}/>'
         for i in range(4)
     )
-    arm = 0.01 * L / 0.25
+    what = (
+        'The "+" quadcopter of El Asslouj and Rastgoftar, Table I and eq. (rotors).'
+        if p.layout == "+"
+        else 'An "x" quadcopter (rotor arms at 45 degrees, RotorPy\'s geometry), mixer of derivations/model.py.'
+    )
     return f"""<mujoco model="flatctl-quadcopter">
   <!-- Generated by flatctl.plants.mujoco.quad_mjcf from QuadParams; do not edit.
-       The "+" quadcopter of El Asslouj and Rastgoftar, Table I and eq. (rotors).
+       {what}
        ctrl of actuator rotor i: signed squared rotor speed u_i = s_i |s_i| [rad^2/s^2]. -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="false"/>
   <option timestep="{_num(dt)}" integrator="{integrator.value}" gravity="0 0 {_num(-p.g)}" density="0" viscosity="0">
@@ -205,8 +227,7 @@ def quad_mjcf(
     <body name="quadcopter" pos="0 0 0">
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="{_num(p.m)}" diaginertia="{_num(p.J_x)} {_num(p.J_y)} {_num(p.J_z)}"/>
-      <geom name="arm_x" type="box" size="{_num(L)} {_num(arm)} {_num(arm)}" contype="0" conaffinity="0" rgba="0.2 0.2 0.8 1"/>
-      <geom name="arm_y" type="box" size="{_num(arm)} {_num(L)} {_num(arm)}" contype="0" conaffinity="0" rgba="0.2 0.2 0.8 1"/>
+{frame}
 {sites}
     </body>
   </worldbody>
@@ -230,11 +251,15 @@ def _row_params(params: ParamArrays, n: int) -> QuadParams:
         k_M=float(params.k_M[n]),
         s_max=float(params.s_max[n]),
         bidirectional=bool(params.u_min[n] < 0),
+        layout=LAYOUTS[int(params.layout[n])],
     )
 
 
-def _row_key(params: ParamArrays, n: int) -> tuple[float, ...]:
-    return tuple(float(getattr(params, f)[n]) for f in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M"))
+_KEY_FIELDS = ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M")
+
+
+def _row_key(params: ParamArrays, n: int) -> tuple:
+    return (*(float(getattr(params, f)[n]) for f in _KEY_FIELDS), LAYOUTS[int(params.layout[n])])
 
 
 class _Engine:
@@ -331,7 +356,7 @@ class MuJoCoPlant(Plant):
         return e.model, e.data
 
     def _engine(self, params: QuadParams) -> _Engine:
-        key = tuple(float(getattr(params, f)) for f in ("m", "g", "L", "J_x", "J_y", "J_z", "k_F", "k_M"))
+        key = (*(float(getattr(params, f)) for f in _KEY_FIELDS), params.layout)
         e = self._engines.get(key)
         if e is None:
             e = self._engines[key] = _Engine(_mujoco(), self.mjcf(params))
@@ -342,21 +367,13 @@ class MuJoCoPlant(Plant):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             return
-        # inverse of eq. (rotors): the rotor controls that deliver the held wrench
-        u = np.stack(
-            np.broadcast_arrays(
-                *kernels.get("mixer_inverse")(
-                    p[idx],
-                    tau[idx, 0],
-                    tau[idx, 1],
-                    tau[idx, 2],
-                    params.k_F[idx],
-                    params.k_M[idx],
-                    params.L[idx],
-                )
-            ),
-            -1,
-        )
+        # inverse of eq. (rotors) of each vehicle's layout: the rotor controls that deliver the held wrench
+        args = (p[idx], tau[idx, 0], tau[idx, 1], tau[idx, 2], params.k_F[idx], params.k_M[idx], params.L[idx])
+        u = np.stack(np.broadcast_arrays(*kernels.get("mixer_inverse")(*args)), -1)
+        x_rows = params.layout[idx] == LAYOUTS.index("x")
+        if x_rows.any():
+            ux = np.stack(np.broadcast_arrays(*kernels.get("mixer_inverse_x")(*args)), -1)
+            u = np.where(x_rows[:, None], ux, u)
         with np.errstate(invalid="ignore"):  # NaN compares False: non-finite rows are not fine
             fine = (np.abs(x[idx]) < MJ_MAXVAL).all(axis=1) & (np.abs(u) < MJ_MAXVAL).all(axis=1)
         engines: dict[tuple[float, ...], _Engine] = {}

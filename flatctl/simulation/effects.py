@@ -26,7 +26,7 @@ from .. import _jit
 from ..controllers.base import Controller
 from ..noise import STREAM_MOTOR, STREAM_SENSING, NoiseStream
 from ..vehicle import dynamics
-from ..vehicle.aero import ROTOR_DRAG_SIGNS, rotor_positions
+from ..vehicle.aero import rotor_drag_signs, rotor_positions
 from ..vehicle.effects import Effects
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.rotors import rotor_speeds
@@ -154,8 +154,8 @@ class EffectsRun:
             self.table = plant_table(pa, elist)
             cols = dict(zip(dynamics.PLANT_TABLE_COLUMNS, self.table.T, strict=True))
             noise_std = np.array([e.rotor.noise_std if e.rotor_on else 0.0 for e in elist])
-            self.positions = np.ascontiguousarray(rotor_positions(pa.L))
-            self.signs = ROTOR_DRAG_SIGNS.copy()
+            self.positions = np.ascontiguousarray(rotor_positions(pa.L, pa.layout))
+            self.signs = np.ascontiguousarray(rotor_drag_signs(pa.layout))
             self.s_lo, self.s_hi = cols["s_lo"].copy(), cols["s_hi"].copy()
             noisy = noise_std > 0
             self.motor_noise = (NoiseStream(seeds, STREAM_MOTOR, 4, noisy), noise_std[:, None]) if noisy.any() else None
@@ -206,7 +206,7 @@ class EffectsRun:
             if self.model_error.any():
                 # what the plant's k_F, k_M make of the allocated speeds (eq. rotors, generated mixer)
                 p_real, tau_real = p_real.copy(), tau_real.copy()
-                _true_wrench(u, pa.k_F, pa.k_M, pa.L, self.model_error, p_real, tau_real)
+                _true_wrench(u, pa.k_F, pa.k_M, pa.L, pa.layout, self.model_error, p_real, tau_real)
             plant.advance(x, p_real, tau_real, pa, duration, ideal)
         if self.s is not None:
             s_cmd = rotor_speeds(u)
@@ -249,11 +249,11 @@ class EffectsRun:
 
 
 @_jit.njit
-def _true_wrench(u, k_F, k_M, L, rows, p, tau):
+def _true_wrench(u, k_F, k_M, L, layout, rows, p, tau):
     """p, tau <- eq. (rotors) of the plant's k_F, k_M for the allocated u, on the vehicles in ``rows``."""
     for n in range(u.shape[0]):
         if rows[n]:
-            w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
+            w = _jit.mixer_of(layout[n], u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
             p[n] = w[0]
             tau[n, 0] = w[1]
             tau[n, 1] = w[2]

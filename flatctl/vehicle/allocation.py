@@ -7,7 +7,7 @@ module adds the two allocations flight stacks use instead:
 
 * :class:`TorquePriority` keeps roll and pitch torque exactly whenever any rotor set
   within the bounds can, and gives up collective thrust first, then yaw torque
-  (lexicographic priorities, closed form for the "+" layout);
+  (lexicographic priorities, closed form for the "+" and "x" layouts);
 * :class:`BoundedLeastSquares` ("optimal") minimizes a weighted squared error between
   the requested and realized (thrust, torque) over the rotor box, solved exactly by
   enumerating the active sets of the 4-rotor box.
@@ -19,15 +19,22 @@ exactly the request when it is feasible (the same rotor speeds as the clamp), an
 reports the realized thrust and torque and, per rotor, whether it sits on a bound of an
 infeasible request.
 
-The "+" layout of eq. (rotors) (rotor i on arm i, arms along +-i_B, +-j_B) decouples:
-with ``a = u_1 + u_3``, ``b = u_2 + u_4``,
+Both rotor layouts (:attr:`~flatctl.vehicle.params.QuadParams.layout`) decouple in the same
+coordinates: the pair sums ``a = u_1 + u_3``, ``b = u_2 + u_4`` and the differences within the
+pairs ``d_1 = u_3 - u_1``, ``d_2 = u_4 - u_2``.  On the paper's "+" layout (eq. rotors; rotor i on
+arm i, arms along +-i_B, +-j_B)
 
-    p = k_F (a + b),  tau_x = k_F L (u_4 - u_2),  tau_y = k_F L (u_3 - u_1),
-    tau_z = k_M (b - a),
+    p = k_F (a + b),  tau_x = k_F L d_2,  tau_y = k_F L d_1,  tau_z = k_M (b - a);
 
-so roll is set by the difference within pair {2, 4}, pitch within pair {1, 3}, and
-thrust and yaw only by the pair sums.  :class:`TorquePriority` uses this; the least
-squares allocator does not need it.
+on the "x" layout (arms at 45 degrees, drag signs +, -, +, -; ``derivations/model.py``), with
+``l = L / sqrt(2)``,
+
+    p = k_F (a + b),  tau_x = k_F l (d_2 - d_1),  tau_y = k_F l (d_1 + d_2),  tau_z = k_M (a - b).
+
+In both, roll and pitch are set by (d_1, d_2) alone, through an invertible 2 x 2 map, and thrust
+and yaw by (a, b) alone (the derivation checks this block structure symbolically for both
+layouts).  :class:`TorquePriority` uses only this structure, so its closed form and its
+optimality argument hold for either layout; the least squares allocator does not need it.
 
 References
 ----------
@@ -103,7 +110,7 @@ def _box_tol(r, lo, hi):
 
 
 @_jit.njit
-def _finish(n, lo, hi, tol, k_F, k_M, L, u, p_out, tau_out, sat):
+def _finish(n, lo, hi, tol, k_F, k_M, L, layout, u, p_out, tau_out, sat):
     """Snap rounding residue onto the box, flag rotors on a bound, mix the realized wrench."""
     for i in range(4):
         v = _clip(u[n, i], lo, hi)
@@ -113,7 +120,7 @@ def _finish(n, lo, hi, tol, k_F, k_M, L, u, p_out, tau_out, sat):
             v = hi
         u[n, i] = v
         sat[n, i] = (v == lo) or (v == hi)
-    w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F, k_M, L)
+    w = _jit.mixer_of(layout, u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F, k_M, L)
     p_out[n] = w[0]
     tau_out[n, 0] = w[1]
     tau_out[n, 1] = w[2]
@@ -122,19 +129,19 @@ def _finish(n, lo, hi, tol, k_F, k_M, L, u, p_out, tau_out, sat):
 
 # --------------------------------------------------------------------------- torque priority
 @_jit.njit
-def _torque_priority_kernel(p, tau, k_F, k_M, L, u_min, u_max, yaw_over_thrust, u_req, u, p_out, tau_out, sat):
+def _torque_priority_kernel(p, tau, k_F, k_M, L, layout, u_min, u_max, yaw_over_thrust, u_req, u, p_out, tau_out, sat):
     for n in range(p.shape[0]):
         lo = u_min[n]
         hi = u_max[n]
-        r = _jit.mixer_inverse(p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
+        r = _jit.mixer_inverse_of(layout[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
         if _exact_or_flag(n, r, lo, hi, u_req, u, sat):
-            w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
+            w = _jit.mixer_of(layout[n], u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
             p_out[n] = w[0]
             tau_out[n, 0] = w[1]
             tau_out[n, 1] = w[2]
             tau_out[n, 2] = w[3]
             continue
-        # roll/pitch: differences within the pairs {1, 3} (tau_y) and {2, 4} (tau_x)
+        # roll/pitch: the differences within the pairs {1, 3} and {2, 4} (module docstring)
         d1 = r[2] - r[0]
         d2 = r[3] - r[1]
         span = hi - lo
@@ -154,7 +161,7 @@ def _torque_priority_kernel(p, tau, k_F, k_M, L, u_min, u_max, yaw_over_thrust, 
             a_lo = a_hi = 0.5 * (a_lo + a_hi)
         if b_lo > b_hi:
             b_lo = b_hi = 0.5 * (b_lo + b_hi)
-        yaw_req = (r[1] + r[3]) - (r[0] + r[2])  # b - a = tau_z / k_M
+        yaw_req = (r[1] + r[3]) - (r[0] + r[2])  # b - a = tau_z / k_M ("+"), -tau_z / k_M ("x")
         sum_req = r[0] + r[1] + r[2] + r[3]  # a + b = p / k_F
         if yaw_over_thrust:
             # yaw first: closest b - a on its interval, then the closest sum on the segment
@@ -171,7 +178,7 @@ def _torque_priority_kernel(p, tau, k_F, k_M, L, u_min, u_max, yaw_over_thrust, 
         u[n, 2] = 0.5 * (a + d1)
         u[n, 1] = 0.5 * (b - d2)
         u[n, 3] = 0.5 * (b + d2)
-        _finish(n, lo, hi, _box_tol(r, lo, hi), k_F[n], k_M[n], L[n], u, p_out, tau_out, sat)
+        _finish(n, lo, hi, _box_tol(r, lo, hi), k_F[n], k_M[n], L[n], layout[n], u, p_out, tau_out, sat)
 
 
 @dataclass(frozen=True)
@@ -179,14 +186,17 @@ class TorquePriority(Allocator):
     """Roll and pitch torque first, then yaw torque, then collective thrust.
 
     When the exact inverse of eq. (rotors) lies within the rotor bounds it is used
-    unchanged.  Otherwise, for the "+" layout (module docstring):
+    unchanged.  Otherwise, for either layout (module docstring: roll and pitch depend only on
+    the pair differences d_1, d_2, thrust and yaw only on the pair sums a, b):
 
     1. roll and pitch are realized exactly whenever any rotor set within the bounds
        realizes them (iff ``|u_4 - u_2|`` and ``|u_3 - u_1|`` of the request are at most
-       ``u_max - u_min``); if not, both are scaled by one factor (the torque direction
-       is kept, as flight stacks do) to the largest feasible magnitude;
+       ``u_max - u_min``: a rotor pair can hold a difference d iff |d| <= u_max - u_min);
+       if not, (d_1, d_2) are scaled by one factor, which scales (tau_x, tau_y) by it (the
+       map between them is linear: the torque direction is kept, as flight stacks do), to
+       the largest feasible magnitude;
     2. with roll and pitch fixed, the pair sums ``a = u_1 + u_3``, ``b = u_2 + u_4``
-       range over a rectangle; the yaw torque ``k_M (b - a)`` is made as close as
+       range over a rectangle; the yaw torque ``+-k_M (b - a)`` is made as close as
        possible to the request, and then, on the segment of rectangle points with that
        yaw, the thrust ``k_F (a + b)`` (``yaw_over_thrust=True``, the default: thrust is
        given up first, then yaw);
@@ -220,6 +230,7 @@ class TorquePriority(Allocator):
             params.k_F,
             params.k_M,
             params.L,
+            params.layout,
             params.u_min,
             params.u_max,
             self.yaw_over_thrust,
@@ -233,7 +244,7 @@ class TorquePriority(Allocator):
 
 # --------------------------------------------------------------------------- least squares
 @_jit.njit
-def _bls_kernel(p, tau, k_F, k_M, L, m, J_x, J_y, J_z, u_min, u_max, weights, u_req, u, p_out, tau_out, sat):
+def _bls_kernel(p, tau, k_F, k_M, L, layout, m, J_x, J_y, J_z, u_min, u_max, weights, u_req, u, p_out, tau_out, sat):
     M = np.empty((4, 4))
     sc = np.empty(4)
     H = np.empty((4, 4))
@@ -246,17 +257,18 @@ def _bls_kernel(p, tau, k_F, k_M, L, m, J_x, J_y, J_z, u_min, u_max, weights, u_
     for n in range(p.shape[0]):
         lo = u_min[n]
         hi = u_max[n]
-        r = _jit.mixer_inverse(p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
+        r = _jit.mixer_inverse_of(layout[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
         if _exact_or_flag(n, r, lo, hi, u_req, u, sat):
-            w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
+            w = _jit.mixer_of(layout[n], u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
             p_out[n] = w[0]
             tau_out[n, 0] = w[1]
             tau_out[n, 1] = w[2]
             tau_out[n, 2] = w[3]
             continue
-        # mixer columns from the generated eq. (rotors), errors scaled to accelerations
+        # mixer columns from the generated eq. (rotors) of the layout, errors scaled to accelerations
         for j in range(4):
-            col = _jit.mixer(
+            col = _jit.mixer_of(
+                layout[n],
                 1.0 if j == 0 else 0.0,
                 1.0 if j == 1 else 0.0,
                 1.0 if j == 2 else 0.0,
@@ -359,7 +371,7 @@ def _bls_kernel(p, tau, k_F, k_M, L, m, J_x, J_y, J_z, u_min, u_max, weights, u_
                 best[i] = _clip(r[i], lo, hi)
         for i in range(4):
             u[n, i] = best[i]
-        _finish(n, lo, hi, tol, k_F[n], k_M[n], L[n], u, p_out, tau_out, sat)
+        _finish(n, lo, hi, tol, k_F[n], k_M[n], L[n], layout[n], u, p_out, tau_out, sat)
 
 
 @dataclass(frozen=True)
@@ -427,6 +439,7 @@ class BoundedLeastSquares(Allocator):
             params.k_F,
             params.k_M,
             params.L,
+            params.layout,
             params.m,
             params.J_x,
             params.J_y,

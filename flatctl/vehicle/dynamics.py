@@ -338,7 +338,7 @@ def advance_rotors_serial(x, s, s_cmd, P, d, sig, wind, dt, n_steps, active):
     """Advance the active vehicles of x (N, 18) and their rotor speeds s (N, 4) by n_steps RK4 steps."""
     for n in range(x.shape[0]):
         if active[n]:
-            _rotors_one(x[n], s[n], s_cmd[n], P[n], d[n], sig, wind[n], dt, n_steps)
+            _rotors_one(x[n], s[n], s_cmd[n], P[n], d[n], sig[n], wind[n], dt, n_steps)
 
 
 @_jit.njit(parallel=True)
@@ -346,7 +346,7 @@ def advance_rotors_parallel(x, s, s_cmd, P, d, sig, wind, dt, n_steps, active):
     """As :func:`advance_rotors_serial`, vehicles spread over threads (same arithmetic per vehicle)."""
     for n in numba.prange(x.shape[0]):
         if active[n]:
-            _rotors_one(x[n], s[n], s_cmd[n], P[n], d[n], sig, wind[n], dt, n_steps)
+            _rotors_one(x[n], s[n], s_cmd[n], P[n], d[n], sig[n], wind[n], dt, n_steps)
 
 
 def advance_rotors(
@@ -371,13 +371,15 @@ def advance_rotors(
         Per-vehicle constants, columns :data:`PLANT_TABLE_COLUMNS`.
     positions : (N, 4, 3)
         Rotor positions, body frame [m] (:func:`flatctl.vehicle.aero.rotor_positions`).
-    signs : (4,)
-        Drag-torque signs of the rotors (:data:`flatctl.vehicle.aero.ROTOR_DRAG_SIGNS`).
+    signs : (4,) or (N, 4)
+        Drag-torque signs of the rotors, one set for all vehicles or one per vehicle
+        (:func:`flatctl.vehicle.aero.rotor_drag_signs` of the rotor layout).
     wind : (N, 3)
         World wind velocity [m/s], held.
     """
     kernel = advance_rotors_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_rotors_serial
-    kernel(x, s, s_cmd, table, positions, signs, wind, float(dt), int(n_steps), active)
+    sig = np.ascontiguousarray(np.broadcast_to(np.asarray(signs, dtype=np.float64), (x.shape[0], 4)))
+    kernel(x, s, s_cmd, table, positions, sig, wind, float(dt), int(n_steps), active)
 
 
 def integrate(

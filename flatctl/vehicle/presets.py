@@ -4,15 +4,17 @@ Each :class:`VehiclePreset` carries the rigid-body and rotor parameters (:class:
 the vehicle's published motor time constant and aerodynamic coefficients, to switch on with
 ``preset.rotor`` and ``preset.aero`` (the presets do not switch any effect on by themselves).
 The values are RotorPy's parameter files [1]_ [2]_, which cite their sources, except where a
-value is not physical (below).  The presets fly the paper's "+" rotor layout (rotor i on body
-axis arm i at distance ``L`` from the centre of mass); the two real vehicles are "x" frames
-(arms at 45 degrees to the body axes, same ``L``), which flatctl will model with the "x" layout.
-On the "+" layout the roll and pitch torque arms are ``L`` instead of ``L / sqrt(2)``.
+value is not physical (below).  The paper's vehicle flies the paper's "+" layout; the two real
+vehicles are "x" frames, as in RotorPy's files: ``rotor_pos`` = ``d (+-0.7071, +-0.7071, 0)``
+(rotor 1 front left, 2 front right, 3 rear right, 4 rear left) and ``rotor_directions`` =
+``(1, -1, 1, -1)``, which is flatctl's ``layout="x"`` (:mod:`flatctl.vehicle.params`) with
+``L = d``, the distance from the centre of mass to each rotor (roll and pitch arms
+``L / sqrt(2)``).  ``preset.params.replace(layout="+")`` gives the same vehicle on the "+" layout.
 
 Crazyflie 2.x (RotorPy ``crazyflie_params.py``; sources cited there: Bitcraze's propeller RPM and
 thrust measurements; Förster 2015 [3]_):
 
-* m = 0.03 kg, L = 0.043 m, k_F = 2.3e-8 N s^2/rad^2 ("inferred from 14.5 g thrust at 2500 rad/s"),
+* "x" layout (``rotor_pos``, ``rotor_directions``); m = 0.03 kg, L = 0.043 m, k_F = 2.3e-8 N s^2/rad^2 ("inferred from 14.5 g thrust at 2500 rad/s"),
   k_M = 7.8e-10 N m s^2/rad^2, rotor speeds in [0, 2500] rad/s;
 * inertia: RotorPy's (1.43e-5, 1.43e-5, 2.89e-5) kg m^2 has J_z > J_x + J_y, which no rigid body
   has (:class:`QuadParams` rejects it); flatctl takes the diagonal of Förster's identified inertia
@@ -24,7 +26,7 @@ thrust measurements; Förster 2015 [3]_):
 
 AscTec Hummingbird (RotorPy ``hummingbird_params.py``; sources cited there):
 
-* m = 0.5 kg, L = 0.17 m, J = (3.65e-3, 3.68e-3, 7.03e-3) kg m^2, k_F = 5.57e-6 N s^2/rad^2,
+* "x" layout (``rotor_pos``, ``rotor_directions``); m = 0.5 kg, L = 0.17 m, J = (3.65e-3, 3.68e-3, 7.03e-3) kg m^2, k_F = 5.57e-6 N s^2/rad^2,
   k_M = 1.36e-7 N m s^2/rad^2, rotor speeds in [0, 1500] rad/s;
 * tau_m = 0.005 s; RotorPy's motor noise 50 rad/s is kept as ``motor_noise_std`` (not switched on);
 * aerodynamics: c_D = (0.5e-2, 0.5e-2, 1e-2) kg/m, k_d = 1.19e-4, k_z = 2.32e-4 kg/rad
@@ -115,6 +117,7 @@ CRAZYFLIE_2X = VehiclePreset(
         k_F=2.3e-08,
         k_M=7.8e-10,
         s_max=2500.0,
+        layout="x",
     ),
     tau_m=0.072,
     aerodynamics=Aerodynamics(c_D=(0.0, 0.0, 0.0), k_d=10.2506e-07, k_z=7.553e-07, k_h=0.0, k_flap=0.0),
@@ -125,7 +128,9 @@ CRAZYFLIE_2X = VehiclePreset(
 HUMMINGBIRD = VehiclePreset(
     "hummingbird",
     "AscTec Hummingbird (RotorPy's parameters)",
-    QuadParams(m=0.5, L=0.17, J_x=3.65e-3, J_y=3.68e-3, J_z=7.03e-3, k_F=5.57e-06, k_M=1.36e-07, s_max=1500.0),
+    QuadParams(
+        m=0.5, L=0.17, J_x=3.65e-3, J_y=3.68e-3, J_z=7.03e-3, k_F=5.57e-06, k_M=1.36e-07, s_max=1500.0, layout="x"
+    ),
     tau_m=0.005,
     aerodynamics=Aerodynamics(c_D=(0.5e-2, 0.5e-2, 1e-2), k_d=1.19e-04, k_z=2.32e-04, k_h=0.0, k_flap=0.0),
     motor_noise_std=50.0,

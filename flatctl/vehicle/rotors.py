@@ -1,6 +1,8 @@
 """Rotor mixing (eq. rotors), rotor limits and control allocation.
 
-Rotor i produces thrust ``k_F u_i`` along k_B and drag torque ``-+k_M u_i`` about k_B,
+The mixer is the generated one of the vehicle's rotor layout (:attr:`QuadParams.layout`: the
+paper's "+" or the "x" of the published vehicles, ``derivations/model.py``).  On the "+" layout
+rotor i produces thrust ``k_F u_i`` along k_B and drag torque ``-+k_M u_i`` about k_B,
 where ``u_i = s_i |s_i|`` is the *signed squared speed*.  A unidirectional rotor (the
 paper's) has ``u_i in [0, s_max^2]``; a bidirectional one (the paper's future-work
 vehicle) has ``u_i in [-s_max^2, s_max^2]``.  The bounds come from
@@ -31,8 +33,13 @@ __all__ = [
 ]
 
 
+def _suffix(params: QuadParams) -> str:
+    """Generated-kernel suffix of the vehicle's layout ("" for "+", "_x" for "x")."""
+    return "" if params.layout == "+" else "_x"
+
+
 def mix(u: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (rotors): thrust [N] and body torque [N m] from signed squared speeds.
+    """Eq. (rotors) of ``params.layout``: thrust [N] and body torque [N m] from signed squared speeds.
 
     Parameters
     ----------
@@ -48,17 +55,21 @@ def mix(u: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
     u = np.asarray(u, dtype=float)
     if u.shape[-1:] != (4,):
         raise ValueError(f"mix: u must have shape (..., 4), got {u.shape}")
-    p, tx, ty, tz = kernels.get("mixer")(u[..., 0], u[..., 1], u[..., 2], u[..., 3], params.k_F, params.k_M, params.L)
+    p, tx, ty, tz = kernels.get("mixer" + _suffix(params))(
+        u[..., 0], u[..., 1], u[..., 2], u[..., 3], params.k_F, params.k_M, params.L
+    )
     return np.asarray(p, dtype=float), np.stack(np.broadcast_arrays(tx, ty, tz), -1)
 
 
 def unmix(p: np.ndarray, tau: np.ndarray, params: QuadParams) -> np.ndarray:
-    """Inverse of eq. (rotors): signed squared speeds ``(..., 4)`` for thrust and body torque."""
+    """Inverse of eq. (rotors) of ``params.layout``: signed squared speeds ``(..., 4)`` for thrust and body torque."""
     p = np.asarray(p, dtype=float)
     tau = np.asarray(tau, dtype=float)
     if tau.shape[-1:] != (3,):
         raise ValueError(f"unmix: tau must have shape (..., 3), got {tau.shape}")
-    u = kernels.get("mixer_inverse")(p, tau[..., 0], tau[..., 1], tau[..., 2], params.k_F, params.k_M, params.L)
+    u = kernels.get("mixer_inverse" + _suffix(params))(
+        p, tau[..., 0], tau[..., 1], tau[..., 2], params.k_F, params.k_M, params.L
+    )
     return np.stack(np.broadcast_arrays(*u), -1)
 
 
@@ -140,9 +151,9 @@ class Allocator(ABC):
 
 
 @_jit.njit
-def _clamp_kernel(p, tau, k_F, k_M, L, u_min, u_max, u_req, u, p_out, tau_out, sat):
+def _clamp_kernel(p, tau, k_F, k_M, L, layout, u_min, u_max, u_req, u, p_out, tau_out, sat):
     for n in range(p.shape[0]):
-        r = _jit.mixer_inverse(p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
+        r = _jit.mixer_inverse_of(layout[n], p[n], tau[n, 0], tau[n, 1], tau[n, 2], k_F[n], k_M[n], L[n])
         for i in range(4):
             u_req[n, i] = r[i]
             lo = u_min[n]
@@ -156,7 +167,7 @@ def _clamp_kernel(p, tau, k_F, k_M, L, u_min, u_max, u_req, u, p_out, tau_out, s
             else:
                 u[n, i] = r[i]
                 sat[n, i] = False
-        w = _jit.mixer(u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
+        w = _jit.mixer_of(layout[n], u[n, 0], u[n, 1], u[n, 2], u[n, 3], k_F[n], k_M[n], L[n])
         p_out[n] = w[0]
         tau_out[n, 0] = w[1]
         tau_out[n, 1] = w[2]
@@ -178,6 +189,7 @@ class Clamp(Allocator):
             params.k_F,
             params.k_M,
             params.L,
+            params.layout,
             params.u_min,
             params.u_max,
             u_requested,

@@ -52,6 +52,10 @@ enum flatctl_status {
     FLATCTL_NONFINITE_MEMORY = 102, /**< Snap: the memory (p, p_dot) is not finite */
 };
 
+/** Rotor layouts of flatctl_params_t.layout (flatctl.vehicle.params.LAYOUTS). */
+#define FLATCTL_LAYOUT_PLUS 0 /**< the paper's '+': rotor 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B */
+#define FLATCTL_LAYOUT_X 1 /**< 'x': rotor i at L (+-1, +-1, 0)/sqrt(2), 1 front left, numbered clockwise */
+
 /* Thresholds of the singularity tests. */
 #define FLATCTL_THRUST_EPS FLATCTL_R(1e-06) /**< Snap: ZERO_THRUST where the stored thrust p <= THRUST_EPS m g [-] */
 #define FLATCTL_HEADING_EPS FLATCTL_R(1e-09) /**< Snap: SINGULAR_HEADING where |horizontal projection of i_B| <= HEADING_EPS [-] */
@@ -72,6 +76,7 @@ typedef struct {
     flatctl_real L; /**< arm length, centre of mass to rotor [m] */
     flatctl_real s_max; /**< rotor speed bound [rad/s] (HUGE_VAL: unbounded) */
     int bidirectional; /**< 0 (the paper's): u_i = s_i |s_i| in [0, s_max^2]; 1: in [-s_max^2, s_max^2] */
+    int layout; /**< rotor layout of the clamp allocation: FLATCTL_LAYOUT_PLUS (0, the paper's) or FLATCTL_LAYOUT_X (1) */
 } flatctl_params_t;
 
 /** Measured state s = {r, r_dot, R, omega} of the paper's problem statement. */
@@ -98,7 +103,7 @@ typedef struct {
 typedef struct {
     flatctl_real p; /**< commanded collective thrust along k_B [N] */
     flatctl_real tau[3]; /**< commanded torque, body axes [N m] */
-    flatctl_real s[4]; /**< rotor speeds after the clamp allocation [rad/s]; rotor i of the '+' layout: 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B */
+    flatctl_real s[4]; /**< rotor speeds after the clamp allocation [rad/s], rotor i of params.layout ('+': 1 on +i_B, 2 on -j_B, 3 on -i_B, 4 on +j_B; 'x': 1 front left, 2 front right, 3 rear right, 4 rear left) */
     flatctl_real p_realized; /**< thrust the clamped rotor speeds deliver [N] */
     flatctl_real tau_realized[3]; /**< torque the clamped rotor speeds deliver, body axes [N m] */
     int status; /**< FLATCTL_OK or the reason of a zero command (enum flatctl_status) */
@@ -153,9 +158,9 @@ static inline flatctl_real flatctl_speed(flatctl_real u)
     return u >= FLATCTL_R(0.0) ? FLATCTL_SQRT(u) : -FLATCTL_SQRT(-u);
 }
 
-/** The paper's allocation: solve eq. (rotors) for the command, clip each squared rotor
- *  speed to its bounds, and report the speeds and what they deliver (fills s, p_realized,
- *  tau_realized of cmd from its p and tau). */
+/** The paper's allocation: solve eq. (rotors) of the vehicle's rotor layout (prm->layout) for
+ *  the command, clip each squared rotor speed to its bounds, and report the speeds and what they
+ *  deliver (fills s, p_realized, tau_realized of cmd from its p and tau). */
 static inline void flatctl_allocate_clamp(const flatctl_params_t *prm, flatctl_command_t *cmd)
 {
     const flatctl_real p = cmd->p;
@@ -164,18 +169,34 @@ static inline void flatctl_allocate_clamp(const flatctl_params_t *prm, flatctl_c
     const flatctl_real tau_z = cmd->tau[2];
     const flatctl_real u_max = prm->s_max * prm->s_max;
     const flatctl_real u_min = prm->bidirectional ? -u_max : FLATCTL_R(0.0);
-    /* inverse of eq. (rotors): signed squared speeds u_i = s_i |s_i| of the command  [kernel mixer_inverse, derivations/model.py] */
-    const flatctl_real _k1_0 = FLATCTL_R(1.0)/prm->k_F;
-    const flatctl_real _k1_1 = FLATCTL_R(1.0)/FLATCTL_R(4.0)*tau_z/prm->k_M;
-    const flatctl_real _k1_2 = FLATCTL_R(1.0)/FLATCTL_R(2.0)*_k1_0/prm->L;
-    const flatctl_real _k1_3 = _k1_2*tau_y;
-    const flatctl_real _k1_4 = _k1_2*tau_x;
-    const flatctl_real _k1_5 = FLATCTL_R(1.0)/FLATCTL_R(4.0)*_k1_0*p;
-    const flatctl_real _k1_6 = _k1_1 + _k1_5;
-    const flatctl_real u_1 = FLATCTL_R(1.0)/FLATCTL_R(4.0)*_k1_0*p - _k1_1 - _k1_3;
-    const flatctl_real u_2 = -_k1_4 + _k1_6;
-    const flatctl_real u_3 = -_k1_1 + _k1_3 + _k1_5;
-    const flatctl_real u_4 = _k1_4 + _k1_6;
+    flatctl_real u_1, u_2, u_3, u_4;
+    if (prm->layout == FLATCTL_LAYOUT_X) {
+        /* inverse of eq. (rotors), 'x' layout: signed squared speeds u_i = s_i |s_i| of the command  [kernel mixer_inverse_x, derivations/model.py] */
+        const flatctl_real _k2_0 = tau_x - tau_y;
+        const flatctl_real _k2_1 = FLATCTL_SQRT(FLATCTL_R(2.0))*prm->k_M;
+        const flatctl_real _k2_2 = prm->L*prm->k_F*tau_z;
+        const flatctl_real _k2_3 = prm->L*prm->k_M*p;
+        const flatctl_real _k2_4 = _k2_2 + _k2_3;
+        const flatctl_real _k2_5 = FLATCTL_R(1.0)/FLATCTL_R(4.0)/(prm->L*prm->k_F*prm->k_M);
+        const flatctl_real _k2_6 = _k2_1*(tau_x + tau_y);
+        u_1 = _k2_5*(_k2_0*_k2_1 + _k2_4);
+        u_2 = _k2_5*(prm->L*prm->k_M*p - _k2_2 - _k2_6);
+        u_3 = _k2_5*(-_k2_0*_k2_1 + _k2_4);
+        u_4 = _k2_5*(-_k2_2 + _k2_3 + _k2_6);
+    } else {
+        /* inverse of eq. (rotors), '+' layout: signed squared speeds u_i = s_i |s_i| of the command  [kernel mixer_inverse, derivations/model.py] */
+        const flatctl_real _k1_0 = FLATCTL_R(1.0)/prm->k_F;
+        const flatctl_real _k1_1 = FLATCTL_R(1.0)/FLATCTL_R(4.0)*tau_z/prm->k_M;
+        const flatctl_real _k1_2 = FLATCTL_R(1.0)/FLATCTL_R(2.0)*_k1_0/prm->L;
+        const flatctl_real _k1_3 = _k1_2*tau_y;
+        const flatctl_real _k1_4 = _k1_2*tau_x;
+        const flatctl_real _k1_5 = FLATCTL_R(1.0)/FLATCTL_R(4.0)*_k1_0*p;
+        const flatctl_real _k1_6 = _k1_1 + _k1_5;
+        u_1 = FLATCTL_R(1.0)/FLATCTL_R(4.0)*_k1_0*p - _k1_1 - _k1_3;
+        u_2 = -_k1_4 + _k1_6;
+        u_3 = -_k1_1 + _k1_3 + _k1_5;
+        u_4 = _k1_4 + _k1_6;
+    }
     /* the paper's clamp: each u_i clipped to [u_min, u_max] */
     const flatctl_real v_1 = flatctl_clip(u_1, u_min, u_max);
     const flatctl_real v_2 = flatctl_clip(u_2, u_min, u_max);
@@ -185,13 +206,30 @@ static inline void flatctl_allocate_clamp(const flatctl_params_t *prm, flatctl_c
     cmd->s[1] = flatctl_speed(v_2);
     cmd->s[2] = flatctl_speed(v_3);
     cmd->s[3] = flatctl_speed(v_4);
-    /* eq. (rotors): what the clamped rotors deliver  [kernel mixer, derivations/model.py] */
-    const flatctl_real _k2_0 = prm->k_F*v_1;
-    const flatctl_real _k2_1 = prm->k_F*v_2;
-    const flatctl_real p_realized = _k2_0 + _k2_1 + prm->k_F*v_3 + prm->k_F*v_4;
-    const flatctl_real tau_x_realized = -prm->L*_k2_1 + prm->L*prm->k_F*v_4;
-    const flatctl_real tau_y_realized = -prm->L*_k2_0 + prm->L*prm->k_F*v_3;
-    const flatctl_real tau_z_realized = -prm->k_M*v_1 + prm->k_M*v_2 - prm->k_M*v_3 + prm->k_M*v_4;
+    flatctl_real p_realized, tau_x_realized, tau_y_realized, tau_z_realized;
+    if (prm->layout == FLATCTL_LAYOUT_X) {
+        /* eq. (rotors), 'x' layout: what the clamped rotors deliver  [kernel mixer_x, derivations/model.py] */
+        const flatctl_real _k4_0 = prm->k_F*v_1;
+        const flatctl_real _k4_1 = prm->k_F*v_2;
+        const flatctl_real _k4_2 = prm->k_F*v_3;
+        const flatctl_real _k4_3 = prm->k_F*v_4;
+        const flatctl_real _k4_4 = FLATCTL_SQRT(FLATCTL_R(2.0));
+        const flatctl_real _k4_5 = FLATCTL_R(1.0)/FLATCTL_R(2.0)*prm->L*_k4_4;
+        const flatctl_real _k4_6 = _k4_1*_k4_5;
+        const flatctl_real _k4_7 = _k4_0*_k4_5 - _k4_2*_k4_5;
+        p_realized = _k4_0 + _k4_1 + _k4_2 + _k4_3;
+        tau_x_realized = _k4_3*_k4_5 - _k4_6 + _k4_7;
+        tau_y_realized = FLATCTL_R(1.0)/FLATCTL_R(2.0)*prm->L*_k4_4*prm->k_F*v_4 - _k4_6 - _k4_7;
+        tau_z_realized = prm->k_M*v_1 - prm->k_M*v_2 + prm->k_M*v_3 - prm->k_M*v_4;
+    } else {
+        /* eq. (rotors), '+' layout: what the clamped rotors deliver  [kernel mixer, derivations/model.py] */
+        const flatctl_real _k3_0 = prm->k_F*v_1;
+        const flatctl_real _k3_1 = prm->k_F*v_2;
+        p_realized = _k3_0 + _k3_1 + prm->k_F*v_3 + prm->k_F*v_4;
+        tau_x_realized = -prm->L*_k3_1 + prm->L*prm->k_F*v_4;
+        tau_y_realized = -prm->L*_k3_0 + prm->L*prm->k_F*v_3;
+        tau_z_realized = -prm->k_M*v_1 + prm->k_M*v_2 - prm->k_M*v_3 + prm->k_M*v_4;
+    }
     cmd->p_realized = p_realized;
     cmd->tau_realized[0] = tau_x_realized;
     cmd->tau_realized[1] = tau_y_realized;
