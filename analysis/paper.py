@@ -20,10 +20,12 @@ import click
 
 from analysis import paper_figures as figures
 from analysis._report import default_out, json_number, report_options, run_command, write_report
+from flatctl.cli.options import dask_option, make_executor
 from flatctl.cli.progress import progress_bar
 from flatctl.controllers.base import ControllerStatus
 from flatctl.simulation.simulator import VehicleStatus
 from flatctl.studies.claims import Claim, check_claims, growth_exponent
+from flatctl.studies.executors import Executor
 from flatctl.studies.paper import PaperExperiment, PaperRun, run_paper
 from flatctl.studies.sweep import BreakingPoint
 
@@ -325,11 +327,15 @@ def reproduce(
     experiment: PaperExperiment = PaperExperiment(),
     command: str = COMMAND,
     progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
 ) -> ReproduceSummary:
-    """Run the experiment and write the report folder ``out_dir`` (claimed before the run starts)."""
+    """Run the experiment and write the report folder ``out_dir`` (claimed before the run starts).
+
+    ``executor``: where the batches fly (default this process; a Dask cluster gives the same bytes).
+    """
     out_dir = Path(out_dir)
     with write_report(out_dir, "paper") as staging:
-        run = run_paper(experiment, progress=progress)
+        run = run_paper(experiment, progress=progress, executor=executor)
         claims = check_claims(run)
         with staging() as tmp:
             _write_figures(run, tmp / "figures")
@@ -368,7 +374,8 @@ def reproduce(
     show_default=True,
     help="Physics engine: flatctl's RK4 (builtin) or MuJoCo (the mujoco extra).",
 )
-def command(out, quiet, debug, quick, yaw, max_error, plant_name) -> None:
+@dask_option
+def command(out, quiet, debug, quick, yaw, max_error, plant_name, dask_address, dask_timeout) -> None:
     """Reproduce the paper: helix sweep, breaking points, figures and the claims table."""
     import dataclasses
 
@@ -386,6 +393,7 @@ def command(out, quiet, debug, quick, yaw, max_error, plant_name) -> None:
         return dataclasses.replace(base, config=config, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
 
     experiment = run_command(debug, build)
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
     target = out if out is not None else default_out("paper-quick" if quick else "paper")
     cmd = COMMAND + (" --quick" if quick else "")
     if out is not None and Path(out).resolve() != default_out("paper-quick" if quick else "paper").resolve():
@@ -397,7 +405,9 @@ def command(out, quiet, debug, quick, yaw, max_error, plant_name) -> None:
     with progress_bar(
         n_steps, f"{len(experiment.omegas)} helix speeds x {len(paper_configurations())} configurations", quiet
     ) as step:
-        summary = run_command(debug, lambda: reproduce(target, experiment, command=cmd, progress=step))
+        summary = run_command(
+            debug, lambda: reproduce(target, experiment, command=cmd, progress=step, executor=executor)
+        )
     for c in summary.claims:
         click.echo(f"claim {c.number}: {c.verdict} — {c.claim}")
     click.echo(f"report: {summary.out_dir / 'README.md'}")

@@ -16,6 +16,7 @@ import click
 import numpy as np
 
 from analysis._report import default_out, json_number, report_options, run_command, write_report
+from flatctl.cli.options import dask_option, make_executor
 from flatctl.controllers.gains import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import VehicleStatus
@@ -947,7 +948,8 @@ def render(study: SaturationStudy, folder: Path) -> Path:
 @click.command("saturation")
 @report_options("saturation", "saturation-quick")
 @click.option("--quick", is_flag=True, help="A small grid (3 s_max, omega step 0.2, 3 controllers, 3 allocations).")
-def command(out, quiet, debug, quick) -> None:
+@dask_option
+def command(out, quiet, debug, quick, dask_address, dask_timeout) -> None:
     """Breaking point omega* of Snap and Mellinger against s_max (T/W 1.3 to 5) for the clamp,
     torque-priority and optimal allocations, with and without Snap anti-windup, for unidirectional,
     bidirectional and unbounded rotors; writes README.md, figures and saturation.json.
@@ -958,8 +960,9 @@ def command(out, quiet, debug, quick) -> None:
 
     spec = saturation.quick_spec() if quick else saturation.SaturationStudySpec()
     target = out if out is not None else default_out("saturation-quick" if quick else "saturation")
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
     with write_report(target, "saturation") as staging:
-        study = run_command(debug, lambda: saturation.run(spec, None if quiet else click.echo))
+        study = run_command(debug, lambda: saturation.run(spec, None if quiet else click.echo, executor))
         with staging() as tmp:
             render(study, tmp)
     k = spec.default_index

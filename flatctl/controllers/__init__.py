@@ -22,6 +22,7 @@ from .gains import (
 )
 from .lee import LeeController, LeeGains, lee_gains
 from .mellinger import MellingerController
+from .motor import MotorAwareController, MotorAwareMemory, MotorAwareSpec
 from .snap import SnapAntiWindup, SnapController, SnapLaw, SnapMemory
 from .specs import (
     ControllerSpec,
@@ -51,6 +52,9 @@ __all__ = [
     "MellingerController",
     "MellingerGains",
     "MellingerSpec",
+    "MotorAwareController",
+    "MotorAwareMemory",
+    "MotorAwareSpec",
     "PoleSet",
     "SnapAntiWindup",
     "SnapController",

@@ -345,6 +345,51 @@ class ClosedLoop:
         delays = np.where(pm > 0, np.radians(pm) / wc, 0.0)
         return LoopMargins(name, sampled, up, down, float(pm[i]), float(wc[i]), float(delays.min()), stable)
 
+    def position_tracking(self, axis: int = 0) -> control.StateSpace:
+        """Continuous closed-loop transfer T(s) from a step of the reference position (world
+        ``axis``) to the position, every loop closed, the step not fed forward.
+
+        Shifting r_T by a is shifting r by -a (every law reads r - r_T; the Snap memory does not
+        depend on position), so with e = r - r_T the position is y = a + e, e(0) = -a, and
+        ``T(s) = 1 + s C (sI - A)^-1 (-e_x) = -C A (sI - A)^-1 e_x`` with e_x the unit initial
+        error of ``dr_<axis>`` and C its output row: the state-space (A, e_x, -C A, 0), T(0) = 1
+        for a stable loop.
+        """
+        name = f"dr_{'xyz'[axis]}"
+        A = np.asarray(self.continuous.A)
+        i = self.state_names.index(name)
+        e = np.zeros((A.shape[0], 1))
+        e[i, 0] = 1.0
+        C = np.zeros((1, A.shape[0]))
+        C[0, i] = 1.0
+        return control.ss(A, e, -C @ A, np.zeros((1, 1)))
+
+    def position_bandwidth(self, axis: int = 0) -> float:
+        """Closed-loop position bandwidth [rad/s]: the smallest w where |T(j w)| of
+        :meth:`position_tracking` falls to 1/sqrt(2) of T(0) = 1 (-3 dB); nan for an unstable loop.
+
+        Found on a log grid (1e-3 ... 1e4 rad/s, 4000 points) and refined to machine precision
+        (Brent) on the state-space response (``control.bandwidth`` stops at a coarse tolerance).
+        """
+        if not self.max_real < 0:
+            return math.nan
+        T = self.position_tracking(axis)
+        A, B, C = np.asarray(T.A), np.asarray(T.B), np.asarray(T.C)
+        eye = np.eye(A.shape[0])
+
+        def gain(w: float) -> float:
+            return float(abs((C @ np.linalg.solve(1j * w * eye - A, B))[0, 0]))
+
+        level = gain(0.0) / math.sqrt(2.0)
+        w = np.geomspace(1e-3, 1e4, 4000)
+        below = np.flatnonzero([gain(x) < level for x in w])
+        if below.size == 0:
+            return math.inf
+        k = int(below[0])
+        if k == 0:
+            return float(w[0])
+        return float(brentq(lambda x: gain(x) - level, w[k - 1], w[k], xtol=1e-14 * w[k], rtol=4 * np.finfo(float).eps))
+
     def initial_response(
         self, initial_error: dict[str, float], duration: float, sampled: bool = False, n: int = 1001
     ) -> control.TimeResponseData:

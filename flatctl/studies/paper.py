@@ -16,14 +16,17 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..controllers.gains import PAPER_POLES, GainConvention
 from ..controllers.snap import SnapLaw
 from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec, pole_label
-from ..simulation.simulator import SimConfig
+from ..simulation.simulator import SimConfig, SimResult
 from ..trajectories.yaw import ConstantYaw, TangentYaw
+from ..vehicle.effects import Effects
 from ..vehicle.params import QuadParams
 from .executors import Executor
-from .sweep import PAPER_OMEGAS, HelixSweep, SweepResult, run_sweep
+from .sweep import PAPER_OMEGAS, Flights, HelixSweep, SweepResult, fly_all
 
 __all__ = [
     "PaperConfiguration",
@@ -33,6 +36,8 @@ __all__ = [
     "SNAP_COMPLEX_YAW",
     "MELLINGER_COMPLEX_POSITION",
     "paper_configurations",
+    "paper_flights",
+    "paper_run",
     "run_paper",
 ]
 
@@ -152,6 +157,9 @@ class PaperExperiment:
         Helix duration T [s].
     yaw : YawReference
         The helix's yaw reference (the paper does not state it; default psi_T = 0).
+    effects : Effects or None
+        Plant effects of every run (:mod:`flatctl.vehicle.effects`; default None: the paper's
+        plant).  The robustness study flies the reproduction in a harsher world with it.
     """
 
     omegas: tuple[float, ...] = PAPER_OMEGAS
@@ -159,6 +167,7 @@ class PaperExperiment:
     config: SimConfig = field(default_factory=lambda: SimConfig(record=True))
     duration: float = 10.0
     yaw: ConstantYaw | TangentYaw = field(default_factory=ConstantYaw)
+    effects: Effects | None = None
 
     @classmethod
     def quick(cls) -> PaperExperiment:
@@ -212,6 +221,43 @@ class PaperRun:
         return next(c for c in self.configurations if c.key == key)
 
 
+def paper_flights(
+    experiment: PaperExperiment = PaperExperiment(),
+    configurations: Sequence[PaperConfiguration] | None = None,
+) -> list[tuple[str, bool, Flights]]:
+    """The runs of the reproduction: per configuration, its sweep on the vehicle and without rotor
+    bounds, as ``(key, bounded, Flights)`` (for :func:`~flatctl.studies.sweep.fly_all`)."""
+    configs = tuple(paper_configurations() if configurations is None else configurations)
+    sweep = experiment.sweep
+    out = []
+    for c in configs:
+        for bounded in (True, False):
+            params = experiment.params if bounded else experiment.unbounded_params
+            config = experiment.config if bounded else experiment.unbounded_config
+            flights = Flights.of(c.spec, sweep.omegas, sweep, params, config, experiment.params, experiment.effects)
+            out.append((c.key, bounded, flights))
+    return out
+
+
+def paper_run(
+    experiment: PaperExperiment,
+    configurations: Sequence[PaperConfiguration] | None,
+    results: Sequence[SimResult],
+) -> PaperRun:
+    """The :class:`PaperRun` of the results of :func:`paper_flights` (same order)."""
+    configs = tuple(paper_configurations() if configurations is None else configurations)
+    sweeps = {}
+    for (key, bounded, _), result in zip(paper_flights(experiment, configs), results, strict=True):
+        label = next(c for c in configs if c.key == key).spec.label
+        sweeps[key, bounded] = SweepResult(label, np.asarray(experiment.omegas, dtype=float), result)
+    return PaperRun(
+        experiment,
+        configs,
+        {c.key: sweeps[c.key, True] for c in configs},
+        {c.key: sweeps[c.key, False] for c in configs},
+    )
+
+
 def run_paper(
     experiment: PaperExperiment = PaperExperiment(),
     configurations: Sequence[PaperConfiguration] | None = None,
@@ -220,24 +266,17 @@ def run_paper(
 ) -> PaperRun:
     """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
 
-    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.run_sweep`) run by
-    ``executor`` (default: this process).
+    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.fly`); every batch goes
+    to ``executor`` (default: this process) in one map, so a Dask cluster flies them in parallel.
+    ``progress(label)`` is called as each batch comes back.
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
-    sweep = experiment.sweep
-    bounded, unbounded = {}, {}
-    for c in configs:
-        bounded[c.key] = run_sweep(c.spec, sweep, experiment.params, experiment.config, executor=executor)
+    flights = paper_flights(experiment, configs)
+
+    def step(done: int, total: int) -> None:
         if progress:
-            progress(c.key)
-        unbounded[c.key] = run_sweep(
-            c.spec,
-            sweep,
-            experiment.unbounded_params,
-            experiment.unbounded_config,
-            model=experiment.params,
-            executor=executor,
-        )
-        if progress:
-            progress(c.key + " (no rotor bounds)")
-    return PaperRun(experiment, configs, bounded, unbounded)
+            key, bounded, _ = flights[done - 1]
+            progress(key if bounded else key + " (no rotor bounds)")
+
+    results = fly_all([f for _, _, f in flights], executor, progress=step)
+    return paper_run(experiment, configs, results)

@@ -6,7 +6,7 @@ run did not end OK (:func:`breaking_point`).  Every study of flatctl (the paper'
 the cascade hypothesis, rotor saturation, plant validation) is a set of such runs:
 
 * :class:`HelixSweep` — the helix (radius, climb rate, duration, yaw) and its speeds w;
-* :func:`fly` — the one runner: N runs (a spec, a helix speed and a plant per run), cut into
+* :func:`fly` — the one runner: N runs (a spec, a helix speed, a plant and its effects per run), cut into
   chunks of one batched :func:`~flatctl.simulation.simulate` call each, executed by an
   :class:`~flatctl.studies.executors.Executor` (this process or a Dask cluster), merged into one
   :class:`~flatctl.simulation.SimResult`;
@@ -32,10 +32,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..controllers.gains import stack_gains
 from ..controllers.specs import ControllerSpec, build_batch
 from ..simulation.simulator import SimConfig, SimResult, VehicleStatus, simulate
 from ..trajectories.helix import Helix
 from ..trajectories.yaw import ConstantYaw, TangentYaw
+from ..vehicle.effects import Effects
 from ..vehicle.params import QuadParams
 from .executors import Executor, LocalExecutor
 
@@ -48,7 +50,9 @@ __all__ = [
     "SweepResult",
     "breaking_point",
     "breaking_points",
+    "Flights",
     "fly",
+    "fly_all",
     "fly_chunk",
     "run_sweep",
 ]
@@ -228,6 +232,8 @@ class RunChunk:
     config : SimConfig
     start, stop : int
         Position of the chunk in the whole set.
+    effects : tuple of Effects, or None
+        The plant effects of each run, or one for all; None: the paper's plant.
     """
 
     specs: tuple[ControllerSpec, ...]
@@ -238,6 +244,7 @@ class RunChunk:
     config: SimConfig
     start: int
     stop: int
+    effects: tuple[Effects, ...] | None = None
 
 
 # numba's default threading layer must not be entered by two threads at once; a Dask worker with
@@ -245,14 +252,43 @@ class RunChunk:
 _SIM_LOCK = threading.Lock()
 
 
+def _controller(specs: Sequence[ControllerSpec], models: Sequence[QuadParams], dt: float):
+    """One batched controller of N specs on N vehicle models (one model: :func:`build_batch`)."""
+    if len(set(models)) == 1:
+        return build_batch(list(specs), models[0], dt)
+    placed: dict = {}
+    gains = []
+    for spec, model in zip(specs, models, strict=True):
+        key = (spec, model)
+        if key not in placed:
+            placed[key] = spec.gains(model)
+        gains.append(placed[key])
+    return specs[0].build_with(stack_gains(gains), list(models), dt)
+
+
 def fly_chunk(chunk: RunChunk) -> SimResult:
-    """Simulate one chunk: one batched controller, one ``simulate`` call."""
+    """Simulate one chunk: one batched controller, one ``simulate`` call.
+
+    With a :class:`~flatctl.vehicle.effects.ModelError` among the effects each run's controller is
+    placed on its own model (``effects.model_params(model)``: the gains of a model-based design
+    such as Mellinger's plant convention follow the believed m and J).
+    """
     n = chunk.stop - chunk.start
     specs = chunk.specs if len(chunk.specs) == n else chunk.specs * n
-    controller = build_batch(specs, chunk.model, chunk.config.dt_control)
+    effects = None
+    models: Sequence[QuadParams] = (chunk.model,)
+    if chunk.effects is not None:
+        effects = chunk.effects[0] if len(chunk.effects) == 1 else list(chunk.effects)
+        elist = chunk.effects if len(chunk.effects) == n else chunk.effects * n
+        if any(e.model_error_on for e in elist):
+            models = [e.model_params(chunk.model) for e in elist]
+    if len(models) == 1:
+        controller = build_batch(specs, models[0], chunk.config.dt_control)
+    else:
+        controller = _controller(specs, models, chunk.config.dt_control)
     params = chunk.params[0] if len(chunk.params) == 1 else list(chunk.params)
     with _SIM_LOCK:
-        return simulate(controller, chunk.sweep.helix(chunk.omegas), params, config=chunk.config, n=n)
+        return simulate(controller, chunk.sweep.helix(chunk.omegas), params, config=chunk.config, n=n, effects=effects)
 
 
 def fly(
@@ -265,8 +301,9 @@ def fly(
     executor: Executor | None = None,
     chunk_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    effects: Effects | Sequence[Effects] | None = None,
 ) -> SimResult:
-    """Fly N helix runs (run i: ``specs[i]``, speed ``omegas[i]``, plant ``params[i]``) through an executor.
+    """Fly N helix runs (run i: ``specs[i]``, speed ``omegas[i]``, plant ``params[i]``, ``effects[i]``) through an executor.
 
     Parameters
     ----------
@@ -288,39 +325,114 @@ def fly(
         (the reference's flat outputs at every control instant, about 0.35 MB per 10 s run).
     progress : callable(done, total), optional
         Called after each chunk.
+    effects : Effects or sequence of N, optional
+        The plant effects of each run (:mod:`flatctl.vehicle.effects`; a Monte Carlo over seeds
+        or strengths is one call); default none, the paper's plant.  A run's controller is built
+        on ``effects[i].model_params(model)`` (its model error, if any).
 
     Returns
     -------
     SimResult
         The N runs, in order.
     """
-    om = tuple(float(w) for w in omegas)
-    n = len(om)
-    if n < 1:
-        raise ValueError("fly: need at least one run (omegas is empty)")
-    spec_list = (specs,) if isinstance(specs, ControllerSpec) else tuple(specs)
-    param_list = (params,) if isinstance(params, QuadParams) else tuple(params)
-    for name, items in (("specs", spec_list), ("params", param_list)):
-        if len(items) not in (1, n):
-            raise ValueError(f"fly: {len(items)} {name} for {n} runs (give one, or one per run)")
-    if len({s.batch_key for s in spec_list}) != 1:
-        raise TypeError("fly: the specs of one call must be of one controller kind (equal batch_key)")
-    if model is None:
-        model = params if isinstance(params, QuadParams) else QuadParams()
-    size = n if chunk_size is None else int(chunk_size)
-    if size < 1:
+    flights = Flights.of(specs, omegas, sweep, params, config, model, effects)
+    return fly_all([flights], executor, chunk_size, progress)[0]
+
+
+@dataclass(frozen=True, eq=False)
+class Flights:
+    """The runs of one :func:`fly` call, checked and normalized (see :func:`fly` for the fields).
+
+    ``specs``, ``params`` and ``effects`` hold one item (shared) or one per run; ``effects`` is
+    None for the paper's plant.  :func:`fly_all` flies several of them through one executor map.
+    """
+
+    specs: tuple[ControllerSpec, ...]
+    omegas: tuple[float, ...]
+    sweep: HelixSweep
+    params: tuple[QuadParams, ...]
+    config: SimConfig
+    model: QuadParams
+    effects: tuple[Effects, ...] | None
+
+    @classmethod
+    def of(
+        cls,
+        specs: ControllerSpec | Sequence[ControllerSpec],
+        omegas: Sequence[float],
+        sweep: HelixSweep = HelixSweep(),
+        params: QuadParams | Sequence[QuadParams] = QuadParams(),
+        config: SimConfig = SimConfig(),
+        model: QuadParams | None = None,
+        effects: Effects | Sequence[Effects] | None = None,
+    ) -> Flights:
+        """The runs of :func:`fly`'s arguments (validated: one item or one per run, one controller kind)."""
+        om = tuple(float(w) for w in omegas)
+        n = len(om)
+        if n < 1:
+            raise ValueError("fly: need at least one run (omegas is empty)")
+        spec_list = (specs,) if isinstance(specs, ControllerSpec) else tuple(specs)
+        param_list = (params,) if isinstance(params, QuadParams) else tuple(params)
+        effect_list = None if effects is None else ((effects,) if isinstance(effects, Effects) else tuple(effects))
+        for name, items in (("specs", spec_list), ("params", param_list), ("effects", effect_list or (None,))):
+            if len(items) not in (1, n):
+                raise ValueError(f"fly: {len(items)} {name} for {n} runs (give one, or one per run)")
+        if effect_list is not None and not all(isinstance(e, Effects) for e in effect_list):
+            raise TypeError("fly: effects must be Effects (one, or one per run)")
+        if len({s.batch_key for s in spec_list}) != 1:
+            raise TypeError("fly: the specs of one call must be of one controller kind (equal batch_key)")
+        if model is None:
+            model = params if isinstance(params, QuadParams) else QuadParams()
+        return cls(spec_list, om, sweep, param_list, config, model, effect_list)
+
+    @property
+    def n(self) -> int:
+        """Number of runs."""
+        return len(self.omegas)
+
+    def chunks(self, size: int) -> list[RunChunk]:
+        """The runs cut into :class:`RunChunk` of at most ``size`` runs."""
+        n = self.n
+
+        def part(items: tuple, s: int, e: int) -> tuple:
+            return items if len(items) == 1 else items[s:e]
+
+        return [
+            RunChunk(part(self.specs, s, min(s + size, n)), self.omegas[s : s + size],
+                     part(self.params, s, min(s + size, n)), self.model, self.sweep, self.config, s,
+                     min(s + size, n), None if self.effects is None else part(self.effects, s, min(s + size, n)))
+            for s in range(0, n, size)
+        ]  # fmt: skip
+
+
+def fly_all(
+    flights: Sequence[Flights],
+    executor: Executor | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[SimResult]:
+    """Fly several sets of runs (each one :func:`fly` call's) through **one** executor map.
+
+    Every set is cut into chunks of ``chunk_size`` runs (default: one chunk per set), all chunks go
+    to the executor at once (so a Dask cluster works on the chunks of every set in parallel), and
+    the result of each set is merged in order.  ``fly_all([f])[0]`` is ``fly`` of the same runs.
+    """
+    flights = list(flights)
+    if chunk_size is not None and int(chunk_size) < 1:
         raise ValueError(f"chunk_size must be >= 1 run, got {chunk_size!r}")
-
-    def part(items: tuple, s: int, e: int) -> tuple:
-        return items if len(items) == 1 else items[s:e]
-
-    chunks = [
-        RunChunk(part(spec_list, s, min(s + size, n)), om[s : s + size], part(param_list, s, min(s + size, n)),
-                 model, sweep, config, s, min(s + size, n))
-        for s in range(0, n, size)
-    ]  # fmt: skip
+    chunks: list[RunChunk] = []
+    owner: list[int] = []
+    for i, f in enumerate(flights):
+        if not isinstance(f, Flights):
+            raise TypeError(f"fly_all: expected Flights, got {type(f).__name__}")
+        part = f.chunks(f.n if chunk_size is None else int(chunk_size))
+        chunks += part
+        owner += [i] * len(part)
     executor = LocalExecutor() if executor is None else executor
-    return SimResult.concatenate(executor.map(fly_chunk, chunks, progress))
+    results = executor.map(fly_chunk, chunks, progress) if chunks else []
+    return [
+        SimResult.concatenate([r for r, o in zip(results, owner, strict=True) if o == i]) for i in range(len(flights))
+    ]
 
 
 @dataclass(frozen=True, eq=False)
@@ -415,6 +527,7 @@ def run_sweep(
     chunk_size: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     label: str | None = None,
+    effects: Effects | Sequence[Effects] | None = None,
 ) -> SweepResult:
     """Fly the helix at every speed of ``sweep`` with one configuration, or a grid of them.
 
@@ -430,6 +543,9 @@ def run_sweep(
         As for :func:`fly`.
     label : str, optional
         Default: the (first) spec's label.
+    effects : Effects or sequence of M, optional
+        The plant effects (one, or one per row: e.g. M seeds of one configuration); a sequence
+        makes the result a grid (M, W) like a sequence of specs.
 
     Returns
     -------
@@ -438,10 +554,11 @@ def run_sweep(
     one = isinstance(specs, ControllerSpec)
     spec_rows = [specs] if one else list(specs)
     param_rows = [params] if isinstance(params, QuadParams) else list(params)
+    effect_rows = None if effects is None else ([effects] if isinstance(effects, Effects) else list(effects))
     if not spec_rows:
         raise ValueError("run_sweep: need at least one spec")
-    rows = max(len(spec_rows), len(param_rows))
-    for name, items in (("specs", spec_rows), ("params", param_rows)):
+    rows = max(len(spec_rows), len(param_rows), len(effect_rows or ()))
+    for name, items in (("specs", spec_rows), ("params", param_rows), ("effects", effect_rows or [None])):
         if len(items) not in (1, rows):
             raise ValueError(f"run_sweep: {len(items)} {name} for {rows} rows")
     if model is None:
@@ -449,10 +566,16 @@ def run_sweep(
     W = len(sweep.omegas)
     run_specs = spec_rows if len(spec_rows) == 1 else [s for s in spec_rows for _ in range(W)]
     run_params = param_rows if len(param_rows) == 1 else [p for p in param_rows for _ in range(W)]
-    result = fly(run_specs, sweep.omegas * rows, sweep, run_params, config, model, executor, chunk_size, progress)
+    run_effects = None
+    if effect_rows is not None:
+        run_effects = effect_rows if len(effect_rows) == 1 else [e for e in effect_rows for _ in range(W)]
+    result = fly(
+        run_specs, sweep.omegas * rows, sweep, run_params, config, model, executor, chunk_size, progress, run_effects
+    )
+    single = one and isinstance(params, QuadParams) and (effects is None or isinstance(effects, Effects))
     return SweepResult(
         spec_rows[0].label if label is None else label,
         np.asarray(sweep.omegas, dtype=float),
         result,
-        None if (one and isinstance(params, QuadParams)) else rows,
+        None if single else rows,
     )
