@@ -15,6 +15,7 @@ REPORTS = {
     "saturation": "analysis.saturation",
     "validation": "analysis.validation",
     "minsnap": "analysis.minsnap",
+    "robustness": "analysis.robustness",
 }
 
 

@@ -1,0 +1,465 @@
+"""``python -m analysis robustness``: the paper's claims in a harsher world (reports/robustness/).
+
+Renders :func:`flatctl.studies.robustness.run_robustness`: matched-bandwidth designs, delta and
+breaking points against each effect's strength and at the realistic level, for the paper's vehicle
+and the Crazyflie, the verdicts on the paper's claims and the motor-lag analysis.  Every number and
+verdict comes from the study's data; the report carries no timings.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+import numpy as np
+
+from analysis._report import default_out, json_number, report_options, run_command, table, write_report
+from flatctl.cli.options import dask_option, make_executor
+from flatctl.studies.robustness import (
+    CASCADE_SEPARATION,
+    CLAIM_SHARE,
+    CONTROLLERS,
+    LAG_VARIANTS,
+    NOISE_UNIT,
+    STUDY_VEHICLES,
+    TRACKING_FLOOR,
+    Axis,
+    RobustnessResult,
+    RobustnessSpec,
+    run_robustness,
+)
+
+__all__ = ["COMMAND", "command", "render"]
+
+COMMAND = "python -m analysis robustness"
+
+NAMES = {
+    "snap": "Snap",
+    "mellinger-monic": "Mellinger (monic)",
+    "mellinger-plant": "Mellinger (plant)",
+    "lee": "Lee",
+    "snap-aw-thrust": "Snap, anti-windup thrust",
+    "snap-aw-thrust-rate": "Snap, anti-windup thrust-and-rate",
+    "snap-ma-thrust": "Snap, motor-aware thrust",
+    "snap-ma": "Snap, motor-aware",
+    "mellinger-monic-ma": "Mellinger (monic), motor-aware",
+    "mellinger-plant-ma": "Mellinger (plant), motor-aware",
+    "lee-ma": "Lee, motor-aware",
+}
+
+
+def _m(x: float) -> str:
+    if not math.isfinite(x):
+        return "broken" if x > 0 else "-"
+    return f"{x:.2e}"
+
+
+def _w(x: float) -> str:
+    return "none" if math.isinf(x) else f"{x:g}"
+
+
+def _cell_text(res: RobustnessResult, v: str, axis: Axis, level: float, ctrl: str) -> str:
+    c = res.cell(v, axis, level, ctrl)
+    med, p95, broken, n = c.stats(res.spec.omega_ref)
+    bps = c.breaking_points
+    text = _m(med) if n == 1 else f"{_m(med)} / {_m(p95)}"
+    if n > 1 and broken > 0:
+        text += f" ({100 * broken:.0f} % broke)"
+    if c.sweep_rows == 1:
+        return f"{text}; w* {_w(bps[0])}"
+    lo, hi = float(np.min(bps)), float(np.max(bps))
+    spread = f"{_w(lo)}-{_w(hi)}" if lo != hi else _w(lo)
+    return f"{text}; w* {_w(c.breaking_median)} ({spread})"
+
+
+def _range_text(res: RobustnessResult, axis: Axis, span) -> str:
+    if span is None:
+        return "fails even without the effect"
+    levels = sorted(res.spec.levels_of(axis))
+    lo, hi = span
+    parts = []
+    below = [x for x in levels if x < lo]
+    above = [x for x in levels if x > hi]
+    if lo == hi:
+        parts.append(f"holds at {axis.text(lo)} only")
+    else:
+        parts.append(f"holds over {axis.text(lo)} .. {axis.text(hi)}")
+    fails = [axis.text(below[-1])] if below else []
+    fails += [axis.text(above[0])] if above else []
+    if fails:
+        parts.append("fails at " + " and ".join(fails))
+    else:
+        parts.append("over the whole range")
+    return ", ".join(parts)
+
+
+def findings(res: RobustnessResult) -> list[str]:
+    """Computed statements (the verdicts of the report)."""
+    out = []
+    spec = res.spec
+    for v in spec.vehicles:
+        for other in ("mellinger-monic", "mellinger-plant", "lee"):
+            parts = []
+            for axis in spec.axes():
+                if axis is Axis.REALISTIC:
+                    r = res.ranking(v, axis, 0.0, other)
+                    parts.append(
+                        f"realistic level: {'holds' if r.holds else 'fails'} (Snap lower at {r.lower} of {r.both} "
+                        f"speeds; median w* Snap {_w(r.snap_breaking)}, {NAMES[other]} {_w(r.other_breaking)})"
+                    )
+                    continue
+                span = res.holds_over(v, axis, lambda lv, a=axis, v=v, o=other: res.ranking(v, a, lv, o).holds)
+                parts.append(f"{axis.value}: {_range_text(res, axis, span)}")
+            what = "paper claim 1" if other.startswith("mellinger") else "(not a paper claim)"
+            out.append(f"**{v}, Snap lower than {NAMES[other]}** {what}: " + "; ".join(parts) + ".")
+    for v in spec.vehicles:
+        for ctrl in CONTROLLERS:
+            parts = []
+            for axis in spec.axes():
+                if axis is Axis.REALISTIC:
+                    b = res.bounds(v, axis, 0.0, ctrl)
+                    parts.append(
+                        f"realistic: {'holds' if b.holds else 'fails'} ({b.caused}/{b.broke} breaks of {b.seeds} seeds)"
+                    )
+                    continue
+                span = res.holds_over(v, axis, lambda lv, a=axis, v=v, c=ctrl: res.bounds(v, a, lv, c).holds)
+                counts = ", ".join(
+                    f"{axis.text(lv)} {b.caused}/{b.broke}/{b.seeds}"
+                    for lv in sorted(spec.levels_of(axis))
+                    for b in (res.bounds(v, axis, lv, ctrl),)
+                )
+                parts.append(f"{axis.value}: {_range_text(res, axis, span)} (caused/broke/seeds: {counts})")
+            out.append(
+                f"**{v}, {NAMES[ctrl]}: breaking point set by the rotor bounds** (paper claim 5): "
+                + "; ".join(parts)
+                + "."
+            )
+    return out
+
+
+def _lag_findings(res: RobustnessResult) -> list[str]:
+    spec = res.spec
+    out = []
+    ref = spec.omega_ref
+    for v in spec.vehicles:
+        lags = sorted(spec.levels_of(Axis.MOTOR_LAG))
+        snap = {t: res.cell(v, Axis.MOTOR_LAG, t, "snap") for t in lags}
+        first_break = next(
+            (t for t in lags if math.isfinite(snap[t].breaking_median) and snap[t].breaking_median <= ref), None
+        )
+        base = snap[0.0].stats(ref)[0]
+        worst_ok = [t for t in lags if math.isfinite(snap[t].stats(ref)[0])]
+        if worst_ok:
+            t = worst_ok[-1]
+            out.append(
+                f"**{v}:** Snap's delta at w = {ref:g} grows from {_m(base)} m without lag to {_m(snap[t].stats(ref)[0])} m "
+                f"at tau_m = {t * 1e3:g} ms (x{snap[t].stats(ref)[0] / base:.3g})"
+                + (
+                    f"; from tau_m = {first_break * 1e3:g} ms the flight at w = {ref:g} breaks"
+                    if first_break is not None
+                    else ""
+                )
+                + "."
+            )
+        for m in (x for x in res.lag_mismatch if x.vehicle == v):
+            out.append(
+                f"{v}, tau_m = {m.tau_m * 1e3:g} ms: the thrust the Snap memory assumes is off the delivered thrust by "
+                f"{100 * m.thrust_rms:.3g} % of m g RMS (max {100 * m.thrust_max:.3g} %); the delivered torque is off "
+                f"the commanded by {100 * m.torque_rms:.3g} % RMS."
+            )
+        for key in LAG_VARIANTS:
+            if not key.startswith("snap"):
+                continue
+            better, recovered = 0, 0
+            for t in lags[1:]:
+                a, b = snap[t], res.cell(v, Axis.MOTOR_LAG, t, key)
+                da, db = a.stats(ref)[0], b.stats(ref)[0]
+                better += db < da
+                recovered += b.breaking_median >= snap[0.0].breaking_median
+            free = snap[0.0].breaking_median
+            free_text = "no break within the sweep" if math.isinf(free) else f"{free:g} rad/s"
+            per = ", ".join(
+                f"{t * 1e3:g} ms: {_m(res.cell(v, Axis.MOTOR_LAG, t, key).stats(ref)[0])} / "
+                f"{_w(res.cell(v, Axis.MOTOR_LAG, t, key).breaking_median)}"
+                for t in lags[1:]
+            )
+            out.append(
+                f"{v}, {NAMES[key]}: delta at w = {ref:g} below plain Snap's at {better} of {len(lags) - 1} lags; "
+                f"breaking point back at the lag-free one ({free_text}) at {recovered} of {len(lags) - 1} lags "
+                f"(delta [m] / w* [rad/s]: {per})."
+            )
+    return out
+
+
+def _axis_table(res: RobustnessResult, v: str, axis: Axis) -> list[str]:
+    ctrls = res.spec.controllers_of(axis)
+    header = [axis.label, *(NAMES[c] for c in ctrls)]
+    rows = []
+    for level in res.spec.levels_of(axis):
+        rows.append([axis.text(level), *(_cell_text(res, v, axis, level, c) for c in ctrls)])
+    return table(header, rows)
+
+
+def _designs_table(res: RobustnessResult, v: str) -> list[str]:
+    rows = []
+    for d in res.designs[v]:
+        stable = "stable" if d.spectral_radius < 1 else f"**unstable** (|z| = {d.spectral_radius:.3g})"
+        rows.append(
+            [NAMES[d.key], d.spec.label, d.rule, f"{d.scale:.6g}", f"{d.bandwidth:.6g}", f"{d.max_real:.4g}", stable]
+        )
+    return table(
+        [
+            "controller",
+            "configuration",
+            "pole pattern",
+            "scale",
+            "w_B [rad/s]",
+            "max Re (continuous) [1/s]",
+            "sampled hover loop",
+        ],
+        rows,
+    )
+
+
+def _figure(res: RobustnessResult, v: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from flatctl.plots import save_figure
+
+    axes = [a for a in res.spec.axes() if a is not Axis.REALISTIC]
+    fig, grid = plt.subplots(2, 3, figsize=(13, 7))
+    for ax, axis in zip(grid.ravel(), axes, strict=False):
+        levels = sorted(res.spec.levels_of(axis))
+        x = [lv * 1e3 if axis is Axis.MOTOR_LAG else lv for lv in levels]
+        for c in CONTROLLERS + (("snap-ma",) if axis is Axis.MOTOR_LAG else ()):
+            med = [res.cell(v, axis, lv, c).stats(res.spec.omega_ref)[0] for lv in levels]
+            y = [m if math.isfinite(m) else np.nan for m in med]
+            line = ax.semilogy(x, y, marker="o", label=NAMES[c], ls="--" if c.endswith("-ma") else "-")[0]
+            broke = [xx for xx, m in zip(x, med, strict=True) if not math.isfinite(m)]
+            if broke:
+                ax.plot(broke, [ax.get_ylim()[1]] * len(broke), "x", color=line.get_color(), ms=9)
+        ax.set_xlabel(axis.label + (" [ms]" if axis is Axis.MOTOR_LAG else ""))
+        ax.set_ylabel(f"median delta at w = {res.spec.omega_ref:g} [m]")
+        ax.grid(True, which="both", alpha=0.3)
+    grid.ravel()[0].legend(fontsize=8)
+    fig.suptitle(f"{v}: median tracking error against each effect's strength (x: the median run broke)")
+    fig.tight_layout()
+    save_figure(fig, path, formats=("png",))
+
+
+def _data(res: RobustnessResult) -> dict:
+    spec = res.spec
+    cells = []
+    for (v, axis, level, ctrl), c in res.cells.items():
+        med, p95, broken, n = c.stats(spec.omega_ref)
+        per_omega = []
+        for w in c.omegas:
+            m, p, b, k = c.stats(w)
+            per_omega.append({"omega": float(w), "median_delta_m": json_number(m), "p95_delta_m": json_number(p),
+                              "broken_share": json_number(b), "seeds": k})  # fmt: skip
+        cells.append(
+            {
+                "vehicle": v,
+                "axis": axis.value,
+                "level": level,
+                "controller": ctrl,
+                "configuration": c.label,
+                "delta_ref": {
+                    "median_m": json_number(med),
+                    "p95_m": json_number(p95),
+                    "broken_share": json_number(broken),
+                    "seeds": n,
+                },
+                "breaking_points_rad_s": [json_number(x) for x in c.breaking_points],
+                "unbounded_ok": c.unbounded_ok.tolist(),
+                "per_omega": per_omega,
+            }
+        )
+    return {
+        "format": "flatctl robustness study v1",
+        "command": COMMAND,
+        "spec": {
+            "vehicles": list(spec.vehicles),
+            "levels": {a.value: list(lv) for a, lv in spec.levels.items()},
+            "omegas": list(spec.omegas),
+            "omega_ref": spec.omega_ref,
+            "seeds": spec.seeds,
+            "sweep_seeds": spec.sweep_seeds,
+            "claim_seeds": spec.claim_seeds,
+            "duration_s": spec.duration,
+        },
+        "runs": res.runs,
+        "designs": {
+            v: [
+                {
+                    "key": d.key,
+                    "configuration": d.spec.label,
+                    "spec": d.spec.to_dict(),
+                    "scale": d.scale,
+                    "bandwidth_rad_s": d.bandwidth,
+                    "max_real": d.max_real,
+                    "spectral_radius": d.spectral_radius,
+                }
+                for d in ds
+            ]
+            for v, ds in res.designs.items()
+        },  # fmt: skip
+        "cells": cells,
+        "paper_claims": [
+            {"seed": s, "claims": [{"number": c.number, "verdict": c.verdict} for c in cl]}
+            for s, cl in res.paper_claims
+        ],
+        "lag_mismatch": [m.__dict__ for m in res.lag_mismatch],
+    }
+
+
+def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
+    """Write README.md, robustness.json and the figures of ``res`` into ``folder``."""
+    spec = res.spec
+    for v in spec.vehicles:
+        _figure(res, v, folder / f"delta_{v}")
+    (folder / "robustness.json").write_text(json.dumps(_data(res), indent=1, allow_nan=False) + "\n")
+    L: list[str] = [
+        "# Robustness: the paper's claims with motor lag, delay, noise, wind and model error",
+        "",
+        f"Generated by `{command}` — do not edit; rerun the command.  Numbers: `robustness.json`.",
+        "",
+        "The paper's plant is ideal.  This study flies the derived Snap law, the Mellinger controller under both "
+        "readings of its gains (`monic`, `plant`) and the Lee controller **at matched closed-loop bandwidth** over "
+        f"the paper's helix (T = {spec.duration:g} s, w = {', '.join(f'{w:g}' for w in spec.omegas)} rad/s) with each plant effect "
+        "alone over a range of strengths and with all of them at a stated realistic level, for the paper's vehicle "
+        "and a Crazyflie 2.x ('x' rotor layout).  Library: `flatctl/studies/robustness.py`; every run goes "
+        f"through the one runner (`flatctl.studies.sweep.fly_all`), {res.runs} flights.",
+        "",
+        "## Verdicts (computed from the data)",
+        "",
+        f"Rules (`flatctl/studies/robustness.py`): **claim 1** (Snap's tracking error lower) holds in a cell when, of the "
+        f"speeds where both controllers' median delta is finite (the median run flies) and above {TRACKING_FLOOR:g} m, Snap's "
+        f"median is lower at >= {100 * CLAIM_SHARE:g} % and its median breaking point is not earlier (the paper report's rule); "
+        f"**claim 5** (breaking points set by the rotor bounds) holds when >= {100 * CLAIM_SHARE:g} % of the sweep seeds break "
+        f"within the sweep and >= {100 * CLAIM_SHARE:g} % of those breaks had a rotor on a bound before the break and do not "
+        "break when the same run is flown without rotor bounds (s_max = inf, reversible rotors).  'holds over a .. b' is "
+        "the contiguous range of strengths around the effect-free one where it holds.",
+        "",
+    ]
+    L += [f"- {f}" for f in findings(res)]
+    if res.paper_claims:
+        L += [
+            "",
+            f"**The paper's own claim checker** (`flatctl/studies/claims.py`) on the paper reproduction (its 11 "
+            f"configurations, Table poles, 21 speeds) flown on the paper's vehicle at the realistic level, {len(res.paper_claims)} seeds:",
+            "",
+        ]
+        rows = [[n, text, f"{k} of {m}"] for n, (text, k, m) in sorted(res.paper_claim_counts().items())]
+        L += table(["#", "claim", "seeds where the verdict is 'reproduced'"], rows)
+    L += ["", "## Where Snap degrades: motor lag", ""]
+    L += [
+        "Snap feeds back r'' and r''' computed from its memory (p, p'), the thrust it commanded; with a rotor lag the "
+        "delivered thrust trails it, so the law's acceleration and jerk are the commanded ones, not the vehicle's, and "
+        "the torque, like every controller's, reaches the body late.  Measured on Snap's flight at "
+        f"w = {spec.omega_ref:g} (recorded rotor state), and the remedies flown on the motor-lag axis: the anti-windup "
+        "options (`flatctl.controllers.snap.SnapAntiWindup`: they re-synchronize the memory with the *allocated* "
+        "thrust, which under a lag without saturation equals the command, so they can only act once rotors saturate) "
+        "and the motor-aware variants (`flatctl.controllers.motor`: the rotor lag inverted on the commanded wrench "
+        "with a first-order lag model of the true tau_m; 'thrust' inverts only the thrust, which makes the delivered "
+        "thrust the Snap memory's at every control instant: the memory propagated through the lag model).",
+        "",
+    ]
+    L += [f"- {f}" for f in _lag_findings(res)]
+    L += ["", "## Set-up", ""]
+    L += [
+        f"- **Matched bandwidth.** w_B: the -3 dB frequency of the reference-position-to-position response of the hover "
+        "linearization with every loop closed (`ClosedLoop.position_bandwidth`, continuous loop).  Snap keeps the "
+        f"paper's poles; each cascade's pole pattern is scaled (Brent) to Snap's w_B.  The plant-reading cascades use "
+        f"attitude poles {CASCADE_SEPARATION:g} times the position poles: the paper's own sets are linearly unstable "
+        "under that reading for every scaling (their attitude loop is slower than their position loop; "
+        "`reports/poles/`).",
+        "",
+    ]
+    for v in spec.vehicles:
+        sv = STUDY_VEHICLES[v]
+        p = sv.params
+        L += [
+            f"**{v}** ({sv.description}): m = {p.m:g} kg, L = {p.L:g} m, J = ({p.J_x:g}, {p.J_y:g}, {p.J_z:g}) kg m^2, "
+            f"k_F = {p.k_F:g}, k_M = {p.k_M:g}, s_max = {p.s_max:g} rad/s (T/W {p.thrust_to_weight:.3g}), '{p.layout}' layout; "
+            f"aerodynamics {sv.aero.describe()} ({sv.aero_source}).",
+            "",
+        ]
+        L += _designs_table(res, v)
+        L += ["", f"Realistic level: {sv.realistic.describe()} — {sv.realistic.source}.", ""]
+    n = NOISE_UNIT
+    L += [
+        "- **Effects** (`flatctl.vehicle.effects`), each alone: motor lag = first-order rotor lag tau_m; delay = whole "
+        "control periods of measurement delay; noise x k = k times RotorPy's default motion capture at 100 Hz "
+        f"(sigma = density sqrt(f/2): position {n.position_std * 1e3:.3g} mm, velocity {n.velocity_std * 1e3:.3g} mm/s, "
+        f"attitude {n.attitude_std * 1e3:.3g} mrad, body rates {n.rate_std * 1e3:.3g} mrad/s); wind W = mean W m/s along "
+        "world x with the MIL-F-8785C low-altitude Dryden turbulence of a 20 ft wind W (with the vehicle's aerodynamics, "
+        "also at W = 0: the wind axis isolates the wind from the drag); mass / inertia error x f = the controller's "
+        "(gains and allocation) model f times the true value.",
+        f"- **Seeds.** A stochastic level (noise, wind, realistic) is flown with {spec.seeds} seeds at w = {spec.omega_ref:g} "
+        f"(median / 95th percentile of delta; a broken run counts as worse than any flight) and its first {spec.sweep_seeds} "
+        "seeds over every speed (their breaking points: median and range); a deterministic level is one run per speed.  "
+        "Seed i is the same noise and turbulence for every controller.",
+        "- Control 10 ms (zero-order hold), physics RK4 1 ms with the rotor state integrated exactly, clamp allocation, "
+        "a run breaks at |r - r_T| > 2 m, k_B . k < 0, a non-finite state or a controller singularity.",
+        "",
+        f"## Tables: delta at w = {spec.omega_ref:g} rad/s [m] (median / 95th percentile) and breaking point w* [rad/s]",
+        "",
+        "Cell: delta median / p95 (share of seeds that broke at that speed); `w*` median breaking point of the sweep "
+        "seeds (their range); 'none': no break within the sweep; a deterministic cell shows its one run.",
+        "",
+    ]
+    for v in spec.vehicles:
+        L += [f"### {v}", "", f"![delta against strength](delta_{v}.png)", ""]
+        for axis in spec.axes():
+            L += [f"**{axis.label}**", ""]
+            L += _axis_table(res, v, axis)
+            L += [""]
+    L += [
+        "## Reproduce",
+        "",
+        "```bash",
+        f"{COMMAND}            # the full study (~15 min on 2 cores)",
+        f"{COMMAND} --quick    # a tiny study (reports/robustness-quick)",
+        f"{COMMAND} --dask tcp://HOST:8786   # on a Dask cluster: the same numbers",
+        "```",
+        "",
+    ]
+    (folder / "README.md").write_text("\n".join(L))
+
+
+@click.command("robustness")
+@report_options("robustness", "robustness-quick")
+@click.option("--quick", is_flag=True, help="A tiny study (two levels per effect, 4 seeds, a 4 s helix).")
+@dask_option
+def command(out, quiet, debug, quick, dask_address, dask_timeout) -> None:
+    """The paper's claims with motor lag, delay, noise, wind and model error (reports/robustness/)."""
+    spec = RobustnessSpec.quick() if quick else RobustnessSpec()
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
+    target = out if out is not None else default_out("robustness-quick" if quick else "robustness")
+    cmd = COMMAND + (" --quick" if quick else "")
+    if out is not None and Path(out).resolve() != default_out("robustness-quick" if quick else "robustness").resolve():
+        cmd += f" --out {out}"
+    last = [0]
+
+    def progress(done: int, total: int) -> None:
+        if not quiet and (10 * done // total > last[0] or done == total):
+            last[0] = 10 * done // total
+            click.echo(f"  {done}/{total} batches", err=True)
+
+    with write_report(target, "robustness") as staging:
+        res = run_command(debug, lambda: run_robustness(spec, executor, progress))
+        with staging() as tmp:
+            render(res, tmp, cmd)
+    for f in findings(res)[:3]:
+        click.echo(f)
+    click.echo(f"report: {Path(target) / 'README.md'}")
+
+
+if __name__ == "__main__":
+    command(prog_name="python -m analysis.robustness")
