@@ -16,6 +16,7 @@ REPORTS = {
     "validation": "analysis.validation",
     "minsnap": "analysis.minsnap",
     "robustness": "analysis.robustness",
+    "rotorpy": "analysis.rotorpy",
 }
 
 

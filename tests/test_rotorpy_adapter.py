@@ -1,0 +1,103 @@
+"""The RotorPy adapter (the rotorpy extra): RotorPy's own model equals flatctl's, the controller
+interface, trajectories both ways, and a flight in both simulators within the integrators' errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rotorpy", reason="the rotorpy extra")
+
+from flatctl.controllers import LeeSpec  # noqa: E402
+from flatctl.plants.rotorpy import (  # noqa: E402
+    FlatctlTrajectory,
+    RotorPyController,
+    RotorPyTrajectory,
+    multirotor,
+    quad_params,
+)
+from flatctl.simulation.simulator import initial_state_on  # noqa: E402
+from flatctl.studies.crosscheck import cross_check  # noqa: E402
+from flatctl.trajectories import Helix  # noqa: E402
+from flatctl.vehicle import CRAZYFLIE_2X, Clamp, Effects, RotorDynamics, mix  # noqa: E402
+from flatctl.vehicle.aero import body_wrench  # noqa: E402
+from flatctl.vehicle.params import stack_params  # noqa: E402
+from tests.helpers import random_rotations  # noqa: E402
+
+P = CRAZYFLIE_2X.params
+FX = Effects(rotor=CRAZYFLIE_2X.rotor, aero=CRAZYFLIE_2X.aero)
+HOVER = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3),
+         "wind": np.zeros(3), "rotor_speeds": np.full(4, P.s_hover)}  # fmt: skip
+
+
+def test_quad_params_are_rotorpys_crazyflie_but_for_the_inertia():
+    from rotorpy.vehicles.crazyflie_params import quad_params as cf
+
+    ours = quad_params(P, FX)
+    for key in ("mass", "k_eta", "k_m", "k_d", "k_z", "k_h", "k_flap", "tau_m", "rotor_speed_max", "c_Dx"):
+        assert ours[key] == pytest.approx(cf[key], rel=1e-12), key
+    np.testing.assert_array_equal(ours["rotor_directions"], cf["rotor_directions"])
+    for k in ("r1", "r2", "r3", "r4"):
+        np.testing.assert_allclose(ours["rotor_pos"][k], cf["rotor_pos"][k], rtol=1e-10, atol=1e-15)
+    assert ours["Izz"] <= ours["Ixx"] + ours["Iyy"]  # Förster's rigid-body inertia, not RotorPy's
+    with pytest.raises(ValueError, match="tau_m > 0"):
+        quad_params(P, Effects())
+    with pytest.raises(ValueError, match="reversible"):
+        quad_params(P.replace(bidirectional=True), Effects(rotor=RotorDynamics(0.05)))
+
+
+def test_rotorpys_allocation_and_wrench_equal_flatctls(rng):
+    vehicle = multirotor(P, FX, HOVER)
+    # RotorPy's f_to_TM (per-rotor thrust -> thrust, moments) is flatctl's mixer over k_F
+    M = np.column_stack([np.r_[p, t] for p, t in (mix(e, P) for e in np.eye(4))])
+    np.testing.assert_allclose(vehicle.f_to_TM * P.k_F, M, rtol=1e-12, atol=1e-20)
+    # RotorPy's compute_body_wrench against flatctl's rotor-level wrench, with its aerodynamics
+    n = 16
+    R = random_rotations(rng, n)
+    v, w = 2 * rng.standard_normal((n, 3)), 3 * rng.standard_normal((n, 3))
+    s = rng.uniform(0.0, P.s_max, (n, 4))
+    F, Mb = body_wrench(R, v, w, s, P, FX.aero)
+    for i in range(n):
+        F_rp, M_rp = vehicle.compute_body_wrench(w[i], s[i], R[i].T @ v[i])
+        np.testing.assert_allclose(F[i], F_rp, rtol=1e-12, atol=1e-16)
+        np.testing.assert_allclose(Mb[i], M_rp, rtol=1e-11, atol=1e-17)
+
+
+def test_the_controller_interface_runs_the_flatctl_step_and_allocation():
+    spec = LeeSpec((-20.0, -20.0), (-5.0, -5.0))
+    ref = Helix(0.5).flat_output(np.array([1.0]))
+    state = initial_state_on(ref, stack_params(P, 1))
+    adapter = RotorPyController(spec.build(P), P)
+    from scipy.spatial.transform import Rotation
+
+    traj = FlatctlTrajectory(Helix(0.5))
+    rp_state = {
+        "x": state.r[0],
+        "v": state.r_dot[0],
+        "q": Rotation.from_matrix(state.R[0]).as_quat(),
+        "w": state.omega[0],
+    }
+    control = adapter.update(1.0, rp_state, traj.update(1.0))
+    cmd, _ = spec.build(P).step(state, ref, None)
+    alloc = Clamp().allocate(cmd.p, cmd.tau, P)
+    np.testing.assert_allclose(control["cmd_motor_speeds"], alloc.s[0], rtol=1e-9)
+    np.testing.assert_allclose(control["cmd_thrust"], alloc.p[0], rtol=1e-12)
+
+
+def test_trajectories_convert_both_ways():
+    helix = Helix(0.7, duration=5.0)
+    back = RotorPyTrajectory(FlatctlTrajectory(helix), 5.0)
+    t = np.linspace(0.0, 5.0, 11)
+    a, b = helix.flat_output(t), back.flat_output(t)
+    for name in ("r", "r_dot", "r_ddot", "r_dddot", "r_ddddot", "psi", "psi_dot", "psi_ddot"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-15, atol=1e-15)
+    assert back.flat_output(1.0).shape == ()
+
+
+def test_a_flight_agrees_with_rotorpy_within_the_integrators_errors():
+    spec = LeeSpec((-21.0, -21.0), (-5.25, -5.25))
+    check = cross_check(P, FX, cases=(("lee", spec),), trajectories=(("helix", Helix(0.5, duration=2.0)),))
+    row = check.rows[0]
+    assert not row.broke and row.agree
+    # the reference runs agree far better than either default run's error
+    assert row.position["fine"] < 0.1 * row.position["e_rotorpy"]
