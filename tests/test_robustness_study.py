@@ -178,7 +178,9 @@ def test_the_study_cells_verdicts_and_reruns():
     # a deterministic cell is one run per speed, equal to a direct simulation of it
     d = res.cell("paper", Axis.MOTOR_LAG, 0.04, "mellinger-plant")
     spec_mp = next(x.spec for x in res.designs["paper"] if x.key == "mellinger-plant")
-    one = simulate(spec_mp.build(P), Helix(1.0, duration=2.0), P, config=CFG, effects=Effects(rotor=RotorDynamics(0.04)))
+    one = simulate(
+        spec_mp.build(P), Helix(1.0, duration=2.0), P, config=CFG, effects=Effects(rotor=RotorDynamics(0.04))
+    )
     assert d.delta[0, 1] == one.delta[0]
     # a breaking seed was flown again without rotor bounds
     for key, cell in res.cells.items():
