@@ -78,21 +78,7 @@ def render(check, folder: Path, command: str = COMMAND) -> None:
         "",
     ]
     rows = []
-    for r in check.rows:
-        if r.broke:
-            rows.append(
-                [
-                    r.trajectory,
-                    r.controller,
-                    "breaks",
-                    *(_t(r.broke_at[k]) for k in ("flatctl", "rotorpy")),
-                    "-",
-                    "-",
-                    "-",
-                    "-",
-                ]
-            )
-            continue
+    for r in flying:
         for what, d, unit in (
             ("position", r.position, "m"),
             ("rotor speeds", r.rotor_speeds, "rad/s"),
@@ -125,15 +111,25 @@ def render(check, folder: Path, command: str = COMMAND) -> None:
         ],
         rows,
     )
+    broke = [r for r in check.rows if r.broke]
+    dt = 0.01
+    same = sum(
+        all(math.isfinite(v) for v in r.broke_at.values())
+        and max(r.broke_at.values()) - min(r.broke_at.values()) <= 0.5 * dt
+        for r in broke
+    )
     L += [
         "",
-        "For a flight that breaks, the columns are the times of breaking in flatctl and in RotorPy.",
+        f"Flights that break (a lost loop: after it the two flights part exponentially, so they are compared by when "
+        f"they break): **{same} of {len(broke)} break at the same control instant in both simulators** (default and "
+        "reference runs).",
         "",
-        "| trajectory | controller | configuration | delta flatctl [m] | delta RotorPy [m] |",
-        "|---|---|---|---|---|",
+        "| trajectory | controller | configuration | delta flatctl [m] | delta RotorPy [m] | breaks: flatctl (1 ms, 0.25 ms) | breaks: RotorPy (default, tight) |",
+        "|---|---|---|---|---|---|---|",
     ]
     L += [
-        f"| {r.trajectory} | {r.controller} | {r.label} | {_e(r.delta['flatctl'])} | {_e(r.delta['rotorpy'])} |"
+        f"| {r.trajectory} | {r.controller} | {r.label} | {_e(r.delta['flatctl'])} | {_e(r.delta['rotorpy'])} | "
+        f"{_t(r.broke_at['flatctl'])}, {_t(r.broke_at['flatctl-fine'])} | {_t(r.broke_at['rotorpy'])}, {_t(r.broke_at['rotorpy-tight'])} |"
         for r in check.rows
     ]
     L += [

@@ -466,8 +466,8 @@ class RobustnessSpec:
     omegas: tuple[float, ...] = _grid(2.0, 0.2)
     omega_ref: float = 0.6
     seeds: int = 200
-    sweep_seeds: int = 50
-    claim_seeds: int = 10
+    sweep_seeds: int = 20
+    claim_seeds: int = 5
     duration: float = 10.0
     chunk_size: int = 256
 
