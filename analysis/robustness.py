@@ -351,12 +351,17 @@ def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
     if res.paper_claims:
         L += [
             "",
-            f"**The paper's own claim checker** (`flatctl/studies/claims.py`) on the paper reproduction (its 11 "
-            f"configurations, Table poles, 21 speeds) flown on the paper's vehicle at the realistic level, {len(res.paper_claims)} seeds:",
+            f"**The paper's own claim checker** (`flatctl/studies/claims.py`, its criteria and readings) on the paper "
+            f"reproduction (its configurations, Table poles, 21 speeds) flown on the paper's vehicle at the realistic "
+            f"level, {len(res.paper_claims)} seeds (the reproduction's matched-bandwidth pairs are not flown: they fly the "
+            "ideal plant; this study's matched comparison is above):",
             "",
         ]
-        rows = [[n, text, f"{k} of {m}"] for n, (text, k, m) in sorted(res.paper_claim_counts().items())]
-        L += table(["#", "claim", "seeds where the verdict is 'reproduced'"], rows)
+        rows = [
+            [n, text, reading, ", ".join(f"{v} {k}" for v, k in counts.items() if k)]
+            for (n, reading), (text, counts) in sorted(res.paper_claim_counts().items())
+        ]
+        L += table(["#", "claim", "reading", "verdicts over the seeds"], rows)
     L += ["", "## Where Snap degrades: motor lag", ""]
     L += [
         "Snap feeds back r'' and r''' computed from its memory (p, p'), the thrust it commanded; with a rotor lag the "

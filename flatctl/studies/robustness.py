@@ -60,7 +60,7 @@ from ..vehicle.params import QuadParams
 from ..vehicle.presets import CRAZYFLIE_2X, HUMMINGBIRD, PAPER_VEHICLE
 from ..vehicle.sensing import Sensing
 from ..wind import Dryden, Wind
-from .claims import REPRODUCED, check_claims
+from .claims import Verdict, check_claims
 from .executors import Executor
 from .paper import PaperExperiment, paper_flights, paper_run
 from .sweep import BreakingPoint, Flights, HelixSweep, breaking_point, fly_all
@@ -661,8 +661,9 @@ class RobustnessResult:
     designs : dict of vehicle -> tuple of MatchedDesign
     cells : dict of (vehicle, Axis, level, controller) -> Cell
     paper_claims : tuple of (seed, tuple of Claim)
-        The paper's claims checked (:func:`~flatctl.studies.claims.check_claims`) on its reproduction
-        flown at the paper vehicle's realistic level, one entry per seed.
+        The paper's claims checked (:func:`~flatctl.studies.claims.check_claims`, every reading) on
+        its reproduction flown at the paper vehicle's realistic level, one entry per seed (without
+        the reproduction's matched-bandwidth pairs, which fly the ideal plant).
     lag_mismatch : tuple of LagMismatch
     runs : int
         Simulated flights.
@@ -720,13 +721,16 @@ class RobustnessResult:
             hi += 1
         return levels[lo], levels[hi]
 
-    def paper_claim_counts(self) -> dict[int, tuple[str, int, int]]:
-        """Per claim number: (claim text, seeds where the verdict is 'reproduced', seeds)."""
-        out: dict[int, tuple[str, int, int]] = {}
+    def paper_claim_counts(self) -> dict[tuple[int, str], tuple[str, dict[str, int]]]:
+        """Per (claim number, reading label): (claim text, {verdict: number of seeds}) over the seeds of
+        :attr:`paper_claims` (verdicts ``reproduced``, ``refuted``, ``inconclusive``)."""
+        out: dict[tuple[int, str], tuple[str, dict[str, int]]] = {}
         for _seed, claims in self.paper_claims:
             for c in claims:
-                text, k, n = out.get(c.number, (c.claim, 0, 0))
-                out[c.number] = (text, k + (c.verdict == REPRODUCED), n + 1)
+                for rv in c.readings:
+                    key = (c.number, rv.reading.label)
+                    text, counts = out.setdefault(key, (c.claim, {v.value: 0 for v in Verdict}))
+                    counts[rv.verdict.value] += 1
         return out
 
 
@@ -796,7 +800,9 @@ def run_robustness(
     if "paper" in vehicles:
         pv = vehicles["paper"]
         for seed in range(spec.claim_seeds):
-            exp = PaperExperiment(config=SimConfig(record=False), effects=pv.realistic.effects(pv, seed))
+            exp = PaperExperiment(
+                config=SimConfig(record=False), matched_pairs=(), effects=pv.realistic.effects(pv, seed)
+            )
             pf = paper_flights(exp)
             claim_runs.append((seed, exp, len(flights), len(pf)))
             flights += [f for _, _, f in pf]
