@@ -291,6 +291,7 @@ def _data(res: RobustnessResult) -> dict:
             "seeds": spec.seeds,
             "sweep_seeds": spec.sweep_seeds,
             "claim_seeds": spec.claim_seeds,
+            "claim_omegas": list(spec.claim_omegas),
             "duration_s": spec.duration,
         },
         "runs": res.runs,
@@ -310,10 +311,7 @@ def _data(res: RobustnessResult) -> dict:
             for v, ds in res.designs.items()
         },  # fmt: skip
         "cells": cells,
-        "paper_claims": [
-            {"seed": s, "claims": [{"number": c.number, "verdict": c.verdict} for c in cl]}
-            for s, cl in res.paper_claims
-        ],
+        "paper_claims": [{"seed": s, "claims": [c.to_dict() for c in cl]} for s, cl in res.paper_claims],
         "lag_mismatch": [m.__dict__ for m in res.lag_mismatch],
     }
 
@@ -352,15 +350,16 @@ def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
         L += [
             "",
             f"**The paper's own claim checker** (`flatctl/studies/claims.py`, its criteria and readings) on the paper "
-            f"reproduction (its configurations, Table poles, 21 speeds) flown on the paper's vehicle at the realistic "
+            f"reproduction (its configurations, Table poles, {len(spec.claim_omegas)} speeds, T = {spec.claim_duration:g} s) "
+            "flown on the paper's vehicle at the realistic "
             f"level, {len(res.paper_claims)} seeds (the reproduction's matched-bandwidth pairs are not flown: they fly the "
             "ideal plant; this study's matched comparison is above):",
             "",
         ]
-        rows = [
-            [n, text, reading, ", ".join(f"{v} {k}" for v, k in counts.items() if k)]
-            for (n, reading), (text, counts) in sorted(res.paper_claim_counts().items())
-        ]
+        rows, seen = [], set()
+        for (n, reading), (text, counts) in sorted(res.paper_claim_counts().items()):
+            rows.append([n, "" if n in seen else text, reading, ", ".join(f"{v} {k}" for v, k in counts.items() if k)])
+            seen.add(n)
         L += table(["#", "claim", "reading", "verdicts over the seeds"], rows)
     L += ["", "## Where Snap degrades: motor lag", ""]
     L += [

@@ -229,13 +229,21 @@ def test_dask_gives_every_study_the_same_bits():
 
 
 def test_report_command_quick_writes_its_folder(tmp_path, monkeypatch):
+    import dataclasses
+
     import analysis.robustness as report
 
-    monkeypatch.setattr(report.RobustnessSpec, "quick", classmethod(lambda cls: _tiny()))
+    spec = dataclasses.replace(_tiny(), claim_seeds=1, claim_omegas=(0.5, 1.4), claim_duration=2.0)
+    monkeypatch.setattr(report.RobustnessSpec, "quick", classmethod(lambda cls: spec))
     out = tmp_path / "rob"
     res = CliRunner().invoke(report.command, ["--quick", "--out", str(out), "--quiet"])
     assert res.exit_code == 0, res.output
     readme = (out / "README.md").read_text()
     assert "Verdicts (computed from the data)" in readme and "matched" in readme
     assert (out / "robustness.json").is_file() and (out / "delta_paper.png").is_file()
+    import json
+
+    data = json.loads((out / "robustness.json").read_text())
+    assert data["paper_claims"][0]["claims"][1]["readings"]  # the claim checker's verdicts, per reading
+    assert "claim checker" in readme
     assert "wall" not in readme.lower()  # committed reports carry no timings

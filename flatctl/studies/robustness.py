@@ -63,7 +63,7 @@ from ..wind import Dryden, Wind
 from .claims import Verdict, check_claims
 from .executors import Executor
 from .paper import PaperExperiment, paper_flights, paper_run
-from .sweep import BreakingPoint, Flights, HelixSweep, breaking_point, fly_all
+from .sweep import PAPER_OMEGAS, BreakingPoint, Flights, HelixSweep, breaking_point, fly_all
 
 __all__ = [
     "CASCADE_SEPARATION",
@@ -446,6 +446,10 @@ class RobustnessSpec:
         The first ``sweep_seeds`` of them are flown over every speed (breaking points).
     claim_seeds : int
         Seeds of the paper reproduction flown at the realistic level (paper's vehicle).
+    claim_omegas : tuple of float
+        Helix speeds of that reproduction [rad/s] (default the paper's 0, 0.1, ..., 2).
+    claim_duration : float
+        Its helix duration T [s] (default the paper's 10 s).
     duration : float
         Helix duration T [s].
     chunk_size : int
@@ -468,6 +472,8 @@ class RobustnessSpec:
     seeds: int = 200
     sweep_seeds: int = 20
     claim_seeds: int = 5
+    claim_omegas: tuple[float, ...] = PAPER_OMEGAS
+    claim_duration: float = 10.0
     duration: float = 10.0
     chunk_size: int = 256
 
@@ -504,6 +510,7 @@ class RobustnessSpec:
             seeds=4,
             sweep_seeds=2,
             claim_seeds=1,
+            claim_omegas=(0.0, 0.5, 1.0, 1.5),
             duration=4.0,
         )
 
@@ -801,7 +808,11 @@ def run_robustness(
         pv = vehicles["paper"]
         for seed in range(spec.claim_seeds):
             exp = PaperExperiment(
-                config=SimConfig(record=False), matched_pairs=(), effects=pv.realistic.effects(pv, seed)
+                omegas=spec.claim_omegas,
+                duration=spec.claim_duration,
+                config=SimConfig(record=False),
+                matched_pairs=(),
+                effects=pv.realistic.effects(pv, seed),
             )
             pf = paper_flights(exp)
             claim_runs.append((seed, exp, len(flights), len(pf)))
