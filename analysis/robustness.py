@@ -166,8 +166,37 @@ def _lag_findings(res: RobustnessResult) -> list[str]:
         for m in (x for x in res.lag_mismatch if x.vehicle == v):
             out.append(
                 f"{v}, tau_m = {m.tau_m * 1e3:g} ms: the thrust the Snap memory assumes is off the delivered thrust by "
-                f"{100 * m.thrust_rms:.3g} % of m g RMS (max {100 * m.thrust_max:.3g} %); the delivered torque is off "
-                f"the commanded by {100 * m.torque_rms:.3g} % RMS."
+                f"{100 * m.thrust_rms:.3g} % of m g RMS (max {100 * m.thrust_max:.3g} %), its change over a period by "
+                f"{100 * m.thrust_rate_rms:.3g} % RMS; the delivered torque is off the commanded by {100 * m.torque_rms:.3g} % RMS"
+                + (" (the flight broke: the figures include the loss of control)" if m.broke else "")
+                + "."
+            )
+        plain_break = [t for t in lags[1:] if snap[t].breaking_median < snap[0.0].breaking_median]
+        thrust_fix = {t: res.cell(v, Axis.MOTOR_LAG, t, "snap-ma-thrust") for t in lags[1:]}
+        full_fix = {t: res.cell(v, Axis.MOTOR_LAG, t, "snap-ma") for t in lags[1:]}
+        gains = [snap[t].stats(ref)[0] / thrust_fix[t].stats(ref)[0] for t in lags[1:]
+                 if math.isfinite(snap[t].stats(ref)[0]) and math.isfinite(thrust_fix[t].stats(ref)[0])]  # fmt: skip
+        thrust_keeps = [t for t in plain_break if thrust_fix[t].breaking_median >= snap[0.0].breaking_median]
+        full_keeps = [t for t in plain_break if full_fix[t].breaking_median >= snap[0.0].breaking_median]
+        if gains or plain_break:
+            out.append(
+                f"**{v}, what the data say:** where plain Snap still flies, the memory fix alone (motor-aware thrust: "
+                f"the delivered thrust equals the memory's) lowers delta at w = {ref:g} by x{min(gains):.3g} .. x{max(gains):.3g}"
+                if gains
+                else f"**{v}, what the data say:**"
+            )
+            out[-1] += (
+                f"; plain Snap's breaking point drops at tau_m = {', '.join(f'{t * 1e3:g}' for t in plain_break)} ms, "
+                f"where the memory fix alone restores it at {len(thrust_keeps)} and inverting the torque lag too "
+                f"(motor-aware) at {len(full_keeps)} of {len(plain_break)} lags: "
+                + (
+                    "the loss of stability comes from the torque lag (the attitude loop), the loss of precision "
+                    "before it from the thrust memory."
+                    if len(full_keeps) > len(thrust_keeps)
+                    else "the thrust memory explains the loss of stability."
+                )
+                if plain_break
+                else "; plain Snap's breaking point does not drop within the lags flown."
             )
         for key in LAG_VARIANTS:
             if not key.startswith("snap"):
@@ -428,7 +457,7 @@ def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
         "## Reproduce",
         "",
         "```bash",
-        f"{COMMAND}            # the full study (~15 min on 2 cores)",
+        f"{COMMAND}            # the full study ({res.runs} flights)",
         f"{COMMAND} --quick    # a tiny study (reports/robustness-quick)",
         f"{COMMAND} --dask tcp://HOST:8786   # on a Dask cluster: the same numbers",
         "```",

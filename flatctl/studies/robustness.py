@@ -648,14 +648,19 @@ class LagMismatch:
 
     Over the control instants up to the end (or the break): ``thrust_rms`` = RMS of (the thrust the
     Snap memory holds at t_k+1, i.e. the held command) - (k_F sum s_i(t_k+1)^2 the rotors deliver),
-    over m g [-]; ``torque_rms`` = RMS |commanded - delivered body torque| over the RMS |commanded| [-].
+    over m g [-]; ``thrust_rate_rms`` = RMS of the difference between the change of the memory's
+    thrust and of the delivered thrust over each period (what the memory's p' stands for), over the
+    RMS change of the memory's thrust [-]; ``torque_rms`` = RMS |commanded - delivered body torque| over
+    the RMS |commanded| [-]; ``broke``: the flight broke (the figures then include the loss of control).
     """
 
     vehicle: str
     tau_m: float
     thrust_rms: float
     thrust_max: float
+    thrust_rate_rms: float
     torque_rms: float
+    broke: bool
 
 
 @dataclass(frozen=True, eq=False)
@@ -914,9 +919,14 @@ def _mismatch(vehicle: str, tau: float, params: QuadParams, result: SimResult) -
     delivered = params.k_F * np.sum(s * np.abs(s), axis=-1)
     held = rec.p_cmd[:end, 0]  # the Snap memory's thrust at t_k+1 (end-of-step hold)
     err = (held - delivered) / (params.m * params.g)
+    d_mem, d_del = np.diff(held), np.diff(delivered)
+    rate = math.sqrt(np.mean((d_mem - d_del) ** 2) / max(np.mean(d_mem**2), 1e-300)) if d_mem.size else math.nan
     from ..vehicle.rotors import mix
 
     _, tau_del = mix(s * np.abs(s), params)
     tc = rec.tau_cmd[:end, 0]
     torque = math.sqrt(np.mean(np.sum((tc - tau_del) ** 2, -1)) / max(np.mean(np.sum(tc**2, -1)), 1e-300))
-    return LagMismatch(vehicle, float(tau), float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err))), float(torque))
+    return LagMismatch(
+        vehicle, float(tau), float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err))), float(rate), float(torque),
+        bool(not math.isnan(result.t_break[0])),
+    )  # fmt: skip
