@@ -58,12 +58,14 @@ __all__ = [
     "multirotor",
     "quad_params",
     "rotorpy_available",
+    "rotorpy_module",
 ]
 
 _HINT = f"the RotorPy adapter needs the rotorpy extra; install it {install_hint('rotorpy')}"
 
 
-def _rotorpy(name: str = "rotorpy") -> ModuleType:
+def rotorpy_module(name: str = "rotorpy") -> ModuleType:
+    """A module of RotorPy (imported on first use), or an ImportError that says how to install it."""
     try:
         return importlib.import_module(name)
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -73,7 +75,7 @@ def _rotorpy(name: str = "rotorpy") -> ModuleType:
 def rotorpy_available() -> bool:
     """True if the ``rotorpy`` package can be imported."""
     try:
-        _rotorpy()
+        rotorpy_module()
     except ImportError:
         return False
     return True
@@ -133,7 +135,7 @@ def quad_params(params: QuadParams, effects: Effects | None = None) -> dict:
 
 def multirotor(params: QuadParams, effects: Effects, initial_state: dict, integrator_kwargs: dict | None = None):
     """RotorPy's ``Multirotor`` of the vehicle (``cmd_motor_speeds`` abstraction, aerodynamics on)."""
-    mr = _rotorpy("rotorpy.vehicles.multirotor")
+    mr = rotorpy_module("rotorpy.vehicles.multirotor")
     return mr.Multirotor(
         quad_params(params, effects),
         initial_state=initial_state,
@@ -330,12 +332,12 @@ def fly_rotorpy(
     from ..simulation.simulator import initial_state_on
     from ..vehicle.params import stack_params
 
-    sim = _rotorpy("rotorpy.simulate")
-    world_mod = _rotorpy("rotorpy.world")
-    winds = _rotorpy("rotorpy.wind.default_winds")
-    imu_mod = _rotorpy("rotorpy.sensors.imu")
-    mocap_mod = _rotorpy("rotorpy.sensors.external_mocap")
-    est_mod = _rotorpy("rotorpy.estimators.nullestimator")
+    sim = rotorpy_module("rotorpy.simulate")
+    world_mod = rotorpy_module("rotorpy.world")
+    winds = rotorpy_module("rotorpy.wind.default_winds")
+    imu_mod = rotorpy_module("rotorpy.sensors.imu")
+    mocap_mod = rotorpy_module("rotorpy.sensors.external_mocap")
+    est_mod = rotorpy_module("rotorpy.estimators.nullestimator")
     if effects.wind_on or effects.sensing_on or effects.model_error_on:
         raise ValueError("fly_rotorpy flies rotor dynamics and aerodynamics only (no wind, sensing or model error)")
     dt = controller.dt

@@ -13,6 +13,9 @@ module              what it computes
                     matched bandwidth
 ``saturation``      the breaking point against s_max, allocation and rotor kind
 ``validation``      flatctl's plant against MuJoCo
+``robustness``      the paper's claims with motor lag, delay, noise, wind and model error, at
+                    matched closed-loop bandwidth (paper's vehicle, Crazyflie)
+``crosscheck``      flatctl's rotor-level plant against RotorPy's Multirotor (the rotorpy extra)
 ==================  ======================================================================
 
 Import the study module you need (``from flatctl.studies import saturation``).

@@ -106,9 +106,9 @@ def default_cases(params: QuadParams = CRAZYFLIE_2X.params) -> tuple[tuple[str, 
 
 def default_trajectories(duration: float = 10.0) -> tuple[tuple[str, Trajectory], ...]:
     """flatctl's helix at w = 0.5 rad/s and RotorPy's ThreeDCircularTraj (1 m, 0.1 Hz, level), both T."""
-    from ..plants.rotorpy import RotorPyTrajectory, _rotorpy
+    from ..plants.rotorpy import RotorPyTrajectory, rotorpy_module
 
-    circ = _rotorpy("rotorpy.trajectories.circular_traj").ThreeDCircularTraj(
+    circ = rotorpy_module("rotorpy.trajectories.circular_traj").ThreeDCircularTraj(
         center=np.zeros(3), radius=np.array([1.0, 1.0, 0.0]), freq=np.array([0.1, 0.1, 0.0])
     )
     return (
