@@ -7,7 +7,7 @@ from .yaw import ConstantYaw, TangentYaw, YawReference
 # isort: split
 # minimum-snap trajectories (issue 7)
 from .feasibility import FeasibilityCheck, FeasibilityLimits, check_feasibility
-from .minsnap import (
+from .minsnap import (  # the subpackage flatctl/trajectories/minsnap/
     Backend,
     Corridor,
     FixedTimes,
@@ -23,7 +23,7 @@ from .minsnap import (
     minimum_snap,
 )
 from .polynomial import PiecewisePolynomial, PolynomialTrajectory
-from .waypoints import WaypointFileError, Waypoints, read_waypoints
+from .waypoints import MAX_WAYPOINTS, WaypointFileError, Waypoints, read_waypoints
 
 __all__ = [
     "ConstantYaw",
@@ -41,6 +41,7 @@ __all__ = [
     "FeasibilityLimits",
     "FixedTimes",
     "FixedTotalTime",
+    "MAX_WAYPOINTS",
     "InfeasibleProblemError",
     "MinSnapProblem",
     "MinSnapResult",
