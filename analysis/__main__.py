@@ -15,6 +15,8 @@ REPORTS = {
     "saturation": "analysis.saturation",
     "validation": "analysis.validation",
     "minsnap": "analysis.minsnap",
+    "robustness": "analysis.robustness",
+    "rotorpy": "analysis.rotorpy",
 }
 
 

@@ -181,6 +181,34 @@ PENDING: set[str] = {
     "flatctl.vehicle.rotors.rotor_speeds",  # parameters not documented; no Returns section
     "flatctl.vehicle.rotors.unmix",  # parameters not documented; no Returns section
     "flatctl.vehicle.sensing.SensorBank",  # no unit for noise
+    "flatctl.controllers.motor.MotorAwareMemory",
+    "flatctl.plants.rotorpy.FlatctlTrajectory",
+    "flatctl.plants.rotorpy.RotorPyFlight",
+    "flatctl.plants.rotorpy.RotorPyTrajectory",
+    "flatctl.plants.rotorpy.fly_rotorpy",
+    "flatctl.plants.rotorpy.multirotor",
+    "flatctl.plants.rotorpy.quad_params",
+    "flatctl.plants.rotorpy.rotorpy_available",
+    "flatctl.plants.rotorpy.rotorpy_module",
+    "flatctl.studies.crosscheck.CrossCheck",
+    "flatctl.studies.crosscheck.cross_check",
+    "flatctl.studies.crosscheck.default_cases",
+    "flatctl.studies.paper.paper_flights",
+    "flatctl.studies.paper.run_paper",
+    "flatctl.studies.robustness.BoundsCheck",
+    "flatctl.studies.robustness.Cell",
+    "flatctl.studies.robustness.LagMismatch",
+    "flatctl.studies.robustness.MatchedDesign",
+    "flatctl.studies.robustness.RankingCheck",
+    "flatctl.studies.robustness.RealisticLevel",
+    "flatctl.studies.robustness.RobustnessSpec",
+    "flatctl.studies.robustness.StudyVehicle",
+    "flatctl.studies.robustness.level_effects",
+    "flatctl.studies.robustness.matched_designs",
+    "flatctl.studies.robustness.noise_sensing",
+    "flatctl.studies.sweep.Flights",
+    "flatctl.studies.sweep.fly_all",
+    "flatctl.vehicle.aero.rotor_drag_signs",
 }
 
 

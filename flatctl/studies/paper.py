@@ -20,16 +20,19 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..controllers.gains import PAPER_POLES, GainConvention
 from ..controllers.snap import SnapLaw
 from ..controllers.specs import ControllerSpec, MellingerSpec, SnapSpec, pole_label
 from ..linearization import linearize
-from ..simulation.simulator import SimConfig
+from ..simulation.simulator import SimConfig, SimResult
 from ..trajectories.yaw import ConstantYaw, TangentYaw
+from ..vehicle.effects import Effects
 from ..vehicle.params import QuadParams
 from .cascade import HypothesisResult, MatchedPair, matched_pairs, run_hypothesis
 from .executors import Executor
-from .sweep import PAPER_OMEGAS, HelixSweep, SweepResult, run_sweep
+from .sweep import PAPER_OMEGAS, Flights, HelixSweep, SweepResult, fly_all
 
 __all__ = [
     "HoverLoop",
@@ -41,6 +44,8 @@ __all__ = [
     "SNAP_COMPLEX_YAW",
     "MELLINGER_COMPLEX_POSITION",
     "paper_configurations",
+    "paper_flights",
+    "paper_run",
     "run_paper",
 ]
 
@@ -180,6 +185,10 @@ class PaperExperiment:
         The matched-bandwidth comparison flown with the experiment (default
         :data:`MATCHED_PAIRS`; empty: none), Mellinger with the paper's position poles,
         ``plant`` gains (the design loops realize the requested poles).
+    effects : Effects or None
+        Plant effects of every configuration's runs (:mod:`flatctl.vehicle.effects`; default None:
+        the paper's plant).  The robustness study flies the reproduction in a harsher world with it
+        (and no matched pairs: those fly the ideal plant).
     """
 
     omegas: tuple[float, ...] = PAPER_OMEGAS
@@ -188,6 +197,7 @@ class PaperExperiment:
     duration: float = 10.0
     yaw: ConstantYaw | TangentYaw = field(default_factory=ConstantYaw)
     matched_pairs: tuple[MatchedPair, ...] = MATCHED_PAIRS
+    effects: Effects | None = None
 
     @classmethod
     def quick(cls) -> PaperExperiment:
@@ -271,28 +281,48 @@ class PaperRun:
         return next(c for c in self.configurations if c.key == key)
 
 
-def run_paper(
+def paper_flights(
     experiment: PaperExperiment = PaperExperiment(),
     configurations: Sequence[PaperConfiguration] | None = None,
+) -> list[tuple[str, bool, Flights]]:
+    """The runs of the reproduction: per configuration, its sweep on the vehicle and without rotor
+    bounds, as ``(key, bounded, Flights)`` (for :func:`~flatctl.studies.sweep.fly_all`)."""
+    configs = tuple(paper_configurations() if configurations is None else configurations)
+    sweep = experiment.sweep
+    out = []
+    for c in configs:
+        for bounded in (True, False):
+            params = experiment.params if bounded else experiment.unbounded_params
+            config = experiment.config if bounded else experiment.unbounded_config
+            flights = Flights.of(c.spec, sweep.omegas, sweep, params, config, experiment.params, experiment.effects)
+            out.append((c.key, bounded, flights))
+    return out
+
+
+def paper_run(
+    experiment: PaperExperiment,
+    configurations: Sequence[PaperConfiguration] | None,
+    results: Sequence[SimResult],
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
 ) -> PaperRun:
-    """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
+    """The :class:`PaperRun` of the results of :func:`paper_flights` (same order).
 
-    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.run_sweep`) run by
-    ``executor`` (default: this process).  Then each configuration is linearized at hover and
-    the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
+    The sweeps, each configuration linearized at hover, and the matched-bandwidth pairs flown
+    (if the experiment has any; progress: ``"linearizations"``, ``"matched bandwidth"``).
 
     Parameters
     ----------
     experiment : PaperExperiment
         The sweep, vehicle and simulation settings.
-    configurations : sequence of PaperConfiguration, optional
+    configurations : sequence of PaperConfiguration or None
         Default :func:`paper_configurations`.
+    results : sequence of SimResult
+        The flights of :func:`paper_flights`, in its order.
     progress : callable(str), optional
         Called with a line of text per stage.
     executor : Executor, optional
-        Where the runs go (default: this process).
+        Where the matched-bandwidth runs go (default: this process).
 
     Returns
     -------
@@ -301,22 +331,10 @@ def run_paper(
         linearization and the matched-bandwidth pairs.
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
-    sweep = experiment.sweep
-    bounded, unbounded = {}, {}
-    for c in configs:
-        bounded[c.key] = run_sweep(c.spec, sweep, experiment.params, experiment.config, executor=executor)
-        if progress:
-            progress(c.key)
-        unbounded[c.key] = run_sweep(
-            c.spec,
-            sweep,
-            experiment.unbounded_params,
-            experiment.unbounded_config,
-            model=experiment.params,
-            executor=executor,
-        )
-        if progress:
-            progress(c.key + " (no rotor bounds)")
+    sweeps = {}
+    for (key, bounded, _), result in zip(paper_flights(experiment, configs), results, strict=True):
+        label = next(c for c in configs if c.key == key).spec.label
+        sweeps[key, bounded] = SweepResult(label, np.asarray(experiment.omegas, dtype=float), result)
     hover = {}
     for c in configs:
         lin = linearize(c.spec, experiment.params, dt=experiment.config.dt_control)
@@ -325,6 +343,7 @@ def run_paper(
         progress("linearizations")
     matched = None
     if experiment.matched_pairs:
+        sweep = experiment.sweep
         matched = run_hypothesis(
             MellingerSpec(PAPER_POLES.mellinger_attitude_complex, PAPER_POLES.mellinger_position, GainConvention.PLANT),
             experiment.matched_pairs,
@@ -336,4 +355,36 @@ def run_paper(
         )
     if progress:
         progress("matched bandwidth")
-    return PaperRun(experiment, configs, bounded, unbounded, hover, matched)
+    return PaperRun(
+        experiment,
+        configs,
+        {c.key: sweeps[c.key, True] for c in configs},
+        {c.key: sweeps[c.key, False] for c in configs},
+        hover,
+        matched,
+    )
+
+
+def run_paper(
+    experiment: PaperExperiment = PaperExperiment(),
+    configurations: Sequence[PaperConfiguration] | None = None,
+    progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
+) -> PaperRun:
+    """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
+
+    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.fly`); every batch goes
+    to ``executor`` (default: this process) in one map, so a Dask cluster flies them in parallel
+    (``progress(label)`` as each comes back).  Then each configuration is linearized at hover and
+    the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
+    """
+    configs = tuple(paper_configurations() if configurations is None else configurations)
+    flights = paper_flights(experiment, configs)
+
+    def step(done: int, total: int) -> None:
+        if progress:
+            key, bounded, _ = flights[done - 1]
+            progress(key if bounded else key + " (no rotor bounds)")
+
+    results = fly_all([f for _, _, f in flights], executor, progress=step)
+    return paper_run(experiment, configs, results, progress, executor)
