@@ -26,6 +26,7 @@ from flatctl.linearization.closed_loop import BreakPoint
 from flatctl.linearization.linearize import OperatingPoint, linearize, time_scales
 from flatctl.simulation import SimConfig, simulate
 from flatctl.studies.cascade import HypothesisResult, Matching, matched_pairs, run_hypothesis
+from flatctl.studies.claims import Criteria
 from flatctl.studies.executors import Executor, LocalExecutor
 from flatctl.studies.poles import (
     DEFAULT_DAMPING,
@@ -288,20 +289,16 @@ def _clip(bp: float, limit: float) -> float:
 
 
 def _tally(h: HypothesisResult, m: Matching, limit: float) -> dict:
-    out = {"complex": 0, "same": 0, "real": 0, "n": 0, "avg_smaller_but_real_not_worse": 0}
+    """Who breaks later (the library's :meth:`HypothesisResult.tally`, the claims' criterion) and the
+    paper's mechanism (mean attitude error) per matching."""
+    tol = Criteria().matched_tolerance  # [rad/s]
+    out = {**h.tally(m, tol, limit), "avg_smaller_but_real_not_worse": 0}
     for o in h.by_matching(m):
         c, r = _clip(o.complex_breaking, limit), _clip(o.real_breaking, limit)
-        out["n"] += 1
-        if abs(c - r) < 0.05:
-            out["same"] += 1
-        elif c > r:
-            out["complex"] += 1
-        else:
-            out["real"] += 1
         # the paper's mechanism: the mean attitude error integral(e) = 2 zeta / w_n of the complex pair
         avg_c = 2 * o.pair.complex_zeta / o.pair.complex_wn
         avg_r = 2 * o.pair.real_zeta / o.pair.real_wn
-        if avg_c < avg_r and r >= c - 0.05:
+        if avg_c < avg_r and r >= c - tol:
             out["avg_smaller_but_real_not_worse"] += 1
     out["avg_smaller"] = sum(
         1

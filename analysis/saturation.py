@@ -15,7 +15,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from analysis._report import default_out, json_number, report_options, run_command, write_report
+from analysis._report import default_out, json_number, report_options, run_command, table, write_report
 from flatctl.cli.options import dask_option, make_executor
 from flatctl.controllers.gains import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
@@ -47,9 +47,8 @@ def _bp_cell(bp: BreakingPoint) -> str:
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return lines + [""]
+    """The shared Markdown table, followed by a blank line."""
+    return [*table(header, rows), ""]
 
 
 def _base_cases(study: SaturationStudy) -> list[ControllerCase]:
