@@ -76,38 +76,6 @@ def problems(o: ApiObject) -> list[str]:
 #: brought the Cortex-M4F export and the claims per reading, 36 of their new public callables joined;
 #: at the merge of the minimum-snap subpackage, 24 more (its modules' ``__all__``).
 PENDING: set[str] = {
-    "flatctl.export.c_backend.CLeeController",  # parameters not documented
-    "flatctl.export.c_backend.CMellingerController",  # parameters not documented
-    "flatctl.export.c_backend.CSnapController",  # parameters not documented
-    "flatctl.export.c_backend.c_controller",  # no Returns section; no unit for precision
-    "flatctl.export.c_backend.config_struct",  # parameters not documented; no Returns section
-    "flatctl.export.c_backend.controller_kind",  # parameters not documented; no Returns section
-    "flatctl.export.c_backend.memory_struct",  # parameters not documented; no Returns section
-    "flatctl.export.c_backend.reference_struct",  # parameters not documented; no Returns section
-    "flatctl.export.c_backend.state_struct",  # parameters not documented; no Returns section
-    "flatctl.export.c_backend.struct_dtype",  # parameters not documented; no Returns section
-    "flatctl.export.compiler.cache_dir",  # no Returns section
-    "flatctl.export.compiler.check_compiles",  # parameters not documented
-    "flatctl.export.compiler.find_compiler",  # no Returns section
-    "flatctl.export.cortex_m4f.Sections",  # parameters not documented
-    "flatctl.export.cortex_m4f.double_precision_code",  # parameters not documented; no Returns section
-    "flatctl.export.cortex_m4f.export_cortex_m4f",  # parameters not documented
-    "flatctl.export.cortex_m4f.harness_dir",  # no Returns section
-    "flatctl.export.cortex_m4f.makefile",  # parameters not documented; no Returns section
-    "flatctl.export.emulator.Emulator",  # parameters not documented
-    "flatctl.export.emulator.HarnessRun",  # no unit for command; no unit for memory
-    "flatctl.export.emulator.HostComparison",  # no unit for max_relative
-    "flatctl.export.emulator.compare_with_host",  # no Returns section
-    "flatctl.export.emulator.host_libm",  # parameters not documented; no Returns section
-    "flatctl.export.emulator.run_harness",  # no Returns section; no unit for config, state, reference, memory; no unit for timeout
-    "flatctl.export.emulator.seeded_inputs",  # parameters not documented
-    "flatctl.export.emulator.traced_step_instructions",  # no Returns section
-    "flatctl.export.emulator.write_inputs",  # parameters not documented; no Returns section; no unit for config; no unit for state, refe
-    "flatctl.export.sources.source_dir",  # no Returns section
-    "flatctl.export.sources.sources_of",  # parameters not documented; no Returns section
-    "flatctl.export.sources.write_sources",  # parameters not documented
-    "flatctl.export.stack.parse_objdump",  # parameters not documented; no Returns section
-    "flatctl.export.stack.worst_stack",  # no Returns section
     "flatctl.linearization.roots.RootGroup",  # no unit for spread; no unit for tolerance
     "flatctl.linearization.roots.damping_ratios",  # parameters not documented; no Returns section
     "flatctl.linearization.roots.group_roots",  # no unit for safety

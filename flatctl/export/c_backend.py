@@ -50,7 +50,23 @@ _KIND_OF = {SnapController: "snap", MellingerController: "mellinger", LeeControl
 
 
 def struct_dtype(name: str, precision: str) -> np.dtype:
-    """numpy dtype with the layout of the C struct ``name`` (``flatctl_real`` of ``precision``)."""
+    """numpy dtype with the layout of the C struct ``name`` (``flatctl_real`` of ``precision``).
+
+    Parameters
+    ----------
+    name : str
+        A struct of the generated ``C_STRUCTS`` (``flatctl/_generated/control_laws.py``), e.g.
+        ``"flatctl_state_t"``.
+    precision : str
+        ``"double"`` or ``"float"``: the numpy type of ``flatctl_real`` (:data:`PRECISIONS`).
+
+    Returns
+    -------
+    numpy.dtype
+        Aligned structured dtype (``align=True``, the C compiler's padding): ``real`` fields
+        of the precision's type, ``int`` fields ``int32``, nested structs as nested dtypes,
+        array fields with their C shape.
+    """
     real = PRECISIONS[precision]
     fields = []
     for field, typ, shape in C_STRUCTS[name]:
@@ -66,6 +82,19 @@ def struct_dtype(name: str, precision: str) -> np.dtype:
 
 def controller_kind(controller: Controller) -> str:
     """``snap``, ``mellinger`` or ``lee``: which generated C step runs ``controller``.
+
+    Parameters
+    ----------
+    controller : Controller
+        A :class:`~flatctl.controllers.SnapController`,
+        :class:`~flatctl.controllers.MellingerController` or
+        :class:`~flatctl.controllers.LeeController` (exactly that class), or one of their C
+        counterparts (:class:`CSnapController`, ...).
+
+    Returns
+    -------
+    str
+        ``"snap"``, ``"mellinger"`` or ``"lee"`` (the ``<law>`` of ``flatctl_<law>_step``).
 
     Raises
     ------
@@ -83,7 +112,27 @@ def controller_kind(controller: Controller) -> str:
 
 def config_struct(controller: Controller, precision: str) -> np.ndarray:
     """The ``flatctl_<law>_config_t`` structs of a controller (vehicle model, gains, Snap law
-    options and dt), one row per distinct gain / parameter row."""
+    options and dt), one row per distinct gain / parameter row.
+
+    Parameters
+    ----------
+    controller : Controller
+        A Snap, Mellinger or Lee controller (see :func:`controller_kind`); its ``params``
+        (m, g, J_x, J_y, J_z, k_F, k_M, L, s_max, layout, and ``u_min < 0`` as
+        ``bidirectional``), its ``gains`` (the fields of the generated ``GAINS``) and, for
+        the Snap controller, its ``law`` options and ``dt``.
+    precision : str
+        ``"double"`` or ``"float"`` (:data:`PRECISIONS`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows,)
+        Structured array of :func:`struct_dtype` ``("flatctl_<law>_config_t", precision)``,
+        ``rows`` = the larger of the controller's gain rows and parameter rows (one row is
+        broadcast to all vehicles).  Fields in the units of :class:`~flatctl.QuadParams`
+        and the gains (SI: [kg], [m/s^2], [kg m^2], [N s^2], [N m s^2], [m], [rad/s]; ``dt``
+        [s]).
+    """
     kind = controller_kind(controller)
     pa = controller.params
     rows = max(controller._G.shape[0], controller._M.shape[0])
@@ -108,14 +157,44 @@ def config_struct(controller: Controller, precision: str) -> np.ndarray:
 
 
 def state_struct(state, precision: str) -> np.ndarray:
-    """``flatctl_state_t`` of each vehicle of a batched :class:`~flatctl.VehicleState`."""
+    """``flatctl_state_t`` of each vehicle of a batched :class:`~flatctl.VehicleState`.
+
+    Parameters
+    ----------
+    state : VehicleState
+        Batched state of ``n`` vehicles: ``r`` [m], ``r_dot`` [m/s], ``R`` [-] (body to
+        world), ``omega`` [rad/s] (body frame).
+    precision : str
+        ``"double"`` or ``"float"`` (:data:`PRECISIONS`); values are rounded to it.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Structured array of ``flatctl_state_t`` with fields ``r`` [m], ``r_dot`` [m/s],
+        ``R`` [-] and ``omega`` [rad/s].
+    """
     x = np.empty(state.n, dtype=struct_dtype("flatctl_state_t", precision))
     x["r"], x["r_dot"], x["R"], x["omega"] = state.r, state.r_dot, state.R, state.omega
     return x
 
 
 def reference_struct(reference, precision: str) -> np.ndarray:
-    """``flatctl_flat_ref_t`` of each row of a batched :class:`~flatctl.trajectories.FlatOutput`."""
+    """``flatctl_flat_ref_t`` of each row of a batched :class:`~flatctl.trajectories.FlatOutput`.
+
+    Parameters
+    ----------
+    reference : FlatOutput
+        Batched flat output (rows = ``len(psi)``): ``r`` [m] and its derivatives up to snap
+        ``r_ddddot`` [m/s^4], yaw ``psi`` [rad], ``psi_dot`` [rad/s], ``psi_ddot`` [rad/s^2].
+    precision : str
+        ``"double"`` or ``"float"`` (:data:`PRECISIONS`); values are rounded to it.
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows,)
+        Structured array of ``flatctl_flat_ref_t`` with the same fields and units ([m] ...
+        [m/s^4], [rad], [rad/s], [rad/s^2]).
+    """
     ref = np.empty(np.shape(reference.psi)[0], dtype=struct_dtype("flatctl_flat_ref_t", precision))
     for name in ("r", "r_dot", "r_ddot", "r_dddot", "r_ddddot", "psi", "psi_dot", "psi_ddot"):
         ref[name] = getattr(reference, name)
@@ -123,7 +202,23 @@ def reference_struct(reference, precision: str) -> np.ndarray:
 
 
 def memory_struct(memory: SnapMemory, precision: str) -> np.ndarray:
-    """``flatctl_snap_memory_t`` of each vehicle of a :class:`~flatctl.controllers.SnapMemory`."""
+    """``flatctl_snap_memory_t`` of each vehicle of a :class:`~flatctl.controllers.SnapMemory`.
+
+    Parameters
+    ----------
+    memory : SnapMemory
+        The Snap controller's integrated thrust ``p`` [N] and its rate ``p_dot`` [N/s], one
+        per vehicle (the paper's Snap controller stores p and p' for the next control cycle
+        and integrates p''_des of Eq. (proj_2) twice).
+    precision : str
+        ``"double"`` or ``"float"`` (:data:`PRECISIONS`); values are rounded to it.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Structured array of ``flatctl_snap_memory_t`` with fields ``p`` [N] and ``p_dot``
+        [N/s].
+    """
     mem = np.empty(np.shape(memory.p)[0], dtype=struct_dtype("flatctl_snap_memory_t", precision))
     mem["p"], mem["p_dot"] = memory.p, memory.p_dot
     return mem
@@ -242,7 +337,30 @@ class CController:
 
 
 class CSnapController(CController, SnapController):
-    """A :class:`~flatctl.controllers.SnapController` whose step runs ``flatctl_snap_step``."""
+    """A :class:`~flatctl.controllers.SnapController` whose step runs ``flatctl_snap_step``.
+
+    Made by :func:`c_controller`, which copies a Python controller's attributes and loads
+    the C library; calling the class directly runs only the Python initializer (the C
+    library is not loaded and :meth:`step_into` fails).
+
+    Parameters
+    ----------
+    gains : SnapGains, optional
+        As :class:`~flatctl.controllers.SnapController` (default: the paper's poles).
+    params : QuadParams or sequence of QuadParams
+        Vehicle model (m [kg], g [m/s^2], J [kg m^2], k_F, k_M, L [m], s_max [rad/s]).
+    law : SnapLaw
+        Law options (snap and yaw feedforward, jerk sign, midpoint hold).
+    dt : float
+        Control period [s] over which p'' is integrated.
+    anti_windup : SnapAntiWindup
+        Re-synchronization of p, p' with the delivered thrust after allocation.
+
+    Attributes
+    ----------
+    precision : str
+        ``"double"`` or ``"float"`` (the C build's ``flatctl_real``).
+    """
 
     _kind = "snap"
 
@@ -261,7 +379,26 @@ class CSnapController(CController, SnapController):
 
 
 class CMellingerController(CController, MellingerController):
-    """A :class:`~flatctl.controllers.MellingerController` whose step runs ``flatctl_mellinger_step``."""
+    """A :class:`~flatctl.controllers.MellingerController` whose step runs ``flatctl_mellinger_step``.
+
+    Made by :func:`c_controller`, which copies a Python controller's attributes and loads
+    the C library; calling the class directly runs only the Python initializer (the C
+    library is not loaded and :meth:`step_into` fails).
+
+    Parameters
+    ----------
+    gains : MellingerGains, optional
+        As :class:`~flatctl.controllers.MellingerController` (default: the paper's poles).
+    params : QuadParams or sequence of QuadParams
+        Vehicle model (m [kg], g [m/s^2], and the rotor model for allocation).
+    dt : float
+        Control period [s]; the law itself is memoryless.
+
+    Attributes
+    ----------
+    precision : str
+        ``"double"`` or ``"float"`` (the C build's ``flatctl_real``).
+    """
 
     _kind = "mellinger"
 
@@ -275,7 +412,28 @@ class CMellingerController(CController, MellingerController):
 
 
 class CLeeController(CController, LeeController):
-    """A :class:`~flatctl.controllers.LeeController` whose step runs ``flatctl_lee_step``."""
+    """A :class:`~flatctl.controllers.LeeController` whose step runs ``flatctl_lee_step``.
+
+    Made by :func:`c_controller`, which copies a Python controller's attributes and loads
+    the C library; calling the class directly runs only the Python initializer (the C
+    library is not loaded and :meth:`step_into` fails).
+
+    Parameters
+    ----------
+    gains : LeeGains, optional
+        As :class:`~flatctl.controllers.LeeController` (default:
+        :func:`~flatctl.controllers.lee_gains` with the paper's Mellinger poles).
+    params : QuadParams or sequence of QuadParams
+        Vehicle model (m [kg], g [m/s^2], J [kg m^2], and k_F, k_M, L [m] for the flat-output
+        map).
+    dt : float
+        Control period [s]; the law itself is memoryless.
+
+    Attributes
+    ----------
+    precision : str
+        ``"double"`` or ``"float"`` (the C build's ``flatctl_real``).
+    """
 
     _kind = "lee"
 
@@ -297,7 +455,17 @@ def c_controller(controller: Controller, precision: str = "double") -> CControll
     Parameters
     ----------
     controller : SnapController, MellingerController or LeeController
-    precision : {"double", "float"}
+        The Python controller (exactly one of these classes); it is not modified.
+    precision : str
+        ``"double"`` (default) or ``"float"``: the C build's ``flatctl_real``.  With
+        ``"float"`` the inputs are rounded to float32, the C computes in float and the outputs
+        are returned as float64.
+
+    Returns
+    -------
+    CController
+        A :class:`CSnapController`, :class:`CMellingerController` or :class:`CLeeController`
+        with a copy of ``controller``'s attributes and the compiled library loaded.
 
     Raises
     ------
@@ -305,6 +473,8 @@ def c_controller(controller: Controller, precision: str = "double") -> CControll
         No C compiler, or the build failed.
     TypeError
         For any other controller (including user subclasses: their step is not generated).
+    ValueError
+        ``precision`` is not one of :data:`PRECISIONS`.
     """
     kind = _KIND_OF.get(type(controller))
     if kind is None:

@@ -30,7 +30,19 @@ class CompilerError(RuntimeError):
 
 
 def find_compiler() -> list[str]:
-    """The compiler command (``$CC`` split like a shell would, or cc / gcc / clang)."""
+    """The compiler command (``$CC`` split like a shell would, or cc / gcc / clang).
+
+    Returns
+    -------
+    list of str
+        ``$CC`` split by :func:`shlex.split` when it is set and not blank, else the full path of
+        the first of ``cc``, ``gcc``, ``clang`` found on ``PATH``.
+
+    Raises
+    ------
+    CompilerError
+        ``$CC`` names no executable on ``PATH``, or no compiler is found.
+    """
     env = os.environ.get("CC", "").strip()
     if env:
         cmd = shlex.split(env)
@@ -56,7 +68,14 @@ def _identity(compiler: tuple[str, ...]) -> str:
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries are kept (see the module docstring)."""
+    """Where compiled libraries are kept (see the module docstring).
+
+    Returns
+    -------
+    Path
+        ``$FLATCTL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/flatctl``, else
+        ``~/.cache/flatctl`` (not created here).
+    """
     root = os.environ.get("FLATCTL_CACHE_DIR")
     if root:
         return Path(root)
@@ -119,9 +138,25 @@ def build_shared_library(
 
 
 def check_compiles(folder: Path, files: Sequence[str], defines: Sequence[str] = ()) -> None:
-    """Compile each ``.c`` of ``files`` in ``folder`` to an object with :data:`STRICT_FLAGS`
-    (``-fsyntax-only`` would skip the optimizer's warnings, so objects are built in a temporary
-    folder and discarded)."""
+    """Compile each ``.c`` of ``files`` in ``folder`` to an object with :data:`STRICT_FLAGS`.
+
+    ``-fsyntax-only`` would skip the optimizer's warnings, so objects are built with ``-O2``
+    in a temporary folder and discarded.
+
+    Parameters
+    ----------
+    folder : Path
+        Folder holding the files (and the headers they include).
+    files : sequence of str
+        File names in ``folder``; those not ending in ``.c`` (headers, README) are skipped.
+    defines : sequence of str, optional
+        Extra flags, e.g. ``("-DFLATCTL_USE_FLOAT",)`` to check the float build.
+
+    Raises
+    ------
+    CompilerError
+        No compiler, or a file does not compile warning-free.
+    """
     compiler = find_compiler()
     with tempfile.TemporaryDirectory(prefix="flatctl-check-") as tmp:
         for f in files:

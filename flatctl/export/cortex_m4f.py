@@ -131,7 +131,13 @@ class ToolchainError(CompilerError):
 
 
 def harness_dir() -> Path:
-    """``flatctl/export/harness``: the bare-metal harness's C sources and linker script."""
+    """``flatctl/export/harness``: the bare-metal harness's C sources and linker script.
+
+    Returns
+    -------
+    Path
+        Absolute path of the package-data folder holding :data:`HARNESS_FILES`.
+    """
     return Path(__file__).resolve().parent / "harness"
 
 
@@ -207,7 +213,17 @@ def _newlib_version(gcc: str) -> str:
 
 @dataclass(frozen=True)
 class Sections:
-    """Bytes of an object or program: text (code and constants), data, bss (``size``'s columns)."""
+    """Bytes of an object or program: text (code and constants), data, bss (``size``'s columns).
+
+    Attributes
+    ----------
+    text : int
+        Code and read-only constants [bytes].
+    data : int
+        Initialized data [bytes] (in RAM, its initial values in flash).
+    bss : int
+        Zero-initialized data [bytes] (RAM only).
+    """
 
     text: int
     data: int
@@ -368,7 +384,23 @@ _SOFT_DOUBLE = re.compile(r"\b(__aeabi_(d[a-z0-9]+|f2d|u?i2d|u?l2d)|__[a-z]+df[2
 
 def double_precision_code(disassembly: str, symbols: str) -> list[str]:
     """Double-precision instructions (``*.f64``) in ``objdump -d`` output and soft-double helpers
-    (``__aeabi_dmul``, ``__aeabi_f2d``, ``__muldf3``, ...) named in it or in ``nm`` output."""
+    (``__aeabi_dmul``, ``__aeabi_f2d``, ``__muldf3``, ...) named in ``nm`` output.
+
+    Parameters
+    ----------
+    disassembly : str
+        ``objdump -d --no-show-raw-insn`` output, searched for ``v*.f64`` instructions.
+    symbols : str
+        Text searched for the names of the soft-double helpers of libgcc (typically ``nm``
+        output, where calls to them show as undefined or linked symbols).
+
+    Returns
+    -------
+    list of str
+        ``"instruction <mnemonic>"`` for each ``*.f64`` instruction found (in order), then
+        ``"soft-double <name>"`` for each helper (sorted), without repeats; empty for code
+        free of double precision.
+    """
     found = [f"instruction {m.group(1)}" for m in _DOUBLE_INSTRUCTION.finditer(disassembly)]
     found += [f"soft-double {s}" for s in sorted(set(m.group(1) for m in _SOFT_DOUBLE.finditer(symbols)))]
     return list(dict.fromkeys(found))
@@ -376,7 +408,22 @@ def double_precision_code(disassembly: str, symbols: str) -> list[str]:
 
 def makefile(controllers: Sequence[str] = CONTROLLERS, optimizations: Sequence[str] = OPTIMIZATIONS) -> str:
     """A Makefile that rebuilds what :func:`build` builds (objects, stack usage, call graphs,
-    harness ELFs), for a user's copy of the export (``make -C DIR/cortex-m4f``)."""
+    harness ELFs), for a user's copy of the export (``make -C DIR/cortex-m4f``).
+
+    Parameters
+    ----------
+    controllers : sequence of str, optional
+        Subset of :data:`~flatctl.export.sources.CONTROLLERS` (default: all).
+    optimizations : sequence of str, optional
+        Optimization flags (default :data:`OPTIMIZATIONS`); each gets a folder named without
+        its dash (``O2/``, ``Os/``).
+
+    Returns
+    -------
+    str
+        The Makefile's text: ``arm-none-eabi-gcc`` with :data:`FLAGS`, targets ``all`` and
+        ``clean``.
+    """
     opt_dirs = " ".join(o.lstrip("-") for o in optimizations)
     lines = [
         "# flatctl: the generated controllers for a Cortex-M4F (written by flatctl export c --target cortex-m4f)",
@@ -537,6 +584,17 @@ def export_cortex_m4f(
     newlib, the harness ELFs) and ``build.json`` (:meth:`TargetBuild.to_dict`).  The folder
     follows :class:`flatctl.io.ReportFolder`'s rules (kind ``c-export``); nothing is written
     if the build fails.
+
+    Parameters
+    ----------
+    out : path
+        A new or empty folder, or one holding a previous flatctl C export.
+    controllers : sequence of str, optional
+        Subset of :data:`~flatctl.export.sources.CONTROLLERS` (default: all).
+    option : str, optional
+        The option that named ``out`` (for error messages).
+    toolchain : Toolchain, optional
+        Default: :meth:`Toolchain.find`.
 
     Returns
     -------

@@ -75,7 +75,17 @@ class HarnessError(RuntimeError):
 
 @dataclass(frozen=True)
 class Emulator:
-    """``qemu-system-arm`` and its version (first line of ``--version``)."""
+    """``qemu-system-arm`` and its version (first line of ``--version``).
+
+    Found with :meth:`find`.
+
+    Attributes
+    ----------
+    path : str
+        The executable.
+    version : str
+        First line of its ``--version`` output (``"qemu-system-arm"`` if it printed none).
+    """
 
     path: str
     version: str
@@ -103,10 +113,15 @@ class HarnessRun:
     Attributes
     ----------
     controller : str
-    command : numpy.ndarray
-        ``flatctl_command_t`` of each step (float build layout, :func:`~flatctl.export.c_backend.struct_dtype`).
+        ``snap``, ``mellinger`` or ``lee``.
+    command : numpy.ndarray, shape (n,)
+        ``flatctl_command_t`` of each step (float build layout,
+        :func:`~flatctl.export.c_backend.struct_dtype`): thrust ``p`` [N], torque ``tau``
+        [N m], rotor speeds ``s`` [rad/s], the thrust and torque the clamped rotors deliver
+        (``p_realized`` [N], ``tau_realized`` [N m]) and ``status``.
     memory : numpy.ndarray or None
-        ``flatctl_snap_memory_t`` written by each Snap step (None for the memoryless laws).
+        ``flatctl_snap_memory_t`` written by each Snap step (``p`` [N], ``p_dot`` [N/s]);
+        None for the memoryless laws.
     instructions : numpy.ndarray of int
         Instructions each step executed, its call and return included.
     stack : numpy.ndarray of int
@@ -138,14 +153,37 @@ def write_inputs(
 ) -> Path:
     """The harness's input file (layout in ``flatctl/export/harness/flatctl_harness.c``).
 
+    A header of eight little-endian ``uint32`` (magic, version, controller code, record count,
+    the four struct sizes), the configuration, then per record the state, reference and
+    memory bytes.
+
     Parameters
     ----------
+    path : path
+        The file to write (overwritten).
+    controller : str
+        ``snap``, ``mellinger`` or ``lee``.
     config : numpy.ndarray
-        One ``flatctl_<controller>_config_t`` (float layout).
+        One ``flatctl_<controller>_config_t`` (float layout; shape () or (1,)), fields in SI
+        units (:func:`~flatctl.export.c_backend.config_struct`: [kg], [m], [s], ...).
     state, reference : numpy.ndarray
-        ``flatctl_state_t`` and ``flatctl_flat_ref_t`` of each record (float layout).
+        ``flatctl_state_t`` and ``flatctl_flat_ref_t`` of each record (float layout), shape
+        (n,): :func:`~flatctl.export.c_backend.state_struct` ([m], [m/s], [-], [rad/s]) and
+        :func:`~flatctl.export.c_backend.reference_struct` ([m] ... [m/s^4], [rad]).
     memory : numpy.ndarray, optional
-        ``flatctl_snap_memory_t`` of each record (Snap only).
+        ``flatctl_snap_memory_t`` of each record (Snap only), shape (n,): ``p`` [N],
+        ``p_dot`` [N/s].
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        Unknown controller, more than one configuration row, record counts that differ, or a
+        memory given for a memoryless law (or missing for Snap).
     """
     if controller not in _KIND_CODE:
         raise ValueError(f"controller must be one of {', '.join(_KIND_CODE)}, got {controller!r}")
@@ -199,14 +237,20 @@ def run_harness(
         ``snap``, ``mellinger`` or ``lee`` (the one the ELF was built for).
     config, state, reference, memory : numpy.ndarray
         As for :func:`write_inputs` (float layout: :func:`~flatctl.export.c_backend.struct_dtype`
-        with ``"float"``).
+        with ``"float"``; SI units [m], [m/s], [rad/s], [N]); ``memory`` for Snap only.
     emulator : Emulator, optional
         Default: :meth:`Emulator.find`.
     timeout : float
-        Seconds before the emulation is abandoned.
+        Wall-clock time before the emulation is abandoned [s].
     trace : path, optional
         Also log every executed instruction to this file (QEMU ``-singlestep -d exec,nochain``:
         one line per instruction, ``[.../pc/...]``), to check the instruction count.
+
+    Returns
+    -------
+    HarnessRun
+        Per record: the command and Snap memory the target computed, the instructions and
+        stack bytes of the step, newlib's libm results, and the QEMU version.
 
     Raises
     ------
@@ -286,8 +330,27 @@ def run_harness(
 
 def host_libm(state: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """The host C library's ``atan2f(R[1][0], R[0][0])``, ``cosf(psi_T)``, ``sinf(psi_T)`` of each
-    record (float32, shape (n, 3)): the columns of :attr:`HarnessRun.libm`, from the library the
-    host's float build calls (glibc on Linux)."""
+    record: the columns of :attr:`HarnessRun.libm`, from the library the host's float build
+    calls (glibc on Linux).
+
+    Parameters
+    ----------
+    state : numpy.ndarray, shape (n,)
+        ``flatctl_state_t`` records (:func:`~flatctl.export.c_backend.state_struct`); only
+        ``R`` [-] is read.
+    reference : numpy.ndarray, shape (n,)
+        ``flatctl_flat_ref_t`` records; only ``psi`` [rad] is read.
+
+    Returns
+    -------
+    numpy.ndarray, float32, shape (n, 3)
+        Heading angle [rad], cosine [-] and sine [-] of the reference yaw, per record.
+
+    Raises
+    ------
+    HarnessError
+        The host's libm cannot be found.
+    """
     import ctypes
     import ctypes.util
 
@@ -329,7 +392,7 @@ class HostComparison:
         the two libraries, per record.
     max_relative : float
         Largest difference of the commanded thrust and torque over the records both builds
-        call ok, relative to the largest magnitude of that output over them.
+        call ok, relative to the largest magnitude of that output over them [-].
     """
 
     controller: str
@@ -364,6 +427,7 @@ def compare_with_host(
     Parameters
     ----------
     run : HarnessRun
+        From :func:`run_harness` on the inputs below.
     controller : SnapController, MellingerController or LeeController
         The controller whose configuration the run used.
     state, reference, memory
@@ -372,6 +436,12 @@ def compare_with_host(
     calls : tuple of str
         The libm functions the step calls (e.g. a build's ``undefined`` symbols); those of
         :data:`HARNESS_LIBM` among them decide :attr:`HostComparison.libm_equal`.
+
+    Returns
+    -------
+    HostComparison
+        Per record: equal status, bit-identical outputs, equal libm results (and their ulps);
+        and the largest relative difference of thrust and torque [-].
     """
     from ..controllers import Command
     from .c_backend import c_controller, memory_struct, reference_struct, state_struct
@@ -415,6 +485,15 @@ def seeded_inputs(n: int, seed: int = 0, psi_range: float = np.pi):
     within 1 m and 1 m/s of the reference, body rates up to 2 rad/s, reference derivatives of
     helix-like size, yaw psi_T uniform in [-psi_range, psi_range] [rad], stored thrust 2..8 N.
 
+    Parameters
+    ----------
+    n : int
+        Number of records.
+    seed : int, optional
+        Seed of :func:`numpy.random.default_rng` (same seed, same inputs).
+    psi_range : float, optional
+        Half-width of the reference yaw's range [rad] (default pi).
+
     Returns
     -------
     state : flatctl.VehicleState
@@ -452,8 +531,14 @@ def traced_step_instructions(trace: str | Path, elf: str | Path, controller: str
     elf : path
         The harness ELF that ran (for the step's address).
     controller : str
+        ``snap``, ``mellinger`` or ``lee``: whose ``flatctl_<controller>_step`` is counted.
     nm : str
         ``arm-none-eabi-nm`` (:attr:`flatctl.export.cortex_m4f.Toolchain.nm`).
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Instructions of each call of the step, in the order of the trace.
     """
     symbols = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
     entry = next(

@@ -36,12 +36,36 @@ class ExportError(ValueError):
 
 
 def source_dir() -> Path:
-    """``flatctl/_generated/c``: the C99 sources ``python -m derivations`` generates."""
+    """``flatctl/_generated/c``: the C99 sources ``python -m derivations`` generates.
+
+    Returns
+    -------
+    Path
+        Absolute path of the folder inside the installed package (it may not exist before the
+        sources are generated).
+    """
     return Path(__file__).resolve().parents[1] / "_generated" / "c"
 
 
 def sources_of(controllers: Sequence[str] = CONTROLLERS) -> list[str]:
-    """File names of the given controllers' sources (with the common header and the README)."""
+    """File names of the given controllers' sources (with the common header and the README).
+
+    Parameters
+    ----------
+    controllers : sequence of str, optional
+        Subset of :data:`CONTROLLERS` (default: all).
+
+    Returns
+    -------
+    list of str
+        ``flatctl_common.h``, ``README.md``, then ``flatctl_<name>.h`` and ``flatctl_<name>.c``
+        for each controller, in the given order.
+
+    Raises
+    ------
+    ExportError
+        A name is not in :data:`CONTROLLERS`.
+    """
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown:
         raise ExportError(f"--controller: unknown {', '.join(unknown)}; allowed: {', '.join(CONTROLLERS)}")
@@ -94,7 +118,20 @@ def _check_generated(names: Sequence[str]) -> None:
 
 
 def write_sources(folder: Path, names: Sequence[str]) -> None:
-    """Copy the generated files ``names`` (of :func:`sources_of`) into ``folder``."""
+    """Copy the generated files ``names`` (of :func:`sources_of`) into ``folder``.
+
+    Parameters
+    ----------
+    folder : Path
+        Existing destination folder; files of the same names are overwritten.
+    names : sequence of str
+        File names in :func:`source_dir`, e.g. from :func:`sources_of`.
+
+    Raises
+    ------
+    ExportError
+        A file is not generated yet (run ``python -m derivations``).
+    """
     _check_generated(names)
     src = source_dir()
     for name in names:

@@ -113,7 +113,20 @@ def _decrement(mnemonic: str, operands: str) -> int | None:
 
 
 def parse_objdump(text: str) -> dict[str, FunctionCode]:
-    """Functions of ``objdump -d --no-show-raw-insn`` output of a Thumb-2 ELF (see module docstring)."""
+    """Functions of ``objdump -d --no-show-raw-insn`` output of a Thumb-2 ELF (see module docstring).
+
+    Parameters
+    ----------
+    text : str
+        The disassembly: function headers ``<addr> <name>:`` followed by instruction lines.
+
+    Returns
+    -------
+    dict of str to FunctionCode
+        Every function of the disassembly by name: the sum of its stack-pointer decrements
+        [bytes], its direct and tail calls (in order of first appearance, without repeats), and
+        the instructions whose stack effect is not static.
+    """
     functions: dict[str, dict] = {}
     current = None
     for line in text.splitlines():
@@ -158,7 +171,14 @@ def worst_stack(functions: dict[str, FunctionCode], root: str, frames: dict[str,
     root : str
         The function (e.g. ``flatctl_snap_step``).
     frames : dict, optional
-        Frames known better than from the disassembly (gcc's ``-fstack-usage``), by function.
+        Frames known better than from the disassembly (gcc's ``-fstack-usage``), by function
+        [bytes].
+
+    Returns
+    -------
+    StackBound
+        ``root``, its worst-case stack [bytes] (its frame plus the deepest chain of callees; a
+        call back to a function's own entry is ignored) and that chain.
 
     Raises
     ------
