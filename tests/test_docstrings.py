@@ -76,10 +76,6 @@ def problems(o: ApiObject) -> list[str]:
 #: brought the Cortex-M4F export and the claims per reading, 36 of their new public callables joined;
 #: at the merge of the minimum-snap subpackage, 24 more (its modules' ``__all__``).
 PENDING: set[str] = {
-    "flatctl.linearization.roots.RootGroup",  # no unit for spread; no unit for tolerance
-    "flatctl.linearization.roots.damping_ratios",  # parameters not documented; no Returns section
-    "flatctl.linearization.roots.group_roots",  # no unit for safety
-    "flatctl.linearization.roots.root_tolerance",  # no Returns section; no unit for safety
     "flatctl.simulation.effects.EffectsRun",  # parameters not documented
     "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
@@ -135,20 +131,12 @@ PENDING: set[str] = {
     "flatctl.trajectories.polynomial.cost_matrix",  # parameters not documented; no Returns section
     "flatctl.trajectories.polynomial.endpoint_rows",  # parameters not documented; no Returns section
     "flatctl.trajectories.polynomial.falling_factorial",  # parameters not documented; no Returns section
-    "flatctl.vehicle.aero.body_wrench",  # parameters not documented; documented parameters that do not exist; no Returns section
-    "flatctl.vehicle.aero.rotor_positions",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.advance",  # parameters not documented
     "flatctl.vehicle.dynamics.advance_rotors",  # parameters not documented
     "flatctl.vehicle.dynamics.integrate",  # no Returns section; no unit for p; no unit for tau
     "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
-    "flatctl.vehicle.effects.model_params",  # parameters not documented; no Returns section
-    "flatctl.vehicle.rotors.Clamp",  # parameters not documented
-    "flatctl.vehicle.rotors.mix",  # no unit for p; no unit for tau
-    "flatctl.vehicle.rotors.rotor_speeds",  # parameters not documented; no Returns section
-    "flatctl.vehicle.rotors.unmix",  # parameters not documented; no Returns section
-    "flatctl.vehicle.sensing.SensorBank",  # no unit for noise
     "flatctl.controllers.motor.MotorAwareMemory",
     "flatctl.plants.rotorpy.FlatctlTrajectory",
     "flatctl.plants.rotorpy.RotorPyFlight",
@@ -176,7 +164,6 @@ PENDING: set[str] = {
     "flatctl.studies.robustness.noise_sensing",
     "flatctl.studies.sweep.Flights",
     "flatctl.studies.sweep.fly_all",
-    "flatctl.vehicle.aero.rotor_drag_signs",
 }
 
 

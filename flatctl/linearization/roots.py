@@ -51,7 +51,17 @@ def root_tolerance(multiplicity: int, value: complex, safety: float = ROOT_SAFET
     value : complex
         The root [same unit as the values, e.g. 1/s].
     safety : float
-        Multiplies eps^(1/m) |value| (default :data:`ROOT_SAFETY`).
+        Multiplies eps^(1/m) |value| [-] (default :data:`ROOT_SAFETY`).
+
+    Returns
+    -------
+    float
+        ``safety * eps^(1/m) * |value|`` [unit of ``value``, e.g. 1/s].
+
+    Raises
+    ------
+    ValueError
+        ``multiplicity < 1``.
     """
     m = int(multiplicity)
     if m < 1:
@@ -66,14 +76,15 @@ class RootGroup:
     Attributes
     ----------
     value : complex
-        Mean of the computed values of the group; its imaginary part is exactly 0 when the
-        group is real (:attr:`is_real`).
+        Mean of the computed values of the group [unit of the values, e.g. 1/s]; its
+        imaginary part is exactly 0 when the group is real (:attr:`is_real`).
     multiplicity : int
         How many computed values the group holds.
     spread : float
-        Largest distance of a computed value from ``value`` (eigensolver noise), same unit.
+        Largest distance of a computed value from ``value`` (eigensolver noise) [unit of the
+        values].
     tolerance : float
-        :func:`root_tolerance` of the group (``spread <= tolerance``).
+        :func:`root_tolerance` of the group (``spread <= tolerance``) [unit of the values].
     """
 
     value: complex
@@ -103,12 +114,20 @@ def group_roots(values: Sequence[complex] | np.ndarray, safety: float = ROOT_SAF
     Parameters
     ----------
     values : sequence of complex
+        Computed roots [any unit, e.g. 1/s], any shape (flattened); must be finite.
     safety : float
-        See :func:`root_tolerance`.
+        Safety factor of :func:`root_tolerance` [-] (default :data:`ROOT_SAFETY`).
 
     Returns
     -------
     tuple of RootGroup
+        The roots with their multiplicities (summing to ``len(values)``), sorted by (real
+        part, imaginary part).
+
+    Raises
+    ------
+    ValueError
+        A value is not finite.
     """
     arr = np.asarray(values, dtype=complex).ravel()
     if not np.all(np.isfinite(arr)):
@@ -134,5 +153,19 @@ def group_roots(values: Sequence[complex] | np.ndarray, safety: float = ROOT_SAF
 
 
 def damping_ratios(values: Sequence[complex] | np.ndarray, safety: float = ROOT_SAFETY) -> tuple[float, ...]:
-    """Damping ratio of each root group of ``values`` (:func:`group_roots`) [-]."""
+    """Damping ratio of each root group of ``values`` (:func:`group_roots`) [-].
+
+    Parameters
+    ----------
+    values : sequence of complex
+        Computed roots [any unit, e.g. 1/s]; must be finite.
+    safety : float
+        Safety factor of :func:`root_tolerance` [-] (default :data:`ROOT_SAFETY`).
+
+    Returns
+    -------
+    tuple of float
+        :attr:`RootGroup.damping_ratio` [-] of each group, in the order of
+        :func:`group_roots` (one entry per distinct root, not per computed value).
+    """
     return tuple(g.damping_ratio for g in group_roots(values, safety))

@@ -84,9 +84,28 @@ _DRAG_SIGNS = np.array([ROTOR_LAYOUTS[name]["drag_signs"] for name in LAYOUTS]) 
 def rotor_positions(L: np.ndarray | float, layout="+") -> np.ndarray:
     """Rotor positions d_i in the body frame [m] for arm length(s) L, shape (..., 4, 3).
 
-    ``layout``: a name ("+", "x"), or per-vehicle codes (:attr:`ParamArrays.layout`) broadcast
-    against ``L``.  "+" (the paper's): rotor 1 at ``+L i_B``, 2 at ``-L j_B``, 3 at ``-L i_B``, 4 at
-    ``+L j_B``; "x": rotor i at ``L (+-1, +-1, 0)/sqrt(2)``, 1 front left, numbered clockwise.
+    "+" (the paper's): rotor 1 at ``+L i_B``, 2 at ``-L j_B``, 3 at ``-L i_B``, 4 at
+    ``+L j_B``; "x": rotor i at ``L (+-1, +-1, 0)/sqrt(2)``, 1 front left, numbered clockwise
+    (the generated ``ROTOR_LAYOUTS`` of ``derivations/model.py``).
+
+    Parameters
+    ----------
+    L : float or array_like
+        Arm length(s), centre of mass to rotor hub [m].
+    layout : str or array_like of int, optional
+        A name ("+", the default, or "x"), a sequence of names, or per-vehicle codes
+        (:attr:`ParamArrays.layout`: 0 "+", 1 "x") broadcast against ``L``.
+
+    Returns
+    -------
+    ndarray, shape (..., 4, 3)
+        ``d_i`` of the four rotors, body frame [m] (``...`` the broadcast shape of ``L`` and
+        ``layout``).
+
+    Raises
+    ------
+    ValueError
+        An unknown layout name.
     """
     L = np.asarray(L, dtype=float)
     codes = _codes(layout)
@@ -95,7 +114,19 @@ def rotor_positions(L: np.ndarray | float, layout="+") -> np.ndarray:
 
 
 def rotor_drag_signs(layout="+") -> np.ndarray:
-    """Drag-torque signs sigma_i of the rotors, shape (..., 4): "+" (-, +, -, +), "x" (+, -, +, -)."""
+    """Drag-torque signs sigma_i of the rotors, shape (..., 4): "+" (-, +, -, +), "x" (+, -, +, -).
+
+    Parameters
+    ----------
+    layout : str or array_like of int, optional
+        A name ("+", the default, or "x"), a sequence of names, or layout codes (0 "+", 1 "x").
+
+    Returns
+    -------
+    ndarray of int, shape (..., 4)
+        sigma_i = +-1: rotor i's drag torque about k_B is ``sigma_i k_M s_i |s_i|``
+        (eq. (rotors): -k_M, +k_M, -k_M, +k_M on "+"); a new array.
+    """
     return _DRAG_SIGNS[_codes(layout)].copy()
 
 
@@ -250,11 +281,31 @@ def body_wrench(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Body force F_B [N] and moment M_B [N m] of rotors and air for N vehicles (numpy front end).
 
+    Runs the compiled :func:`rotor_wrench` on each vehicle (RotorPy's model, module docstring).
+
     Parameters
     ----------
-    state_R : (N, 3, 3) attitude; r_dot : (N, 3) world velocity [m/s]; omega : (N, 3) body
-    rates [rad/s]; s : (N, 4) rotor speeds [rad/s]; params : one QuadParams or N (ParamArrays);
-    aero : Aerodynamics; wind : (3,) or (N, 3) world wind [m/s] (default calm).
+    state_R : array_like, shape (N, 3, 3)
+        Attitude R (body to world) [-]; N is read from it.
+    r_dot : array_like, shape (3,) or (N, 3)
+        World-frame velocity [m/s].
+    omega : array_like, shape (3,) or (N, 3)
+        Body rates [rad/s].
+    s : array_like, shape (4,) or (N, 4)
+        Rotor speeds [rad/s] (signed for bidirectional rotors).
+    params : QuadParams or ParamArrays
+        One vehicle's model or N (``k_F`` [N s^2], ``k_M`` [N m s^2], ``L`` [m], ``layout``).
+    aero : Aerodynamics, optional
+        Coefficients of the air (default: none, the wrench of eq. (rotors)).
+    wind : array_like, shape (3,) or (N, 3), optional
+        World-frame wind [m/s] (default calm).
+
+    Returns
+    -------
+    F_B : ndarray, shape (N, 3)
+        Body-frame force of rotors and air [N] (gravity not included).
+    M_B : ndarray, shape (N, 3)
+        Body-frame moment about the centre of mass [N m].
     """
     R = np.ascontiguousarray(np.asarray(state_R, dtype=float).reshape(-1, 9))
     n = R.shape[0]

@@ -338,6 +338,26 @@ def model_params(
 
     Build the controller with these (``spec.build(model_params(params, effects))``) when a
     :class:`ModelError` is on; :func:`~flatctl.simulation.simulate` checks that it was.
+
+    Parameters
+    ----------
+    params : QuadParams or sequence of QuadParams
+        The plant's parameters: one set for all vehicles, or one per vehicle.
+    effects : Effects or sequence of Effects
+        The plant effects: one for all vehicles, or one per vehicle (a single entry pairs with
+        every entry of the other argument).
+
+    Returns
+    -------
+    QuadParams or list of QuadParams
+        One set when both arguments are single (:meth:`Effects.model_params`), else one per
+        vehicle: the controller's model (``params`` with the :class:`ModelError` applied, or
+        ``params`` itself when none is on).
+
+    Raises
+    ------
+    ValueError
+        The two sequences have different lengths (neither being of length 1).
     """
     if isinstance(params, QuadParams) and isinstance(effects, Effects):
         return effects.model_params(params)

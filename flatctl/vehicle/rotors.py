@@ -46,11 +46,20 @@ def mix(u: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
     u : array_like, shape (..., 4)
         Signed squared rotor speeds ``s_i |s_i|`` [rad^2/s^2].
     params : QuadParams
+        The rotor model: ``k_F`` [N s^2], ``k_M`` [N m s^2], arm length ``L`` [m] and
+        ``layout`` ("+" or "x").
 
     Returns
     -------
     p : ndarray, shape (...)
+        Collective thrust along k_B [N].
     tau : ndarray, shape (..., 3)
+        Body torque (body frame, ``R^T tau`` of the paper's eq. (rotors)) [N m].
+
+    Raises
+    ------
+    ValueError
+        ``u``'s last axis is not of length 4.
     """
     u = np.asarray(u, dtype=float)
     if u.shape[-1:] != (4,):
@@ -62,7 +71,30 @@ def mix(u: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 def unmix(p: np.ndarray, tau: np.ndarray, params: QuadParams) -> np.ndarray:
-    """Inverse of eq. (rotors) of ``params.layout``: signed squared speeds ``(..., 4)`` for thrust and body torque."""
+    """Inverse of eq. (rotors) of ``params.layout``: signed squared speeds ``(..., 4)`` for thrust and body torque.
+
+    The exact inverse of :func:`mix`, without rotor limits (the result may be negative or
+    exceed ``s_max^2``; an :class:`Allocator` applies the bounds).
+
+    Parameters
+    ----------
+    p : array_like, shape (...)
+        Collective thrust along k_B [N].
+    tau : array_like, shape (..., 3)
+        Body torque (body frame) [N m].
+    params : QuadParams
+        The rotor model: ``k_F`` [N s^2], ``k_M`` [N m s^2], ``L`` [m], ``layout``.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Signed squared rotor speeds ``s_i |s_i|`` [rad^2/s^2] (``p``, ``tau`` broadcast).
+
+    Raises
+    ------
+    ValueError
+        ``tau``'s last axis is not of length 3.
+    """
     p = np.asarray(p, dtype=float)
     tau = np.asarray(tau, dtype=float)
     if tau.shape[-1:] != (3,):
@@ -74,7 +106,18 @@ def unmix(p: np.ndarray, tau: np.ndarray, params: QuadParams) -> np.ndarray:
 
 
 def rotor_speeds(u: np.ndarray) -> np.ndarray:
-    """Rotor speeds ``s = sign(u) sqrt(|u|)`` [rad/s] from signed squared speeds."""
+    """Rotor speeds ``s = sign(u) sqrt(|u|)`` [rad/s] from signed squared speeds.
+
+    Parameters
+    ----------
+    u : array_like
+        Signed squared rotor speeds ``s_i |s_i|`` [rad^2/s^2], any shape.
+
+    Returns
+    -------
+    ndarray
+        Signed rotor speeds [rad/s], same shape (negative: a reversed bidirectional rotor).
+    """
     u = np.asarray(u, dtype=float)
     return np.sign(u) * np.sqrt(np.abs(u))
 
@@ -178,7 +221,13 @@ def _clamp_kernel(p, tau, k_F, k_M, L, layout, u_min, u_max, u_req, u, p_out, ta
 class Clamp(Allocator):
     """The paper's allocation: solve eq. (rotors) exactly, then clip each signed squared
     speed to ``[u_min, u_max]`` (``[0, s_max^2]``, or ``[-s_max^2, s_max^2]`` for
-    bidirectional rotors).  Thrust and torque are what the clipped speeds deliver."""
+    bidirectional rotors).  Thrust and torque are what the clipped speeds deliver.
+
+    Attributes
+    ----------
+    name : str
+        ``"clamp"``: the allocator's name in reports and specs.
+    """
 
     name: str = "clamp"
 

@@ -105,9 +105,11 @@ class SensorBank:
     Parameters
     ----------
     sensing : sequence of N Sensing
+        Each vehicle's sensor model (noise standard deviations and ``delay_steps``).
     noise : callable () -> ndarray (N, 12), or None
-        The next control instant's standard normal variates (position 0:3, velocity 3:6,
-        attitude 6:9, rates 9:12); None when no vehicle is noisy.
+        The next control instant's standard normal variates [-] (position 0:3, velocity 3:6,
+        attitude 6:9, rates 9:12), scaled by each vehicle's standard deviations; None when no
+        vehicle is noisy.
     """
 
     def __init__(self, sensing, noise) -> None:
