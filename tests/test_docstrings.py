@@ -93,9 +93,6 @@ PENDING: set[str] = {
     "flatctl.studies.claims.matched_bandwidth",  # parameters not documented; no Returns section
     "flatctl.studies.claims.pole_type_responses",  # parameters not documented; no Returns section
     "flatctl.studies.claims.readings",  # parameters not documented; no Returns section
-    "flatctl.trajectories.feasibility.FeasibilityCheck",  # no unit for violation
-    "flatctl.trajectories.feasibility.FeasibilityLimits",  # no unit for heading_margin; no unit for tolerance
-    "flatctl.trajectories.feasibility.check_feasibility",  # no Returns section
     "flatctl.trajectories.minsnap.constraints.ChannelConstraints",  # no unit for weight; no unit for value
     "flatctl.trajectories.minsnap.constraints.ConstraintPattern",  # no unit for node, is_cont, seg, end, order; no unit for nz_row, nz_col, nz_val, nz_side; n
     "flatctl.trajectories.minsnap.constraints.ConstraintSet",  # parameters not documented
@@ -126,18 +123,12 @@ PENDING: set[str] = {
     "flatctl.trajectories.minsnap.qp.to_casadi",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.solver.make_result",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.solver.minimum_snap",  # parameters not documented; no Returns section
-    "flatctl.trajectories.polynomial.PiecewisePolynomial",  # no unit for control_points
-    "flatctl.trajectories.polynomial.bernstein_derivative_rows",  # parameters not documented; no Returns section
-    "flatctl.trajectories.polynomial.cost_matrix",  # parameters not documented; no Returns section
-    "flatctl.trajectories.polynomial.endpoint_rows",  # parameters not documented; no Returns section
-    "flatctl.trajectories.polynomial.falling_factorial",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.advance",  # parameters not documented
     "flatctl.vehicle.dynamics.advance_rotors",  # parameters not documented
     "flatctl.vehicle.dynamics.integrate",  # no Returns section; no unit for p; no unit for tau
     "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
-    "flatctl.controllers.motor.MotorAwareMemory",
     "flatctl.plants.rotorpy.FlatctlTrajectory",
     "flatctl.plants.rotorpy.RotorPyFlight",
     "flatctl.plants.rotorpy.RotorPyTrajectory",

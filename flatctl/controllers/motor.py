@@ -64,7 +64,8 @@ class MotorAwareMemory:
         The lag model's delivered wrench (p [N], tau_x, tau_y, tau_z [N m, body]) at this instant;
         NaN before the first command.
     wanted : ndarray, shape (N, 4)
-        The wrapped controller's last command (what it observes it asked for).
+        The wrapped controller's last command (what it observes it asked for): p [N],
+        tau_x, tau_y, tau_z [N m, body].
     """
 
     inner: Any

@@ -49,7 +49,7 @@ class FeasibilityLimits:
     body_rate_max : float or None
         Bound on each body-rate component |omega_i| [rad/s] (> 0).
     heading_margin : float
-        Lower bound on |(k x h_T) x k_B,T| in [0, 1) (default 0.25), the distance from the
+        Lower bound on |(k x h_T) x k_B,T| [-] in [0, 1) (default 0.25), the distance from the
         singularity of eq. (i_b) (the thrust axis along k x h_T: rolled 90 degrees about
         the heading).  Near it the map's body rates and rotor speeds spike between
         constraint points; 0 disables the guard.
@@ -60,7 +60,7 @@ class FeasibilityLimits:
         Points per segment of the dense re-check (>= samples_per_segment).
     tolerance : float
         Accepted violation of the margined limits on the dense grid, as a fraction of each
-        limit's scale (s_max, m g, 1 rad, body_rate_max); beyond it, every local maximum of the
+        limit's scale [-] (s_max, m g, 1 rad, body_rate_max); beyond it, every local maximum of the
         violation on the grid becomes a constraint point and the NLP is solved again.
     max_refinements : int
         Largest number of such re-solves (>= 0).
@@ -185,7 +185,7 @@ class FeasibilityCheck:
     norm_kxk : ndarray, shape (K,)
         |(k x h_T) x k_B,T|, distance from the singularity of eq. (i_b) [-].
     violation : float
-        Largest violation of the margined limits, as a fraction of the limit's scale
+        Largest violation of the margined limits, as a fraction of the limit's scale [-]
         (<= 0: every limit holds everywhere on the grid).
     worst : str
         The most violated (or, when all hold, the tightest) limit, with its time.
@@ -277,8 +277,22 @@ def check_feasibility(
         batch_shape ().  A :class:`~flatctl.trajectories.PolynomialTrajectory` is sampled
         per segment; any other trajectory uniformly over [0, duration].
     limits : FeasibilityLimits
+        The limits, with their margins, and the vehicle whose flat-output map
+        (:func:`flatctl.flatness.reference_inputs`) gives rotor speeds, thrust and body rates.
     points_per_segment : int, optional
-        Default ``limits.check_points_per_segment``.
+        Grid points per segment (per waypoint interval for a polynomial trajectory, else over
+        the whole duration), >= 2; default ``limits.check_points_per_segment``.
+
+    Returns
+    -------
+    FeasibilityCheck
+        The rotor speeds [rad/s], thrust [N], tilt [rad], body rates [rad/s] and heading
+        distance [-] on the grid, the largest normalized violation [-] and where it occurs.
+
+    Raises
+    ------
+    ValueError
+        A batched trajectory, or ``points_per_segment < 2``.
     """
     from ..flatness import reference_inputs
 

@@ -50,7 +50,20 @@ _FORMAT = "flatctl polynomial trajectory v1"
 
 
 def falling_factorial(n: int, r: int) -> int:
-    """n! / (n - r)!: the factor of the r-th derivative of a degree-n Bernstein form."""
+    """n! / (n - r)!: the factor of the r-th derivative of a degree-n Bernstein form.
+
+    Parameters
+    ----------
+    n : int
+        Degree, n >= 0.
+    r : int
+        Derivative order, 0 <= r <= n.
+
+    Returns
+    -------
+    int
+        ``n (n - 1) ... (n - r + 1)`` (1 for r = 0), exact.
+    """
     return factorial(n) // factorial(n - r)
 
 
@@ -94,6 +107,23 @@ def endpoint_rows(n: int) -> np.ndarray:
     ``rows[e, r] @ b = (n - r)!/n! * d^r p/ds^r`` at s = e (0: start, 1: end): the
     r-th forward difference of the first (e = 0) or last (e = 1) r + 1 control points,
     entries binomial coefficients.  Read-only.
+
+    Parameters
+    ----------
+    n : int
+        Degree, an integer in [1, :data:`MAX_DEGREE`].
+
+    Returns
+    -------
+    ndarray, shape (2, n+1, n+1)
+        The rows [-] (integers stored as floats; cached, read-only), indexed by end e, order
+        r = 0 ... n, control point i; in normalized time s, so a time derivative is
+        ``n!/(n-r)! T^-r rows[e, r] @ b`` [channel unit / s^r].
+
+    Raises
+    ------
+    ValueError
+        ``n`` is not an integer in [1, :data:`MAX_DEGREE`].
     """
     _check_degree(n)
     return _endpoint_rows(n)
@@ -127,6 +157,24 @@ def cost_matrix(n: int, k: int) -> np.ndarray:
 
     ``b @ Q @ b = ((n - k)!/n!)^2 * integral_0^1 (d^k p/ds^k)^2 ds``; the physical cost of a
     segment of duration T is ``(n!/(n-k)!)^2 T^(1 - 2k) b @ Q @ b``.  Read-only.
+
+    Parameters
+    ----------
+    n : int
+        Degree, an integer in [1, :data:`MAX_DEGREE`].
+    k : int
+        Derivative order of the cost, in [1, n] (4: snap).
+
+    Returns
+    -------
+    ndarray, shape (n+1, n+1)
+        Symmetric positive semi-definite Q [-] (normalized time; cached, read-only),
+        computed in exact rational arithmetic.
+
+    Raises
+    ------
+    ValueError
+        ``n`` out of range, or ``k`` not in [1, n].
     """
     _check_degree(n)
     if not (1 <= k <= n):
@@ -139,6 +187,26 @@ def bernstein_derivative_rows(n: int, r: int, s: np.ndarray) -> np.ndarray:
 
     The r-th derivative of a degree-n Bernstein form is n!/(n-r)! times the degree
     n - r Bernstein form of the r-th forward differences of the control points.
+
+    Parameters
+    ----------
+    n : int
+        Degree, an integer in [1, :data:`MAX_DEGREE`].
+    r : int
+        Derivative order, 0 <= r <= n.
+    s : array_like, shape (K,)
+        Normalized times [-] in the segment (0 start, 1 end; any shape, flattened).
+
+    Returns
+    -------
+    ndarray, shape (K, n+1)
+        The rows E [-]; the time derivative at s is ``n!/(n-r)! T^-r E @ b``
+        [channel unit / s^r] for a segment of duration T [s].
+
+    Raises
+    ------
+    ValueError
+        ``n`` is not an integer in [1, :data:`MAX_DEGREE`].
     """
     _check_degree(n)
     s = np.asarray(s, dtype=float).reshape(-1)
@@ -169,7 +237,14 @@ class PiecewisePolynomial:
     breakpoints : array_like, shape (M+1,)
         Segment boundaries [s], strictly increasing and finite.
     control_points : array_like, shape (M, D, n+1)
-        Bernstein control points of segment j, channel d (units of the channel).
+        Bernstein control points of segment j, channel d [unit of the channel, e.g. m or
+        rad]; degree n in [1, :data:`MAX_DEGREE`], finite.
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not match, breakpoints not strictly increasing, non-finite values or
+        a degree out of range.
     """
 
     def __init__(self, breakpoints, control_points) -> None:
