@@ -129,14 +129,6 @@ PENDING: set[str] = {
     "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
-    "flatctl.plants.rotorpy.FlatctlTrajectory",
-    "flatctl.plants.rotorpy.RotorPyFlight",
-    "flatctl.plants.rotorpy.RotorPyTrajectory",
-    "flatctl.plants.rotorpy.fly_rotorpy",
-    "flatctl.plants.rotorpy.multirotor",
-    "flatctl.plants.rotorpy.quad_params",
-    "flatctl.plants.rotorpy.rotorpy_available",
-    "flatctl.plants.rotorpy.rotorpy_module",
     "flatctl.studies.crosscheck.CrossCheck",
     "flatctl.studies.crosscheck.cross_check",
     "flatctl.studies.crosscheck.default_cases",

@@ -65,7 +65,24 @@ _HINT = f"the RotorPy adapter needs the rotorpy extra; install it {install_hint(
 
 
 def rotorpy_module(name: str = "rotorpy") -> ModuleType:
-    """A module of RotorPy (imported on first use), or an ImportError that says how to install it."""
+    """A module of RotorPy (imported on first use), or an ImportError that says how to install it.
+
+    Parameters
+    ----------
+    name : str, optional
+        Dotted module name, e.g. ``"rotorpy.vehicles.multirotor"`` (default the package).
+
+    Returns
+    -------
+    types.ModuleType
+        The imported module.
+
+    Raises
+    ------
+    ImportError
+        The module cannot be imported; the message gives the install command of the
+        ``rotorpy`` extra.
+    """
     try:
         return importlib.import_module(name)
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -73,7 +90,13 @@ def rotorpy_module(name: str = "rotorpy") -> ModuleType:
 
 
 def rotorpy_available() -> bool:
-    """True if the ``rotorpy`` package can be imported."""
+    """True if the ``rotorpy`` package can be imported.
+
+    Returns
+    -------
+    bool
+        Whether :func:`rotorpy_module` imports ``rotorpy`` without error (the import happens).
+    """
     try:
         rotorpy_module()
     except ImportError:
@@ -88,6 +111,25 @@ def quad_params(params: QuadParams, effects: Effects | None = None) -> dict:
     vehicle's layout (flatctl's drag-torque signs are RotorPy's ``rotor_directions``), rotor speed
     bounds, the aerodynamic coefficients of ``effects.aero`` (zero without) and the motor time
     constant and noise of ``effects.rotor``.
+
+    Parameters
+    ----------
+    params : QuadParams
+        The vehicle: m [kg], J_x, J_y, J_z [kg m^2], k_F [N s^2], k_M [N m s^2], L [m],
+        s_max [rad/s], layout; unidirectional rotors only.
+    effects : Effects, optional
+        Plant effects; ``effects.rotor`` must be on with one time constant tau_m > 0 [s].
+        Default ``Effects()``, which has none and so raises.
+
+    Returns
+    -------
+    dict
+        RotorPy's keys: ``mass`` [kg], ``Ixx`` ... ``Ixz`` [kg m^2] (products zero),
+        ``num_rotors`` (4), ``rotor_pos`` (``r1`` ... ``r4``, body frame [m]),
+        ``rotor_directions`` (+-1), ``rI`` [m] (zero), ``c_Dx``, ``c_Dy``, ``c_Dz``, ``k_eta``,
+        ``k_m``, ``k_d``, ``k_z``, ``k_h``, ``k_flap`` (units of
+        :class:`~flatctl.vehicle.aero.Aerodynamics` and :class:`QuadParams`), ``tau_m`` [s],
+        ``rotor_speed_min`` (0) and ``rotor_speed_max`` [rad/s], ``motor_noise_std`` [rad/s].
 
     Raises
     ------
@@ -134,7 +176,32 @@ def quad_params(params: QuadParams, effects: Effects | None = None) -> dict:
 
 
 def multirotor(params: QuadParams, effects: Effects, initial_state: dict, integrator_kwargs: dict | None = None):
-    """RotorPy's ``Multirotor`` of the vehicle (``cmd_motor_speeds`` abstraction, aerodynamics on)."""
+    """RotorPy's ``Multirotor`` of the vehicle (``cmd_motor_speeds`` abstraction, aerodynamics on).
+
+    Parameters
+    ----------
+    params : QuadParams
+        The vehicle (see :func:`quad_params`).
+    effects : Effects
+        Its plant effects; rotor dynamics with one tau_m > 0 [s] are required.
+    initial_state : dict
+        RotorPy's initial state: ``x`` [m], ``v`` [m/s], ``q`` (scalar-last quaternion
+        [i, j, k, w]), ``w`` [rad/s], ``wind`` [m/s], ``rotor_speeds`` [rad/s].
+    integrator_kwargs : dict, optional
+        Passed to ``scipy.integrate.solve_ivp`` by RotorPy (default RotorPy's: RK45).
+
+    Returns
+    -------
+    rotorpy.vehicles.multirotor.Multirotor
+        The vehicle, with ``quad_params(params, effects)``.
+
+    Raises
+    ------
+    ImportError
+        RotorPy is not installed.
+    ValueError
+        As :func:`quad_params`.
+    """
     mr = rotorpy_module("rotorpy.vehicles.multirotor")
     return mr.Multirotor(
         quad_params(params, effects),
@@ -248,6 +315,22 @@ class RotorPyTrajectory(Trajectory):
     """A flatctl trajectory of a RotorPy trajectory object (its ``update(t)`` at every time asked).
 
     ``yaw_ddot`` and any missing derivative are zero when RotorPy's trajectory does not give them.
+
+    Parameters
+    ----------
+    trajectory : object
+        A RotorPy trajectory: ``update(t)`` returns a dict of flat outputs (``x`` [m],
+        ``x_dot`` ... ``x_ddddot`` [m/s^k], ``yaw`` [rad], ``yaw_dot`` [rad/s], ``yaw_ddot``
+        [rad/s^2]).
+    duration : float
+        Its duration [s], finite and > 0 (RotorPy's trajectories do not carry one).
+
+    Raises
+    ------
+    TypeError
+        ``trajectory`` has no ``update`` method.
+    ValueError
+        ``duration`` is not finite and > 0.
     """
 
     def __init__(self, trajectory, duration: float) -> None:
@@ -267,7 +350,21 @@ class RotorPyTrajectory(Trajectory):
 
 
 class FlatctlTrajectory:
-    """A RotorPy trajectory (``update(t) -> dict``) of a flatctl trajectory of batch shape ()."""
+    """A RotorPy trajectory (``update(t) -> dict``) of a flatctl trajectory of batch shape ().
+
+    ``update(t)`` returns RotorPy's flat-output keys ``x``, ``x_dot``, ``x_ddot``, ``x_dddot``,
+    ``x_ddddot`` [m/s^k], ``yaw`` [rad], ``yaw_dot`` [rad/s], ``yaw_ddot`` [rad/s^2].
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        One flatctl trajectory (``batch_shape == ()``).
+
+    Raises
+    ------
+    ValueError
+        A batched trajectory.
+    """
 
     def __init__(self, trajectory: Trajectory) -> None:
         if trajectory.batch_shape != ():
@@ -291,8 +388,11 @@ class RotorPyFlight:
     ----------
     t : ndarray (K+1,) [s]
     r, r_T : ndarray (K+1, 3) [m]
-    R : ndarray (K+1, 3, 3)
+        Position and reference position (world frame).
+    R : ndarray (K+1, 3, 3) [-]
+        Attitude, body to world.
     omega : ndarray (K+1, 3) [rad/s]
+        Body rates.
     rotor_speeds : ndarray (K+1, 4) [rad/s]
         RotorPy's rotor state.
     delta : float
@@ -328,6 +428,40 @@ def fly_rotorpy(
     t = 0) with its rotors at the first command.  No wind profile, and the controller reads the
     true state (RotorPy's mocap and IMU run but are not used).  ``integrator_kwargs`` go to
     ``solve_ivp`` (RotorPy's default: RK45, rtol 1e-3, atol 1e-6).
+
+    Parameters
+    ----------
+    controller : Controller
+        Any flatctl controller; its ``dt`` [s] is the simulator step.
+    trajectory : Trajectory
+        The reference, batch shape ().
+    params : QuadParams
+        The vehicle, for the plant and for the allocation (unidirectional rotors).
+    effects : Effects
+        Rotor dynamics (required, one tau_m > 0 [s]) and aerodynamics; no wind, sensing or
+        model error.
+    duration : float, optional
+        Flight time [s] (default ``trajectory.duration``); K = round(duration / dt) steps.
+    integrator_kwargs : dict, optional
+        Passed to ``solve_ivp``.
+    allocator : Allocator, optional
+        Default the paper's :class:`~flatctl.vehicle.rotors.Clamp`.
+    max_error : float, optional
+        Tracking error |r - r_T| beyond which the flight counts as broken [m] (default 2).
+
+    Returns
+    -------
+    RotorPyFlight
+        The flight at the K + 1 control instants (fewer if RotorPy stopped early), its largest
+        error up to the break [m] and the break time [s] (nan if none).
+
+    Raises
+    ------
+    ValueError
+        Wind, sensing or model error on, or ``effects`` / ``params`` that RotorPy cannot
+        simulate (:func:`quad_params`).
+    ImportError
+        RotorPy is not installed.
     """
     from ..simulation.simulator import initial_state_on
     from ..vehicle.params import stack_params
