@@ -129,22 +129,8 @@ PENDING: set[str] = {
     "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
-    "flatctl.studies.crosscheck.CrossCheck",
-    "flatctl.studies.crosscheck.cross_check",
-    "flatctl.studies.crosscheck.default_cases",
     "flatctl.studies.paper.paper_flights",
     "flatctl.studies.paper.run_paper",
-    "flatctl.studies.robustness.BoundsCheck",
-    "flatctl.studies.robustness.Cell",
-    "flatctl.studies.robustness.LagMismatch",
-    "flatctl.studies.robustness.MatchedDesign",
-    "flatctl.studies.robustness.RankingCheck",
-    "flatctl.studies.robustness.RealisticLevel",
-    "flatctl.studies.robustness.RobustnessSpec",
-    "flatctl.studies.robustness.StudyVehicle",
-    "flatctl.studies.robustness.level_effects",
-    "flatctl.studies.robustness.matched_designs",
-    "flatctl.studies.robustness.noise_sensing",
     "flatctl.studies.sweep.Flights",
     "flatctl.studies.sweep.fly_all",
 }

@@ -87,7 +87,19 @@ class CrossCheckRow:
 
 @dataclass(frozen=True, eq=False)
 class CrossCheck:
-    """The cross-check's rows and set-up."""
+    """The cross-check's rows and set-up.
+
+    Attributes
+    ----------
+    params : QuadParams
+        The vehicle flown in both simulators.
+    effects : Effects
+        Its plant effects (rotor dynamics and aerodynamics).
+    rows : tuple of CrossCheckRow
+        One per (trajectory, controller), trajectories outermost.
+    rotorpy_version : str
+        The installed RotorPy's version.
+    """
 
     params: QuadParams
     effects: Effects
@@ -96,7 +108,20 @@ class CrossCheck:
 
 
 def default_cases(params: QuadParams = CRAZYFLIE_2X.params) -> tuple[tuple[str, ControllerSpec], ...]:
-    """Lee and Snap at matched bandwidth (the robustness study's designs), Snap motor-aware."""
+    """Lee and Snap at matched bandwidth (the robustness study's designs), Snap motor-aware.
+
+    Parameters
+    ----------
+    params : QuadParams, optional
+        The vehicle the designs are matched on (default the Crazyflie 2.x).
+
+    Returns
+    -------
+    tuple of (str, ControllerSpec)
+        ``("lee", ...)``, ``("snap-ma", ...)`` (Snap wrapped by
+        :class:`~flatctl.controllers.motor.MotorAwareSpec` with the Crazyflie's tau_m [s]) and
+        ``("snap", ...)``, from :func:`~flatctl.studies.robustness.matched_designs`.
+    """
     from .robustness import matched_designs
 
     d = {x.key: x.spec for x in matched_designs(params)}
@@ -132,6 +157,33 @@ def cross_check(
     """Fly every case on every trajectory in flatctl (1 ms, 0.25 ms) and RotorPy (default, tight).
 
     Default: the Crazyflie with RotorPy's motor dynamics (tau_m = 72 ms) and aerodynamics.
+
+    Parameters
+    ----------
+    params : QuadParams, optional
+        The vehicle (default the Crazyflie 2.x).
+    effects : Effects, optional
+        Plant effects RotorPy can model (:func:`~flatctl.plants.rotorpy.fly_rotorpy`); default
+        the Crazyflie's rotor dynamics and aerodynamics.
+    cases : tuple of (str, ControllerSpec), optional
+        Key and controller of each case (default :func:`default_cases` of ``params``).
+    trajectories : tuple of (str, Trajectory), optional
+        Name and reference of each trajectory (default flatctl's helix at 0.5 rad/s and
+        RotorPy's 1 m, 0.1 Hz circle, 10 s each).
+    progress : callable, optional
+        Called with ``"<trajectory>, <case>"`` after each pair's four flights.
+
+    Returns
+    -------
+    CrossCheck
+        One :class:`CrossCheckRow` per pair: delta [m] and break time [s] of the four runs, and
+        the position [m], rotor speed [rad/s] and delta [m] differences with their tolerances
+        (module docstring).
+
+    Raises
+    ------
+    ImportError
+        RotorPy is not installed.
     """
     import importlib.metadata
 

@@ -110,7 +110,19 @@ NOISE_UNIT = Sensing(
 
 
 def noise_sensing(level: float) -> Sensing:
-    """Sensor noise ``level`` times :data:`NOISE_UNIT` (every channel, no delay)."""
+    """Sensor noise ``level`` times :data:`NOISE_UNIT` (every channel, no delay).
+
+    Parameters
+    ----------
+    level : float
+        Multiple of RotorPy's default motion-capture noise [-] (0: no noise).
+
+    Returns
+    -------
+    Sensing
+        Standard deviations ``level`` x (3.5 mm, 7.1 mm/s, 3.5 mrad, 3.5 mrad/s), i.e. [m],
+        [m/s], [rad], [rad/s]; ``delay_steps`` 0.
+    """
     return Sensing(*(level * v for v in (NOISE_UNIT.position_std, NOISE_UNIT.velocity_std,
                                         NOISE_UNIT.attitude_std, NOISE_UNIT.rate_std)))  # fmt: skip
 
@@ -174,12 +186,12 @@ class RealisticLevel:
     delay_steps : int
         Measurement delay [control periods].
     noise : float
-        Sensor noise level (x :data:`NOISE_UNIT`).
+        Sensor noise level [-] (a multiple of :data:`NOISE_UNIT`).
     wind : float
         Mean wind along world x [m/s], with MIL-F-8785C low-altitude Dryden turbulence of a
         20 ft wind of the same speed.
     mass_error, inertia_error : float
-        Controller's mass and inertia as factors of the true ones.
+        Controller's mass and inertia as factors of the true ones [-].
     source : str
         Where each value comes from.
     """
@@ -222,7 +234,23 @@ class RealisticLevel:
 
 @dataclass(frozen=True)
 class StudyVehicle:
-    """A vehicle of the study: its parameters, its aerodynamic coefficients and its realistic level."""
+    """A vehicle of the study: its parameters, its aerodynamic coefficients and its realistic level.
+
+    Attributes
+    ----------
+    name : str
+        Its key in :data:`STUDY_VEHICLES` (``"paper"``, ``"crazyflie"``).
+    description : str
+        One line for reports.
+    params : QuadParams
+        The vehicle model (m [kg], J [kg m^2], k_F, k_M, L [m], s_max [rad/s], layout).
+    aero : Aerodynamics
+        Its aerodynamic coefficients (used on the wind axis and at the realistic level).
+    aero_source : str
+        Where the coefficients come from.
+    realistic : RealisticLevel
+        The stated realistic combination of effects for this vehicle.
+    """
 
     name: str
     description: str
@@ -287,7 +315,29 @@ def _wind(speed: float) -> Wind | None:
 
 
 def level_effects(axis: Axis, level: float, vehicle: StudyVehicle, seed: int = 0) -> Effects:
-    """The effects of one strength of one axis (``Effects()`` when nothing is on; seed only where it matters)."""
+    """The effects of one strength of one axis (``Effects()`` when nothing is on; seed only where it matters).
+
+    Parameters
+    ----------
+    axis : Axis
+        The effect varied (or :attr:`Axis.REALISTIC`: the vehicle's realistic level).
+    level : float
+        Its strength, in the axis's unit: motor time constant tau_m [s], delay [control
+        periods], noise [-] (x :data:`NOISE_UNIT`), mean wind along world x [m/s], or the
+        controller's mass or inertia factor [-].  Ignored for :attr:`Axis.REALISTIC`.
+    vehicle : StudyVehicle
+        Supplies the aerodynamics (wind axis, realistic level) and the realistic level.
+    seed : int, optional
+        Seed of the noise and turbulence streams; kept only on the noise axis, on the wind
+        axis with wind, and at the realistic level (elsewhere 0).
+
+    Returns
+    -------
+    Effects
+        The plant effects; on the wind axis they include the vehicle's aerodynamics even at
+        zero wind (the axis isolates the wind), on the other axes ``Effects()`` when the level
+        is the neutral one.
+    """
     if axis is Axis.REALISTIC:
         return vehicle.realistic.effects(vehicle, seed)
     if axis is Axis.WIND:  # the vehicle's aerodynamics even without wind: the axis isolates the wind
@@ -327,11 +377,13 @@ class MatchedDesign:
     Attributes
     ----------
     key : str
+        One of :data:`CONTROLLERS`.
     spec : ControllerSpec
+        The controller at the matched bandwidth.
     rule : str
         The pole pattern and what was scaled.
     scale : float
-        The factor found (1 for Snap, the reference).
+        The factor found [-] (1 for Snap, the reference).
     bandwidth : float
         Its closed-loop position bandwidth w_B at hover [rad/s].
     max_real : float
@@ -371,6 +423,24 @@ def matched_designs(params: QuadParams = QuadParams(), dt: float = 0.01) -> tupl
 
     w_B grows with the scale of a pattern (a faster loop), so the factor is bracketed by doubling or
     halving from 1 and found by Brent's method to a relative 1e-10.
+
+    Parameters
+    ----------
+    params : QuadParams, optional
+        The vehicle the hover loops are linearized for (default the paper's Table I).
+    dt : float, optional
+        Control period [s] of the sampled loops (default 0.01).
+
+    Returns
+    -------
+    tuple of MatchedDesign
+        In the order of :data:`CONTROLLERS`: Snap at the paper's poles, then each cascade scaled
+        to Snap's bandwidth w_B [rad/s] (cached per ``(params, dt)``).
+
+    Raises
+    ------
+    ValueError
+        No scaling within 2^12 either way of a pattern reaches the bandwidth.
     """
     return _matched(params, float(dt))
 
@@ -435,7 +505,9 @@ class RobustnessSpec:
     vehicles : tuple of str
         Keys of :data:`STUDY_VEHICLES`.
     levels : dict of Axis -> tuple of float
-        The strengths of each effect alone (units: :meth:`Axis.text`), each including its neutral.
+        The strengths of each effect alone, each including its neutral, in the axis's unit
+        ([s] motor lag, [control periods] delay, [-] noise (x :data:`NOISE_UNIT`), [m/s] wind,
+        [-] mass and inertia factors; :meth:`Axis.text`).
     omegas : tuple of float
         Helix speeds [rad/s] of the sweeps (breaking points).
     omega_ref : float
@@ -547,10 +619,14 @@ class Cell:
     Attributes
     ----------
     vehicle, axis, level, controller : the cell's coordinates
+        Vehicle key, :class:`Axis`, strength (the axis's unit, :func:`level_effects`) and
+        controller key.
     label : str
         The controller configuration.
     seeds : ndarray of int, (S,)
+        The effects' seeds of the rows.
     omegas : ndarray, (W,)
+        Helix speeds [rad/s].
     sweep_rows : int
         The first ``sweep_rows`` seeds were flown over every speed.
     delta, t_break, first_saturation : ndarray (S, W) [m, s, s]
@@ -617,6 +693,19 @@ class RankingCheck:
     ``lower`` of ``both`` speeds where both medians are finite (both fly in most seeds) and one
     exceeds TRACKING_FLOOR (not rounding) have Snap's median delta lower; holds iff ``both`` > 0, ``lower`` >= CLAIM_SHARE ``both`` and Snap's median
     breaking point is not earlier.
+
+    Attributes
+    ----------
+    other : str
+        The controller compared with Snap.
+    lower : int
+        Speeds where Snap's median delta is the lower.
+    both : int
+        Speeds that rank (both medians finite, one above TRACKING_FLOOR).
+    snap_breaking, other_breaking : float
+        Median breaking point omega* over the sweep seeds [rad/s] (inf: no break).
+    holds : bool
+        Claim 1 holds in the cell.
     """
 
     other: str
@@ -634,6 +723,17 @@ class BoundsCheck:
     Of the sweep seeds, ``broke`` broke within the sweep; of those, ``caused`` had a rotor on a bound
     before the break and survive the same run without rotor bounds.  Holds iff at least CLAIM_SHARE
     of the seeds broke and CLAIM_SHARE of those breaks are caused by the bounds.
+
+    Attributes
+    ----------
+    seeds : int
+        Sweep seeds of the cell.
+    broke : int
+        Seeds that broke within the sweep.
+    caused : int
+        Breaks with a rotor on a bound before the break whose run survives without bounds.
+    holds : bool
+        Claim 5 holds in the cell.
     """
 
     seeds: int
@@ -652,6 +752,24 @@ class LagMismatch:
     thrust and of the delivered thrust over each period (what the memory's p' stands for), over the
     RMS change of the memory's thrust [-]; ``torque_rms`` = RMS |commanded - delivered body torque| over
     the RMS |commanded| [-]; ``broke``: the flight broke (the figures then include the loss of control).
+
+    Attributes
+    ----------
+    vehicle : str
+        Key of :data:`STUDY_VEHICLES`.
+    tau_m : float
+        Motor time constant of the flight [s].
+    thrust_rms : float
+        RMS of (held thrust - delivered thrust) / (m g) [-].
+    thrust_max : float
+        Largest |held thrust - delivered thrust| / (m g) [-].
+    thrust_rate_rms : float
+        RMS of the per-period change of held minus delivered thrust, over the RMS change of the
+        held thrust [-].
+    torque_rms : float
+        RMS |commanded - delivered torque| over the RMS |commanded torque| [-].
+    broke : bool
+        The flight broke.
     """
 
     vehicle: str
