@@ -81,18 +81,6 @@ PENDING: set[str] = {
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.Criteria",  # no unit for root_safety
-    "flatctl.studies.claims.MatchedTally",  # parameters not documented
-    "flatctl.studies.claims.PoleTypeEvidence",  # parameters not documented
-    "flatctl.studies.claims.RotorBoundEvidence",  # parameters not documented
-    "flatctl.studies.claims.SameTestEvidence",  # parameters not documented
-    "flatctl.studies.claims.breaking_causes",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.check_claims",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.compare_speeds",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.growth_exponent",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.matched_bandwidth",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.pole_type_responses",  # parameters not documented; no Returns section
-    "flatctl.studies.claims.readings",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.constraints.ChannelConstraints",  # no unit for weight; no unit for value
     "flatctl.trajectories.minsnap.constraints.ConstraintPattern",  # no unit for node, is_cont, seg, end, order; no unit for nz_row, nz_col, nz_val, nz_side; n
     "flatctl.trajectories.minsnap.constraints.ConstraintSet",  # parameters not documented

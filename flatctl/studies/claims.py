@@ -143,7 +143,7 @@ class Criteria:
         Times [s] at which the cumulative averages of Fig. pole_types are compared.
     root_safety : float
         Realized roots: m computed values within root_safety eps^(1/m) |lambda| of their mean
-        are one m-fold root (:func:`flatctl.linearization.root_tolerance`).
+        are one m-fold root (:func:`flatctl.linearization.root_tolerance`) [-].
     """
 
     hold_floor_omega: float = 0.0
@@ -289,7 +289,22 @@ def _is_table_snap(spec: SnapSpec) -> bool:
 
 def readings(run: PaperRun) -> tuple[Reading, ...]:
     """The readings the run can check: each Snap law flown with the table poles (except the law
-    exactly as printed, see the module docstring) x each Mellinger gain convention flown."""
+    exactly as printed, see the module docstring) x each Mellinger gain convention flown.
+
+    Parameters
+    ----------
+    run : PaperRun
+        The paper reproduction (:func:`~flatctl.studies.paper.run_paper`); only its
+        configurations are read.
+
+    Returns
+    -------
+    tuple of Reading
+        Laws ordered with snap feedforward first and end hold before midpoint hold; for each
+        law, the gain conventions in the order of
+        :class:`~flatctl.controllers.gains.GainConvention`.  Empty if the run flew no Snap law
+        with the table poles or no Mellinger configuration.
+    """
     laws: list[SnapLaw] = []
     for c in run.configurations:
         s = c.spec
@@ -433,7 +448,27 @@ def _floor(sw: SweepResult, criteria: Criteria) -> float:
 
 
 def compare_speeds(run: PaperRun, a: str, b: str, criteria: Criteria = Criteria()) -> SpeedComparison:
-    """Configuration ``a`` against ``b`` over the sweep (keys of ``run.bounded``)."""
+    """Configuration ``a`` against ``b`` over the sweep (keys of ``run.bounded``).
+
+    At each helix speed: both broke, the one that flies wins when the other broke, a tie when
+    the deltas differ by at most :meth:`Criteria.tie_tolerance` of the two hold floors, else the
+    lower delta wins.
+
+    Parameters
+    ----------
+    run : PaperRun
+        The paper reproduction; its rotor-bounded sweeps are compared.
+    a, b : str
+        Configuration keys (of ``run.bounded``), flown over the same speeds.
+    criteria : Criteria, optional
+        Thresholds (the hold-floor speed and so the tie tolerance).
+
+    Returns
+    -------
+    SpeedComparison
+        The per-speed outcomes, deltas [m], hold floors [m], tie tolerance [m] and breaking
+        points [rad/s] of both.
+    """
     sa, sb = run.bounded[a], run.bounded[b]
     fa, fb = _floor(sa, criteria), _floor(sb, criteria)
     tol = criteria.tie_tolerance(fa, fb)
@@ -478,7 +513,16 @@ def _min_damping(designs: Sequence[LoopDesign], criteria: Criteria) -> float:
 
 @dataclass(frozen=True)
 class PoleTypeEvidence:
-    """Claim 0: |cumulative average| of the two responses of Fig. pole_types at ``times`` [s]."""
+    """Claim 0: |cumulative average| of the two responses of Fig. pole_types at ``times`` [s].
+
+    Attributes
+    ----------
+    times : tuple of float
+        Comparison times [s] (:attr:`Criteria.pole_type_times`).
+    real_average, complex_average : tuple of float
+        |(1/t) int_0^t x dt| of the unit initial-condition response x [-] with the real and the
+        complex Mellinger attitude poles (:func:`pole_type_responses`), at each time.
+    """
 
     times: tuple[float, ...]
     real_average: tuple[float, ...]
@@ -491,7 +535,22 @@ class PoleTypeEvidence:
 
 @dataclass(frozen=True)
 class MatchedTally:
-    """One matching rule of the matched-bandwidth comparison: who breaks later, how often."""
+    """One matching rule of the matched-bandwidth comparison: who breaks later, how often.
+
+    Attributes
+    ----------
+    matching : Matching
+        How each real partner pair is matched to its complex pair.
+    complex_later : int
+        Comparisons where the complex pair breaks later.
+    real_later : int
+        Comparisons where the real partner breaks later.
+    same : int
+        Comparisons with breaking points equal within :attr:`Criteria.matched_tolerance`
+        [rad/s] (or both at or above the feasibility limit).
+    n : int
+        Comparisons under this matching.
+    """
 
     matching: Matching
     complex_later: int
@@ -543,7 +602,22 @@ class MatchedBandwidth:
 
 
 def matched_bandwidth(run: PaperRun, criteria: Criteria = Criteria()) -> MatchedBandwidth | None:
-    """Tally ``run.matched`` (None when the run flew no matched pairs)."""
+    """Tally ``run.matched`` (None when the run flew no matched pairs).
+
+    Parameters
+    ----------
+    run : PaperRun
+        The paper reproduction; its ``matched`` hypothesis run is tallied.
+    criteria : Criteria, optional
+        :attr:`Criteria.matched_tolerance`: breaking points this close count as the same.
+
+    Returns
+    -------
+    MatchedBandwidth or None
+        One :class:`MatchedTally` per matching rule with comparisons, the complex pairs'
+        natural frequencies [rad/s] and damping ratios [-], and the sweep's feasibility limit
+        [rad/s]; None when ``run.matched`` is None or empty.
+    """
     h = run.matched
     if h is None or not h.outcomes:
         return None
@@ -678,7 +752,13 @@ class SameTest:
 
 @dataclass(frozen=True)
 class SameTestEvidence:
-    """Claim 3 under one reading: its two halves."""
+    """Claim 3 under one reading: its two halves.
+
+    Attributes
+    ----------
+    parts : tuple of SameTest
+        The real-against-complex comparison of each half of the claim.
+    """
 
     parts: tuple[SameTest, ...]
 
@@ -821,7 +901,21 @@ class BreakCause:
 
 
 def breaking_causes(run: PaperRun) -> dict[str, BreakCause]:
-    """The :class:`BreakCause` of every configuration of the run."""
+    """The :class:`BreakCause` of every configuration of the run.
+
+    Parameters
+    ----------
+    run : PaperRun
+        The paper reproduction, flown with and without rotor bounds.
+
+    Returns
+    -------
+    dict of str to BreakCause
+        By configuration key: the breaking point [rad/s] and time [s] of the bounded sweep,
+        the first rotor saturation of that run [s] (NaN when it did not break or no rotor
+        saturated), whether a rotor
+        was on a bound before the break, and how the same run fares without rotor bounds.
+    """
     out = {}
     for c in run.configurations:
         sw, free = run.bounded[c.key], run.unbounded[c.key]
@@ -839,7 +933,13 @@ def breaking_causes(run: PaperRun) -> dict[str, BreakCause]:
 
 @dataclass(frozen=True)
 class RotorBoundEvidence:
-    """Claim 5 under one reading: the configurations of the reading."""
+    """Claim 5 under one reading: the configurations of the reading.
+
+    Attributes
+    ----------
+    causes : tuple of BreakCause
+        What set each configuration's breaking point.
+    """
 
     causes: tuple[BreakCause, ...]
 
@@ -918,7 +1018,21 @@ def pole_type_responses(t_end: float = 10.0, n: int = 2001):
     """Fig. pole_types: x'' + a x' + b x = 0 from x = 1, x' = 0 with the Mellinger attitude
     pole sets of Table "Used poles", and the cumulative averages (1/t) int_0^t x dt.
 
-    Returns (t, {"real": (x, avg), "complex": (x, avg)}).
+    Parameters
+    ----------
+    t_end : float, optional
+        End time [s] (default 10).
+    n : int, optional
+        Number of uniformly spaced times in [0, t_end] (default 2001).
+
+    Returns
+    -------
+    t : ndarray, shape (n,)
+        Times [s].
+    responses : dict
+        ``{"real": (x, avg), "complex": (x, avg)}``: the response x [-] (python-control's
+        initial response) and its cumulative average avg [-] (trapezoidal rule; 1 at t = 0),
+        each of shape (n,).
     """
     t = np.linspace(0.0, t_end, n)
     out = {}
@@ -936,7 +1050,23 @@ def pole_type_responses(t_end: float = 10.0, n: int = 2001):
 
 
 def growth_exponent(omegas: np.ndarray, delta: np.ndarray, ok: np.ndarray) -> float:
-    """Least-squares slope k of log delta = c + k log w over the OK runs with w > 0 below the break."""
+    """Least-squares slope k of log delta = c + k log w over the OK runs with w > 0 below the break.
+
+    Parameters
+    ----------
+    omegas : ndarray, shape (W,)
+        Helix speeds [rad/s], increasing.
+    delta : ndarray, shape (W,)
+        Tracking error delta at each speed [m].
+    ok : ndarray of bool, shape (W,)
+        The run at that speed did not break; only speeds before the first break are used.
+
+    Returns
+    -------
+    float
+        The exponent k of delta ~ w^k [-]; NaN with fewer than three usable speeds (w > 0,
+        delta > 0).
+    """
     om = np.asarray(omegas)
     broken = np.flatnonzero(~ok)
     end = broken[0] if broken.size else len(om)
@@ -1266,7 +1396,24 @@ def _claim_rotor_bounds(run: PaperRun, rs: Sequence[Reading], cr: Criteria) -> C
 
 
 def check_claims(run: PaperRun, criteria: Criteria = Criteria()) -> list[Claim]:
-    """Every claim, in the order of the paper, with one verdict per reading (:func:`readings`)."""
+    """Every claim, in the order of the paper, with one verdict per reading (:func:`readings`).
+
+    Parameters
+    ----------
+    run : PaperRun
+        The paper reproduction (:func:`~flatctl.studies.paper.run_paper`).
+    criteria : Criteria, optional
+        Every threshold of the verdicts (default ``Criteria()``).
+
+    Returns
+    -------
+    list of Claim
+        Claims 0 to 5: complex poles' cumulative average converges faster (Fig. pole_types),
+        Snap tracks better than Mellinger, complex attitude poles are practically required by
+        Mellinger, complex poles do not affect Snap (nor Mellinger's position loop), complex
+        poles cause no non-negligible oscillation, and the rotor-speed bounds set every
+        breaking point; each with one verdict per reading and its evidence.
+    """
     rs = readings(run)
     return [
         _claim_pole_types(rs, criteria),
