@@ -35,7 +35,7 @@ def find_compiler() -> list[str]:
     Returns
     -------
     list of str
-        ``$CC`` split by :func:`shlex.split` when it is set and not blank, else the full path of
+        ``$CC`` split by ``shlex.split`` when it is set and not blank, else the full path of
         the first of ``cc``, ``gcc``, ``clang`` found on ``PATH``.
 
     Raises

@@ -913,8 +913,8 @@ def breaking_causes(run: PaperRun) -> dict[str, BreakCause]:
     dict of str to BreakCause
         By configuration key: the breaking point [rad/s] and time [s] of the bounded sweep,
         the first rotor saturation of that run [s] (NaN when it did not break or no rotor
-        saturated), whether a rotor
-        was on a bound before the break, and how the same run fares without rotor bounds.
+        saturated), whether a rotor was on a bound before the break, and how the same run
+        fares without rotor bounds.
     """
     out = {}
     for c in run.configurations:

@@ -111,7 +111,7 @@ def endpoint_rows(n: int) -> np.ndarray:
     Parameters
     ----------
     n : int
-        Degree, an integer in [1, :data:`MAX_DEGREE`].
+        Degree, an integer in [1, ``MAX_DEGREE`` (15)].
 
     Returns
     -------
@@ -123,7 +123,7 @@ def endpoint_rows(n: int) -> np.ndarray:
     Raises
     ------
     ValueError
-        ``n`` is not an integer in [1, :data:`MAX_DEGREE`].
+        ``n`` is not an integer in [1, ``MAX_DEGREE`` (15)].
     """
     _check_degree(n)
     return _endpoint_rows(n)
@@ -161,7 +161,7 @@ def cost_matrix(n: int, k: int) -> np.ndarray:
     Parameters
     ----------
     n : int
-        Degree, an integer in [1, :data:`MAX_DEGREE`].
+        Degree, an integer in [1, ``MAX_DEGREE`` (15)].
     k : int
         Derivative order of the cost, in [1, n] (4: snap).
 
@@ -191,7 +191,7 @@ def bernstein_derivative_rows(n: int, r: int, s: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     n : int
-        Degree, an integer in [1, :data:`MAX_DEGREE`].
+        Degree, an integer in [1, ``MAX_DEGREE`` (15)].
     r : int
         Derivative order, 0 <= r <= n.
     s : array_like, shape (K,)
@@ -206,7 +206,7 @@ def bernstein_derivative_rows(n: int, r: int, s: np.ndarray) -> np.ndarray:
     Raises
     ------
     ValueError
-        ``n`` is not an integer in [1, :data:`MAX_DEGREE`].
+        ``n`` is not an integer in [1, ``MAX_DEGREE`` (15)].
     """
     _check_degree(n)
     s = np.asarray(s, dtype=float).reshape(-1)
@@ -238,7 +238,7 @@ class PiecewisePolynomial:
         Segment boundaries [s], strictly increasing and finite.
     control_points : array_like, shape (M, D, n+1)
         Bernstein control points of segment j, channel d [unit of the channel, e.g. m or
-        rad]; degree n in [1, :data:`MAX_DEGREE`], finite.
+        rad]; degree n in [1, ``MAX_DEGREE`` (15)], finite.
 
     Raises
     ------
