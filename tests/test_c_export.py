@@ -314,3 +314,24 @@ def test_c_backend_rejects_other_controllers():
     with pytest.raises(ValueError, match="precision"):
         c_controller(SnapController(), "half")
     assert issubclass(type(c_controller(SnapController())), Controller)
+
+
+def test_c_classes_built_directly_equal_c_controller_of_the_python_controller(rng):
+    from flatctl.controllers import LeeController, MellingerController, SnapLaw, lee_gains, mellinger_gains
+    from flatctl.export.c_backend import CLeeController, CMellingerController, CSnapController
+
+    state, ref, memory = random_inputs(rng, 64)
+    gm, gl = mellinger_gains(convention=GainConvention.MONIC), lee_gains(convention=GainConvention.PLANT)
+    cases = [
+        (CSnapController(law=SnapLaw.PAPER, precision="float"), SnapController(law=SnapLaw.PAPER), memory),
+        (CMellingerController(gm), MellingerController(gm), None),
+        (CLeeController(gl), LeeController(gl), None),
+    ]
+    for direct, python, mem in cases:
+        precision = direct.precision
+        got = step(direct, state, ref, mem)
+        want = step(c_controller(python, precision), state, ref, mem)
+        for a, b in zip(got[:3], want[:3], strict=True):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="precision"):
+        CSnapController(precision="half")

@@ -18,13 +18,27 @@ library loads.
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Sequence
 from functools import cache
 
 import numpy as np
 
 from .._generated.control_laws import C_STRUCTS, GAINS
-from ..controllers import Command, Controller, LeeController, MellingerController, SnapController, SnapMemory
+from ..controllers import (
+    Command,
+    Controller,
+    LeeController,
+    LeeGains,
+    MellingerController,
+    MellingerGains,
+    SnapAntiWindup,
+    SnapController,
+    SnapGains,
+    SnapLaw,
+    SnapMemory,
+)
 from ..controllers.base import check_rows
+from ..vehicle.params import ParamArrays, QuadParams
 from .compiler import build_shared_library
 from .sources import source_dir, sources_of
 
@@ -339,9 +353,9 @@ class CController:
 class CSnapController(CController, SnapController):
     """A :class:`~flatctl.controllers.SnapController` whose step runs ``flatctl_snap_step``.
 
-    Made by :func:`c_controller`, which copies a Python controller's attributes and loads
-    the C library; calling the class directly runs only the Python initializer (the C
-    library is not loaded and :meth:`step_into` fails).
+    Built directly (the Python controller's arguments and ``precision``) or by
+    :func:`c_controller` from an existing Python controller; either way the C library of that
+    precision is compiled (cached) and loaded at construction.
 
     Parameters
     ----------
@@ -355,6 +369,8 @@ class CSnapController(CController, SnapController):
         Control period [s] over which p'' is integrated.
     anti_windup : SnapAntiWindup
         Re-synchronization of p, p' with the delivered thrust after allocation.
+    precision : str, keyword-only
+        ``"double"`` (default) or ``"float"``: the C build's ``flatctl_real``.
 
     Attributes
     ----------
@@ -363,6 +379,19 @@ class CSnapController(CController, SnapController):
     """
 
     _kind = "snap"
+
+    def __init__(
+        self,
+        gains: SnapGains | None = None,
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),
+        law: SnapLaw = SnapLaw.CORRECTED,  # type: ignore[attr-defined]
+        dt: float = 0.01,
+        anti_windup: SnapAntiWindup = SnapAntiWindup.NONE,
+        *,
+        precision: str = "double",
+    ) -> None:
+        SnapController.__init__(self, gains, params, law, dt, anti_windup)
+        self._init_c(precision)
 
     def __repr__(self) -> str:
         return f"CSnapController(law={self.law.label!r}, dt={self.dt}, precision={self.precision!r})"
@@ -381,9 +410,9 @@ class CSnapController(CController, SnapController):
 class CMellingerController(CController, MellingerController):
     """A :class:`~flatctl.controllers.MellingerController` whose step runs ``flatctl_mellinger_step``.
 
-    Made by :func:`c_controller`, which copies a Python controller's attributes and loads
-    the C library; calling the class directly runs only the Python initializer (the C
-    library is not loaded and :meth:`step_into` fails).
+    Built directly (the Python controller's arguments and ``precision``) or by
+    :func:`c_controller` from an existing Python controller; either way the C library of that
+    precision is compiled (cached) and loaded at construction.
 
     Parameters
     ----------
@@ -393,6 +422,8 @@ class CMellingerController(CController, MellingerController):
         Vehicle model (m [kg], g [m/s^2], and the rotor model for allocation).
     dt : float
         Control period [s]; the law itself is memoryless.
+    precision : str, keyword-only
+        ``"double"`` (default) or ``"float"``: the C build's ``flatctl_real``.
 
     Attributes
     ----------
@@ -401,6 +432,17 @@ class CMellingerController(CController, MellingerController):
     """
 
     _kind = "mellinger"
+
+    def __init__(
+        self,
+        gains: MellingerGains | None = None,
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),
+        dt: float = 0.01,
+        *,
+        precision: str = "double",
+    ) -> None:
+        MellingerController.__init__(self, gains, params, dt)
+        self._init_c(precision)
 
     def __repr__(self) -> str:
         return f"CMellingerController(dt={self.dt}, precision={self.precision!r})"
@@ -414,9 +456,9 @@ class CMellingerController(CController, MellingerController):
 class CLeeController(CController, LeeController):
     """A :class:`~flatctl.controllers.LeeController` whose step runs ``flatctl_lee_step``.
 
-    Made by :func:`c_controller`, which copies a Python controller's attributes and loads
-    the C library; calling the class directly runs only the Python initializer (the C
-    library is not loaded and :meth:`step_into` fails).
+    Built directly (the Python controller's arguments and ``precision``) or by
+    :func:`c_controller` from an existing Python controller; either way the C library of that
+    precision is compiled (cached) and loaded at construction.
 
     Parameters
     ----------
@@ -428,6 +470,8 @@ class CLeeController(CController, LeeController):
         map).
     dt : float
         Control period [s]; the law itself is memoryless.
+    precision : str, keyword-only
+        ``"double"`` (default) or ``"float"``: the C build's ``flatctl_real``.
 
     Attributes
     ----------
@@ -436,6 +480,17 @@ class CLeeController(CController, LeeController):
     """
 
     _kind = "lee"
+
+    def __init__(
+        self,
+        gains: LeeGains | None = None,
+        params: QuadParams | Sequence[QuadParams] | ParamArrays = QuadParams(),
+        dt: float = 0.01,
+        *,
+        precision: str = "double",
+    ) -> None:
+        LeeController.__init__(self, gains, params, dt)
+        self._init_c(precision)
 
     def __repr__(self) -> str:
         return f"CLeeController(dt={self.dt}, precision={self.precision!r})"
