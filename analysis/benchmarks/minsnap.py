@@ -50,8 +50,8 @@ from flatctl.trajectories.minsnap import solve  # noqa: E402
 
 from .minsnap_worker import course, write_course_csv  # noqa: E402
 
-#: The "before" tree: main before the minsnap subpackage (issue 13) and its fast KKT set-up (issue 18).
-BASELINE = "60cb12c"
+#: The "before" tree: main at the start of the small-problem set-up work (issue 18, second round).
+BASELINE = "5e44c95"
 WAYPOINTS = (10, 100, 1000)
 MEMORY_WAYPOINTS = (1000, 10_000, 100_000)
 BASELINE_MEMORY_MAX = 10_000
