@@ -492,20 +492,6 @@ def hessian_blocks(n: int, k: int, T: np.ndarray, weight: float = 1.0) -> np.nda
     return (weight * fac**2) * T[:, None, None] ** (1 - 2 * k) * Q
 
 
-def _fixed_tables(wp: Waypoints) -> tuple[np.ndarray, np.ndarray]:
-    """Position (4, P, 3) [order r, waypoint, axis] and yaw (3, P) [order r, waypoint] tables.
-
-    Order 0 is the value, 1.. the fixed derivatives (nan: free).  The same numbers as
-    :meth:`Waypoints.fixed` (a nan derivative at the first or last waypoint is 0: rest).
-    """
-    P = wp.n_points
-    pos = np.stack((wp.position, wp.velocity, wp.acceleration, wp.jerk))
-    yaw = np.stack((wp.psi, wp.psi_dot, wp.psi_ddot))
-    for ends in (pos[1:, :: P - 1], yaw[1:, :: P - 1]):  # views: the derivatives at the first and last waypoint
-        ends[np.isnan(ends)] = 0.0
-    return pos, yaw
-
-
 @dataclass(frozen=True, eq=False)
 class ChannelGroup:
     """Channels that share a :class:`ConstraintPattern` and a cost order (one KKT factorization).
@@ -585,6 +571,8 @@ class ConstraintSet:
     # residual A b - rhs of every row, summed in CSR order: (width, all rows) indices
     res_value: np.ndarray  # into concat(A values, [0])
     res_point: np.ndarray  # into concat(control points (M, 4, n+1) flattened, [0])
+    _derived: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def rhs(self, fixed_values: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Right-hand sides of all rows at durations T: ``value T_seg^r / (n!/(n-r)!)`` on fix rows, 0 elsewhere."""
@@ -600,6 +588,17 @@ class ConstraintSet:
         # [a_L; a_R] = [(T_R/T_L)^(r/2); (T_L/T_R)^(r/2)], elementwise as for each pattern alone
         factors = (T[self.cont_num] / T[self.cont_den]) ** self.cont_half
         return self.nz_val * np.concatenate((_ONE, factors.reshape(-1)))[self.nz_factor]
+
+    def derived(self, key, build: Callable[[], object]):
+        """A structure derived from this set (e.g. the KKT plan of its groups), built once and kept with it."""
+        hit = self._derived.get(key)
+        if hit is None:
+            with self._lock:
+                hit = self._derived.get(key)
+                if hit is None:
+                    hit = build()
+                    self._derived[key] = hit
+        return hit
 
     def residual(self, a_values: np.ndarray, rhs: np.ndarray, control_points: np.ndarray) -> np.ndarray:
         """A b - rhs of all rows at control points (M, 4, n+1).
@@ -727,10 +726,47 @@ def _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw) -> Constra
 
 
 @lru_cache(maxsize=64)
-def _cached_set(degree, M, continuity, cost_orders, free_pos: bytes, free_yaw: bytes) -> ConstraintSet:
-    fp = np.frombuffer(free_pos, dtype=bool).reshape(4, M + 1, 3)
-    fy = np.frombuffer(free_yaw, dtype=bool).reshape(3, M + 1)
+def _cached_set(degree, M, continuity, cost_orders, free: bytes) -> ConstraintSet:
+    fp, fy = _split_table(np.frombuffer(free, dtype=bool), M + 1)
     return _make_set(degree, M, continuity, cost_orders, fp, fy)
+
+
+def _split_table(flat: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
+    """The position (4, P, 3) and yaw (3, P) tables of a flat table (position table first; views)."""
+    return flat[: 12 * P].reshape(4, P, 3), flat[12 * P :].reshape(3, P)
+
+
+@lru_cache(maxsize=64)
+def _end_derivatives(P: int) -> np.ndarray:
+    """Where the derivatives (order >= 1) at the first and last waypoint sit in the flat table of
+    :func:`_flat_table` (a nan there means 0: rest)."""
+    pos = np.zeros((4, P, 3), dtype=bool)
+    yaw = np.zeros((3, P), dtype=bool)
+    pos[1:, :: P - 1] = True
+    yaw[1:, :: P - 1] = True
+    out = np.flatnonzero(np.concatenate((pos.reshape(-1), yaw.reshape(-1))))
+    out.setflags(write=False)
+    return out
+
+
+def _flat_table(wp: Waypoints) -> np.ndarray:
+    """The fixed values of a course: the position table (4, P, 3) [order r, waypoint, axis] and the yaw table
+    (3, P) [order r, waypoint], flattened one after the other.
+
+    Order 0 is the value, 1.. the derivatives (nan: free), as :meth:`Waypoints.fixed` gives them, except that a nan
+    derivative at the first or last waypoint is kept here (it means 0: rest, see :func:`constraint_set`).
+    """
+    return np.concatenate(
+        (
+            wp.position.reshape(-1),
+            wp.velocity.reshape(-1),
+            wp.acceleration.reshape(-1),
+            wp.jerk.reshape(-1),
+            wp.psi,
+            wp.psi_dot,
+            wp.psi_ddot,
+        )
+    )
 
 
 def constraint_set(
@@ -748,13 +784,16 @@ def constraint_set(
         Fixed derivatives that over-determine a segment (see :func:`check_determined`).
     """
     M = waypoints.n_segments
-    pos, yaw = _fixed_tables(waypoints)
-    free_pos, free_yaw = np.isnan(pos), np.isnan(yaw)
+    flat = _flat_table(waypoints)
+    free = np.isnan(flat)
+    free[_end_derivatives(M + 1)] = False  # rest at the ends: fixed to 0
     if M <= PATTERN_CACHE_MAX_SEGMENTS:
-        cs = _cached_set(degree, M, continuity, cost_orders, free_pos.tobytes(), free_yaw.tobytes())
+        cs = _cached_set(degree, M, continuity, cost_orders, free.tobytes())
     else:
-        cs = _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw)
-    return cs, np.concatenate((pos.reshape(-1), yaw.reshape(-1)))[cs.fix_table]
+        cs = _make_set(degree, M, continuity, cost_orders, *_split_table(free, M + 1))
+    values = flat[cs.fix_table]
+    # a nan among the fixed values is an end derivative left free: 0 (rest)
+    return cs, np.where(values == values, values, 0.0)
 
 
 def channel_constraints(cs: ConstraintSet, fixed_values: np.ndarray, weights) -> tuple[ChannelConstraints, ...]:

@@ -16,6 +16,14 @@ The ordering and the canonical CSC layout of the KKT matrix depend only on the c
 pattern (:class:`~.constraints.ConstraintPattern`), so they are built once per pattern
 (:class:`KKTLayout`) and a solve only fills in the values: the same floats, in the same
 places, as building the matrix from its coordinates.
+
+A small course (up to :data:`JOINT_MAX_SEGMENTS` segments) is set-up bound: there the groups'
+KKT matrices are factored together as one block-diagonal matrix (:class:`JointKKT`, one
+SuperLU call and two triangular solves instead of one and two per group; each group's
+right-hand sides in the first columns, zeros in the others).  SuperLU in the natural order
+factors a block-diagonal matrix block by block -- no fill, pivot or update crosses a block
+-- so the factors, and the solution, are the same floats as the groups' own factorizations
+(``tests/test_minsnap.py`` compares them).
 """
 
 from __future__ import annotations
@@ -32,12 +40,27 @@ from .constraints import (
     PATTERN_CACHE_MAX_SEGMENTS,
     ChannelConstraints,
     ConstraintPattern,
+    ConstraintSet,
     InfeasibleProblemError,
     hessian_blocks,
 )
 from .problem import DurationTerms, MinSnapProblem
 
-__all__ = ["KKTLayout", "kkt_layout", "kkt_matrix", "kkt_order", "solve_kkt"]
+#: Courses of up to this many segments factor all their channel groups as one block-diagonal KKT
+#: matrix (:class:`JointKKT`); longer ones one matrix per group (where a group's zero right-hand
+#: side columns would cost more than the calls they save).
+JOINT_MAX_SEGMENTS = 16
+
+__all__ = [
+    "JOINT_MAX_SEGMENTS",
+    "JointKKT",
+    "KKTLayout",
+    "joint_kkt",
+    "kkt_layout",
+    "kkt_matrix",
+    "kkt_order",
+    "solve_kkt",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,7 +177,7 @@ def _solve_group(g, g_rhs: np.ndarray, a: np.ndarray, terms: DurationTerms, M: i
     rhs = np.zeros((layout.size, q))
     rhs[layout.pos_l] = g_rhs.T
     try:
-        lu = spla.splu(K, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        lu = _splu(K)
     except RuntimeError as exc:  # exactly singular
         raise InfeasibleProblemError(
             f"{', '.join(CHANNELS[d] for d in g.channels)}: the equality constraints are inconsistent or the KKT "
@@ -165,6 +188,132 @@ def _solve_group(g, g_rhs: np.ndarray, a: np.ndarray, terms: DurationTerms, M: i
     x = lu.solve(rhs)
     x += lu.solve(rhs - K @ x)  # one step of iterative refinement
     return x[layout.pos_x].reshape(M, nc, q).transpose(0, 2, 1)
+
+
+@dataclass(frozen=True, eq=False)
+class JointKKT:
+    """All channel groups of a :class:`~.constraints.ConstraintSet` as one block-diagonal KKT system.
+
+    Block g is group g's KKT matrix in its banded order (:class:`KKTLayout`); its channels'
+    right-hand sides are the first columns of the block's rows, the other columns zero.
+
+    Attributes
+    ----------
+    size : int
+        Rows of the joint matrix (the groups' sizes summed).
+    width : int
+        Right-hand side columns (the most channels of a group).
+    ks : tuple of int
+        The groups' cost orders, each once: the order of the Hessian blocks in the value source.
+    factorials : tuple of int
+        (n!/(n-k)!)^2 of each of ``ks`` (the Hessian scale's denominator).
+    src : ndarray, shape (nnz,)
+        The matrix's values in canonical CSC order are
+        ``concatenate([2 Hb_k.ravel() for k in ks] + [a])[src]``, Hb_k the scaled Hessian
+        blocks (M, n+1, n+1) and ``a`` A's values of all groups (:meth:`~.constraints.ConstraintSet.a_values`).
+    rhs_dst : ndarray, shape (rows of all channels,)
+        Position of each right-hand side (:meth:`~.constraints.ConstraintSet.rhs`) in the
+        flattened (size, width) right-hand side.
+    cp_src : ndarray, shape (M 4 (n+1),)
+        Position of each control point (M, 4, n+1) in the flattened (size, width) solution.
+    template : scipy.sparse.csc_matrix
+        The layout (zero values; see :meth:`KKTLayout.matrix`).
+    """
+
+    size: int
+    width: int
+    ks: tuple[int, ...]
+    factorials: tuple[int, ...]
+    src: np.ndarray
+    rhs_dst: np.ndarray
+    cp_src: np.ndarray
+    template: sp.csc_matrix
+
+    def matrix(self, values: np.ndarray) -> sp.csc_matrix:
+        """The joint KKT matrix with ``values`` in canonical CSC order (a shallow copy of :attr:`template`)."""
+        K = object.__new__(type(self.template))
+        K.__dict__.update(self.template.__dict__)
+        K.data = values
+        return K
+
+
+def _build_joint(cs: ConstraintSet) -> JointKKT:
+    groups = cs.groups
+    n, M = groups[0].pattern.n, groups[0].pattern.M
+    nc = n + 1
+    width = max(len(g.channels) for g in groups)
+    ks = tuple(dict.fromkeys(g.k for g in groups))
+    nh = M * nc * nc
+    a0 = len(ks) * nh
+    src, indptr, indices = [], [np.zeros(1, dtype=np.int64)], []
+    rhs_dst = np.empty(cs.n_rows, dtype=np.intp)
+    cp_src = np.empty(M * 4 * nc, dtype=np.intp)
+    seg_coef = np.arange(M)[:, None] * 4 * nc + np.arange(nc)[None, :]  # (m, i) -> cp index of channel 0
+    off = nnz = 0
+    for g, (r0, r1), (v0, v1) in zip(groups, cs.blocks.rows, cs.blocks.nnz, strict=True):
+        lay = kkt_layout(g.pattern)
+        o = lay.order  # into concat([2 Hb, a, a]) of the group
+        na = v1 - v0
+        h = ks.index(g.k) * nh
+        src.append(np.where(o < nh, h + o, np.where(o < nh + na, a0 + v0 + o - nh, a0 + v0 + o - nh - na)))
+        indptr.append(lay.indptr[1:].astype(np.int64) + nnz)
+        indices.append(lay.indices.astype(np.int64) + off)
+        q = len(g.channels)
+        # the group's rows of terms.rhs, channel-major, go to column c of the block's multiplier rows
+        rhs_dst[r0:r1] = ((off + lay.pos_l)[None, :] * width + np.arange(q)[:, None]).reshape(-1)
+        for c, d in enumerate(g.channels):
+            cp_src[(seg_coef + d * nc).reshape(-1)] = (off + lay.pos_x) * width + c
+        off += lay.size
+        nnz += lay.indices.shape[0]
+    ip = np.concatenate(indptr).astype(np.int32)
+    ix = np.concatenate(indices).astype(np.int32)
+    src_all = np.concatenate(src)
+    for a in (ip, ix, src_all, rhs_dst, cp_src):
+        a.setflags(write=False)
+    template = sp.csc_matrix((np.zeros(ix.shape[0]), ix, ip), shape=(off, off), copy=False)
+    template.has_sorted_indices = True
+    template.has_canonical_format = True
+    fac = tuple(falling_factorial(n, k) ** 2 for k in ks)
+    return JointKKT(off, width, ks, fac, src_all, rhs_dst, cp_src, template)
+
+
+def joint_kkt(cs: ConstraintSet) -> JointKKT:
+    """The :class:`JointKKT` of a constraint set of up to :data:`JOINT_MAX_SEGMENTS` segments (built once, kept
+    with the set)."""
+    if cs.groups[0].pattern.M > JOINT_MAX_SEGMENTS:
+        raise ValueError(f"joint_kkt: courses of up to {JOINT_MAX_SEGMENTS} segments, got {cs.groups[0].pattern.M}")
+    return cs.derived("joint-kkt", lambda: _build_joint(cs))
+
+
+def _splu(K: sp.csc_matrix):
+    """SuperLU of a KKT matrix in the banded order (natural order, partial pivoting); RuntimeError when singular."""
+    return spla.splu(K, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+
+
+def _solve_joint(problem: MinSnapProblem, terms: DurationTerms) -> np.ndarray:
+    """Control points (M, 4, n+1) of a small course, all groups in one block-diagonal system (see :class:`JointKKT`)."""
+    cs = problem.constraint_set
+    jk = joint_kkt(cs)
+    t_ref = terms.t_ref
+    parts = [
+        2.0 * (terms.hessian[k] * (t_ref ** (2 * k - 1) / f)).reshape(-1)  # the floats of _kkt_matrix
+        for k, f in zip(jk.ks, jk.factorials, strict=True)
+    ]
+    parts.append(terms.values)
+    K = jk.matrix(np.concatenate(parts)[jk.src])
+    rhs = np.zeros(jk.size * jk.width)
+    rhs[jk.rhs_dst] = terms.rhs
+    rhs = rhs.reshape(jk.size, jk.width)
+    try:
+        lu = _splu(K)
+    except RuntimeError:  # exactly singular: find the group, for its message
+        M, nc = problem.n_segments, problem.degree + 1
+        for g, g_rhs, a in zip(cs.groups, terms.group_rhs, terms.group_values, strict=True):
+            _solve_group(g, g_rhs, a, terms, M, nc)
+        raise  # pragma: no cover - a singular block-diagonal matrix has a singular block
+    x = lu.solve(rhs)
+    x += lu.solve(rhs - K @ x)  # one step of iterative refinement
+    return x.reshape(-1)[jk.cp_src].reshape(problem.n_segments, 4, problem.degree + 1)
 
 
 def solve_kkt(problem: MinSnapProblem, T: np.ndarray, terms: DurationTerms | None = None) -> tuple[np.ndarray, int]:
@@ -178,10 +327,12 @@ def solve_kkt(problem: MinSnapProblem, T: np.ndarray, terms: DurationTerms | Non
         A singular KKT system (inconsistent or over-determined equality constraints).
     """
     M, nc = problem.n_segments, problem.degree + 1
-    cp = np.empty((M, 4, nc))
     if terms is None:
         terms = problem.terms_at(T)
     groups = problem.channel_groups
+    if M <= JOINT_MAX_SEGMENTS:
+        return _solve_joint(problem, terms), 1
+    cp = np.empty((M, 4, nc))
     for g, g_rhs, a in zip(groups, terms.group_rhs, terms.group_values, strict=True):
         cp[:, g.index] = _solve_group(g, g_rhs, a, terms, M, nc)
     return cp, len(groups)
