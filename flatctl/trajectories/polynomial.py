@@ -177,12 +177,12 @@ class PiecewisePolynomial:
         b = np.array(control_points, dtype=float)
         if t.ndim != 1 or t.shape[0] < 2:
             raise ValueError(f"breakpoints must have shape (M+1,) with M >= 1, got {t.shape}")
-        if not np.all(np.isfinite(t)) or not np.all(np.diff(t) > 0):
+        if not (np.isfinite(t).all() and (t[1:] > t[:-1]).all()):
             raise ValueError("breakpoints must be finite and strictly increasing [s]")
         if b.ndim != 3 or b.shape[0] != t.shape[0] - 1:
             raise ValueError(f"control_points must have shape ({t.shape[0] - 1}, D, n+1), got {b.shape}")
         _check_degree(b.shape[2] - 1)
-        if not np.all(np.isfinite(b)):
+        if not np.isfinite(b).all():
             raise ValueError("control_points must be finite")
         t.setflags(write=False)
         b.setflags(write=False)

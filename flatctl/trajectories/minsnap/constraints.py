@@ -104,7 +104,11 @@ class _RowIndex(NamedTuple):
 
 
 _ONE = np.ones(1)
+_ZERO = np.zeros(1)
 _ONE.setflags(write=False)
+_ZERO.setflags(write=False)
+#: Index arrays of up to this many entries are np.intp (gathers without a cast), longer ones int32.
+_SMALL = 1 << 16
 
 
 def _readonly(*arrays: np.ndarray) -> None:
@@ -558,16 +562,19 @@ class ConstraintSet:
     blocks: RowBlocks
     # right-hand sides: fix rows of all channels
     fix_pos: np.ndarray  # position in the vector of all rows
-    fix_seg: np.ndarray
-    fix_order: np.ndarray
+    fix_seg: np.ndarray  # the distinct (segment, order r) pairs of the fix rows: T_seg^r is computed once each
+    fix_order: np.ndarray  # (floats)
+    fix_power: np.ndarray  # per fix row: its pair
     fix_fac: np.ndarray
     fix_table: np.ndarray  # index of the fixed value in concat(position table (4, P, 3), yaw table (3, P)) (flattened)
     # A's values: continuity rows of all groups, nonzeros of all groups (canonical CSR order per group)
-    cont_num: np.ndarray  # (2, cont rows): segments [right; left] of the continuity rows
-    cont_den: np.ndarray  # (2, cont rows): segments [left; right]
-    cont_half: np.ndarray  # (2, cont rows): r/2 (twice)
+    # the distinct factors a_L = (T_R/T_L)^(r/2), a_R = (T_L/T_R)^(r/2) of all continuity rows (groups with the
+    # same continuity share them): numerator and denominator segments, r/2
+    cont_num: np.ndarray
+    cont_den: np.ndarray
+    cont_half: np.ndarray
     nz_val: np.ndarray  # at unit durations, the sign of -a_R included
-    nz_factor: np.ndarray  # index of each nonzero's factor in [1, a_L (all cont rows), a_R (all cont rows)]
+    nz_factor: np.ndarray  # index of each nonzero's factor in [1, the distinct (T_num/T_den)^half]
     # residual A b - rhs of every row, summed in CSR order: (width, all rows) indices
     res_value: np.ndarray  # into concat(A values, [0])
     res_point: np.ndarray  # into concat(control points (M, 4, n+1) flattened, [0])
@@ -577,7 +584,7 @@ class ConstraintSet:
     def rhs(self, fixed_values: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Right-hand sides of all rows at durations T: ``value T_seg^r / (n!/(n-r)!)`` on fix rows, 0 elsewhere."""
         out = np.zeros(self.n_rows)
-        out[self.fix_pos] = fixed_values * T[self.fix_seg] ** self.fix_order / self.fix_fac
+        out[self.fix_pos] = fixed_values * (T[self.fix_seg] ** self.fix_order)[self.fix_power] / self.fix_fac
         return out
 
     def a_values(self, T: np.ndarray) -> np.ndarray:
@@ -587,7 +594,7 @@ class ConstraintSet:
         """
         # [a_L; a_R] = [(T_R/T_L)^(r/2); (T_L/T_R)^(r/2)], elementwise as for each pattern alone
         factors = (T[self.cont_num] / T[self.cont_den]) ** self.cont_half
-        return self.nz_val * np.concatenate((_ONE, factors.reshape(-1)))[self.nz_factor]
+        return self.nz_val * np.concatenate((_ONE, factors))[self.nz_factor]
 
     def derived(self, key, build: Callable[[], object]):
         """A structure derived from this set (e.g. the KKT plan of its groups), built once and kept with it."""
@@ -606,9 +613,14 @@ class ConstraintSet:
         Each row is summed in CSR order from the first term, as scipy's CSR product does:
         the same floats.
         """
-        a = np.concatenate([a_values, np.zeros(1)])
-        b = np.concatenate([control_points.reshape(-1), np.zeros(1)])
+        a = np.concatenate((a_values, _ZERO))
+        b = np.concatenate((control_points.reshape(-1), _ZERO))
         return np.add.reduce(a[self.res_value] * b[self.res_point], axis=0) - rhs
+
+
+def _index_dtype(size: int, top: int) -> type:
+    """int32 for a long index array whose entries (<= top) fit, np.intp otherwise (a short one gathers without a cast)."""
+    return np.int32 if size > _SMALL and top < 2**31 else np.intp
 
 
 def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
@@ -675,19 +687,35 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
     res_point = np.concatenate(res_point, axis=1)
     res_value[res_value < 0] = nnz0  # the appended 0
     res_point[res_point < 0] = (P - 1) * 4 * (pats[0].n + 1)  # the appended 0 (after the M x 4 x (n+1) points)
+    # T_seg^r once per distinct pair; each factor (T_num/T_den)^half once per distinct triple (the same floats)
+    pairs, fix_power = np.unique(
+        np.stack((np.concatenate(fix_seg), np.concatenate(fix_order))), axis=1, return_inverse=True
+    )
+    n_cont_all = 2 * n_cont
+    triples = np.stack(
+        (
+            np.concatenate(cont_r + cont_l).astype(float),
+            np.concatenate(cont_l + cont_r).astype(float),
+            np.concatenate(cont_half + cont_half),
+        )
+    )
+    triples, cont_inv = np.unique(triples, axis=1, return_inverse=True)
+    nz_factor = np.concatenate(nz_factor)
+    nz_factor = np.where(nz_factor == 0, 0, 1 + np.concatenate(([0], cont_inv.reshape(n_cont_all)))[nz_factor])
     arrays = dict(
         fix_pos=np.concatenate(fix_pos),
-        fix_seg=np.concatenate(fix_seg),
-        fix_order=np.concatenate(fix_order),
+        fix_seg=pairs[0].astype(np.intp),
+        fix_order=pairs[1].astype(float),
+        fix_power=fix_power.reshape(-1).astype(np.intp),
         fix_fac=np.concatenate(fix_fac),
         fix_table=np.concatenate(fix_table),
-        cont_num=np.stack((np.concatenate(cont_r), np.concatenate(cont_l))),
-        cont_den=np.stack((np.concatenate(cont_l), np.concatenate(cont_r))),
-        cont_half=np.stack((np.concatenate(cont_half), np.concatenate(cont_half))),
+        cont_num=triples[0].astype(np.intp),
+        cont_den=triples[1].astype(np.intp),
+        cont_half=triples[2].copy(),
         nz_val=np.concatenate(nz_val),
-        nz_factor=np.concatenate(nz_factor),
-        res_value=np.ascontiguousarray(res_value, dtype=np.int32 if nnz0 < 2**31 else np.intp),
-        res_point=np.ascontiguousarray(res_point, dtype=np.int32 if (P - 1) * 4 * nc < 2**31 else np.intp),
+        nz_factor=nz_factor.astype(np.intp),
+        res_value=np.ascontiguousarray(res_value, dtype=_index_dtype(res_value.size, nnz0)),
+        res_point=np.ascontiguousarray(res_point, dtype=_index_dtype(res_point.size, (P - 1) * 4 * nc)),
     )
     order = sorted(range(4), key=lambda d: channel_rows[d][0])
     starts = np.array([channel_rows[d][0] for d in order], dtype=np.intp)

@@ -334,7 +334,8 @@ class MinSnapProblem:
         if self.durations is not None:
             T = np.array(self.durations)
         elif self.waypoints.times is not None:
-            T = np.diff(self.waypoints.times)
+            t = self.waypoints.times
+            T = t[1:] - t[:-1]  # np.diff's floats
         else:
             T = self.waypoints.nominal_durations()
         ta = self.time_allocation

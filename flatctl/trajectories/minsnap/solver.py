@@ -37,7 +37,11 @@ def make_result(
     InfeasibleProblemError
         The equality constraints do not hold at the solution (see :func:`~.problem.equality_residual`).
     """
-    t = problem.start_time + np.concatenate([[0.0], np.cumsum(T)])
+    T = np.asarray(T, dtype=float)
+    t = np.empty(T.shape[0] + 1)
+    t[0] = 0.0
+    np.cumsum(T, out=t[1:])
+    t += problem.start_time  # the breakpoints start + [0, T_0, T_0 + T_1, ...]
     traj = PolynomialTrajectory(PiecewisePolynomial(t, cp))
     cp = traj.polynomial.control_points  # the trajectory's own read-only copy: the same floats
     if terms is None:
