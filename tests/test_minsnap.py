@@ -172,6 +172,38 @@ def test_fast_assembly_gives_the_floats_of_scipys_generic_construction(rng, fixe
             assert np.array_equal(res[r0:r1], A @ cp[:, d, :].reshape(-1) - problem.structures[d].b(T))
 
 
+@pytest.mark.parametrize("fixed", [False, True])
+@pytest.mark.parametrize("M", [1, 2, 7, 16])
+def test_joint_block_diagonal_solve_gives_the_floats_of_one_factorization_per_group(rng, fixed, M, monkeypatch):
+    """A short course factors its channel groups as one block-diagonal KKT matrix: its matrix is the groups'
+    matrices on the diagonal, and the control points are bit for bit those of one factorization per group."""
+    import scipy.sparse as sp
+
+    from flatctl.trajectories.minsnap import kkt
+
+    wp = random_course(rng, M)
+    if fixed and M >= 4:
+        wp = _course_with_fixed_derivatives(rng, M)
+    elif fixed:  # a short course: fix an x velocity only (x, then y with z, then yaw: three groups)
+        vel = np.full((M + 1, 3), np.nan)
+        vel[-1, 0] = 0.3
+        wp = wp.replace(velocity=vel)
+    problem = MinSnapProblem(wp)
+    T = problem.initial_durations
+    terms = problem.terms_at(T)
+    assert M <= kkt.JOINT_MAX_SEGMENTS
+    cp_joint, used = kkt.solve_kkt(problem, T, terms)
+    assert used == 1
+    # the joint matrix: the groups' own KKT matrices on the diagonal
+    K = kkt.joint_kkt(problem.constraint_set).matrix_at(terms)
+    blocks = [kkt.kkt_matrix(problem.structures[g.channels[0]], T) for g in problem.channel_groups]
+    assert (K != sp.block_diag(blocks, format="csc")).nnz == 0
+    monkeypatch.setattr(kkt, "JOINT_MAX_SEGMENTS", 0)
+    cp_groups, used = kkt.solve_kkt(problem, T, terms)
+    assert used == len(problem.channel_groups)
+    assert cp_joint.tobytes() == cp_groups.tobytes()
+
+
 def test_kkt_solution_is_the_minimum_on_the_constraint_set(rng):
     """Gradient orthogonal to the feasible directions; every feasible perturbation costs more."""
     wp = random_course(rng, 4)

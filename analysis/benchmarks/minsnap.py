@@ -47,6 +47,7 @@ from flatctl.trajectories import (  # noqa: E402
     check_feasibility,  # noqa: E402
 )
 from flatctl.trajectories.minsnap import solve  # noqa: E402
+from flatctl.trajectories.minsnap.kkt import JOINT_MAX_SEGMENTS  # noqa: E402
 
 from .minsnap_worker import course, write_course_csv  # noqa: E402
 
@@ -230,8 +231,9 @@ def main(argv: list[str] | None = None) -> None:
         f"{ROUNDS} x {REPEAT} rounds in fresh processes, the two trees alternating.  Bit-identical: the SHA-256 of "
         "the control points, costs and equality residual agree between the trees.",
         "Split of the after time: factorizations = the SuperLU factorizations alone (x, y, z share one KKT matrix, yaw "
-        "has its own), solves = the triangular solves with one refinement step, set-up and result = the rest "
-        "(problem, constraints, KKT assembly, trajectory, residual, cost).",
+        f"has its own; up to {JOINT_MAX_SEGMENTS} segments both are factored as one block-diagonal matrix), solves = "
+        "the triangular solves with one refinement step, set-up and result = the rest (problem, constraints, KKT "
+        "assembly, trajectory, residual, cost).",
         f"Targets (issue 18): 10 waypoints <= 0.5 ms by KKT, 100 unchanged or better.  Machine load (1-minute "
         f"average) {load_start[0]:.2f} at the start, {load_end[0]:.2f} at the end.",
         "Memory of `flatctl minsnap FILE` (read, KKT solve, dense rotor check at 120 points per segment; peak "

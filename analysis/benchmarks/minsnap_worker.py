@@ -3,7 +3,8 @@
 ``python analysis/benchmarks/minsnap_worker.py timing 10,100,1000 REPEAT`` prints JSON with
 the best end-to-end KKT solve time per number of waypoints and, when the tree has the
 public KKT module (``flatctl.trajectories.minsnap.kkt``), the split into factorization,
-triangular solves and the rest (set-up and result).
+triangular solves and the rest (set-up and result): the matrices ``solve`` factors (one per
+channel group, or one block-diagonal matrix of all groups for a short course).
 
 ``python analysis/benchmarks/minsnap_worker.py memory FILE.csv`` runs ``flatctl minsnap
 FILE.csv`` in this process and prints its peak resident memory.
@@ -76,6 +77,10 @@ def timing(sizes: list[int], repeat: int) -> dict:
         from flatctl.trajectories.minsnap.kkt import kkt_matrix
     except ImportError:  # a tree before the minsnap subpackage: end to end only
         kkt_matrix = None
+    try:  # a tree that factors a short course's channel groups as one block-diagonal matrix
+        from flatctl.trajectories.minsnap.kkt import JOINT_MAX_SEGMENTS, joint_kkt
+    except ImportError:
+        joint_kkt = None
     out = {}
     for P in sizes:
         wp = course(P - 1)
@@ -93,9 +98,14 @@ def timing(sizes: list[int], repeat: int) -> dict:
             problem = MinSnapProblem(wp)
             T = np.array(problem.initial_durations)
             systems = []
-            for g in problem.channel_groups:
-                K = kkt_matrix(problem.structures[g.channels[0]], T)
-                systems.append((K, np.ones((K.shape[0], len(g.channels)))))
+            if joint_kkt is not None and problem.n_segments <= JOINT_MAX_SEGMENTS:  # what solve factors
+                jk = joint_kkt(problem.constraint_set)
+                K = jk.matrix_at(problem.terms_at(T))
+                systems.append((K, np.ones((K.shape[0], jk.width))))
+            else:
+                for g in problem.channel_groups:
+                    K = kkt_matrix(problem.structures[g.channels[0]], T)
+                    systems.append((K, np.ones((K.shape[0], len(g.channels)))))
 
             def factor(systems=systems):
                 return [spla.splu(K, permc_spec="NATURAL", diag_pivot_thresh=1.0) for K, _ in systems]

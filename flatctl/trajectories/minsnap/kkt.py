@@ -236,6 +236,19 @@ class JointKKT:
         K.data = values
         return K
 
+    def matrix_at(self, terms: DurationTerms) -> sp.csc_matrix:
+        """The joint KKT matrix at the durations of ``terms`` (:meth:`~.problem.MinSnapProblem.terms_at`).
+
+        Each group's Hessian scaled by the geometric-mean segment as in :func:`kkt_matrix`: the same floats.
+        """
+        t_ref = terms.t_ref
+        parts = [
+            2.0 * (terms.hessian[k] * (t_ref ** (2 * k - 1) / f)).reshape(-1)
+            for k, f in zip(self.ks, self.factorials, strict=True)
+        ]
+        parts.append(terms.values)
+        return self.matrix(np.concatenate(parts)[self.src])
+
 
 def _build_joint(cs: ConstraintSet) -> JointKKT:
     groups = cs.groups
@@ -294,13 +307,7 @@ def _solve_joint(problem: MinSnapProblem, terms: DurationTerms) -> np.ndarray:
     """Control points (M, 4, n+1) of a small course, all groups in one block-diagonal system (see :class:`JointKKT`)."""
     cs = problem.constraint_set
     jk = joint_kkt(cs)
-    t_ref = terms.t_ref
-    parts = [
-        2.0 * (terms.hessian[k] * (t_ref ** (2 * k - 1) / f)).reshape(-1)  # the floats of _kkt_matrix
-        for k, f in zip(jk.ks, jk.factorials, strict=True)
-    ]
-    parts.append(terms.values)
-    K = jk.matrix(np.concatenate(parts)[jk.src])
+    K = jk.matrix_at(terms)
     rhs = np.zeros(jk.size * jk.width)
     rhs[jk.rhs_dst] = terms.rhs
     rhs = rhs.reshape(jk.size, jk.width)
