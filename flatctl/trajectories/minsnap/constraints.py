@@ -29,7 +29,7 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cache, cached_property, lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -491,9 +491,15 @@ def hessian_blocks(n: int, k: int, T: np.ndarray, weight: float = 1.0) -> np.nda
 
     ``weight (n!/(n-k)!)^2 T_j^(1-2k) Q``, Q the :func:`~..polynomial.cost_matrix`.
     """
+    fac2, Q = _hessian_table(n, k)
+    return (weight * fac2) * T[:, None, None] ** (1 - 2 * k) * Q
+
+
+@cache
+def _hessian_table(n: int, k: int) -> tuple[float, np.ndarray]:
+    """(n!/(n-k)!)^2 (the float square of the float) and the cost matrix Q of :func:`hessian_blocks`."""
     fac = float(falling_factorial(n, k))
-    Q = cost_matrix(n, k)
-    return (weight * fac**2) * T[:, None, None] ** (1 - 2 * k) * Q
+    return fac**2, cost_matrix(n, k)
 
 
 @dataclass(frozen=True, eq=False)
@@ -575,9 +581,10 @@ class ConstraintSet:
     cont_half: np.ndarray
     nz_val: np.ndarray  # at unit durations, the sign of -a_R included
     nz_factor: np.ndarray  # index of each nonzero's factor in [1, the distinct (T_num/T_den)^half]
-    # residual A b - rhs of every row, summed in CSR order: (width, all rows) indices
-    res_value: np.ndarray  # into concat(A values, [0])
-    res_point: np.ndarray  # into concat(control points (M, 4, n+1) flattened, [0])
+    # residual A b - rhs of every row: A of all rows (CSR, columns: control points (M, 4, n+1) flattened), whose
+    # values are the A values at res_map
+    res_map: np.ndarray
+    res_matrix: sp.csr_matrix  # its layout (zero values)
     _derived: dict = field(default_factory=dict, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
@@ -610,12 +617,13 @@ class ConstraintSet:
     def residual(self, a_values: np.ndarray, rhs: np.ndarray, control_points: np.ndarray) -> np.ndarray:
         """A b - rhs of all rows at control points (M, 4, n+1).
 
-        Each row is summed in CSR order from the first term, as scipy's CSR product does:
-        the same floats.
+        One scipy CSR product over all rows: each row summed in CSR order, as the product of
+        each channel's own A sums it (the same floats).
         """
-        a = np.concatenate((a_values, _ZERO))
-        b = np.concatenate((control_points.reshape(-1), _ZERO))
-        return np.add.reduce(a[self.res_value] * b[self.res_point], axis=0) - rhs
+        A = object.__new__(type(self.res_matrix))  # a shallow copy of the layout (no constructor checks)
+        A.__dict__.update(self.res_matrix.__dict__)
+        A.data = a_values[self.res_map]
+        return A @ control_points.reshape(-1) - rhs
 
 
 def _index_dtype(size: int, top: int) -> type:
@@ -630,7 +638,8 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
     channel_rows: list = [None] * 4
     fix_pos, fix_seg, fix_order, fix_fac, fix_table = [], [], [], [], []
     cont_l, cont_r, cont_half, nz_val, nz_factor = [], [], [], [], []
-    res_value, res_point = [], []
+    res_map, res_indices, res_indptr = [], [], []
+    n_res = 0
     row0 = nnz0 = 0
     P = None
     pats = []
@@ -642,7 +651,6 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         P = pat.M + 1
     n_cont = sum(p._rows.cont.shape[0] for p in pats)
     cont0 = 0
-    width = max(int(np.max(np.diff(p.csr_indptr))) for p in pats)
     for (table, idx), g in zip(grouping, groups, strict=True):
         pat = g.pattern
         ix = pat._rows
@@ -662,14 +670,12 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
                 fix_table.append((ix.order_f * P + node_f) * 3 + c)
             else:
                 fix_table.append(4 * P * 3 + ix.order_f * P + node_f)
-            # residual of this channel's rows: CSR terms padded to the width
-            counts = np.diff(pat.csr_indptr)
-            k = np.arange(width)[:, None]
-            has = k < counts[None, :]
-            jj = np.where(has, pat.csr_indptr[:-1][None, :] + k, 0)
-            col = pat.csr_indices[jj]
-            res_value.append(np.where(has, nnz0 + jj, -1))
-            res_point.append(np.where(has, (col // nc) * 4 * nc + ch * nc + col % nc, -1))
+            # residual of this channel's rows: the group's A values, columns among all control points
+            col = pat.csr_indices.astype(np.intp)
+            res_map.append(nnz0 + np.arange(col.shape[0]))
+            res_indices.append((col // nc) * 4 * nc + ch * nc + col % nc)
+            res_indptr.append(pat.csr_indptr[1:].astype(np.intp) + n_res)
+            n_res += col.shape[0]
         cont_l.append(ix.seg_l)
         cont_r.append(ix.seg_r)
         cont_half.append(ix.half)
@@ -683,10 +689,14 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         row0 += q * pat.n_rows
         nnz0 += ix.val.shape[0]
         cont0 += nc_g
-    res_value = np.concatenate(res_value, axis=1)
-    res_point = np.concatenate(res_point, axis=1)
-    res_value[res_value < 0] = nnz0  # the appended 0
-    res_point[res_point < 0] = (P - 1) * 4 * (pats[0].n + 1)  # the appended 0 (after the M x 4 x (n+1) points)
+    n_points = (P - 1) * 4 * (pats[0].n + 1)
+    res_indptr = np.concatenate([np.zeros(1, dtype=np.intp), *res_indptr])
+    res_matrix = sp.csr_matrix(
+        (np.zeros(n_res), np.concatenate(res_indices), res_indptr), shape=(row0, n_points), copy=False
+    )
+    res_matrix.has_sorted_indices = True
+    res_matrix.has_canonical_format = True
+    _readonly(res_matrix.indices, res_matrix.indptr)
     # T_seg^r once per distinct pair; each factor (T_num/T_den)^half once per distinct triple (the same floats)
     pairs, fix_power = np.unique(
         np.stack((np.concatenate(fix_seg), np.concatenate(fix_order))), axis=1, return_inverse=True
@@ -714,12 +724,12 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         cont_half=triples[2].copy(),
         nz_val=np.concatenate(nz_val),
         nz_factor=nz_factor.astype(np.intp),
-        res_value=np.ascontiguousarray(res_value, dtype=_index_dtype(res_value.size, nnz0)),
-        res_point=np.ascontiguousarray(res_point, dtype=_index_dtype(res_point.size, (P - 1) * 4 * nc)),
+        res_map=np.concatenate(res_map).astype(_index_dtype(n_res, nnz0)),
     )
     order = sorted(range(4), key=lambda d: channel_rows[d][0])
     starts = np.array([channel_rows[d][0] for d in order], dtype=np.intp)
     _readonly(starts, *arrays.values())
+    arrays["res_matrix"] = res_matrix
     blocks = RowBlocks(tuple(rows_blocks), tuple(channel_rows), tuple(nnz_blocks), starts, tuple(order))
     return ConstraintSet(groups=tuple(groups), n_rows=row0, blocks=blocks, **arrays)
 
