@@ -207,14 +207,14 @@ class JointKKT:
         The groups' cost orders, each once: the order of the Hessian blocks in the value source.
     factorials : tuple of int
         (n!/(n-k)!)^2 of each of ``ks`` (the Hessian scale's denominator).
-    src : ndarray, shape (nnz,)
+    src : ndarray of int, shape (nnz,)
         The matrix's values in canonical CSC order are
         ``concatenate([2 Hb_k.ravel() for k in ks] + [a])[src]``, Hb_k the scaled Hessian
         blocks (M, n+1, n+1) and ``a`` A's values of all groups (:meth:`~.constraints.ConstraintSet.a_values`).
-    rhs_dst : ndarray, shape (rows of all channels,)
+    rhs_dst : ndarray of int, shape (rows of all channels,)
         Position of each right-hand side (:meth:`~.constraints.ConstraintSet.rhs`) in the
         flattened (size, width) right-hand side.
-    cp_src : ndarray, shape (M 4 (n+1),)
+    cp_src : ndarray of int, shape (M 4 (n+1),)
         Position of each control point (M, 4, n+1) in the flattened (size, width) solution.
     template : scipy.sparse.csc_matrix
         The layout (zero values; see :meth:`KKTLayout.matrix`).
@@ -291,8 +291,22 @@ def _build_joint(cs: ConstraintSet) -> JointKKT:
 
 
 def joint_kkt(cs: ConstraintSet) -> JointKKT:
-    """The :class:`JointKKT` of a constraint set of up to :data:`JOINT_MAX_SEGMENTS` segments (built once, kept
-    with the set)."""
+    """The :class:`JointKKT` of a constraint set: built once, kept with the set.
+
+    Parameters
+    ----------
+    cs : ConstraintSet
+        The constraints of a course of up to :data:`JOINT_MAX_SEGMENTS` segments.
+
+    Returns
+    -------
+    JointKKT
+
+    Raises
+    ------
+    ValueError
+        A longer course (its groups are factored one by one).
+    """
     if cs.groups[0].pattern.M > JOINT_MAX_SEGMENTS:
         raise ValueError(f"joint_kkt: courses of up to {JOINT_MAX_SEGMENTS} segments, got {cs.groups[0].pattern.M}")
     return cs.derived("joint-kkt", lambda: _build_joint(cs))
