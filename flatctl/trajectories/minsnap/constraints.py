@@ -560,7 +560,7 @@ class ConstraintSet:
         Where each group's and channel's rows and each group's nonzeros are.
 
     The other attributes are index arrays of :meth:`rhs`, :meth:`a_values` and
-    :meth:`residual` (read-only).
+    :meth:`residual`, and the residual's CSR layout (read-only).
     """
 
     groups: tuple[ChannelGroup, ...]
