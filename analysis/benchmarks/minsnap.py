@@ -11,6 +11,8 @@
   with one refinement step, and the rest (set-up and result).
 * The CasADi QP path (OSQP) at the same sizes and its agreement with the KKT solution, and a
   rotor-feasible solve (CasADi NLP, IPOPT) of a 10-segment zigzag.
+* Instructions per end-to-end KKT solve of both trees (valgrind's callgrind, when installed):
+  a count the machine's load does not move, unlike the wall times.
 * Memory: peak resident memory of ``flatctl minsnap FILE`` (read, solve, the dense rotor
   check) in a fresh process on waypoint files of 10, 1 000, 10 000 and 100 000 rows, and the
   bytes each extra waypoint costs between sizes; the baseline only up to
@@ -29,6 +31,8 @@ import argparse  # noqa: E402
 import io  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
+import re  # noqa: E402
+import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tarfile  # noqa: E402
@@ -57,7 +61,10 @@ WAYPOINTS = (10, 100, 1000)
 MEMORY_WAYPOINTS = (1000, 10_000, 100_000)
 BASELINE_MEMORY_MAX = 10_000
 MEMORY_REFERENCE = 10  # waypoints of the smallest run (the command's fixed memory)
-ROUNDS = 3
+ROUNDS = 5
+#: Sizes and solves (per size: INSTRUCTION_CALLS // waypoints) of the instruction counts.
+INSTRUCTION_WAYPOINTS = (10, 100)
+INSTRUCTION_CALLS = 2000
 REPEAT = 7
 WORKER = Path(__file__).with_name("minsnap_worker.py")
 
@@ -103,6 +110,31 @@ def timings(after: Path, before: Path) -> dict:
             out[which][P]["result_sha256"] = digests.pop()
             if "factorizations" in rows[0]:
                 out[which][P]["factorizations"] = rows[0]["factorizations"]
+    return out
+
+
+def instruction_counts(tree: Path, folder: Path) -> dict | None:
+    """Instructions per end-to-end KKT solve (valgrind callgrind) per number of waypoints; None without valgrind."""
+    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
+        return None
+    out_file = folder / f"callgrind-{tree.name}.out"
+    env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1")
+    cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out_file}"]
+    cmd += [
+        sys.executable,
+        str(WORKER),
+        "instructions",
+        ",".join(map(str, INSTRUCTION_WAYPOINTS)),
+        str(INSTRUCTION_CALLS),
+    ]
+    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    out = {}
+    for dump in folder.glob(f"{out_file.name}.*"):
+        text = dump.read_text()
+        name = re.search(r"^desc: Trigger: .*dump wp(\d+)-(\d+)\s*$", text, re.M)
+        total = re.search(r"^totals: (\d+)", text, re.M)
+        if name and total:
+            out[name.group(1)] = int(total.group(1)) / int(name.group(2))
     return out
 
 
@@ -180,6 +212,7 @@ def main(argv: list[str] | None = None) -> None:
         before = extract(args.baseline, Path(tmp) / "before")
         after = ROOT
         times = timings(after, before)
+        counts = {"after": instruction_counts(after, Path(tmp)), "before": instruction_counts(before, Path(tmp))}
         mem = memory(after, before, Path(tmp))
     qp = casadi_rows()
     feas = feasible_zigzag()
@@ -253,11 +286,24 @@ def main(argv: list[str] | None = None) -> None:
         f"{'passes' if feas['dense_check_ok'] else 'FAILS'}.",
         "CasADi QP: `Backend.CASADI_QP` with OSQP (polishing on), the conic solver built on every call, best of 3.",
     ]
+    if counts["after"] and counts["before"]:
+        notes.insert(
+            3,
+            "Instructions per end-to-end KKT solve (valgrind callgrind, independent of the machine's load; "
+            f"{INSTRUCTION_CALLS} / waypoints solves after a warm-up): "
+            + "; ".join(
+                f"{P} waypoints before {counts['before'][str(P)] / 1e6:.2f} M, after {counts['after'][str(P)] / 1e6:.2f} M"
+                f" ({counts['before'][str(P)] / counts['after'][str(P)]:.2f}x fewer)"
+                for P in INSTRUCTION_WAYPOINTS
+            )
+            + ".",
+        )
     data = {
         "baseline": args.baseline,
         "kkt": times,
         "bit_identical": identical,
         "memory": mem,
+        "instructions_per_solve": counts,
         "casadi_qp": qp,
         "feasible_10_segments": feas,
         "load_average_1min": {"start": load_start[0], "end": load_end[0]},

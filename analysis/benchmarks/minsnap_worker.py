@@ -6,6 +6,10 @@ public KKT module (``flatctl.trajectories.minsnap.kkt``), the split into factori
 triangular solves and the rest (set-up and result): the matrices ``solve`` factors (one per
 channel group, or one block-diagonal matrix of all groups for a short course).
 
+``python analysis/benchmarks/minsnap_worker.py instructions 10,100 CALLS``, run under
+valgrind's callgrind with the instrumentation off at the start, counts the instructions of
+``CALLS / P`` end-to-end solves per size (independent of the machine's load).
+
 ``python analysis/benchmarks/minsnap_worker.py memory FILE.csv`` runs ``flatctl minsnap
 FILE.csv`` in this process and prints its peak resident memory.
 
@@ -22,6 +26,7 @@ import io
 import json
 import os
 import resource
+import subprocess
 import sys
 import time
 
@@ -124,6 +129,31 @@ def timing(sizes: list[int], repeat: int) -> dict:
     return out
 
 
+def instructions(sizes: list[int], calls: int) -> dict:
+    """Run under ``valgrind --tool=callgrind --instr-atstart=no``: for each size, ``calls // P`` end-to-end KKT
+    solves with the instrumentation on, dumped as ``wpP-N`` (the caller reads the dumps' totals)."""
+    from flatctl.trajectories import Backend, MinSnapProblem
+    from flatctl.trajectories.minsnap import solve
+
+    def ctl(*args: str) -> None:
+        subprocess.run(["callgrind_control", *args, str(os.getpid())], check=True, capture_output=True)
+
+    out = {}
+    for P in sizes:
+        wp = course(P - 1)
+        n = max(1, calls // P)
+        for _ in range(3):
+            solve(MinSnapProblem(wp), Backend.KKT)
+        ctl("-z")
+        ctl("-i", "on")
+        for _ in range(n):
+            solve(MinSnapProblem(wp), Backend.KKT)
+        ctl("-i", "off")
+        ctl("-d", f"wp{P}-{n}")
+        out[str(P)] = n
+    return out
+
+
 def memory(path: str) -> dict:
     from flatctl.cli import main
 
@@ -141,11 +171,14 @@ if __name__ == "__main__":
     mode = sys.argv[1] if len(sys.argv) > 1 else "--help"
     if mode in ("-h", "--help"):  # answers --help without measuring anything
         print(
-            f"usage: python -m analysis.benchmarks.minsnap_worker {{timing N,N,... REPEAT | memory FILE.csv}}\n\n{__doc__}"
+            "usage: python -m analysis.benchmarks.minsnap_worker "
+            f"{{timing N,N,... REPEAT | instructions N,N,... CALLS | memory FILE.csv}}\n\n{__doc__}"
         )
         raise SystemExit(0)
     if mode == "timing":
         result = timing([int(v) for v in sys.argv[2].split(",")], int(sys.argv[3]))
+    elif mode == "instructions":
+        result = instructions([int(v) for v in sys.argv[2].split(",")], int(sys.argv[3]))
     elif mode == "memory":
         result = memory(sys.argv[2])
     else:
