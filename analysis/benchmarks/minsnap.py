@@ -16,7 +16,8 @@
 * Memory: peak resident memory of ``flatctl minsnap FILE`` (read, solve, the dense rotor
   check) in a fresh process on waypoint files of 10, 1 000, 10 000 and 100 000 rows, and the
   bytes each extra waypoint costs between sizes; the baseline only up to
-  :data:`BASELINE_MEMORY_MAX` rows (it needs ~100 kB per waypoint: 11 GB at 100 000).
+  :data:`BASELINE_MEMORY_MAX` rows (an older baseline needs up to ~100 kB per waypoint: 11 GB
+  at 100 000; the report estimates a skipped size from the baseline's measured bytes per waypoint).
 
 Run: OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap [--baseline REV]
 """
@@ -199,6 +200,13 @@ def feasible_zigzag() -> dict:
     }
 
 
+def _estimate_kB(mem: dict, P: int) -> float:
+    """Peak memory [kB] at P waypoints extrapolated from the largest size run, at its last bytes per waypoint."""
+    sizes = sorted(int(k) for k in mem["peak_kB"])
+    last = list(mem["bytes_per_waypoint"].values())[-1]
+    return mem["peak_kB"][str(sizes[-1])] + last * (P - sizes[-1]) / 1024
+
+
 def _kb(x: float) -> str:
     return f"{x / 1024:.1f} kB"
 
@@ -274,7 +282,13 @@ def main(argv: list[str] | None = None) -> None:
         + ", ".join(f"{int(P):,} rows {v / 1024:.0f} MB" for P, v in ma["peak_kB"].items())
         + "; before "
         + ", ".join(f"{int(P):,} rows {v / 1024:.0f} MB" for P, v in mb["peak_kB"].items())
-        + (f" ({', '.join(f'{P:,}' for P in skipped)} rows not run: about 11 GB)" if skipped else "")
+        + (
+            f" ({', '.join(f'{P:,}' for P in skipped)} rows not run: about "
+            + ", ".join(f"{_estimate_kB(mb, P) / 1024**2:.1f} GB" for P in skipped)
+            + " at its bytes per waypoint)"
+            if skipped
+            else ""
+        )
         + f".  Bytes per extra waypoint from {MEMORY_WAYPOINTS[0]:,} to {MEMORY_WAYPOINTS[1]:,} rows: before "
         f"{_kb(mb['bytes_per_waypoint'][first])}, after {_kb(ma['bytes_per_waypoint'][first])}; after, from "
         f"{MEMORY_WAYPOINTS[-2]:,} to {MEMORY_WAYPOINTS[-1]:,} rows: {_kb(ma['bytes_per_waypoint'][last])}.",
