@@ -11,10 +11,13 @@
   with one refinement step, and the rest (set-up and result).
 * The CasADi QP path (OSQP) at the same sizes and its agreement with the KKT solution, and a
   rotor-feasible solve (CasADi NLP, IPOPT) of a 10-segment zigzag.
+* Instructions per end-to-end KKT solve of both trees (valgrind's callgrind, when installed):
+  a count the machine's load does not move, unlike the wall times.
 * Memory: peak resident memory of ``flatctl minsnap FILE`` (read, solve, the dense rotor
   check) in a fresh process on waypoint files of 10, 1 000, 10 000 and 100 000 rows, and the
   bytes each extra waypoint costs between sizes; the baseline only up to
-  :data:`BASELINE_MEMORY_MAX` rows (it needs ~100 kB per waypoint: 11 GB at 100 000).
+  :data:`BASELINE_MEMORY_MAX` rows (an older baseline needs up to ~100 kB per waypoint: 11 GB
+  at 100 000; the report estimates a skipped size from the baseline's measured bytes per waypoint).
 
 Run: OPENBLAS_NUM_THREADS=1 python -m analysis.benchmarks.minsnap [--baseline REV]
 """
@@ -29,6 +32,8 @@ import argparse  # noqa: E402
 import io  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
+import re  # noqa: E402
+import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tarfile  # noqa: E402
@@ -47,16 +52,20 @@ from flatctl.trajectories import (  # noqa: E402
     check_feasibility,  # noqa: E402
 )
 from flatctl.trajectories.minsnap import solve  # noqa: E402
+from flatctl.trajectories.minsnap.kkt import JOINT_MAX_SEGMENTS  # noqa: E402
 
 from .minsnap_worker import course, write_course_csv  # noqa: E402
 
-#: The "before" tree: main before the minsnap subpackage (issue 13) and its fast KKT set-up (issue 18).
-BASELINE = "60cb12c"
+#: The "before" tree: main at the start of the small-problem set-up work (issue 18, second round).
+BASELINE = "5e44c95"
 WAYPOINTS = (10, 100, 1000)
 MEMORY_WAYPOINTS = (1000, 10_000, 100_000)
 BASELINE_MEMORY_MAX = 10_000
 MEMORY_REFERENCE = 10  # waypoints of the smallest run (the command's fixed memory)
-ROUNDS = 3
+ROUNDS = 5
+#: Sizes and solves (per size: INSTRUCTION_CALLS // waypoints) of the instruction counts.
+INSTRUCTION_WAYPOINTS = (10, 100)
+INSTRUCTION_CALLS = 2000
 REPEAT = 7
 WORKER = Path(__file__).with_name("minsnap_worker.py")
 
@@ -102,6 +111,31 @@ def timings(after: Path, before: Path) -> dict:
             out[which][P]["result_sha256"] = digests.pop()
             if "factorizations" in rows[0]:
                 out[which][P]["factorizations"] = rows[0]["factorizations"]
+    return out
+
+
+def instruction_counts(tree: Path, folder: Path) -> dict | None:
+    """Instructions per end-to-end KKT solve (valgrind callgrind) per number of waypoints; None without valgrind."""
+    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
+        return None
+    out_file = folder / f"callgrind-{tree.name}.out"
+    env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1")
+    cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out_file}"]
+    cmd += [
+        sys.executable,
+        str(WORKER),
+        "instructions",
+        ",".join(map(str, INSTRUCTION_WAYPOINTS)),
+        str(INSTRUCTION_CALLS),
+    ]
+    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    out = {}
+    for dump in folder.glob(f"{out_file.name}.*"):
+        text = dump.read_text()
+        name = re.search(r"^desc: Trigger: .*dump wp(\d+)-(\d+)\s*$", text, re.M)
+        total = re.search(r"^totals: (\d+)", text, re.M)
+        if name and total:
+            out[name.group(1)] = int(total.group(1)) / int(name.group(2))
     return out
 
 
@@ -166,6 +200,13 @@ def feasible_zigzag() -> dict:
     }
 
 
+def _estimate_kB(mem: dict, P: int) -> float:
+    """Peak memory [kB] at P waypoints extrapolated from the largest size run, at its last bytes per waypoint."""
+    sizes = sorted(int(k) for k in mem["peak_kB"])
+    last = list(mem["bytes_per_waypoint"].values())[-1]
+    return mem["peak_kB"][str(sizes[-1])] + last * (P - sizes[-1]) / 1024
+
+
 def _kb(x: float) -> str:
     return f"{x / 1024:.1f} kB"
 
@@ -179,6 +220,7 @@ def main(argv: list[str] | None = None) -> None:
         before = extract(args.baseline, Path(tmp) / "before")
         after = ROOT
         times = timings(after, before)
+        counts = {"after": instruction_counts(after, Path(tmp)), "before": instruction_counts(before, Path(tmp))}
         mem = memory(after, before, Path(tmp))
     qp = casadi_rows()
     feas = feasible_zigzag()
@@ -230,8 +272,9 @@ def main(argv: list[str] | None = None) -> None:
         f"{ROUNDS} x {REPEAT} rounds in fresh processes, the two trees alternating.  Bit-identical: the SHA-256 of "
         "the control points, costs and equality residual agree between the trees.",
         "Split of the after time: factorizations = the SuperLU factorizations alone (x, y, z share one KKT matrix, yaw "
-        "has its own), solves = the triangular solves with one refinement step, set-up and result = the rest "
-        "(problem, constraints, KKT assembly, trajectory, residual, cost).",
+        f"has its own; up to {JOINT_MAX_SEGMENTS} segments both are factored as one block-diagonal matrix), solves = "
+        "the triangular solves with one refinement step, set-up and result = the rest (problem, constraints, KKT "
+        "assembly, trajectory, residual, cost).",
         f"Targets (issue 18): 10 waypoints <= 0.5 ms by KKT, 100 unchanged or better.  Machine load (1-minute "
         f"average) {load_start[0]:.2f} at the start, {load_end[0]:.2f} at the end.",
         "Memory of `flatctl minsnap FILE` (read, KKT solve, dense rotor check at 120 points per segment; peak "
@@ -239,7 +282,13 @@ def main(argv: list[str] | None = None) -> None:
         + ", ".join(f"{int(P):,} rows {v / 1024:.0f} MB" for P, v in ma["peak_kB"].items())
         + "; before "
         + ", ".join(f"{int(P):,} rows {v / 1024:.0f} MB" for P, v in mb["peak_kB"].items())
-        + (f" ({', '.join(f'{P:,}' for P in skipped)} rows not run: about 11 GB)" if skipped else "")
+        + (
+            f" ({', '.join(f'{P:,}' for P in skipped)} rows not run: about "
+            + ", ".join(f"{_estimate_kB(mb, P) / 1024**2:.1f} GB" for P in skipped)
+            + " at its bytes per waypoint)"
+            if skipped
+            else ""
+        )
         + f".  Bytes per extra waypoint from {MEMORY_WAYPOINTS[0]:,} to {MEMORY_WAYPOINTS[1]:,} rows: before "
         f"{_kb(mb['bytes_per_waypoint'][first])}, after {_kb(ma['bytes_per_waypoint'][first])}; after, from "
         f"{MEMORY_WAYPOINTS[-2]:,} to {MEMORY_WAYPOINTS[-1]:,} rows: {_kb(ma['bytes_per_waypoint'][last])}.",
@@ -251,11 +300,24 @@ def main(argv: list[str] | None = None) -> None:
         f"{'passes' if feas['dense_check_ok'] else 'FAILS'}.",
         "CasADi QP: `Backend.CASADI_QP` with OSQP (polishing on), the conic solver built on every call, best of 3.",
     ]
+    if counts["after"] and counts["before"]:
+        notes.insert(
+            3,
+            "Instructions per end-to-end KKT solve (valgrind callgrind, independent of the machine's load; "
+            f"{INSTRUCTION_CALLS} / waypoints solves after a warm-up): "
+            + "; ".join(
+                f"{P} waypoints before {counts['before'][str(P)] / 1e6:.2f} M, after {counts['after'][str(P)] / 1e6:.2f} M"
+                f" ({counts['before'][str(P)] / counts['after'][str(P)]:.2f}x fewer)"
+                for P in INSTRUCTION_WAYPOINTS
+            )
+            + ".",
+        )
     data = {
         "baseline": args.baseline,
         "kkt": times,
         "bit_identical": identical,
         "memory": mem,
+        "instructions_per_solve": counts,
         "casadi_qp": qp,
         "feasible_10_segments": feas,
         "load_average_1min": {"start": load_start[0], "end": load_end[0]},

@@ -3,7 +3,12 @@
 ``python analysis/benchmarks/minsnap_worker.py timing 10,100,1000 REPEAT`` prints JSON with
 the best end-to-end KKT solve time per number of waypoints and, when the tree has the
 public KKT module (``flatctl.trajectories.minsnap.kkt``), the split into factorization,
-triangular solves and the rest (set-up and result).
+triangular solves and the rest (set-up and result): the matrices ``solve`` factors (one per
+channel group, or one block-diagonal matrix of all groups for a short course).
+
+``python analysis/benchmarks/minsnap_worker.py instructions 10,100 CALLS``, run under
+valgrind's callgrind with the instrumentation off at the start, counts the instructions of
+``CALLS / P`` end-to-end solves per size (independent of the machine's load).
 
 ``python analysis/benchmarks/minsnap_worker.py memory FILE.csv`` runs ``flatctl minsnap
 FILE.csv`` in this process and prints its peak resident memory.
@@ -21,6 +26,7 @@ import io
 import json
 import os
 import resource
+import subprocess
 import sys
 import time
 
@@ -76,6 +82,10 @@ def timing(sizes: list[int], repeat: int) -> dict:
         from flatctl.trajectories.minsnap.kkt import kkt_matrix
     except ImportError:  # a tree before the minsnap subpackage: end to end only
         kkt_matrix = None
+    try:  # a tree that factors a short course's channel groups as one block-diagonal matrix
+        from flatctl.trajectories.minsnap.kkt import JOINT_MAX_SEGMENTS, joint_kkt
+    except ImportError:
+        joint_kkt = None
     out = {}
     for P in sizes:
         wp = course(P - 1)
@@ -93,9 +103,14 @@ def timing(sizes: list[int], repeat: int) -> dict:
             problem = MinSnapProblem(wp)
             T = np.array(problem.initial_durations)
             systems = []
-            for g in problem.channel_groups:
-                K = kkt_matrix(problem.structures[g.channels[0]], T)
-                systems.append((K, np.ones((K.shape[0], len(g.channels)))))
+            if joint_kkt is not None and problem.n_segments <= JOINT_MAX_SEGMENTS:  # what solve factors
+                jk = joint_kkt(problem.constraint_set)
+                K = jk.matrix_at(problem.terms_at(T))
+                systems.append((K, np.ones((K.shape[0], jk.width))))
+            else:
+                for g in problem.channel_groups:
+                    K = kkt_matrix(problem.structures[g.channels[0]], T)
+                    systems.append((K, np.ones((K.shape[0], len(g.channels)))))
 
             def factor(systems=systems):
                 return [spla.splu(K, permc_spec="NATURAL", diag_pivot_thresh=1.0) for K, _ in systems]
@@ -111,6 +126,31 @@ def timing(sizes: list[int], repeat: int) -> dict:
             row["solves_s"] = best(solves, repeat, number)
             row["factorizations"] = len(systems)
         out[str(P)] = row
+    return out
+
+
+def instructions(sizes: list[int], calls: int) -> dict:
+    """Run under ``valgrind --tool=callgrind --instr-atstart=no``: for each size, ``calls // P`` end-to-end KKT
+    solves with the instrumentation on, dumped as ``wpP-N`` (the caller reads the dumps' totals)."""
+    from flatctl.trajectories import Backend, MinSnapProblem
+    from flatctl.trajectories.minsnap import solve
+
+    def ctl(*args: str) -> None:
+        subprocess.run(["callgrind_control", *args, str(os.getpid())], check=True, capture_output=True)
+
+    out = {}
+    for P in sizes:
+        wp = course(P - 1)
+        n = max(1, calls // P)
+        for _ in range(3):
+            solve(MinSnapProblem(wp), Backend.KKT)
+        ctl("-z")
+        ctl("-i", "on")
+        for _ in range(n):
+            solve(MinSnapProblem(wp), Backend.KKT)
+        ctl("-i", "off")
+        ctl("-d", f"wp{P}-{n}")
+        out[str(P)] = n
     return out
 
 
@@ -131,11 +171,14 @@ if __name__ == "__main__":
     mode = sys.argv[1] if len(sys.argv) > 1 else "--help"
     if mode in ("-h", "--help"):  # answers --help without measuring anything
         print(
-            f"usage: python -m analysis.benchmarks.minsnap_worker {{timing N,N,... REPEAT | memory FILE.csv}}\n\n{__doc__}"
+            "usage: python -m analysis.benchmarks.minsnap_worker "
+            f"{{timing N,N,... REPEAT | instructions N,N,... CALLS | memory FILE.csv}}\n\n{__doc__}"
         )
         raise SystemExit(0)
     if mode == "timing":
         result = timing([int(v) for v in sys.argv[2].split(",")], int(sys.argv[3]))
+    elif mode == "instructions":
+        result = instructions([int(v) for v in sys.argv[2].split(",")], int(sys.argv[3]))
     elif mode == "memory":
         result = memory(sys.argv[2])
     else:

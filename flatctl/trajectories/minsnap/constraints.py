@@ -29,7 +29,7 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cache, cached_property, lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -104,7 +104,11 @@ class _RowIndex(NamedTuple):
 
 
 _ONE = np.ones(1)
+_ZERO = np.zeros(1)
 _ONE.setflags(write=False)
+_ZERO.setflags(write=False)
+#: Index arrays of up to this many entries are np.intp (gathers without a cast), longer ones int32.
+_SMALL = 1 << 16
 
 
 def _readonly(*arrays: np.ndarray) -> None:
@@ -487,23 +491,15 @@ def hessian_blocks(n: int, k: int, T: np.ndarray, weight: float = 1.0) -> np.nda
 
     ``weight (n!/(n-k)!)^2 T_j^(1-2k) Q``, Q the :func:`~..polynomial.cost_matrix`.
     """
+    fac2, Q = _hessian_table(n, k)
+    return (weight * fac2) * T[:, None, None] ** (1 - 2 * k) * Q
+
+
+@cache
+def _hessian_table(n: int, k: int) -> tuple[float, np.ndarray]:
+    """(n!/(n-k)!)^2 (the float square of the float) and the cost matrix Q of :func:`hessian_blocks`."""
     fac = float(falling_factorial(n, k))
-    Q = cost_matrix(n, k)
-    return (weight * fac**2) * T[:, None, None] ** (1 - 2 * k) * Q
-
-
-def _fixed_tables(wp: Waypoints) -> tuple[np.ndarray, np.ndarray]:
-    """Position (4, P, 3) [order r, waypoint, axis] and yaw (3, P) [order r, waypoint] tables.
-
-    Order 0 is the value, 1.. the fixed derivatives (nan: free).  The same numbers as
-    :meth:`Waypoints.fixed` (a nan derivative at the first or last waypoint is 0: rest).
-    """
-    P = wp.n_points
-    pos = np.stack((wp.position, wp.velocity, wp.acceleration, wp.jerk))
-    yaw = np.stack((wp.psi, wp.psi_dot, wp.psi_ddot))
-    for ends in (pos[1:, :: P - 1], yaw[1:, :: P - 1]):  # views: the derivatives at the first and last waypoint
-        ends[np.isnan(ends)] = 0.0
-    return pos, yaw
+    return fac**2, cost_matrix(n, k)
 
 
 @dataclass(frozen=True, eq=False)
@@ -564,7 +560,7 @@ class ConstraintSet:
         Where each group's and channel's rows and each group's nonzeros are.
 
     The other attributes are index arrays of :meth:`rhs`, :meth:`a_values` and
-    :meth:`residual` (read-only).
+    :meth:`residual`, and the residual's CSR layout (read-only).
     """
 
     groups: tuple[ChannelGroup, ...]
@@ -572,24 +568,30 @@ class ConstraintSet:
     blocks: RowBlocks
     # right-hand sides: fix rows of all channels
     fix_pos: np.ndarray  # position in the vector of all rows
-    fix_seg: np.ndarray
-    fix_order: np.ndarray
+    fix_seg: np.ndarray  # the distinct (segment, order r) pairs of the fix rows: T_seg^r is computed once each
+    fix_order: np.ndarray  # (floats)
+    fix_power: np.ndarray  # per fix row: its pair
     fix_fac: np.ndarray
     fix_table: np.ndarray  # index of the fixed value in concat(position table (4, P, 3), yaw table (3, P)) (flattened)
     # A's values: continuity rows of all groups, nonzeros of all groups (canonical CSR order per group)
-    cont_num: np.ndarray  # (2, cont rows): segments [right; left] of the continuity rows
-    cont_den: np.ndarray  # (2, cont rows): segments [left; right]
-    cont_half: np.ndarray  # (2, cont rows): r/2 (twice)
+    # the distinct factors a_L = (T_R/T_L)^(r/2), a_R = (T_L/T_R)^(r/2) of all continuity rows (groups with the
+    # same continuity share them): numerator and denominator segments, r/2
+    cont_num: np.ndarray
+    cont_den: np.ndarray
+    cont_half: np.ndarray
     nz_val: np.ndarray  # at unit durations, the sign of -a_R included
-    nz_factor: np.ndarray  # index of each nonzero's factor in [1, a_L (all cont rows), a_R (all cont rows)]
-    # residual A b - rhs of every row, summed in CSR order: (width, all rows) indices
-    res_value: np.ndarray  # into concat(A values, [0])
-    res_point: np.ndarray  # into concat(control points (M, 4, n+1) flattened, [0])
+    nz_factor: np.ndarray  # index of each nonzero's factor in [1, the distinct (T_num/T_den)^half]
+    # residual A b - rhs of every row: A of all rows (CSR, columns: control points (M, 4, n+1) flattened), whose
+    # values are the A values at res_map
+    res_map: np.ndarray
+    res_matrix: sp.csr_matrix  # its layout (zero values)
+    _derived: dict = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def rhs(self, fixed_values: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Right-hand sides of all rows at durations T: ``value T_seg^r / (n!/(n-r)!)`` on fix rows, 0 elsewhere."""
         out = np.zeros(self.n_rows)
-        out[self.fix_pos] = fixed_values * T[self.fix_seg] ** self.fix_order / self.fix_fac
+        out[self.fix_pos] = fixed_values * (T[self.fix_seg] ** self.fix_order)[self.fix_power] / self.fix_fac
         return out
 
     def a_values(self, T: np.ndarray) -> np.ndarray:
@@ -599,17 +601,34 @@ class ConstraintSet:
         """
         # [a_L; a_R] = [(T_R/T_L)^(r/2); (T_L/T_R)^(r/2)], elementwise as for each pattern alone
         factors = (T[self.cont_num] / T[self.cont_den]) ** self.cont_half
-        return self.nz_val * np.concatenate((_ONE, factors.reshape(-1)))[self.nz_factor]
+        return self.nz_val * np.concatenate((_ONE, factors))[self.nz_factor]
+
+    def derived(self, key, build: Callable[[], object]):
+        """A structure derived from this set (e.g. the KKT plan of its groups), built once and kept with it."""
+        hit = self._derived.get(key)
+        if hit is None:
+            with self._lock:
+                hit = self._derived.get(key)
+                if hit is None:
+                    hit = build()
+                    self._derived[key] = hit
+        return hit
 
     def residual(self, a_values: np.ndarray, rhs: np.ndarray, control_points: np.ndarray) -> np.ndarray:
         """A b - rhs of all rows at control points (M, 4, n+1).
 
-        Each row is summed in CSR order from the first term, as scipy's CSR product does:
-        the same floats.
+        One scipy CSR product over all rows: each row summed in CSR order, as the product of
+        each channel's own A sums it (the same floats).
         """
-        a = np.concatenate([a_values, np.zeros(1)])
-        b = np.concatenate([control_points.reshape(-1), np.zeros(1)])
-        return np.add.reduce(a[self.res_value] * b[self.res_point], axis=0) - rhs
+        A = object.__new__(type(self.res_matrix))  # a shallow copy of the layout (no constructor checks)
+        A.__dict__.update(self.res_matrix.__dict__)
+        A.data = a_values[self.res_map]
+        return A @ control_points.reshape(-1) - rhs
+
+
+def _index_dtype(size: int, top: int) -> type:
+    """int32 for a long index array whose entries (<= top) fit, np.intp otherwise (a short one gathers without a cast)."""
+    return np.int32 if size > _SMALL and top < 2**31 else np.intp
 
 
 def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
@@ -619,7 +638,8 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
     channel_rows: list = [None] * 4
     fix_pos, fix_seg, fix_order, fix_fac, fix_table = [], [], [], [], []
     cont_l, cont_r, cont_half, nz_val, nz_factor = [], [], [], [], []
-    res_value, res_point = [], []
+    res_map, res_indices, res_indptr = [], [], []
+    n_res = 0
     row0 = nnz0 = 0
     P = None
     pats = []
@@ -631,7 +651,6 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         P = pat.M + 1
     n_cont = sum(p._rows.cont.shape[0] for p in pats)
     cont0 = 0
-    width = max(int(np.max(np.diff(p.csr_indptr))) for p in pats)
     for (table, idx), g in zip(grouping, groups, strict=True):
         pat = g.pattern
         ix = pat._rows
@@ -651,14 +670,12 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
                 fix_table.append((ix.order_f * P + node_f) * 3 + c)
             else:
                 fix_table.append(4 * P * 3 + ix.order_f * P + node_f)
-            # residual of this channel's rows: CSR terms padded to the width
-            counts = np.diff(pat.csr_indptr)
-            k = np.arange(width)[:, None]
-            has = k < counts[None, :]
-            jj = np.where(has, pat.csr_indptr[:-1][None, :] + k, 0)
-            col = pat.csr_indices[jj]
-            res_value.append(np.where(has, nnz0 + jj, -1))
-            res_point.append(np.where(has, (col // nc) * 4 * nc + ch * nc + col % nc, -1))
+            # residual of this channel's rows: the group's A values, columns among all control points
+            col = pat.csr_indices.astype(np.intp)
+            res_map.append(nnz0 + np.arange(col.shape[0]))
+            res_indices.append((col // nc) * 4 * nc + ch * nc + col % nc)
+            res_indptr.append(pat.csr_indptr[1:].astype(np.intp) + n_res)
+            n_res += col.shape[0]
         cont_l.append(ix.seg_l)
         cont_r.append(ix.seg_r)
         cont_half.append(ix.half)
@@ -672,27 +689,47 @@ def _build_set(patterns: dict, grouping, cost_orders) -> ConstraintSet:
         row0 += q * pat.n_rows
         nnz0 += ix.val.shape[0]
         cont0 += nc_g
-    res_value = np.concatenate(res_value, axis=1)
-    res_point = np.concatenate(res_point, axis=1)
-    res_value[res_value < 0] = nnz0  # the appended 0
-    res_point[res_point < 0] = (P - 1) * 4 * (pats[0].n + 1)  # the appended 0 (after the M x 4 x (n+1) points)
+    n_points = (P - 1) * 4 * (pats[0].n + 1)
+    res_indptr = np.concatenate([np.zeros(1, dtype=np.intp), *res_indptr])
+    res_matrix = sp.csr_matrix(
+        (np.zeros(n_res), np.concatenate(res_indices), res_indptr), shape=(row0, n_points), copy=False
+    )
+    res_matrix.has_sorted_indices = True
+    res_matrix.has_canonical_format = True
+    _readonly(res_matrix.indices, res_matrix.indptr)
+    # T_seg^r once per distinct pair; each factor (T_num/T_den)^half once per distinct triple (the same floats)
+    pairs, fix_power = np.unique(
+        np.stack((np.concatenate(fix_seg), np.concatenate(fix_order))), axis=1, return_inverse=True
+    )
+    n_cont_all = 2 * n_cont
+    triples = np.stack(
+        (
+            np.concatenate(cont_r + cont_l).astype(float),
+            np.concatenate(cont_l + cont_r).astype(float),
+            np.concatenate(cont_half + cont_half),
+        )
+    )
+    triples, cont_inv = np.unique(triples, axis=1, return_inverse=True)
+    nz_factor = np.concatenate(nz_factor)
+    nz_factor = np.where(nz_factor == 0, 0, 1 + np.concatenate(([0], cont_inv.reshape(n_cont_all)))[nz_factor])
     arrays = dict(
         fix_pos=np.concatenate(fix_pos),
-        fix_seg=np.concatenate(fix_seg),
-        fix_order=np.concatenate(fix_order),
+        fix_seg=pairs[0].astype(np.intp),
+        fix_order=pairs[1].astype(float),
+        fix_power=fix_power.reshape(-1).astype(np.intp),
         fix_fac=np.concatenate(fix_fac),
         fix_table=np.concatenate(fix_table),
-        cont_num=np.stack((np.concatenate(cont_r), np.concatenate(cont_l))),
-        cont_den=np.stack((np.concatenate(cont_l), np.concatenate(cont_r))),
-        cont_half=np.stack((np.concatenate(cont_half), np.concatenate(cont_half))),
+        cont_num=triples[0].astype(np.intp),
+        cont_den=triples[1].astype(np.intp),
+        cont_half=triples[2].copy(),
         nz_val=np.concatenate(nz_val),
-        nz_factor=np.concatenate(nz_factor),
-        res_value=np.ascontiguousarray(res_value, dtype=np.int32 if nnz0 < 2**31 else np.intp),
-        res_point=np.ascontiguousarray(res_point, dtype=np.int32 if (P - 1) * 4 * nc < 2**31 else np.intp),
+        nz_factor=nz_factor.astype(np.intp),
+        res_map=np.concatenate(res_map).astype(_index_dtype(n_res, nnz0)),
     )
     order = sorted(range(4), key=lambda d: channel_rows[d][0])
     starts = np.array([channel_rows[d][0] for d in order], dtype=np.intp)
     _readonly(starts, *arrays.values())
+    arrays["res_matrix"] = res_matrix
     blocks = RowBlocks(tuple(rows_blocks), tuple(channel_rows), tuple(nnz_blocks), starts, tuple(order))
     return ConstraintSet(groups=tuple(groups), n_rows=row0, blocks=blocks, **arrays)
 
@@ -727,10 +764,47 @@ def _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw) -> Constra
 
 
 @lru_cache(maxsize=64)
-def _cached_set(degree, M, continuity, cost_orders, free_pos: bytes, free_yaw: bytes) -> ConstraintSet:
-    fp = np.frombuffer(free_pos, dtype=bool).reshape(4, M + 1, 3)
-    fy = np.frombuffer(free_yaw, dtype=bool).reshape(3, M + 1)
+def _cached_set(degree, M, continuity, cost_orders, free: bytes) -> ConstraintSet:
+    fp, fy = _split_table(np.frombuffer(free, dtype=bool), M + 1)
     return _make_set(degree, M, continuity, cost_orders, fp, fy)
+
+
+def _split_table(flat: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
+    """The position (4, P, 3) and yaw (3, P) tables of a flat table (position table first; views)."""
+    return flat[: 12 * P].reshape(4, P, 3), flat[12 * P :].reshape(3, P)
+
+
+@lru_cache(maxsize=64)
+def _end_derivatives(P: int) -> np.ndarray:
+    """Where the derivatives (order >= 1) at the first and last waypoint sit in the flat table of
+    :func:`_flat_table` (a nan there means 0: rest)."""
+    pos = np.zeros((4, P, 3), dtype=bool)
+    yaw = np.zeros((3, P), dtype=bool)
+    pos[1:, :: P - 1] = True
+    yaw[1:, :: P - 1] = True
+    out = np.flatnonzero(np.concatenate((pos.reshape(-1), yaw.reshape(-1))))
+    out.setflags(write=False)
+    return out
+
+
+def _flat_table(wp: Waypoints) -> np.ndarray:
+    """The fixed values of a course: the position table (4, P, 3) [order r, waypoint, axis] and the yaw table
+    (3, P) [order r, waypoint], flattened one after the other.
+
+    Order 0 is the value, 1.. the derivatives (nan: free), as :meth:`Waypoints.fixed` gives them, except that a nan
+    derivative at the first or last waypoint is kept here (it means 0: rest, see :func:`constraint_set`).
+    """
+    return np.concatenate(
+        (
+            wp.position.reshape(-1),
+            wp.velocity.reshape(-1),
+            wp.acceleration.reshape(-1),
+            wp.jerk.reshape(-1),
+            wp.psi,
+            wp.psi_dot,
+            wp.psi_ddot,
+        )
+    )
 
 
 def constraint_set(
@@ -748,13 +822,16 @@ def constraint_set(
         Fixed derivatives that over-determine a segment (see :func:`check_determined`).
     """
     M = waypoints.n_segments
-    pos, yaw = _fixed_tables(waypoints)
-    free_pos, free_yaw = np.isnan(pos), np.isnan(yaw)
+    flat = _flat_table(waypoints)
+    free = np.isnan(flat)
+    free[_end_derivatives(M + 1)] = False  # rest at the ends: fixed to 0
     if M <= PATTERN_CACHE_MAX_SEGMENTS:
-        cs = _cached_set(degree, M, continuity, cost_orders, free_pos.tobytes(), free_yaw.tobytes())
+        cs = _cached_set(degree, M, continuity, cost_orders, free.tobytes())
     else:
-        cs = _make_set(degree, M, continuity, cost_orders, free_pos, free_yaw)
-    return cs, np.concatenate((pos.reshape(-1), yaw.reshape(-1)))[cs.fix_table]
+        cs = _make_set(degree, M, continuity, cost_orders, *_split_table(free, M + 1))
+    values = flat[cs.fix_table]
+    # a nan among the fixed values is an end derivative left free: 0 (rest)
+    return cs, np.where(values == values, values, 0.0)
 
 
 def channel_constraints(cs: ConstraintSet, fixed_values: np.ndarray, weights) -> tuple[ChannelConstraints, ...]:
