@@ -81,17 +81,6 @@ PENDING: set[str] = {
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.constraints.ChannelConstraints",  # no unit for weight; no unit for value
-    "flatctl.trajectories.minsnap.constraints.ConstraintPattern",  # no unit for node, is_cont, seg, end, order; no unit for nz_row, nz_col, nz_val, nz_side; n
-    "flatctl.trajectories.minsnap.constraints.ConstraintSet",  # parameters not documented
-    "flatctl.trajectories.minsnap.constraints.InfeasibleProblemError",  # no unit for violation
-    "flatctl.trajectories.minsnap.constraints.RowBlocks",  # parameters not documented
-    "flatctl.trajectories.minsnap.constraints.channel_constraints",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.constraints.check_determined",  # parameters not documented
-    "flatctl.trajectories.minsnap.constraints.constraint_pattern",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.constraints.constraint_set",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.constraints.derivative_name",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.constraints.hessian_blocks",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.kkt.KKTLayout",  # no unit for pos_x, pos_l
     "flatctl.trajectories.minsnap.kkt.kkt_layout",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.kkt.kkt_matrix",  # parameters not documented; no Returns section

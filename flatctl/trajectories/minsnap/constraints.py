@@ -67,7 +67,25 @@ PATTERN_CACHE_MAX_SEGMENTS = 2000
 
 
 def derivative_name(channel: int, order: int) -> str:
-    """Name of derivative ``order`` of ``channel`` (0..3), e.g. "acceleration", "yaw rate"."""
+    """Name of derivative ``order`` of ``channel``, e.g. "acceleration", "yaw rate".
+
+    Parameters
+    ----------
+    channel : int
+        0, 1, 2 (x, y, z: "position", "velocity", ...) or 3 (psi: "yaw", "yaw rate", ...).
+    order : int
+        Derivative order r, 0 (the value) to 6.
+
+    Returns
+    -------
+    str
+        The derivative's name, as the error messages and constraint labels use it.
+
+    Raises
+    ------
+    IndexError
+        ``order`` above 6.
+    """
     return (_DERIV_NAMES if channel < 3 else _YAW_DERIV_NAMES)[order]
 
 
@@ -79,7 +97,10 @@ class InfeasibleProblemError(ValueError):
     constraint : str
         The constraint that could not be met (most violated at the solver's last iterate).
     violation : float
-        How much it is violated, in the constraint's own units (stated in ``constraint``).
+        How much it is violated, in the units of the constraint's row (stated in
+        ``constraint`` or the message): [m] for a corridor or a position equality row, [rad]
+        for a yaw equality row, [s] for a segment duration, [-] for a scaled limit row; nan
+        when no amount is measured (an over-determined pattern, a singular KKT system).
     """
 
     def __init__(self, message: str, constraint: str = "", violation: float = math.nan) -> None:
@@ -129,18 +150,23 @@ class ConstraintPattern:
     n, M, continuity, R : int
         Degree, number of segments, highest continuous derivative, highest derivative that
         can be fixed (3 for position, 2 for yaw).
-    node, is_cont, seg, end, order : ndarray, shape (rows,)
-        Per row: its waypoint; continuity (True) or fix row; the segment (fix rows) or the
-        left segment (continuity rows); 0 start / 1 end of ``seg`` (fix rows; -1 for
-        continuity rows); the derivative order r.
-    nz_row, nz_col, nz_val, nz_side : ndarray, shape (nnz,)
-        Nonzeros of A at unit durations (row, column, value, side: 0 fix, 1 left, 2 right
-        of a continuity row), in construction order.
-    csr_order : ndarray, shape (nnz,)
+    node, seg, end, order : ndarray of int, shape (rows,)
+        Per row: its waypoint; the segment (fix rows) or the left segment (continuity
+        rows); 0 start / 1 end of ``seg`` (fix rows; -1 for continuity rows); the
+        derivative order r.
+    is_cont : ndarray of bool, shape (rows,)
+        Per row: continuity (True) or fix row (False).
+    nz_row, nz_col, nz_side : ndarray of int, shape (nnz,)
+        Nonzeros of A: row, column (control point ``seg (n+1) + i``), side (0 fix row,
+        1 left, 2 right segment of a continuity row), in construction order.
+    nz_val : ndarray of float, shape (nnz,)
+        Their values at unit durations [-]: entries of the scaled end-point rows
+        (``endpoint_rows``), before the continuity factors a_L, -a_R.
+    csr_order : ndarray of int, shape (nnz,)
         Permutation of the nonzeros into canonical CSR order (by row, then column): what
         ``scipy.sparse.csr_matrix((v, (nz_row, nz_col)))`` stores.
-    csr_indptr, csr_indices : ndarray
-        That CSR layout (int32).
+    csr_indptr, csr_indices : ndarray of int32
+        That CSR layout: shapes (rows + 1,) and (nnz,).
     """
 
     n: int
@@ -340,10 +366,28 @@ def _cached_pattern(n: int, M: int, c: int, R: int, free: bytes) -> ConstraintPa
 
 
 def constraint_pattern(n: int, M: int, continuity: int, free: np.ndarray) -> ConstraintPattern:
-    """The constraint pattern of a channel: degree n, M segments, ``free`` (M+1, R+1) bool.
+    """The constraint pattern of a channel of degree n, M segments and the free derivatives ``free``.
 
-    ``free[i, r]``: derivative r is not fixed at waypoint i (column 0, the value, is always
-    fixed).  Patterns of up to :data:`PATTERN_CACHE_MAX_SEGMENTS` segments are cached.
+    Patterns of up to :data:`PATTERN_CACHE_MAX_SEGMENTS` segments are cached (the same
+    object for the same arguments); longer ones are built per call.
+
+    Parameters
+    ----------
+    n : int
+        Polynomial degree of every segment.
+    M : int
+        Number of segments.
+    continuity : int
+        Highest derivative continuous at the interior waypoints.
+    free : array_like of bool, shape (M+1, R+1)
+        ``free[i, r]``: derivative r is not fixed at waypoint i (column 0, the value, is
+        always fixed).  R, the highest derivative that can be fixed, is its number of
+        columns minus 1 (3 for position, 2 for yaw).
+
+    Returns
+    -------
+    ConstraintPattern
+        Read-only; shared with every other caller of the same shape when cached.
     """
     free = np.ascontiguousarray(free, dtype=bool)
     R = free.shape[1] - 1
@@ -354,6 +398,18 @@ def constraint_pattern(n: int, M: int, continuity: int, free: np.ndarray) -> Con
 
 def check_determined(pattern: ConstraintPattern, channel: int) -> None:
     """Refuse fixed derivatives that over-determine adjacent segments (no solution).
+
+    Two checks: a segment with more end conditions (its two values and the derivatives
+    fixed at its two waypoints) than its n + 1 coefficients; and two neighbouring segments
+    both fully determined by their end conditions while a derivative up to ``continuity``
+    at their shared waypoint is not fixed (it cannot also be continuous there).
+
+    Parameters
+    ----------
+    pattern : ConstraintPattern
+        The channel's constraint pattern.
+    channel : int
+        0, 1, 2 (x, y, z) or 3 (psi): names the channel in the message.
 
     Raises
     ------
@@ -401,13 +457,15 @@ class ChannelConstraints:
     channel : int
         0, 1, 2 (x, y, z) or 3 (psi).
     pattern : ConstraintPattern
+        The rows and nonzeros (shared by the channels of the same shape).
     k : int
         Cost order: the derivative whose squared integral is minimized (4 for position).
     weight : float
-        Weight of the channel's cost (1 for x, y, z; mu_psi for psi).
+        Weight of the channel's cost: 1 [-] for x, y, z; mu_psi (``yaw_weight``) for psi
+        [m^2/s^7 per rad^2/s^(2k-1)].
     value : ndarray, shape (rows,)
         The fixed value or derivative of each fix row (0 for continuity rows), in the
-        channel's units per s^r.
+        channel's units per s^r: [m/s^r] for x, y, z, [rad/s^r] for psi.  Read-only.
     """
 
     channel: int
@@ -487,9 +545,29 @@ class ChannelConstraints:
 
 
 def hessian_blocks(n: int, k: int, T: np.ndarray, weight: float = 1.0) -> np.ndarray:
-    """Per-segment cost blocks (M, n+1, n+1) of derivative k, degree n, at durations T, times ``weight``.
+    """Per-segment cost blocks of derivative k, degree n, at durations T, times ``weight``.
 
-    ``weight (n!/(n-k)!)^2 T_j^(1-2k) Q``, Q the :func:`~..polynomial.cost_matrix`.
+    Block j is ``weight (n!/(n-k)!)^2 T_j^(1-2k) Q``, Q the :func:`~..polynomial.cost_matrix`,
+    so that ``b_j @ H_j @ b_j`` is ``weight`` times the integral of (d^k p/dt^k)^2 over
+    segment j.
+
+    Parameters
+    ----------
+    n : int
+        Polynomial degree.
+    k : int
+        Derivative order of the cost, in [1, n] (4: snap).
+    T : ndarray, shape (M,)
+        Segment durations [s] (> 0).
+    weight : float
+        Factor of every block (default 1) [-], or in the units of a channel weight such as
+        mu_psi.
+
+    Returns
+    -------
+    ndarray, shape (M, n+1, n+1)
+        The blocks H_j [s^(1-2k)] times the unit of ``weight`` (with control points in [m]
+        the cost is in [m^2/s^(2k-1)]).
     """
     fac2, Q = _hessian_table(n, k)
     return (weight * fac2) * T[:, None, None] ** (1 - 2 * k) * Q
@@ -533,7 +611,23 @@ class ChannelGroup:
 
 class RowBlocks(NamedTuple):
     """Where each (group, channel) block of rows and each group's nonzeros sit in a :class:`ConstraintSet`'s
-    vectors over all rows and all nonzeros (slices ``start:stop``)."""
+    vectors over all rows and all nonzeros (slices ``start:stop``).
+
+    Parameters
+    ----------
+    rows : tuple of (int, int)
+        Per channel group: (start, stop) of its block of rows (its channels' rows one after
+        the other) in the vector of all rows.
+    channel_rows : tuple of (int, int)
+        Per channel 0..3 (x, y, z, psi): (start, stop) of its rows.
+    nnz : tuple of (int, int)
+        Per channel group: (start, stop) of its A values in :meth:`ConstraintSet.a_values`.
+    starts : ndarray of int, shape (4,)
+        Start of each channel's rows, in the order the blocks have in the vector (for
+        ``numpy.maximum.reduceat``).
+    channels : tuple of int
+        The channel of each of those blocks.
+    """
 
     rows: tuple[tuple[int, int], ...]  # per group: (start, stop) of its (channels x rows) block of rows
     channel_rows: tuple[tuple[int, int], ...]  # per channel 0..3: (start, stop)
@@ -554,13 +648,43 @@ class ConstraintSet:
     Attributes
     ----------
     groups : tuple of ChannelGroup
+        The channels grouped by shared pattern and cost order, position groups first.
     n_rows : int
         Rows of all channels together.
     blocks : RowBlocks
         Where each group's and channel's rows and each group's nonzeros are.
+    fix_pos : ndarray of int, shape (fix rows,)
+        Position of each fix row (of all channels) in the vector of all rows.
+    fix_seg : ndarray of int, shape (pairs,)
+        Segments of the distinct (segment, order r) pairs of the fix rows: T_seg^r is
+        computed once per pair.
+    fix_order : ndarray of float, shape (pairs,)
+        Orders r of those pairs [-] (the exponents, as floats).
+    fix_power : ndarray of int, shape (fix rows,)
+        Per fix row: the index of its pair.
+    fix_fac : ndarray of float, shape (fix rows,)
+        Per fix row: n!/(n-r)! of its order [-].
+    fix_table : ndarray of int, shape (fix rows,)
+        Per fix row: where its fixed value sits in the course's flattened table of fixed
+        values (position table (4, P, 3), then yaw table (3, P); see :func:`constraint_set`).
+    cont_num, cont_den : ndarray of int, shape (factors,)
+        Numerator and denominator segments of the distinct continuity factors
+        ``(T_num/T_den)^half`` (a_L and a_R of every continuity row; groups with the same
+        continuity share them).
+    cont_half : ndarray of float, shape (factors,)
+        Their exponents r/2 [-].
+    nz_val : ndarray of float, shape (nnz,)
+        A's nonzeros of all groups at unit durations [-] (canonical CSR order per group,
+        groups one after the other), the sign of -a_R included.
+    nz_factor : ndarray of int, shape (nnz,)
+        Index of each nonzero's factor in ``[1, the distinct factors]``.
+    res_map : ndarray of int, shape (residual nnz,)
+        Per nonzero of :attr:`res_matrix`: its value's index in :meth:`a_values`.
+    res_matrix : scipy.sparse.csr_matrix
+        Layout (zero values) of A over all rows, columns the control points (M, 4, n+1)
+        flattened: what :meth:`residual` multiplies.  Its index arrays are read-only.
 
-    The other attributes are index arrays of :meth:`rhs`, :meth:`a_values` and
-    :meth:`residual`, and the residual's CSR layout (read-only).
+    The index arrays are read-only.
     """
 
     groups: tuple[ChannelGroup, ...]
@@ -812,9 +936,29 @@ def constraint_set(
 ) -> tuple[ConstraintSet, np.ndarray]:
     """The :class:`ConstraintSet` of a course and the fixed values of its fix rows (see :meth:`ConstraintSet.rhs`).
 
-    ``cost_orders``: per channel (x, y, z, psi).  Channels whose fixed-derivative pattern is
-    the same (usually x, y and z) share one :class:`ConstraintPattern`.  Courses of up to
-    :data:`PATTERN_CACHE_MAX_SEGMENTS` segments share cached sets.
+    Channels whose fixed-derivative pattern is the same (usually x, y and z) share one
+    :class:`ConstraintPattern`.  Courses of up to :data:`PATTERN_CACHE_MAX_SEGMENTS`
+    segments share cached sets.  A derivative (order >= 1) left free at the first or last
+    waypoint is fixed to 0 (rest at the ends).
+
+    Parameters
+    ----------
+    waypoints : Waypoints
+        The course: positions and yaw, and the derivatives it fixes (nan: free).
+    degree : int
+        Polynomial degree n of every segment.
+    continuity : int
+        Highest derivative continuous at the interior waypoints.
+    cost_orders : tuple of int
+        Cost order k per channel (x, y, z, psi); hashable (the cache key).
+
+    Returns
+    -------
+    cs : ConstraintSet
+        The constraints' layout (depends on the course's shape only).
+    fixed_values : ndarray, shape (fix rows of all channels,)
+        The value or derivative of every fix row, in the order of :meth:`ConstraintSet.rhs`:
+        [m/s^r] for x, y, z, [rad/s^r] for psi (0 for a rest end).
 
     Raises
     ------
@@ -835,7 +979,24 @@ def constraint_set(
 
 
 def channel_constraints(cs: ConstraintSet, fixed_values: np.ndarray, weights) -> tuple[ChannelConstraints, ...]:
-    """The :class:`ChannelConstraints` of x, y, z, psi (``weights``: per channel)."""
+    """The :class:`ChannelConstraints` of x, y, z, psi.
+
+    Parameters
+    ----------
+    cs : ConstraintSet
+        The course's constraints (:func:`constraint_set`).
+    fixed_values : ndarray, shape (fix rows of all channels,)
+        The values of the fix rows as :func:`constraint_set` returns them: [m/s^r] for
+        x, y, z, [rad/s^r] for psi.
+    weights : sequence of float
+        Cost weight per channel (x, y, z, psi): 1 [-] for position; mu_psi for yaw
+        [m^2/s^7 per rad^2/s^(2k-1)].
+
+    Returns
+    -------
+    tuple of ChannelConstraints
+        Four, in channel order; channels of one group share its pattern.
+    """
     out: list = [None] * 4
     fix_start = 0
     for g in cs.groups:
