@@ -81,11 +81,6 @@ PENDING: set[str] = {
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.kkt.KKTLayout",  # no unit for pos_x, pos_l
-    "flatctl.trajectories.minsnap.kkt.kkt_layout",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.kkt.kkt_matrix",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.kkt.kkt_order",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.kkt.solve_kkt",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.nlp.NLPOutcome",  # no unit for control_points
     "flatctl.trajectories.minsnap.nlp.solve_nlp",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.problem.DurationTerms",  # no unit for rhs; no unit for values; no unit for group_rhs; no unit for group_values

@@ -71,10 +71,10 @@ class KKTLayout:
     ----------
     size : int
         N = M (n+1) + rows.
-    pos_x, pos_l : ndarray
+    pos_x, pos_l : ndarray of int
         Position of each control point (shape (M (n+1),)) and multiplier (shape (rows,))
-        in the banded order.
-    order : ndarray, shape (nnz,)
+        in the banded order (:func:`kkt_order`).
+    order : ndarray of int, shape (nnz,)
         The matrix's values in canonical CSC order (by column, then row) are
         ``concatenate([2 H.ravel(), a, a])[order]``, where H are the Hessian blocks
         (M, n+1, n+1) and ``a`` A's values in canonical CSR order.
@@ -106,7 +106,24 @@ class KKTLayout:
 
 
 def kkt_order(pattern: ConstraintPattern) -> tuple[np.ndarray, np.ndarray]:
-    """Positions of the variables and multipliers in the banded KKT ordering (see the module docstring)."""
+    """Positions of the variables and multipliers in the banded KKT ordering (see the module docstring).
+
+    Each unknown gets a key -- the multipliers of the rows at waypoint i 2 i, the control
+    points of segment j 2 j + 1 -- and the unknowns are sorted by it (stably: ties keep
+    their order).
+
+    Parameters
+    ----------
+    pattern : ConstraintPattern
+        The channel's constraint pattern.
+
+    Returns
+    -------
+    pos_x : ndarray of int, shape (M (n+1),)
+        Position of each control point (segment-major) in the banded order.
+    pos_l : ndarray of int, shape (rows,)
+        Position of each row's multiplier.
+    """
     nc = pattern.n + 1
     key = np.concatenate([2 * (np.arange(pattern.n_vars) // nc) + 1, 2 * pattern.node])
     perm = np.argsort(key, kind="stable")  # perm[new] = old
@@ -143,7 +160,18 @@ def _build_layout(pattern: ConstraintPattern) -> KKTLayout:
 
 def kkt_layout(pattern: ConstraintPattern) -> KKTLayout:
     """The :class:`KKTLayout` of a pattern: built once and kept with a cached pattern, built per call for a
-    course longer than :data:`~.constraints.PATTERN_CACHE_MAX_SEGMENTS` (whose result should not carry it)."""
+    course longer than :data:`~.constraints.PATTERN_CACHE_MAX_SEGMENTS` (whose result should not carry it).
+
+    Parameters
+    ----------
+    pattern : ConstraintPattern
+        The channel's constraint pattern.
+
+    Returns
+    -------
+    KKTLayout
+        Read-only; shared by every channel and problem of the pattern when it is kept.
+    """
     if pattern.M > PATTERN_CACHE_MAX_SEGMENTS:
         return _build_layout(pattern)
     return pattern.derived("kkt-layout", lambda: _build_layout(pattern))
@@ -161,7 +189,22 @@ def kkt_matrix(st: ChannelConstraints, T: np.ndarray) -> sp.csc_matrix:
     """The KKT matrix of a channel at durations T, in the banded order (canonical CSC).
 
     The Hessian is scaled by its geometric-mean segment, ``T_ref^(2k-1) / (n!/(n-k)!)^2``
-    (same minimizer, entries of order one).
+    (same minimizer, entries of order one).  The channel's weight is not applied (one
+    channel's minimizer does not depend on it).
+
+    Parameters
+    ----------
+    st : ChannelConstraints
+        The channel's equality constraints and cost order.
+    T : array_like, shape (M,)
+        Segment durations [s] (> 0).
+
+    Returns
+    -------
+    scipy.sparse.csc_matrix, shape (N, N)
+        ``[2 H_s A'; A 0]`` (H_s the scaled Hessian blocks) in the banded order of
+        :func:`kkt_order`, N = M (n+1) + rows; its layout arrays are the
+        :class:`KKTLayout`'s (read-only).
     """
     T = np.asarray(T, dtype=float)
     t_ref = float(np.exp(np.mean(np.log(T))))
@@ -338,9 +381,29 @@ def _solve_joint(problem: MinSnapProblem, terms: DurationTerms) -> np.ndarray:
 
 
 def solve_kkt(problem: MinSnapProblem, T: np.ndarray, terms: DurationTerms | None = None) -> tuple[np.ndarray, int]:
-    """Control points (M, 4, n+1) of the equality-constrained QP at durations T, and the factorizations used.
+    """Control points of the equality-constrained QP at durations T, and the factorizations used.
 
-    ``terms``: :meth:`~.problem.MinSnapProblem.terms_at` T, when the caller has them.
+    A course of up to :data:`JOINT_MAX_SEGMENTS` segments is solved as one block-diagonal
+    system (:class:`JointKKT`), a longer one group by group; either way one SuperLU
+    factorization (natural order) and one step of iterative refinement per system.
+
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        The problem (its waypoints, degree, continuity and cost orders; corridor, limits
+        and time allocation are not looked at).
+    T : ndarray, shape (M,)
+        Segment durations [s] (> 0); only read when ``terms`` is None.
+    terms : DurationTerms or None
+        :meth:`~.problem.MinSnapProblem.terms_at` T, when the caller has them (None:
+        computed here).
+
+    Returns
+    -------
+    control_points : ndarray, shape (M, 4, n+1)
+        Bernstein control points of each segment and channel: x, y, z [m], psi [rad].
+    factorizations : int
+        SuperLU factorizations used: 1 for the joint system, else one per channel group.
 
     Raises
     ------
