@@ -83,13 +83,6 @@ PENDING: set[str] = {
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.nlp.NLPOutcome",  # no unit for control_points
     "flatctl.trajectories.minsnap.nlp.solve_nlp",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.problem.DurationTerms",  # no unit for rhs; no unit for values; no unit for group_rhs; no unit for group_values
-    "flatctl.trajectories.minsnap.problem.FixedTotalTime",  # parameters not documented
-    "flatctl.trajectories.minsnap.problem.MinSnapResult",  # no unit for cost; no unit for kkt_residual
-    "flatctl.trajectories.minsnap.problem.MinimumTime",  # parameters not documented; no unit for regularization; no unit for slack
-    "flatctl.trajectories.minsnap.problem.SnapTimeTradeoff",  # parameters not documented
-    "flatctl.trajectories.minsnap.problem.costs",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.problem.equality_residual",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.qp.qp_matrices",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.qp.solve_casadi_qp",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.qp.to_casadi",  # parameters not documented; no Returns section

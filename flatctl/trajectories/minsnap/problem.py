@@ -118,7 +118,19 @@ class FixedTotalTime(TimeAllocation):
     Attributes
     ----------
     total : float or None
-        Total time [s]; None: the sum of the initial durations.
+        Total time [s] (finite, > 0, at least ``min_duration`` per segment); None: the sum
+        of the initial durations.
+    min_duration : float
+        Shortest segment duration allowed [s] (finite, > 0; default 0.05).
+    max_factor : float
+        Longest segment duration allowed, as a multiple of its initial duration [-]
+        (finite, > 1; default 20).
+
+    Raises
+    ------
+    ValueError
+        An attribute out of its range (the total's check against the segments is
+        :class:`MinSnapProblem`'s).
     """
 
     total: float | None = None
@@ -138,7 +150,18 @@ class SnapTimeTradeoff(TimeAllocation):
     Attributes
     ----------
     rho : float
-        Price of time [units of J per s] (> 0): J is in m^2/s^7 (plus the yaw term).
+        Price of time [units of J per s] (finite, > 0; default 1): J is in m^2/s^7 (plus
+        the yaw term).
+    min_duration : float
+        Shortest segment duration allowed [s] (finite, > 0; default 0.05).
+    max_factor : float
+        Longest segment duration allowed, as a multiple of its initial duration [-]
+        (finite, > 1; default 20).
+
+    Raises
+    ------
+    ValueError
+        An attribute out of its range.
     """
 
     rho: float = 1.0
@@ -166,11 +189,22 @@ class MinimumTime(TimeAllocation):
     Attributes
     ----------
     regularization : float
-        Weight of the normalized snap cost in phase 1 (>= 0, default 1e-6).
+        Weight of the normalized snap cost J / J_0 in phase 1 [-] (finite, >= 0, default
+        1e-6).
     slack : float
-        Relative increase of the total time per phase-2 try (> 0, default 0.01).
+        Relative increase of the total time per phase-2 try [-] (finite, > 0, default 0.01).
     max_tries : int
         Phase-2 solves before giving up (>= 1, default 10).
+    min_duration : float
+        Shortest segment duration allowed [s] (finite, > 0; default 0.05).
+    max_factor : float
+        Longest segment duration allowed, as a multiple of its initial duration [-]
+        (finite, > 1; default 20).
+
+    Raises
+    ------
+    ValueError
+        An attribute out of its range.
     """
 
     regularization: float = 1e-6
@@ -409,16 +443,19 @@ class DurationTerms:
     ----------
     T : ndarray, shape (M,)
         The durations [s].
-    rhs : ndarray
-        Right-hand sides of all rows (:meth:`~.constraints.ConstraintSet.rhs`).
-    values : ndarray
-        A's values of every group (:meth:`~.constraints.ConstraintSet.a_values`).
+    rhs : ndarray, shape (rows of all channels,)
+        Right-hand sides of all rows (:meth:`~.constraints.ConstraintSet.rhs`), in the
+        units of the control points: [m] on x, y, z rows, [rad] on psi rows (0 on
+        continuity rows).
+    values : ndarray, shape (nnz of all groups,)
+        A's values of every group (:meth:`~.constraints.ConstraintSet.a_values`) [-].
     group_rhs : tuple of ndarray
-        Per channel group: right-hand sides (channels, rows), a view of ``rhs``.
+        Per channel group: right-hand sides (channels, rows), a view of ``rhs`` [m] or [rad].
     group_values : tuple of ndarray
-        Per channel group: A's values in canonical CSR order, a view of ``values``.
+        Per channel group: A's values in canonical CSR order, a view of ``values`` [-].
     hessian : dict
-        Unweighted cost blocks (M, n+1, n+1) per cost order k (see :func:`~.constraints.hessian_blocks`).
+        Unweighted cost blocks (M, n+1, n+1) [s^(1-2k)] per cost order k (see
+        :func:`~.constraints.hessian_blocks`).
     t_ref : float
         Geometric mean of T [s] (the KKT system's Hessian scale).
     """
@@ -509,14 +546,14 @@ class MinSnapResult:
     durations : ndarray, shape (M,)
         Segment durations [s] (optimized or fixed).
     cost : float
-        J = J_position + yaw_weight * J_yaw (see the module docstring).
+        J = J_position + yaw_weight * J_yaw [m^2/s^7] (see the module docstring).
     cost_position : float
         sum over x, y, z of integral |d^4 r/dt^4|^2 dt [m^2/s^7].
     cost_yaw : float
         integral (d^k psi/dt^k)^2 dt [rad^2/s^(2k-1)].
     backend : Backend
     solver : str
-        "scipy splu (KKT)", a ``casadi.conic`` plugin, or "ipopt".
+        "scipy splu (banded KKT)", a ``casadi.conic`` plugin, or "ipopt".
     status : str
         The solver's status.
     iterations : int
@@ -528,7 +565,9 @@ class MinSnapResult:
     feasibility : FeasibilityCheck or None
         Dense re-check of the limits (None without limits).
     kkt_residual : float
-        max |A b - b_rhs| of the equality constraints at the solution (scaled rows).
+        max |A b - b_rhs| of the equality constraints at the solution, over the rows of all
+        channels (:func:`equality_residual`); the rows are scaled to the units of the
+        control points, [m] for x, y, z and [rad] for psi.
     wall_time : float
         Solve time [s] (not reproducible; for information).
     problem : MinSnapProblem
@@ -560,9 +599,26 @@ class MinSnapResult:
 def costs(
     problem: MinSnapProblem, control_points: np.ndarray, T: np.ndarray, terms: DurationTerms | None = None
 ) -> tuple[float, float]:
-    """(J_position [m^2/s^7], J_yaw) of control points (M, 4, n+1) at durations T.
+    """The position and yaw costs of control points at durations T (unweighted).
 
-    ``terms``: :meth:`MinSnapProblem.terms_at` T, when the caller has them.
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        The problem (its degree and cost orders).
+    control_points : ndarray, shape (M, 4, n+1)
+        Bernstein control points of each segment and channel: x, y, z [m], psi [rad].
+    T : ndarray, shape (M,)
+        Segment durations [s] (> 0); only read when ``terms`` is None.
+    terms : DurationTerms or None
+        :meth:`MinSnapProblem.terms_at` T, when the caller has them (None: computed here).
+
+    Returns
+    -------
+    J_position : float
+        Sum over x, y, z of the integral of (d^4 r/dt^4)^2 [m^2/s^7].
+    J_yaw : float
+        Integral of (d^k psi/dt^k)^2, k the yaw cost order [rad^2/s^(2k-1)], without the
+        yaw weight (the total cost is ``J_position + yaw_weight * J_yaw``).
     """
     blocks = (problem.terms_at(T) if terms is None else terms).hessian
     out = []
@@ -580,9 +636,27 @@ def equality_residual(
     tol: float = 1e-7,
     terms: DurationTerms | None = None,
 ) -> float:
-    """Largest scaled residual max |A b - rhs| of the equality constraints at control points (M, 4, n+1).
+    """Largest scaled residual max |A b - rhs| of the equality constraints at control points.
 
-    ``terms``: :meth:`MinSnapProblem.terms_at` T, when the caller has them.
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        The problem (its constraints).
+    cp : ndarray, shape (M, 4, n+1)
+        Bernstein control points of each segment and channel: x, y, z [m], psi [rad].
+    T : ndarray, shape (M,)
+        Segment durations [s] (> 0); only read when ``terms`` is None.
+    tol : float
+        Relative tolerance [-] (default 1e-7): a channel's rows may miss by up to ``tol (1 +
+        max |rhs|)`` of that channel.
+    terms : DurationTerms or None
+        :meth:`MinSnapProblem.terms_at` T, when the caller has them (None: computed here).
+
+    Returns
+    -------
+    float
+        max |A b - rhs| over the rows of all channels, in the units of the control points
+        ([m] on x, y, z rows, [rad] on psi rows; the rows are scaled to them).
 
     Raises
     ------
