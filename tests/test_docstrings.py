@@ -83,9 +83,6 @@ PENDING: set[str] = {
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.nlp.NLPOutcome",  # no unit for control_points
     "flatctl.trajectories.minsnap.nlp.solve_nlp",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.qp.qp_matrices",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.qp.solve_casadi_qp",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.qp.to_casadi",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.solver.make_result",  # parameters not documented; no Returns section
     "flatctl.trajectories.minsnap.solver.minimum_snap",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.advance",  # parameters not documented

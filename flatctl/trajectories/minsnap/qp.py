@@ -21,7 +21,18 @@ __all__ = ["QP_OPTIONS", "qp_matrices", "solve_casadi_qp", "to_casadi"]
 
 
 def to_casadi(A: sp.spmatrix):
-    """A scipy sparse matrix as a ``casadi.DM`` of the same sparsity (duplicates summed)."""
+    """A scipy sparse matrix as a ``casadi.DM`` of the same sparsity (duplicates summed).
+
+    Parameters
+    ----------
+    A : scipy.sparse.spmatrix
+        Any format and shape; converted to CSC (explicit zeros stay structural nonzeros).
+
+    Returns
+    -------
+    casadi.DM
+        The same shape and values (in the units of ``A``'s entries), CSC sparsity.
+    """
     import casadi as ca
 
     A = sp.csc_matrix(A)
@@ -54,9 +65,33 @@ QP_OPTIONS = {
 
 
 def qp_matrices(problem: MinSnapProblem, T: np.ndarray):
-    """Block-diagonal QP over the four channels: H, A, lba, uba, labels; variables (d, j, i).
+    """Block-diagonal QP over the four channels; variables (d, j, i): channel, segment, control point.
 
-    The objective is 1/2 x' H x (CasADi's convention) up to a positive factor per channel.
+    The objective is 1/2 x' H x (CasADi's convention) up to a positive factor per channel:
+    each channel's Hessian blocks are divided by their largest magnitude (so the channel
+    weights drop out; the channels are not coupled).
+
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        The problem: its equality constraints and, when given, its corridor.
+    T : ndarray, shape (M,)
+        Segment durations [s] (> 0).
+
+    Returns
+    -------
+    H : scipy.sparse.csc_matrix, shape (4 M (n+1), 4 M (n+1))
+        The scaled, block-diagonal Hessian [-].
+    A : scipy.sparse.csc_matrix, shape (rows, 4 M (n+1))
+        Constraint rows: the equality rows of x, y, z, psi (in that order), then, with a
+        corridor, one row per (axis, segment, sample point): the position at the sample.
+    lba, uba : ndarray, shape (rows,)
+        Lower and upper bounds of ``A x``: equal on the equality rows (their right-hand
+        sides, [m] for x, y, z and [rad] for psi), the corridor's box [m] on its rows
+        (``-inf``/``inf`` for an open side).
+    labels : list of (callable, object)
+        Per row ``(fn, arg)``: ``fn(arg)`` describes the row in words (for the error
+        message).
     """
     M, nc = problem.n_segments, problem.degree + 1
     nv = M * nc
@@ -105,7 +140,26 @@ def _corridor_label(arg) -> str:
 
 
 def solve_casadi_qp(problem: MinSnapProblem, T: np.ndarray, qp_solver: QPSolver) -> tuple[np.ndarray, str, int]:
-    """Control points (M, 4, n+1), the solver's status and iterations of the QP at durations T.
+    """Control points, the solver's status and iterations of the QP (:func:`qp_matrices`) at durations T.
+
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        The problem (equality constraints and optional corridor; its time allocation and
+        limits are not looked at).
+    T : ndarray, shape (M,)
+        Segment durations [s] (> 0).
+    qp_solver : QPSolver
+        The ``casadi.conic`` plugin, with the options of :data:`QP_OPTIONS`.
+
+    Returns
+    -------
+    control_points : ndarray, shape (M, 4, n+1)
+        Bernstein control points of each segment and channel: x, y, z [m], psi [rad].
+    status : str
+        The solver's return status.
+    iterations : int
+        Its iteration count (0 when it reports none).
 
     Raises
     ------
