@@ -49,6 +49,7 @@ class NLPOutcome:
     Attributes
     ----------
     control_points : ndarray, shape (M, 4, n+1)
+        Bernstein control points of each segment and channel: x, y, z [m], psi [rad].
     durations : ndarray, shape (M,)
         Segment durations [s].
     status : str
@@ -467,7 +468,35 @@ def _hint(problem: MinSnapProblem, label: str) -> str:
 
 
 def solve_nlp(problem: MinSnapProblem, T0: np.ndarray) -> NLPOutcome:
-    """Solve ``problem`` (times optimized and/or feasibility limits), starting from the KKT solution at T0."""
+    """Solve ``problem`` (times optimized and/or feasibility limits), starting from the KKT solution at T0.
+
+    With limits, the solution is re-checked on a dense grid and the NLP re-solved with the
+    violating points added, up to ``FeasibilityLimits.max_refinements`` times; the outcome's
+    ``feasibility`` says whether the last solution passes.  :class:`~.problem.MinimumTime`
+    runs its two phases (see there) and returns the first phase-2 solution that passes.
+
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        A problem with optimized times, feasibility limits, or both (a corridor is kept).
+    T0 : ndarray, shape (M,)
+        Initial segment durations [s] (> 0): the initial guess (with the KKT solution
+        there), the scale of the duration variables (T_j = T0_j tau_j) and, for
+        :class:`~.problem.FixedTotalTime`, the total kept (their sum).
+
+    Returns
+    -------
+    NLPOutcome
+        Control points, durations, IPOPT's status and iterations, refinements, constraint
+        points and the dense check.
+
+    Raises
+    ------
+    InfeasibleProblemError
+        IPOPT does not succeed (naming the most violated constraint at its last iterate,
+        a limit or the corridor first); the KKT system at T0 is singular; or, for
+        :class:`~.problem.MinimumTime`, no phase-2 try meets the limits on the dense grid.
+    """
     ta = problem.time_allocation
     if not isinstance(ta, MinimumTime):
         return _solve_one(problem, T0, refine=True)
