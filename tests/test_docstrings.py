@@ -81,8 +81,6 @@ PENDING: set[str] = {
     "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
     "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.solver.make_result",  # parameters not documented; no Returns section
-    "flatctl.trajectories.minsnap.solver.minimum_snap",  # parameters not documented; no Returns section
     "flatctl.vehicle.dynamics.advance",  # parameters not documented
     "flatctl.vehicle.dynamics.advance_rotors",  # parameters not documented
     "flatctl.vehicle.dynamics.integrate",  # no Returns section; no unit for p; no unit for tau

@@ -30,7 +30,45 @@ def make_result(
     feasibility=None,
     terms: DurationTerms | None = None,
 ) -> MinSnapResult:
-    """The :class:`MinSnapResult` of control points (M, 4, n+1) at durations T (checks the equalities).
+    """The :class:`MinSnapResult` of control points at durations T (checks the equalities).
+
+    The trajectory's breakpoints start at the problem's start time (the first waypoint's
+    time, 0 without times); its cost and equality residual are computed here, and so is
+    the dense feasibility check when the problem has limits and none is given.
+
+    Parameters
+    ----------
+    problem : MinSnapProblem
+        The problem solved.
+    cp : ndarray, shape (M, 4, n+1)
+        Bernstein control points of each segment and channel: x, y, z [m], psi [rad]
+        (the result keeps the trajectory's own read-only copy).
+    T : array_like, shape (M,)
+        Segment durations [s] of the solution.
+    backend : Backend
+        The backend that solved it.
+    solver : str
+        The solver's name ("scipy splu (banded KKT)", a ``casadi.conic`` plugin, "ipopt").
+    status : str
+        The solver's status.
+    iterations : int
+        Solver iterations (0 for the closed form).
+    wall : float
+        Solve time [s].
+    refinements : int
+        Feasibility re-solves (default 0).
+    points : int
+        Feasibility constraint points of the final solve (default 0).
+    feasibility : FeasibilityCheck or None
+        The solver's dense re-check of the limits; None: checked here if the problem has
+        limits.
+    terms : DurationTerms or None
+        :meth:`MinSnapProblem.terms_at` T, when the caller has them (None: computed here).
+
+    Returns
+    -------
+    MinSnapResult
+        With ``cost = cost_position + yaw_weight * cost_yaw`` and the equality residual.
 
     Raises
     ------
@@ -151,8 +189,34 @@ def minimum_snap(
 ) -> MinSnapResult:
     """Minimum-snap trajectory through ``waypoints``: ``solve(MinSnapProblem(waypoints, durations, **options))``.
 
-    ``options`` are the other :class:`MinSnapProblem` fields (degree, continuity,
-    yaw_cost, yaw_weight, time_allocation, corridor, feasibility).
+    Parameters
+    ----------
+    waypoints : Waypoints
+        The course.
+    durations : array_like, shape (M,), or None
+        Segment durations [s] (initial guess when they are optimized); None: the
+        waypoint times (see :class:`MinSnapProblem`).
+    backend : Backend
+        How to solve it (default AUTO; see :func:`solve`).
+    qp_solver : QPSolver
+        The CasADi QP solver (CASADI_QP only; default OSQP).
+    **options
+        The other :class:`MinSnapProblem` fields (degree, continuity, yaw_cost,
+        yaw_weight, time_allocation, corridor, feasibility).
+
+    Returns
+    -------
+    MinSnapResult
+        The solution: trajectory, control points, durations, costs and solver report.
+
+    Raises
+    ------
+    InfeasibleProblemError
+        Naming the constraint that cannot be met.
+    ValueError
+        An option out of its range, or a backend that cannot solve this problem.
+    TypeError
+        An option of the wrong type, or an unknown option.
 
     Examples
     --------
