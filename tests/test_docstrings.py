@@ -37,7 +37,7 @@ CODES = {
 NUMERIC = re.compile(r"\b(float|ndarray|array_like|array)\b")
 #: ... unless it is an array of integers, booleans or strings (codes, flags, names: no unit).
 NOT_REAL = re.compile(r"\b(u?int\d*|bool|str|object|VehicleStatus|ControllerStatus)\b")
-UNIT = re.compile(r"\[[^\]]+\]")
+UNIT = re.compile(r"\[(?![^\]]*\w\.\w+\()[^\]=]+\]")  # a bracketed unit, not code ("[2 H.ravel(), a]")
 
 
 def callables() -> list[ApiObject]:
