@@ -37,7 +37,17 @@ from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.state import VehicleState
 
-__all__ = ["Command", "Controller", "ControllerStatus", "check_rows", "model_arrays", "model_table"]
+__all__ = [
+    "Command",
+    "CompiledController",
+    "CompiledLaw",
+    "CompiledStep",
+    "Controller",
+    "ControllerStatus",
+    "check_rows",
+    "model_arrays",
+    "model_table",
+]
 
 
 class ControllerStatus(IntEnum):
@@ -207,7 +217,76 @@ class Controller(ABC):
         return out, new_memory
 
 
-class StatelessController(Controller):
+class CompiledLaw(IntEnum):
+    """Which built-in batched kernel a :class:`CompiledStep` runs (the compiled loop's switch)."""
+
+    #: :func:`flatctl.controllers.snap.snap_step_kernel` (memory p, p').
+    SNAP = 0
+    #: :func:`flatctl.controllers.mellinger.mellinger_step_kernel` (no memory).
+    MELLINGER = 1
+    #: :func:`flatctl.controllers.lee.lee_step_kernel` (no memory).
+    LEE = 2
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledStep:
+    """A controller's batched step as data for the simulator's compiled loop.
+
+    The loop (:mod:`flatctl.simulation.compiled`) calls the kernel ``law`` names with these tables
+    on blocks of vehicles; the arithmetic is that of :meth:`Controller.step_into` and
+    :meth:`Controller.observe_actuation`, so both paths give the same bytes.
+
+    Attributes
+    ----------
+    law : CompiledLaw
+        The kernel.
+    gains : ndarray, shape (1 or N, n_gains)
+        Gain table in the kernel's column order [units of each gain].
+    model : ndarray, shape (1 or N, 8)
+        Model table (:func:`model_table`) [kg, m/s^2, kg m^2, N s^2/rad^2, N m s^2/rad^2, m].
+    options : ndarray, shape (k,)
+        Scalar settings of the law as floats [s for a period, flags 0/1].
+    memory : ndarray, shape (n_memory, N)
+        Initial memory, one row per memory field (e.g. Snap's p [N] and p' [N/s]).
+    """
+
+    law: CompiledLaw
+    gains: np.ndarray
+    model: np.ndarray
+    options: np.ndarray
+    memory: np.ndarray
+
+
+class CompiledController(Controller):
+    """A controller whose step the simulator can run inside its compiled loop.
+
+    Subclasses implement :meth:`compiled_step`; the simulator uses it (instead of calling
+    :meth:`Controller.step_into` from Python at every control step) with the built-in plant,
+    a compiled allocator and no plant effects.
+    """
+
+    @abstractmethod
+    def compiled_step(self, n: int) -> CompiledStep | None:
+        """The step of N vehicles as kernel and tables, or None when it cannot be compiled.
+
+        Parameters
+        ----------
+        n : int
+            Number of vehicles N.
+
+        Returns
+        -------
+        CompiledStep or None
+            None (the simulator then runs its Python loop) e.g. for a subclass that overrides
+            :meth:`~Controller.step_into` or :meth:`~Controller.observe_actuation`.
+        """
+
+    def _overrides(self, base: type, *names: str) -> bool:
+        """True if the class of ``self`` redefines one of ``names`` of ``base`` (then not compiled)."""
+        return any(getattr(type(self), name) is not getattr(base, name) for name in names)
+
+
+class StatelessController(CompiledController):
     """Base of memoryless controllers with one compiled kernel (Mellinger, Lee).
 
     The kernel has the signature ``kernel(r, r_dot, R, omega, r_T, r_dot_T, r_ddot_T, r_dddot_T,
@@ -272,6 +351,27 @@ class StatelessController(Controller):
             out.status,
         )
         return None
+
+    def compiled_step(self, n: int) -> CompiledStep | None:
+        """The step of N vehicles for the compiled loop (see :meth:`CompiledController.compiled_step`).
+
+        Parameters
+        ----------
+        n : int
+            Number of vehicles N.
+
+        Returns
+        -------
+        CompiledStep or None
+            The kernel of the subclass (``_compiled_law``) with the gain and model tables; None if
+            a subclass overrides the step.
+        """
+        law = getattr(type(self), "_compiled_law", None)
+        if law is None or self._overrides(StatelessController, "step_into", "observe_actuation", "initial_memory"):
+            return None
+        check_rows(self._G, n, self._gains_name)
+        check_rows(self._M, n, "params")
+        return CompiledStep(law, self._G, self._M, np.zeros(1), np.zeros((0, n)))
 
 
 def model_arrays(params: QuadParams | ParamArrays | list[QuadParams] | tuple[QuadParams, ...]) -> ParamArrays:

@@ -78,7 +78,7 @@ from ._common import (
     input_status,
     row3,
 )
-from .base import StatelessController
+from .base import CompiledLaw, StatelessController
 from .gains import PAPER_POLES, GainConvention, LoopDesign, cascade_designs
 
 __all__ = ["LeeController", "LeeGains", "lee_gains"]
@@ -252,6 +252,7 @@ class LeeController(StatelessController):
     """
 
     _kernel = staticmethod(lee_step_kernel)
+    _compiled_law = CompiledLaw.LEE  # the same kernel in the simulator's compiled loop
     _gains_type = LeeGains
     _gain_fields = gain_fields("lee")  # the gain table's column order
 

@@ -35,7 +35,7 @@ from collections.abc import Sequence
 from .. import _jit
 from ..vehicle.params import ParamArrays, QuadParams
 from ._common import GRAVITY, MASS, OK, cascade_status, columns3, gain_columns, gain_fields, input_status, row3
-from .base import StatelessController
+from .base import CompiledLaw, StatelessController
 from .gains import GainConvention, MellingerGains, mellinger_gains
 
 __all__ = ["MellingerController"]
@@ -125,6 +125,7 @@ class MellingerController(StatelessController):
     """
 
     _kernel = staticmethod(mellinger_step_kernel)
+    _compiled_law = CompiledLaw.MELLINGER  # the same kernel in the simulator's compiled loop
     _gains_type = MellingerGains
     _gain_fields = gain_fields("mellinger")  # the gain table's column order
 

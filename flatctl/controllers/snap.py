@@ -68,7 +68,17 @@ from ..trajectories.flat_output import FlatOutput
 from ..vehicle.params import ParamArrays, QuadParams
 from ..vehicle.state import VehicleState
 from ._common import GRAVITY, J_X, J_Y, J_Z, MASS, columns3, gain_columns, gain_table, input_status, row3
-from .base import NONFINITE_MEMORY, Command, Controller, ControllerStatus, check_rows, model_arrays, model_table
+from .base import (
+    NONFINITE_MEMORY,
+    Command,
+    CompiledController,
+    CompiledLaw,
+    CompiledStep,
+    ControllerStatus,
+    check_rows,
+    model_arrays,
+    model_table,
+)
 from .gains import SnapGains, snap_gains
 
 __all__ = ["ANTIWINDUP_RTOL", "SnapAntiWindup", "SnapController", "SnapLaw", "SnapMemory"]
@@ -289,7 +299,14 @@ def _antiwindup_kernel(p_mem, pd_mem, p_cmd, p_real, M, dt, with_rate, new_p, ne
             new_pd[n] = pd_mem[n] + 2.0 * d / dt
 
 
-class SnapController(Controller):
+#: The anti-windup kernel, for the simulator's compiled loop (same arithmetic as ``observe_actuation``).
+antiwindup_kernel = _antiwindup_kernel
+
+#: Anti-windup codes of :attr:`CompiledStep.options` [5] (0: none, 1: thrust, 2: thrust and rate).
+ANTIWINDUP_CODES = {SnapAntiWindup.NONE: 0, SnapAntiWindup.THRUST: 1, SnapAntiWindup.THRUST_AND_RATE: 2}
+
+
+class SnapController(CompiledController):
     """The Snap controller.
 
     Parameters
@@ -388,6 +405,40 @@ class SnapController(Controller):
             new_pd,
         )
         return SnapMemory(new_p, new_pd)
+
+    def compiled_step(self, n: int) -> CompiledStep | None:
+        """The step of N vehicles for the compiled loop (see :meth:`CompiledController.compiled_step`).
+
+        Parameters
+        ----------
+        n : int
+            Number of vehicles N.
+
+        Returns
+        -------
+        CompiledStep or None
+            :attr:`CompiledLaw.SNAP` with options (dt [s], snap feedforward, yaw feedforward, printed
+            jerk sign, midpoint hold, anti-windup code) and the hover memory (p [N], p' [N/s]);
+            None if a subclass overrides the step.
+        """
+        if self._overrides(SnapController, "step_into", "observe_actuation", "initial_memory"):
+            return None
+        check_rows(self._G, n, "SnapGains")
+        check_rows(self._M, n, "params")
+        law = self.law
+        options = np.array(
+            [
+                self.dt,
+                law.snap_feedforward,
+                law.yaw_feedforward,
+                law.jerk_sign_as_printed,
+                law.midpoint_hold,
+                ANTIWINDUP_CODES[self.anti_windup],
+            ],
+            dtype=np.float64,
+        )
+        memory = self.initial_memory(n)
+        return CompiledStep(CompiledLaw.SNAP, self._G, self._M, options, np.stack([memory.p, memory.p_dot]))
 
     def observe_actuation(
         self, memory: SnapMemory, p_cmd: np.ndarray, tau_cmd: np.ndarray, p: np.ndarray, tau: np.ndarray

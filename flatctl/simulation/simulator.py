@@ -32,15 +32,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _jit, kernels
-from ..controllers.base import Command, Controller, ControllerStatus
+from .. import kernels
+from ..controllers.base import Command, CompiledController, Controller, ControllerStatus
 from ..io import atomic_file, atomic_write_text
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle import dynamics
 from ..vehicle.effects import Effects
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
-from ..vehicle.rotors import Allocator, Clamp, rotor_speeds
+from ..vehicle.rotors import Allocator, Clamp, CompiledAllocator, rotor_speeds
 from ..vehicle.state import VehicleState
+from .compiled import ReferenceStream, divergence_check, run_compiled
 from .effects import EffectsRun
 from .plant import Plant, RK4Plant
 
@@ -118,6 +119,9 @@ class SimConfig:
     divergence : DivergenceCriteria
     record : bool
         Keep time series (:class:`Recording`); False keeps only the summaries.
+    compiled : bool
+        Run the compiled loop (:mod:`flatctl.simulation.compiled`) when the flight allows it
+        (default); False: always the Python loop (the same bytes; for checks and benchmarks).
     """
 
     duration: float | None = None
@@ -127,6 +131,7 @@ class SimConfig:
     allocator: Allocator = field(default_factory=Clamp)
     divergence: DivergenceCriteria = field(default_factory=DivergenceCriteria)
     record: bool = True
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         for name in ("dt_control", "dt_physics"):
@@ -506,31 +511,6 @@ def initial_state_on(reference: FlatOutput, params: ParamArrays | None = None) -
     return VehicleState(reference.r.copy(), reference.r_dot.copy(), R, omega)
 
 
-@_jit.njit
-def _check_kernel(x, rT, psiT, active, status, t_break, delta, yaw_err, t, max_err, min_kz):
-    for n in range(x.shape[0]):
-        if not active[n]:
-            continue
-        e0 = x[n, 0] - rT[n, 0]
-        e1 = x[n, 1] - rT[n, 1]
-        e2 = x[n, 2] - rT[n, 2]
-        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        if err > delta[n]:
-            delta[n] = err
-        _c, _s, psi, n_h = _jit.heading_vector(x[n, 6], x[n, 9])  # eq. (atan) from i_B
-        if n_h > 0.0:
-            e = abs(_jit.wrap(psi - psiT[n]))
-            if e > yaw_err[n]:
-                yaw_err[n] = e
-        if err > max_err:
-            status[n] = 1
-        elif x[n, 14] < min_kz:  # R[2, 2] = k_B . k
-            status[n] = 3
-        if status[n] != 0:
-            active[n] = False
-            t_break[n] = t
-
-
 def _as_params(params: QuadParams | Sequence[QuadParams], n: int) -> ParamArrays:
     return stack_params(params, n)
 
@@ -602,12 +582,19 @@ def simulate(
         )
     t = np.arange(K + 1) * config.dt_control
     fx = EffectsRun.start(effects, params, pa, config.physics, controller, config.dt_control, K, config.record)
-    ref_all = reference.flat_output(t)
-    if reference.batch_shape == ():
-        ref_all = ref_all[:, None].broadcast_to((K + 1, N))
-    ref_all.check_finite("reference")
+    plan = None if fx is not None else _compiled_plan(controller, config, N)
+    if plan is None:
+        ref_all = reference.flat_output(t)
+        if reference.batch_shape == ():
+            ref_all = ref_all[:, None].broadcast_to((K + 1, N))
+        ref_all.check_finite("reference")
+        ref_0 = ref_all[0]
+    else:  # the compiled loop evaluates the reference chunk by chunk
+        stream = ReferenceStream.of(reference, t)
+        first = stream.evaluate(*stream.bounds()[0])
+        ref_0 = first[0].broadcast_to((N,))
     if initial_state is None:
-        state0 = initial_state_on(ref_all[0], pa)
+        state0 = initial_state_on(ref_0, pa)
         bad = np.flatnonzero(~np.isfinite(dynamics.pack(state0)).all(axis=1))
         if bad.size:
             raise ValueError(
@@ -624,6 +611,14 @@ def simulate(
         state0.check_finite()
         state0.check_rotation()
     x = dynamics.pack(state0)
+    max_err = float(config.divergence.max_position_error)
+    min_kz = float(config.divergence.min_k_B_z)
+    plant = config.physics
+    if plan is not None:
+        out = run_compiled(
+            *plan, stream, first, x, pa, plant.dt, plant.substeps(config.dt_control), max_err, min_kz, config.record
+        )
+        return _result(t, config, x, out, out.get("rec"), None)
     memory = controller.initial_memory(N)
     active = np.ones(N, dtype=np.bool_)
     status = np.zeros(N, dtype=np.int8)
@@ -659,9 +654,6 @@ def simulate(
     tau_real = np.empty((N, 3))
     sat = np.empty((N, 4), dtype=np.bool_)
     x_prev = np.empty_like(x)
-    max_err = float(config.divergence.max_position_error)
-    min_kz = float(config.divergence.min_k_B_z)
-    plant = config.physics
     alloc_pa = pa if fx is None else fx.allocation_params
     rT_all = ref_all.r
     psiT_all = ref_all.psi
@@ -674,7 +666,7 @@ def simulate(
             rec["omega"][k] = x[:, 15:18]
 
     for k in range(K):
-        _check_kernel(x, rT_all[k], psiT_all[k], active, status, t_break, delta, yaw_err, t[k], max_err, min_kz)
+        divergence_check(x, rT_all[k], psiT_all[k], active, status, t_break, delta, yaw_err, t[k], max_err, min_kz)
         record_state(k)
         if not active.any():
             if rec is not None:
@@ -717,9 +709,44 @@ def simulate(
             t_break[bad] = t[k + 1]
             active &= ~bad
     else:
-        _check_kernel(x, rT_all[K], psiT_all[K], active, status, t_break, delta, yaw_err, t[K], max_err, min_kz)
+        divergence_check(x, rT_all[K], psiT_all[K], active, status, t_break, delta, yaw_err, t[K], max_err, min_kz)
         record_state(K)
 
+    if rec is not None:
+        rec["r_T"] = np.ascontiguousarray(rT_all)
+        rec["psi_T"] = np.ascontiguousarray(psiT_all)
+    summary = {
+        "status": status,
+        "controller_status": ctrl_status_final,
+        "t_break": t_break,
+        "delta": delta,
+        "yaw_error_max": yaw_err,
+        "sat_steps": sat_steps,
+        "steps_run": steps_run,
+        "first_saturation": first_sat,
+    }
+    return _result(t, config, x, summary, rec, fx)
+
+
+def _compiled_plan(controller: Controller, config: SimConfig, n: int):
+    """(CompiledStep, CompiledAllocation) when the whole flight can run compiled, else None."""
+    if not config.compiled:
+        return None
+    plant = config.physics
+    if not (isinstance(plant, RK4Plant) and type(plant).advance is RK4Plant.advance):
+        return None
+    if not (isinstance(controller, CompiledController) and isinstance(config.allocator, CompiledAllocator)):
+        return None
+    step = controller.compiled_step(n)
+    allocation = config.allocator.compiled_allocation()
+    if step is None or allocation is None:
+        return None
+    return step, allocation
+
+
+def _result(t: np.ndarray, config: SimConfig, x: np.ndarray, out: dict, rec: dict | None, fx) -> SimResult:
+    """The SimResult of either loop from its summaries and (optionally) its time series."""
+    K = t.shape[0] - 1
     recording = None
     if rec is not None:
         recording = Recording(
@@ -727,8 +754,8 @@ def simulate(
             r_dot=rec["r_dot"],
             R=rec["R"],
             omega=rec["omega"],
-            r_T=np.ascontiguousarray(rT_all),
-            psi_T=np.ascontiguousarray(psiT_all),
+            r_T=rec["r_T"],
+            psi_T=rec["psi_T"],
             p_cmd=rec["p_cmd"],
             tau_cmd=rec["tau_cmd"],
             p=rec["p"],
@@ -738,17 +765,18 @@ def simulate(
             controller_status=rec["controller_status"],
             **({} if fx is None else fx.recording(K)),
         )
+    steps_run = out["steps_run"]
     with np.errstate(invalid="ignore", divide="ignore"):
-        sat_frac = np.where(steps_run > 0, sat_steps / np.maximum(steps_run, 1), 0.0)
+        sat_frac = np.where(steps_run > 0, out["sat_steps"] / np.maximum(steps_run, 1), 0.0)
     return SimResult(
         t=t,
-        status=status,
-        t_break=t_break,
-        controller_status=ctrl_status_final,
-        delta=delta,
-        yaw_error_max=yaw_err,
+        status=out["status"],
+        t_break=out["t_break"],
+        controller_status=out["controller_status"],
+        delta=out["delta"],
+        yaw_error_max=out["yaw_error_max"],
         saturation_fraction=sat_frac,
-        first_saturation=first_sat,
+        first_saturation=out["first_saturation"],
         final_state=dynamics.unpack(x.copy()),
         recording=recording,
         config=config,

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _jit
-from .rotors import Allocator, Clamp
+from .rotors import AllocationKind, Allocator, Clamp, CompiledAllocation, CompiledAllocator
 
 __all__ = ["ALLOCATORS", "BoundedLeastSquares", "Clamp", "TorquePriority"]
 
@@ -182,7 +182,7 @@ def _torque_priority_kernel(p, tau, k_F, k_M, L, layout, u_min, u_max, yaw_over_
 
 
 @dataclass(frozen=True)
-class TorquePriority(Allocator):
+class TorquePriority(CompiledAllocator):
     """Roll and pitch torque first, then yaw torque, then collective thrust.
 
     When the exact inverse of eq. (rotors) lies within the rotor bounds it is used
@@ -240,6 +240,19 @@ class TorquePriority(Allocator):
             tau_out,
             saturated,
         )
+
+    def compiled_allocation(self) -> CompiledAllocation | None:
+        """The allocation for the compiled loop (see :meth:`CompiledAllocator.compiled_allocation`).
+
+        Returns
+        -------
+        CompiledAllocation or None
+            :attr:`AllocationKind.TORQUE_PRIORITY` with option ``yaw_over_thrust`` (0/1); None for
+            a subclass that overrides ``allocate_into``.
+        """
+        if type(self).allocate_into is not TorquePriority.allocate_into:
+            return None
+        return CompiledAllocation(AllocationKind.TORQUE_PRIORITY, np.array([float(self.yaw_over_thrust)]))
 
 
 # --------------------------------------------------------------------------- least squares
@@ -375,7 +388,7 @@ def _bls_kernel(p, tau, k_F, k_M, L, layout, m, J_x, J_y, J_z, u_min, u_max, wei
 
 
 @dataclass(frozen=True)
-class BoundedLeastSquares(Allocator):
+class BoundedLeastSquares(CompiledAllocator):
     """The "optimal" allocation: weighted least squares on eq. (rotors) over the rotor box.
 
     Solves, per vehicle and control step,
@@ -454,6 +467,23 @@ class BoundedLeastSquares(Allocator):
             saturated,
         )
 
+    def compiled_allocation(self) -> CompiledAllocation | None:
+        """The allocation for the compiled loop (see :meth:`CompiledAllocator.compiled_allocation`).
+
+        Returns
+        -------
+        CompiledAllocation or None
+            :attr:`AllocationKind.LEAST_SQUARES` with the 4 weights as options; None for a
+            subclass that overrides ``allocate_into``.
+        """
+        if type(self).allocate_into is not BoundedLeastSquares.allocate_into:
+            return None
+        return CompiledAllocation(AllocationKind.LEAST_SQUARES, self._w.copy())
+
+
+#: The kernels of the allocators, for the simulator's compiled loop.
+torque_priority_kernel = _torque_priority_kernel
+bls_kernel = _bls_kernel
 
 #: The allocation strategies with default settings, by name (for the CLI boundary).
 ALLOCATORS: dict[str, Allocator] = {

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
@@ -24,9 +25,12 @@ from .. import _jit, kernels
 from .params import ParamArrays, QuadParams, stack_params
 
 __all__ = [
+    "AllocationKind",
     "AllocationResult",
     "Allocator",
     "Clamp",
+    "CompiledAllocation",
+    "CompiledAllocator",
     "mix",
     "rotor_speeds",
     "unmix",
@@ -150,6 +154,48 @@ class Allocator(ABC):
         return AllocationResult(u_req, u, rotor_speeds(u), p_out, tau_out, sat)
 
 
+class AllocationKind(IntEnum):
+    """Which built-in allocation kernel a :class:`CompiledAllocation` runs (the compiled loop's switch)."""
+
+    #: :class:`Clamp`.
+    CLAMP = 0
+    #: :class:`flatctl.vehicle.allocation.TorquePriority` (option: yaw over thrust, 0/1).
+    TORQUE_PRIORITY = 1
+    #: :class:`flatctl.vehicle.allocation.BoundedLeastSquares` (options: the 4 weights).
+    LEAST_SQUARES = 2
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledAllocation:
+    """An allocator as data for the simulator's compiled loop (same arithmetic as ``allocate_into``).
+
+    Attributes
+    ----------
+    kind : AllocationKind
+        The kernel.
+    options : ndarray, shape (k,)
+        Its settings as floats [-] (flags 0/1, weights).
+    """
+
+    kind: AllocationKind
+    options: np.ndarray
+
+
+class CompiledAllocator(Allocator):
+    """An allocator the simulator can run inside its compiled loop (:meth:`compiled_allocation`)."""
+
+    @abstractmethod
+    def compiled_allocation(self) -> CompiledAllocation | None:
+        """The allocation as kernel and options, or None when it cannot be compiled.
+
+        Returns
+        -------
+        CompiledAllocation or None
+            None (the simulator then runs its Python loop) e.g. for a subclass that overrides
+            :meth:`~Allocator.allocate_into`.
+        """
+
+
 @_jit.njit
 def _clamp_kernel(p, tau, k_F, k_M, L, layout, u_min, u_max, u_req, u, p_out, tau_out, sat):
     for n in range(p.shape[0]):
@@ -175,7 +221,7 @@ def _clamp_kernel(p, tau, k_F, k_M, L, layout, u_min, u_max, u_req, u, p_out, ta
 
 
 @dataclass(frozen=True)
-class Clamp(Allocator):
+class Clamp(CompiledAllocator):
     """The paper's allocation: solve eq. (rotors) exactly, then clip each signed squared
     speed to ``[u_min, u_max]`` (``[0, s_max^2]``, or ``[-s_max^2, s_max^2]`` for
     bidirectional rotors).  Thrust and torque are what the clipped speeds deliver."""
@@ -198,3 +244,19 @@ class Clamp(Allocator):
             tau_out,
             saturated,
         )
+
+    def compiled_allocation(self) -> CompiledAllocation | None:
+        """The clamp for the compiled loop (see :meth:`CompiledAllocator.compiled_allocation`).
+
+        Returns
+        -------
+        CompiledAllocation or None
+            :attr:`AllocationKind.CLAMP`; None for a subclass that overrides ``allocate_into``.
+        """
+        if type(self).allocate_into is not Clamp.allocate_into:
+            return None
+        return CompiledAllocation(AllocationKind.CLAMP, np.zeros(1))
+
+
+#: The clamp's batched kernel, for the simulator's compiled loop.
+clamp_kernel = _clamp_kernel

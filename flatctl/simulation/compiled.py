@@ -1,0 +1,667 @@
+"""The simulator's compiled loop: checks, controller, allocation and plant in one numba function.
+
+:func:`flatctl.simulation.simulate` runs this loop when every part of the flight is compiled: a
+:class:`~flatctl.controllers.base.CompiledController` (Snap, Mellinger, Lee), a
+:class:`~flatctl.vehicle.rotors.CompiledAllocator` (clamp, torque priority, least squares), the
+built-in :class:`~flatctl.simulation.plant.RK4Plant` and no plant effects.  Otherwise (a user's
+controller or allocator, another plant such as MuJoCo, effects) it runs its Python loop, which
+calls the same kernels one control step at a time.
+
+Per control instant t_k the loop does, for each vehicle, what the Python loop does for the batch
+(module docstring of :mod:`flatctl.simulation.simulator`): divergence checks, the controller's
+batched kernel, the singular-point statuses, the allocator's kernel, the saturation counters, the
+anti-windup, ``n_sub`` RK4 steps of :func:`flatctl.vehicle.dynamics.advance_serial` and the
+non-finite check.  The kernels are the very functions the Python path calls (no copy of a law),
+the arithmetic per vehicle is independent of the batch, so the two paths give the same bytes
+(``tests/test_compiled_loop.py``).
+
+Layout.  The vehicles are cut into blocks of :data:`BLOCK` (threads take blocks, ``prange``); a
+block runs every instant of a chunk of instants before the next block, so a thread synchronizes
+once per chunk, not once per control step, and a block's state stays in the first-level cache.
+The reference is evaluated per chunk of instants (:class:`ReferenceStream`): memory is
+proportional to N, not to N x steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .. import _jit
+from ..controllers.base import CompiledLaw, CompiledStep
+from ..controllers.lee import lee_step_kernel
+from ..controllers.mellinger import mellinger_step_kernel
+from ..controllers.snap import antiwindup_kernel, snap_step_kernel
+from ..trajectories.flat_output import FlatOutput, Trajectory
+from ..vehicle.allocation import bls_kernel, torque_priority_kernel
+from ..vehicle.dynamics import advance_serial
+from ..vehicle.params import ParamArrays
+from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
+
+__all__ = ["BLOCK", "CHUNK_BYTES", "ReferenceStream", "divergence_check", "run_compiled"]
+
+#: Vehicles per block of the compiled loop (a thread's unit of work).
+BLOCK = 64
+#: Budget of one chunk of evaluated reference [bytes]; a batched reference is evaluated this many
+#: bytes at a time (at least 1, at most :data:`MAX_CHUNK` instants).
+CHUNK_BYTES = 32 * 2**20
+#: Most instants in one chunk of a batched reference.
+MAX_CHUNK = 256
+#: Bytes of one vehicle's flat outputs at one instant (5 vectors and 3 scalars of float64).
+_FLAT_BYTES = 18 * 8
+
+_SNAP = int(CompiledLaw.SNAP)
+_MELLINGER = int(CompiledLaw.MELLINGER)
+_CLAMP = int(AllocationKind.CLAMP)
+_TORQUE_PRIORITY = int(AllocationKind.TORQUE_PRIORITY)
+_POSITION_ERROR = 1
+_NON_FINITE = 2
+_FLIPPED = 3
+_CONTROLLER_SINGULAR = 4
+
+
+@_jit.njit
+def divergence_check(x, rT, psiT, active, status, t_break, delta, yaw_err, t, max_err, min_kz):
+    """Divergence checks at one control instant, in place, for the active vehicles of a batch.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, 18)
+        State array [m, m/s, -, rad/s] (:func:`flatctl.vehicle.dynamics.pack`).
+    rT : ndarray, shape (N, 3)
+        Reference position [m].
+    psiT : ndarray, shape (N,)
+        Reference yaw [rad].
+    active : ndarray of bool, shape (N,)
+        Vehicles still flying; a vehicle that breaks is set False.
+    status : ndarray of int8, shape (N,)
+        Set to 1 (position error) or 3 (flipped) where a vehicle breaks.
+    t_break : ndarray, shape (N,)
+        Set to ``t`` [s] where a vehicle breaks.
+    delta : ndarray, shape (N,)
+        Running maximum of |r - r_T| [m].
+    yaw_err : ndarray, shape (N,)
+        Running maximum of |wrap(psi - psi_T)| [rad] (where the heading is defined).
+    t : float
+        The instant [s].
+    max_err : float
+        Position error threshold [m].
+    min_kz : float
+        Threshold on k_B . k [-].
+    """
+    for n in range(x.shape[0]):
+        if not active[n]:
+            continue
+        e0 = x[n, 0] - rT[n, 0]
+        e1 = x[n, 1] - rT[n, 1]
+        e2 = x[n, 2] - rT[n, 2]
+        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if err > delta[n]:
+            delta[n] = err
+        _c, _s, psi, n_h = _jit.heading_vector(x[n, 6], x[n, 9])  # eq. (atan) from i_B
+        if n_h > 0.0:
+            e = abs(_jit.wrap(psi - psiT[n]))
+            if e > yaw_err[n]:
+                yaw_err[n] = e
+        if err > max_err:
+            status[n] = _POSITION_ERROR
+        elif x[n, 14] < min_kz:  # R[2, 2] = k_B . k
+            status[n] = _FLIPPED
+        if status[n] != 0:
+            active[n] = False
+            t_break[n] = t
+
+
+@_jit.njit(parallel=True)
+def _run_instants(
+    law,
+    G,
+    M,
+    opt,
+    mem,
+    akind,
+    aopt,
+    k_F,
+    k_M,
+    L,
+    layout,
+    u_min,
+    u_max,
+    m,
+    g,
+    J_x,
+    J_y,
+    J_z,
+    x,
+    active,
+    status,
+    ctrl_status,
+    t_break,
+    delta,
+    yaw_err,
+    sat_steps,
+    steps_run,
+    first_sat,
+    block_off,
+    t,
+    i0,
+    i1,
+    K,
+    rT,
+    vT,
+    aT,
+    jT,
+    sT,
+    psiT,
+    psidT,
+    psiddT,
+    dt,
+    n_sub,
+    max_err,
+    min_kz,
+    record,
+    rec_r,
+    rec_v,
+    rec_R,
+    rec_w,
+    rec_p_cmd,
+    rec_tau_cmd,
+    rec_p,
+    rec_tau,
+    rec_u,
+    rec_sat,
+    rec_cs,
+    block,
+):
+    """Instants i0 .. i1-1 of the loop (module docstring); reference arrays hold those instants."""
+    N = x.shape[0]
+    nb = (N + block - 1) // block
+    shared = rT.shape[1] == 1
+    for b in numba.prange(nb):
+        lo = b * block
+        hi = min(N, lo + block)
+        if record or block_off[b] > K:
+            nv = hi - lo
+            xb = x[lo:hi]
+            act = active[lo:hi]
+            st = status[lo:hi]
+            tb = t_break[lo:hi]
+            de = delta[lo:hi]
+            ye = yaw_err[lo:hi]
+            Gb = G[lo:hi] if G.shape[0] > 1 else G[0:1]
+            Mb = M[lo:hi] if M.shape[0] > 1 else M[0:1]
+            kFb = k_F[lo:hi]
+            kMb = k_M[lo:hi]
+            Lb = L[lo:hi]
+            layb = layout[lo:hi]
+            uminb = u_min[lo:hi]
+            umaxb = u_max[lo:hi]
+            mb = m[lo:hi]
+            gb = g[lo:hi]
+            Jxb = J_x[lo:hi]
+            Jyb = J_y[lo:hi]
+            Jzb = J_z[lo:hi]
+            mem_b = np.ascontiguousarray(mem[:, lo:hi])
+            mem_n = np.empty_like(mem_b)
+            r = np.empty((nv, 3))
+            v = np.empty((nv, 3))
+            R = np.empty((nv, 3, 3))
+            w = np.empty((nv, 3))
+            rTb = np.empty((nv, 3))
+            vTb = np.empty((nv, 3))
+            aTb = np.empty((nv, 3))
+            jTb = np.empty((nv, 3))
+            sTb = np.empty((nv, 3))
+            psiTb = np.empty(nv)
+            psidTb = np.empty(nv)
+            psiddTb = np.empty(nv)
+            p_cmd = np.empty(nv)
+            tau_cmd = np.empty((nv, 3))
+            cs = np.empty(nv, dtype=np.int8)
+            u_req = np.empty((nv, 4))
+            u = np.empty((nv, 4))
+            p_real = np.empty(nv)
+            tau_real = np.empty((nv, 3))
+            sat = np.empty((nv, 4), dtype=np.bool_)
+            x_prev = np.empty((nv, 18))
+            for k in range(i0, i1):
+                j = k - i0
+                for n in range(nv):
+                    q = 0 if shared else lo + n
+                    for i in range(3):
+                        rTb[n, i] = rT[j, q, i]
+                    psiTb[n] = psiT[j, q]
+                divergence_check(xb, rTb, psiTb, act, st, tb, de, ye, t[k], max_err, min_kz)
+                if record:
+                    for n in range(nv):
+                        for i in range(3):
+                            rec_r[k, lo + n, i] = xb[n, i]
+                            rec_v[k, lo + n, i] = xb[n, 3 + i]
+                            rec_w[k, lo + n, i] = xb[n, 15 + i]
+                            for c in range(3):
+                                rec_R[k, lo + n, i, c] = xb[n, 6 + 3 * i + c]
+                if k == K:
+                    break
+                flying = False
+                for n in range(nv):
+                    if act[n]:
+                        flying = True
+                if not flying:
+                    if block_off[b] > k:
+                        block_off[b] = k
+                    if not record:
+                        break
+                # the controller reads the state and the reference of the block
+                for n in range(nv):
+                    q = 0 if shared else lo + n
+                    for i in range(3):
+                        r[n, i] = xb[n, i]
+                        v[n, i] = xb[n, 3 + i]
+                        w[n, i] = xb[n, 15 + i]
+                        for c in range(3):
+                            R[n, i, c] = xb[n, 6 + 3 * i + c]
+                        vTb[n, i] = vT[j, q, i]
+                        aTb[n, i] = aT[j, q, i]
+                        jTb[n, i] = jT[j, q, i]
+                        sTb[n, i] = sT[j, q, i]
+                    psidTb[n] = psidT[j, q]
+                    psiddTb[n] = psiddT[j, q]
+                if law == _SNAP:
+                    snap_step_kernel(
+                        r,
+                        v,
+                        R,
+                        w,
+                        rTb,
+                        vTb,
+                        aTb,
+                        jTb,
+                        sTb,
+                        psiTb,
+                        psidTb,
+                        psiddTb,
+                        mem_b[0],
+                        mem_b[1],
+                        Gb,
+                        Mb,
+                        opt[0],
+                        opt[1] != 0.0,
+                        opt[2] != 0.0,
+                        opt[3] != 0.0,
+                        opt[4] != 0.0,
+                        p_cmd,
+                        tau_cmd,
+                        cs,
+                        mem_n[0],
+                        mem_n[1],
+                    )
+                elif law == _MELLINGER:
+                    mellinger_step_kernel(
+                        r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs
+                    )
+                else:
+                    lee_step_kernel(
+                        r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs
+                    )
+                for n in range(nv):
+                    if act[n] and cs[n] != 0:
+                        st[n] = _CONTROLLER_SINGULAR
+                        ctrl_status[lo + n] = cs[n]
+                        tb[n] = t[k]
+                        act[n] = False
+                if akind == _CLAMP:
+                    clamp_kernel(p_cmd, tau_cmd, kFb, kMb, Lb, layb, uminb, umaxb, u_req, u, p_real, tau_real, sat)
+                elif akind == _TORQUE_PRIORITY:
+                    torque_priority_kernel(
+                        p_cmd,
+                        tau_cmd,
+                        kFb,
+                        kMb,
+                        Lb,
+                        layb,
+                        uminb,
+                        umaxb,
+                        aopt[0] != 0.0,
+                        u_req,
+                        u,
+                        p_real,
+                        tau_real,
+                        sat,
+                    )
+                else:
+                    bls_kernel(
+                        p_cmd,
+                        tau_cmd,
+                        kFb,
+                        kMb,
+                        Lb,
+                        layb,
+                        mb,
+                        Jxb,
+                        Jyb,
+                        Jzb,
+                        uminb,
+                        umaxb,
+                        aopt,
+                        u_req,
+                        u,
+                        p_real,
+                        tau_real,
+                        sat,
+                    )
+                for n in range(nv):
+                    if act[n]:
+                        if sat[n, 0] or sat[n, 1] or sat[n, 2] or sat[n, 3]:
+                            sat_steps[lo + n] += 1.0
+                            if math.isnan(first_sat[lo + n]):
+                                first_sat[lo + n] = t[k]
+                        steps_run[lo + n] += 1.0
+                if record:
+                    for n in range(nv):
+                        rec_p_cmd[k, lo + n] = p_cmd[n]
+                        rec_p[k, lo + n] = p_real[n]
+                        rec_cs[k, lo + n] = cs[n]
+                        for i in range(3):
+                            rec_tau_cmd[k, lo + n, i] = tau_cmd[n, i]
+                            rec_tau[k, lo + n, i] = tau_real[n, i]
+                        for i in range(4):
+                            rec_u[k, lo + n, i] = u[n, i]
+                            rec_sat[k, lo + n, i] = sat[n, i]
+                # the memory of the next step (Snap: anti-windup after allocation, SnapAntiWindup)
+                if law == _SNAP and opt[5] != 0.0:
+                    antiwindup_kernel(mem_n[0], mem_n[1], p_cmd, p_real, Mb, opt[0], opt[5] == 2.0, mem_b[0], mem_b[1])
+                else:
+                    mem_b[:, :] = mem_n
+                x_prev[:, :] = xb
+                advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
+                for n in range(nv):
+                    if act[n]:
+                        finite = True
+                        for i in range(18):
+                            if not math.isfinite(xb[n, i]):
+                                finite = False
+                        if not finite:
+                            for i in range(18):
+                                xb[n, i] = x_prev[n, i]
+                            st[n] = _NON_FINITE
+                            tb[n] = t[k + 1]
+                            act[n] = False
+            mem[:, lo:hi] = mem_b
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceStream:
+    """A reference evaluated chunk by chunk over the control instants (memory O(N), not O(N K)).
+
+    A reference shared by every vehicle (batch shape ()) is evaluated at once (one vehicle's
+    worth); a batched one (N,) in chunks of at most :data:`CHUNK_BYTES`.  The chunks are the
+    reference's own :meth:`~flatctl.trajectories.flat_output.Trajectory.flat_output` at a slice of
+    the instants: numpy's element-wise operations give the same bytes as one call on all of them.
+
+    Attributes
+    ----------
+    reference : Trajectory
+        The reference, batch shape () or (N,).
+    t : ndarray, shape (K+1,)
+        The control instants [s].
+    chunk : int
+        Instants per chunk.
+    """
+
+    reference: Trajectory
+    t: np.ndarray
+    chunk: int
+
+    @classmethod
+    def of(cls, reference: Trajectory, t: np.ndarray) -> ReferenceStream:
+        """The stream of ``reference`` at the instants ``t``.
+
+        Parameters
+        ----------
+        reference : Trajectory
+            Batch shape () or (N,).
+        t : ndarray, shape (K+1,)
+            Control instants [s].
+
+        Returns
+        -------
+        ReferenceStream
+            Chunks of :data:`CHUNK_BYTES` (all instants for a shared reference).
+        """
+        n_ref = int(np.prod(reference.batch_shape, dtype=np.int64))
+        if reference.batch_shape == ():
+            chunk = t.shape[0]
+        else:
+            chunk = int(min(MAX_CHUNK, max(1, CHUNK_BYTES // (_FLAT_BYTES * max(1, n_ref)))))
+        return cls(reference, t, chunk)
+
+    def bounds(self) -> list[tuple[int, int]]:
+        """The chunks as instant ranges [i0, i1).
+
+        Returns
+        -------
+        list of (int, int)
+            Consecutive, covering 0 .. K+1.
+        """
+        n = self.t.shape[0]
+        return [(i0, min(n, i0 + self.chunk)) for i0 in range(0, n, self.chunk)]
+
+    def evaluate(self, i0: int, i1: int) -> FlatOutput:
+        """The flat outputs at instants i0 .. i1-1, checked finite.
+
+        Parameters
+        ----------
+        i0, i1 : int
+            Instant range [i0, i1).
+
+        Returns
+        -------
+        FlatOutput
+            Leading shape (i1 - i0, N_ref), N_ref = 1 for a shared reference (units of
+            :class:`~flatctl.trajectories.flat_output.FlatOutput`: m, m/s, ..., rad).
+
+        Raises
+        ------
+        ValueError
+            If an entry is not finite (the message of ``FlatOutput.check_finite``).
+        """
+        fo = self.reference.flat_output(self.t[i0:i1])
+        fo.check_finite("reference")
+        if self.reference.batch_shape == ():
+            fo = fo[:, None]
+        return fo
+
+
+def _contiguous(fo: FlatOutput) -> tuple[np.ndarray, ...]:
+    return tuple(
+        np.ascontiguousarray(getattr(fo, f))
+        for f in ("r", "r_dot", "r_ddot", "r_dddot", "r_ddddot", "psi", "psi_dot", "psi_ddot")
+    )
+
+
+def run_compiled(
+    step: CompiledStep,
+    allocation: CompiledAllocation,
+    stream: ReferenceStream,
+    first: FlatOutput,
+    x: np.ndarray,
+    params: ParamArrays,
+    dt_physics: float,
+    n_sub: int,
+    max_err: float,
+    min_kz: float,
+    record: bool,
+) -> dict:
+    """Fly N vehicles through every control instant in the compiled loop (module docstring).
+
+    Parameters
+    ----------
+    step : CompiledStep
+        The controller's kernel and tables.
+    allocation : CompiledAllocation
+        The allocator's kernel and options.
+    stream : ReferenceStream
+        The reference at the K+1 control instants.
+    first : FlatOutput
+        ``stream``'s first chunk, already evaluated (it gave the initial state).
+    x : ndarray, shape (N, 18)
+        Initial state array [m, m/s, -, rad/s], advanced in place to the final state.
+    params : ParamArrays
+        The plant's vehicles.
+    dt_physics : float
+        RK4 step [s].
+    n_sub : int
+        RK4 steps per control period.
+    max_err : float
+        Position error threshold [m].
+    min_kz : float
+        Threshold on k_B . k [-].
+    record : bool
+        Keep the time series.
+
+    Returns
+    -------
+    dict
+        ``status``, ``controller_status``, ``t_break`` [s], ``delta`` [m], ``yaw_error_max`` [rad],
+        ``sat_steps``, ``steps_run`` [-], ``first_saturation`` [s]; with ``record``, ``rec``: the
+        time series keyed as the Python loop's (``r``, ``r_dot``, ``R``, ``omega``, ``p_cmd``,
+        ``tau_cmd``, ``p``, ``tau``, ``u``, ``saturated``, ``controller_status``, ``r_T``, ``psi_T``).
+    """
+    t = stream.t
+    K = t.shape[0] - 1
+    N = x.shape[0]
+    active = np.ones(N, dtype=np.bool_)
+    status = np.zeros(N, dtype=np.int8)
+    ctrl_status = np.zeros(N, dtype=np.int8)
+    t_break = np.full(N, np.nan)
+    delta = np.zeros(N)
+    yaw_err = np.zeros(N)
+    sat_steps = np.zeros(N)
+    steps_run = np.zeros(N)
+    first_sat = np.full(N, np.nan)
+    nb = (N + BLOCK - 1) // BLOCK
+    block_off = np.full(nb, K + 1, dtype=np.int64)  # first instant with the whole block broken
+    mem = np.ascontiguousarray(step.memory, dtype=np.float64)
+    if mem.shape[0] == 0:
+        mem = np.zeros((0, N))
+    if record:
+        rec = {
+            "r": np.empty((K + 1, N, 3)),
+            "r_dot": np.empty((K + 1, N, 3)),
+            "R": np.empty((K + 1, N, 3, 3)),
+            "omega": np.empty((K + 1, N, 3)),
+            "p_cmd": np.zeros((K, N)),
+            "tau_cmd": np.zeros((K, N, 3)),
+            "p": np.zeros((K, N)),
+            "tau": np.zeros((K, N, 3)),
+            "u": np.zeros((K, N, 4)),
+            "saturated": np.zeros((K, N, 4), dtype=np.bool_),
+            "controller_status": np.zeros((K, N), dtype=np.int8),
+            "r_T": np.empty((K + 1, N, 3)),
+            "psi_T": np.empty((K + 1, N)),
+        }
+    else:
+        z3, z2, z1 = np.zeros((1, 1, 3)), np.zeros((1, 1)), np.zeros((1, 1, 4))
+        rec = {
+            "r": z3,
+            "r_dot": z3,
+            "R": np.zeros((1, 1, 3, 3)),
+            "omega": z3,
+            "p_cmd": z2,
+            "tau_cmd": z3,
+            "p": z2,
+            "tau": z3,
+            "u": z1,
+            "saturated": np.zeros((1, 1, 4), dtype=np.bool_),
+            "controller_status": np.zeros((1, 1), dtype=np.int8),
+        }
+    pa = params
+    for i0, i1 in stream.bounds():
+        if i0 > 0 and not record and (block_off <= K).all():
+            break  # every vehicle broke
+        fo = first if i0 == 0 else stream.evaluate(i0, i1)
+        rT, vT, aT, jT, sT, psiT, psidT, psiddT = _contiguous(fo)
+        if record:
+            rec["r_T"][i0:i1] = fo.r
+            rec["psi_T"][i0:i1] = fo.psi
+        _run_instants(
+            int(step.law),
+            step.gains,
+            step.model,
+            np.ascontiguousarray(step.options, dtype=np.float64),
+            mem,
+            int(allocation.kind),
+            np.ascontiguousarray(allocation.options, dtype=np.float64),
+            pa.k_F,
+            pa.k_M,
+            pa.L,
+            pa.layout,
+            pa.u_min,
+            pa.u_max,
+            pa.m,
+            pa.g,
+            pa.J_x,
+            pa.J_y,
+            pa.J_z,
+            x,
+            active,
+            status,
+            ctrl_status,
+            t_break,
+            delta,
+            yaw_err,
+            sat_steps,
+            steps_run,
+            first_sat,
+            block_off,
+            t,
+            i0,
+            i1,
+            K,
+            rT,
+            vT,
+            aT,
+            jT,
+            sT,
+            psiT,
+            psidT,
+            psiddT,
+            float(dt_physics),
+            int(n_sub),
+            float(max_err),
+            float(min_kz),
+            bool(record),
+            rec["r"],
+            rec["r_dot"],
+            rec["R"],
+            rec["omega"],
+            rec["p_cmd"],
+            rec["tau_cmd"],
+            rec["p"],
+            rec["tau"],
+            rec["u"],
+            rec["saturated"],
+            rec["controller_status"],
+            BLOCK,
+        )
+    out = {
+        "status": status,
+        "controller_status": ctrl_status,
+        "t_break": t_break,
+        "delta": delta,
+        "yaw_error_max": yaw_err,
+        "sat_steps": sat_steps,
+        "steps_run": steps_run,
+        "first_saturation": first_sat,
+    }
+    if record:
+        stop = int(block_off.max())
+        if stop < K:
+            # the Python loop stops when every vehicle has broken: no command from then on
+            for name in ("p_cmd", "tau_cmd", "p", "tau", "u", "saturated", "controller_status"):
+                rec[name][stop:] = 0
+        out["rec"] = rec
+    return out
