@@ -1,0 +1,248 @@
+"""The simulator's compiled loop gives the bytes of its Python loop (flatctl.simulation.compiled).
+
+Every built-in controller and allocator, a batch and single vehicles, with and without recording,
+with vehicles that break in each way (position error, flip, non-finite state, controller singular
+point): statuses, times of breaking, summaries, final states and time series are equal
+(``np.array_equal``).  The reference evaluated in chunks equals the one evaluated at once, and what
+cannot be compiled (a user's controller or allocator, plant effects, another plant) goes through
+the Python loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flatctl import so3
+from flatctl.controllers import Command, Controller, LeeController, MellingerController, SnapController, SnapLaw
+from flatctl.controllers.snap import SnapAntiWindup
+from flatctl.simulation import SimConfig, VehicleStatus, compiled, initial_state_on, simulate
+from flatctl.simulation import simulator as simulator_module
+from flatctl.trajectories import Helix, Waypoints
+from flatctl.trajectories.flat_output import stack
+from flatctl.trajectories.minsnap import minimum_snap
+from flatctl.vehicle import QuadParams
+from flatctl.vehicle.allocation import BoundedLeastSquares, TorquePriority
+from flatctl.vehicle.effects import Effects
+from flatctl.vehicle.rotors import Clamp
+from flatctl.vehicle.sensing import Sensing
+from flatctl.vehicle.state import VehicleState
+
+P = QuadParams()
+#: Helix rates [rad/s] from easy to beyond every controller's reach (they break in different ways).
+OMEGAS = np.array([0.0, 0.5, 1.0, 1.5, 1.9, 2.2, 2.6, 3.0, 0.3, 0.7])
+UPSIDE_DOWN = 8  # this vehicle starts upside down: flipped at t = 0
+SPINNING = 9  # this one with body rates of 1e160 rad/s: the RK4 state overflows (non-finite)
+
+CONTROLLERS = {
+    "snap": SnapController(),
+    "snap-paper": SnapController(law=SnapLaw.PAPER),
+    "snap-midpoint-thrust-aw": SnapController(
+        law=SnapLaw(midpoint_hold=True), anti_windup=SnapAntiWindup.THRUST, params=P.replace(s_max=900.0)
+    ),
+    "snap-rate-aw": SnapController(anti_windup=SnapAntiWindup.THRUST_AND_RATE),
+    "mellinger": MellingerController(),
+    "lee": LeeController(),
+}
+ALLOCATORS = [Clamp(), TorquePriority(), TorquePriority(yaw_over_thrust=False), BoundedLeastSquares((1, 2, 3, 4))]
+
+
+def same(a, b) -> list[str]:
+    """The fields where two results differ (empty: equal bit for bit)."""
+    bad = [
+        f
+        for f in (*simulator_module.SimResult._SUMMARY, "saturation_fraction", "t")
+        if not np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True)
+    ]
+    bad += [
+        f"final_state.{f}"
+        for f in ("r", "r_dot", "R", "omega")
+        if not np.array_equal(getattr(a.final_state, f), getattr(b.final_state, f))
+    ]
+    assert (a.recording is None) == (b.recording is None)
+    if a.recording is not None:
+        for f in a.recording.__dataclass_fields__:
+            x, y = getattr(a.recording, f), getattr(b.recording, f)
+            if (x is None) != (y is None) or (x is not None and not np.array_equal(x, y, equal_nan=True)):
+                bad.append(f"recording.{f}")
+    return bad
+
+
+def breaking_batch(duration: float = 3.0) -> tuple[Helix, VehicleState]:
+    ref = Helix(OMEGAS, duration=duration)
+    s0 = initial_state_on(ref.flat_output(0.0))
+    r, v, R, w = (np.array(a) for a in (s0.r, s0.r_dot, s0.R, s0.omega))
+    R[UPSIDE_DOWN] = so3.rotation_about([1, 0, 0], np.pi)
+    w[SPINNING] = [1e160, 0.0, 1e160]
+    return ref, VehicleState(r, v, R, w)
+
+
+def both(controller, reference, initial_state=None, params=P, **config):
+    a = simulate(controller, reference, params, initial_state, SimConfig(**config))
+    b = simulate(controller, reference, params, initial_state, SimConfig(compiled=False, **config))
+    return a, b
+
+
+@pytest.fixture
+def small_blocks(monkeypatch):
+    """Blocks of 3 vehicles: a batch of 10 spreads over 4 blocks (and threads)."""
+    monkeypatch.setattr(compiled, "BLOCK", 3)
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("record", [True, False])
+def test_every_controller_compiled_equals_python(name, record, small_blocks):
+    ref, s0 = breaking_batch()
+    a, b = both(CONTROLLERS[name], ref, s0, record=record)
+    assert same(a, b) == []
+    # the batch breaks in several ways, so the checks are exercised
+    assert {VehicleStatus.FLIPPED, VehicleStatus.NON_FINITE} <= set(a.status.tolist())
+    assert a.status[0] == VehicleStatus.OK
+    assert np.isnan(a.t_break[a.status == 0]).all() and np.isfinite(a.t_break[a.status != 0]).all()
+
+
+def test_the_batch_breaks_in_every_way(small_blocks):
+    ref, s0 = breaking_batch()
+    seen = set()
+    for ctrl in CONTROLLERS.values():
+        a, b = both(ctrl, ref, s0, record=False)
+        assert same(a, b) == []
+        seen |= set(a.status.tolist())
+    assert seen == set(VehicleStatus)
+
+
+@pytest.mark.parametrize("allocator", ALLOCATORS, ids=lambda a: a.name)
+@pytest.mark.parametrize("record", [True, False])
+def test_every_allocator_compiled_equals_python(allocator, record, small_blocks):
+    # rotors bounded at 900 rad/s: the fast helices saturate them
+    ref, s0 = breaking_batch(duration=2.0)
+    plant = P.replace(s_max=900.0)
+    for ctrl in (CONTROLLERS["snap"], CONTROLLERS["lee"]):
+        a, b = both(ctrl, ref, s0, params=plant, record=record, allocator=allocator)
+        assert same(a, b) == []
+        assert (a.saturation_fraction > 0).any()
+
+
+@pytest.mark.parametrize("name", ["snap", "snap-paper", "mellinger", "lee"])
+def test_single_vehicles_compiled_equal_python(name):
+    ref, s0 = breaking_batch(duration=2.0)
+    for i in (0, 4, 7, UPSIDE_DOWN, SPINNING):
+        single = Helix(float(OMEGAS[i]), duration=2.0)
+        a, b = both(CONTROLLERS[name], single, s0.vehicle(i), record=True)
+        assert a.n == 1 and same(a, b) == []
+        c = simulate(CONTROLLERS[name], single, P, s0.vehicle(i), SimConfig(record=False))
+        assert np.array_equal(c.status, a.status) and np.array_equal(c.t_break, a.t_break, equal_nan=True)
+
+
+def test_a_batch_equals_its_vehicles_flown_alone():
+    ref, s0 = breaking_batch(duration=2.0)
+    batch = simulate(CONTROLLERS["snap-paper"], ref, P, s0, SimConfig(record=False))
+    for i in range(len(OMEGAS)):
+        alone = simulate(
+            CONTROLLERS["snap-paper"], Helix(float(OMEGAS[i]), duration=2.0), P, s0.vehicle(i), SimConfig(record=False)
+        )
+        assert batch.status[i] == alone.status[0]
+        assert np.array_equal(batch.final_state.r[i], alone.final_state.r[0])
+        assert np.array_equal(batch.delta[i : i + 1], alone.delta)
+
+
+@pytest.mark.parametrize("record", [True, False])
+def test_every_vehicle_breaking_stops_the_recording_like_the_python_loop(record, small_blocks):
+    # only the fast helices, the flipped and the spinning vehicle: all break, at different times
+    ref, s0 = breaking_batch(duration=3.0)
+    keep = [3, 4, 5, 6, 7, UPSIDE_DOWN, SPINNING]
+    sub = Helix(OMEGAS[keep], duration=3.0)
+    st = VehicleState(s0.r[keep], s0.r_dot[keep], s0.R[keep], s0.omega[keep])
+    a, b = both(CONTROLLERS["snap"], sub, st, record=record)
+    assert (a.status != 0).all()
+    assert same(a, b) == []
+    if record:
+        stop = int(round(np.nanmax(a.t_break) / 0.01))
+        assert stop < a.recording.p.shape[0]
+        assert (a.recording.p[stop:] == 0).all() and (a.recording.p[stop - 1] != 0).any()
+
+
+def test_reference_in_chunks_equals_reference_at_once(monkeypatch):
+    t = np.arange(1001) * 0.01
+    refs = [Helix(np.linspace(0.1, 2.0, 37)), stack([Helix(0.4), Helix(1.2, radius=0.5), Helix(0.9, climb_rate=0.3)])]
+    waypoints = np.array([[0.0, 0.0, 1.0], [1.0, 0.5, 1.5], [0.0, 1.0, 1.0], [-1.0, 0.0, 2.0]])
+    times = np.array([0.0, 2.0, 5.0, 10.0])
+    refs.append(stack([minimum_snap(Waypoints(waypoints * s, times=times)).trajectory for s in (1.0, 0.5)]))
+    monkeypatch.setattr(compiled, "CHUNK_BYTES", 7 * 18 * 8 * 37)  # 7 instants of 37 vehicles
+    for ref in refs:
+        stream = compiled.ReferenceStream.of(ref, t)
+        assert 1 <= stream.chunk < t.size
+        whole = ref.flat_output(t)
+        parts = [stream.evaluate(i0, i1) for i0, i1 in stream.bounds()]
+        for f in dataclasses.fields(whole):
+            joined = np.concatenate([getattr(p, f.name) for p in parts])
+            assert np.array_equal(joined, getattr(whole, f.name)), f.name
+
+
+@pytest.mark.parametrize("record", [True, False])
+def test_simulation_with_the_reference_in_chunks_equals_python(monkeypatch, record, small_blocks):
+    monkeypatch.setattr(compiled, "CHUNK_BYTES", 13 * 18 * 8 * len(OMEGAS))  # chunks of 13 instants
+    ref, s0 = breaking_batch(duration=2.0)
+    assert compiled.ReferenceStream.of(ref, np.arange(201) * 0.01).chunk == 13
+    for ctrl in (CONTROLLERS["snap"], CONTROLLERS["mellinger"]):
+        a, b = both(ctrl, ref, s0, record=record)
+        assert same(a, b) == []
+
+
+class PD(Controller):
+    """A user's controller: hover thrust plus a PD law on position via the tilt (numpy)."""
+
+    def __init__(self):
+        self.dt = 0.01
+        from flatctl.controllers import model_arrays
+
+        self.params = model_arrays(P)
+
+    def initial_memory(self, n):
+        return None
+
+    def step_into(self, state, reference, memory, out: Command):
+        e = reference.r - state.r
+        out.p[:] = P.m * (P.g + 4.0 * e[:, 2] - 3.0 * state.r_dot[:, 2])
+        out.tau[:] = -0.01 * state.omega
+        out.status[:] = 0
+        return None
+
+
+class OwnSnap(SnapController):
+    """A subclass that overrides the step: its own code must run, not the built-in kernel."""
+
+    def step_into(self, state, reference, memory, out):
+        return super().step_into(state, reference, memory, out)
+
+
+def test_what_cannot_be_compiled_goes_through_the_python_loop(monkeypatch):
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return compiled.run_compiled(*args, **kwargs)
+
+    monkeypatch.setattr(simulator_module, "run_compiled", spy)
+    ref = Helix(0.5, duration=0.5)
+    simulate(SnapController(), ref, P, config=SimConfig(record=False))
+    assert calls == [1]  # the built-in flight is compiled
+    simulate(PD(), ref, P, config=SimConfig(record=False))
+    simulate(OwnSnap(), ref, P, config=SimConfig(record=False))
+    simulate(
+        SnapController(),
+        ref,
+        P,
+        config=SimConfig(record=False),
+        effects=Effects(sensing=Sensing(position_std=0.01), seed=1),
+    )
+    simulate(SnapController(), ref, P, config=SimConfig(record=False, compiled=False))
+
+    class MyClamp(Clamp):
+        def allocate_into(self, *args):
+            return super().allocate_into(*args)
+
+    simulate(SnapController(), ref, P, config=SimConfig(record=False, allocator=MyClamp()))
+    assert calls == [1]
