@@ -112,11 +112,6 @@ PENDING: set[str] = {
     "flatctl.linearization.roots.damping_ratios",  # parameters not documented; no Returns section
     "flatctl.linearization.roots.group_roots",  # no unit for safety
     "flatctl.linearization.roots.root_tolerance",  # no Returns section; no unit for safety
-    "flatctl.simulation.effects.EffectsRun",  # parameters not documented
-    "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
-    "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
-    "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
-    "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
     "flatctl.studies.claims.Criteria",  # no unit for root_safety
     "flatctl.studies.claims.MatchedTally",  # parameters not documented
     "flatctl.studies.claims.PoleTypeEvidence",  # parameters not documented
@@ -169,12 +164,6 @@ PENDING: set[str] = {
     "flatctl.trajectories.polynomial.falling_factorial",  # parameters not documented; no Returns section
     "flatctl.vehicle.aero.body_wrench",  # parameters not documented; documented parameters that do not exist; no Returns section
     "flatctl.vehicle.aero.rotor_positions",  # parameters not documented; no Returns section
-    "flatctl.vehicle.dynamics.advance",  # parameters not documented
-    "flatctl.vehicle.dynamics.advance_rotors",  # parameters not documented
-    "flatctl.vehicle.dynamics.integrate",  # no Returns section; no unit for p; no unit for tau
-    "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
-    "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
-    "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
     "flatctl.vehicle.effects.model_params",  # parameters not documented; no Returns section
     "flatctl.vehicle.rotors.Clamp",  # parameters not documented
     "flatctl.vehicle.rotors.mix",  # no unit for p; no unit for tau

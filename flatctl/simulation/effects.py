@@ -41,7 +41,25 @@ _MODEL_FIELDS = ("m", "J_x", "J_y", "J_z", "k_F", "k_M")
 
 
 def stack_effects(effects: Effects | Sequence[Effects], n: int) -> list[Effects]:
-    """One :class:`Effects` per vehicle (broadcast one, or check a sequence of exactly N)."""
+    """One :class:`Effects` per vehicle (broadcast one, or check a sequence of exactly N).
+
+    Parameters
+    ----------
+    effects : Effects or sequence of Effects
+        One for every vehicle, or one per vehicle.
+    n : int
+        Number of vehicles N.
+
+    Returns
+    -------
+    list of Effects
+        Length N.
+
+    Raises
+    ------
+    ValueError
+        If a sequence does not hold exactly N Effects.
+    """
     if isinstance(effects, Effects):
         return [effects] * n
     elist = list(effects)
@@ -53,11 +71,22 @@ def stack_effects(effects: Effects | Sequence[Effects], n: int) -> list[Effects]
 
 
 def plant_table(pa: ParamArrays, effects: Sequence[Effects]) -> np.ndarray:
-    """The per-vehicle constants of :func:`flatctl.vehicle.dynamics.advance_rotors`, shape (N, columns).
+    """The per-vehicle constants of :func:`flatctl.vehicle.dynamics.advance_rotors`.
 
-    Columns :data:`~flatctl.vehicle.dynamics.PLANT_TABLE_COLUMNS`: the plant's parameters, the rotor
-    time constants (0: instantaneous), the aerodynamic coefficients (0: no air) and the rotor speed
-    bounds [rad/s] of each vehicle.
+    Parameters
+    ----------
+    pa : ParamArrays
+        The plant's N vehicles.
+    effects : sequence of Effects
+        One per vehicle.
+
+    Returns
+    -------
+    ndarray, shape (N, len(PLANT_TABLE_COLUMNS))
+        Columns :data:`~flatctl.vehicle.dynamics.PLANT_TABLE_COLUMNS`: the plant's parameters
+        [kg, m/s^2, kg m^2, N s^2/rad^2, N m s^2/rad^2], the rotor time constants [s] (0:
+        instantaneous), the aerodynamic coefficients [their units, 0: no air] and the rotor speed
+        bounds [rad/s] of each vehicle.
     """
     n = pa.n
     cols = {c: np.zeros(n) for c in dynamics.PLANT_TABLE_COLUMNS}
@@ -76,7 +105,29 @@ def plant_table(pa: ParamArrays, effects: Sequence[Effects]) -> np.ndarray:
 
 
 class EffectsRun:
-    """Runtime state of the effects of N vehicles (see the module docstring)."""
+    """Runtime state of the effects of N vehicles (see the module docstring).
+
+    Built by :meth:`start` (which returns None when every effect is off).
+
+    Parameters
+    ----------
+    elist : list of Effects
+        One per vehicle (:func:`stack_effects`).
+    params : QuadParams or sequence of QuadParams
+        The plant's vehicles as given to :func:`~flatctl.simulation.simulate`.
+    pa : ParamArrays
+        The same as arrays of N.
+    plant : Plant
+        The plant (checked: it must carry the plant-level effects).
+    controller : Controller
+        The controller (checked: with a ModelError its model must be the model error's).
+    dt_control : float
+        Control period [s].
+    K : int
+        Number of control steps.
+    record : bool
+        Keep the time series of the effects (sensed state, rotor speeds, wind).
+    """
 
     @classmethod
     def start(

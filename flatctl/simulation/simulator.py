@@ -18,6 +18,19 @@ state (noise, delay) and carries the model of the model error, the allocator inv
 with that model, and vehicles with rotor dynamics, aerodynamics or wind go through the plant's
 rotor-level step (:mod:`flatctl.simulation.effects`).  delta, the divergence checks and the
 recorded state are always the *true* state.  With every effect off the loop is the paper's.
+
+Two loops run these steps, with the same bytes (``tests/test_compiled_loop.py``):
+
+* the **compiled loop** (:mod:`flatctl.simulation.compiled`): when the controller is a
+  :class:`~flatctl.controllers.base.CompiledController` (Snap, Mellinger, Lee), the allocator a
+  :class:`~flatctl.vehicle.rotors.CompiledAllocator` (clamp, torque priority, least squares), the
+  plant the built-in :class:`~flatctl.simulation.plant.RK4Plant` and no effect is on, steps 1-4 of
+  every control instant and every vehicle run in one numba function (blocks of vehicles over
+  threads), and the reference is evaluated in chunks of instants (memory O(N), not O(N K));
+* the **Python loop** (below in this module): anything else -- a user's controller or allocator,
+  another plant (MuJoCo), plant effects -- one batched call per part and control step.
+
+``SimConfig(compiled=False)`` forces the Python loop (checks, benchmarks).
 """
 
 from __future__ import annotations
@@ -479,16 +492,40 @@ class SimResult:
 
 
 def load_metadata(path: str | Path) -> dict:
-    """The metadata JSON of a result saved as ``.npz`` (configuration, plant, units, user's fields)."""
+    """The metadata JSON of a result saved as ``.npz`` (configuration, plant, units, user's fields).
+
+    Parameters
+    ----------
+    path : str or Path
+        A file written by :meth:`SimResult.save`.
+
+    Returns
+    -------
+    dict
+        The ``metadata`` entry, decoded.
+    """
     with np.load(Path(path), allow_pickle=False) as data:
         return json.loads(str(data["metadata"]))
 
 
 def initial_state_on(reference: FlatOutput, params: ParamArrays | None = None) -> VehicleState:
-    """The state that realizes a reference exactly at one instant (shape (N,)).
+    """The state that realizes a reference exactly at one instant.
 
     Position and velocity of the reference, attitude R_T and body rates omega_T of the
     flat-output map (eqs. i_b, proj_1).  At rest this is hover with the reference yaw.
+
+    Parameters
+    ----------
+    reference : FlatOutput
+        The reference at one instant, leading shape () or (N,) [m, m/s, ..., rad].
+    params : ParamArrays, optional
+        The vehicles (g [m/s^2]); default g = 9.81 m/s^2.
+
+    Returns
+    -------
+    VehicleState
+        Batch shape of the reference; NaN where the attitude is undefined (zero thrust,
+        r''_T + g k = 0, or i_B vertical).
     """
     g = 9.81 if params is None else params.g
     m = 1.0 if params is None else params.m  # omega_T does not depend on m

@@ -56,14 +56,41 @@ STATE_SIZE = 18
 
 
 def pack(state: VehicleState) -> np.ndarray:
-    """State array (N, 18) = [r, r_dot, R (row-major), omega] of a (batched) state."""
+    """The state array of a (batched) state.
+
+    Parameters
+    ----------
+    state : VehicleState
+        One vehicle or a batch of N.
+
+    Returns
+    -------
+    ndarray, shape (N, 18)
+        [r [m], r_dot [m/s], R row-major [-], omega [rad/s, body]]; N = 1 for one vehicle.
+    """
     s = state.batched()
     n = s.n
     return np.concatenate([s.r, s.r_dot, s.R.reshape(n, 9), s.omega], axis=1)
 
 
 def unpack(x: np.ndarray) -> VehicleState:
-    """Views of a state array (N, 18) as a batched :class:`VehicleState`."""
+    """Views of a state array as a batched :class:`VehicleState` (no copy).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, 18)
+        float64 state array [m, m/s, -, rad/s] (:func:`pack`).
+
+    Returns
+    -------
+    VehicleState
+        Batch shape (N,), fields viewing ``x``.
+
+    Raises
+    ------
+    ValueError
+        If ``x`` is not a float64 array of shape (N, 18).
+    """
     n = x.shape[0]
     if x.dtype != np.float64 or x.ndim != 2 or x.shape[1] != STATE_SIZE:
         raise ValueError(f"unpack: x must be a float64 array of shape (N, {STATE_SIZE}), got {x.dtype} {x.shape}")
@@ -73,9 +100,29 @@ def unpack(x: np.ndarray) -> VehicleState:
 def state_derivative(
     state: VehicleState, p: np.ndarray, tau: np.ndarray, params: QuadParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(r_dot, r_ddot, R_dot, omega_dot) of a state under thrust ``p`` [N] and body torque ``tau`` [N m].
+    """The state derivative (eqs. translation, rotational), evaluated with numpy.
 
-    Shapes follow the state (one vehicle or a batch); evaluated with numpy.
+    Parameters
+    ----------
+    state : VehicleState
+        One vehicle or a batch of N.
+    p : ndarray, shape () or (N,)
+        Thrust along k_B [N].
+    tau : ndarray, shape (3,) or (N, 3)
+        Body torque [N m, body axes].
+    params : QuadParams
+        The vehicle (m [kg], g [m/s^2], J [kg m^2]).
+
+    Returns
+    -------
+    r_dot : ndarray, shape S + (3,)
+        Velocity [m/s] (S: the state's batch shape).
+    r_ddot : ndarray, shape S + (3,)
+        Acceleration [m/s^2].
+    R_dot : ndarray, shape S + (3, 3)
+        Attitude rate R hat(omega) [1/s].
+    omega_dot : ndarray, shape S + (3,)
+        Angular acceleration [rad/s^2, body axes].
     """
     R = state.R
     w = state.omega
@@ -245,7 +292,25 @@ PARALLEL_THRESHOLD = 256  # vehicles; below this the serial loop is faster
 def advance(
     x: np.ndarray, p: np.ndarray, tau: np.ndarray, params: ParamArrays, dt: float, n_steps: int, active: np.ndarray
 ) -> None:
-    """In place: RK4-advance the state array x (N, 18) by ``n_steps`` steps of ``dt`` [s]."""
+    """In place: RK4-advance the state array by ``n_steps`` steps under a held wrench.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, 18)
+        State array [m, m/s, -, rad/s] (:func:`pack`); the active rows are advanced.
+    p : ndarray, shape (N,)
+        Thrust along k_B [N], held.
+    tau : ndarray, shape (N, 3)
+        Body torque [N m, body axes], held.
+    params : ParamArrays
+        The N vehicles.
+    dt : float
+        RK4 step [s].
+    n_steps : int
+        Number of steps.
+    active : ndarray of bool, shape (N,)
+        Vehicles to advance (the others are left as they are).
+    """
     kernel = advance_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_serial
     kernel(x, p, tau, params.m, params.g, params.J_x, params.J_y, params.J_z, float(dt), int(n_steps), active)
 
@@ -365,6 +430,10 @@ def advance_rotors(
 
     Parameters
     ----------
+    x : ndarray, shape (N, 18)
+        State array [m, m/s, -, rad/s]; the active rows are advanced.
+    s : ndarray, shape (N, 4)
+        Rotor speeds [rad/s], advanced with the state.
     s_cmd : (N, 4)
         Commanded rotor speeds [rad/s], held; clipped to [s_lo, s_hi].
     table : (N, len(PLANT_TABLE_COLUMNS))
@@ -376,6 +445,12 @@ def advance_rotors(
         (:func:`flatctl.vehicle.aero.rotor_drag_signs` of the rotor layout).
     wind : (N, 3)
         World wind velocity [m/s], held.
+    dt : float
+        RK4 step [s].
+    n_steps : int
+        Number of steps.
+    active : ndarray of bool, shape (N,)
+        Vehicles to advance.
     """
     kernel = advance_rotors_parallel if x.shape[0] >= PARALLEL_THRESHOLD else advance_rotors_serial
     sig = np.ascontiguousarray(np.broadcast_to(np.asarray(signs, dtype=np.float64), (x.shape[0], 4)))
@@ -397,12 +472,20 @@ def integrate(
     state : VehicleState
         Initial state, one vehicle or a batch of N.
     p : float or array, shape (N,)
+        Thrust along k_B [N].
     tau : array, shape (3,) or (N, 3)
+        Body torque [N m, body axes].
     params : QuadParams
+        The vehicle.
     dt : float
         RK4 step [s], > 0.
     n_steps : int
         Number of steps, >= 0.
+
+    Returns
+    -------
+    VehicleState
+        The state after ``n_steps * dt`` [s], batch shape of ``state``.
     """
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be finite and > 0 (allowed range (0, inf)) s, got {dt!r}")
