@@ -246,3 +246,15 @@ def test_what_cannot_be_compiled_goes_through_the_python_loop(monkeypatch):
 
     simulate(SnapController(), ref, P, config=SimConfig(record=False, allocator=MyClamp()))
     assert calls == [1]
+
+
+@pytest.mark.parametrize("record", [True, False])
+def test_a_batch_over_threads_equals_python(record):
+    # 260 vehicles (>= dynamics.PARALLEL_THRESHOLD): blocks of compiled.BLOCK spread over threads
+    ref, s0 = breaking_batch(duration=1.0)
+    reps = 26
+    big = Helix(np.tile(OMEGAS, reps), duration=1.0)
+    st = VehicleState(*(np.concatenate([a] * reps) for a in (s0.r, s0.r_dot, s0.R, s0.omega)))
+    a, b = both(CONTROLLERS["snap-paper"], big, st, record=record)
+    assert a.n == 260 and same(a, b) == []
+    assert np.array_equal(a.status[:10], a.status[250:])

@@ -37,7 +37,7 @@ from ..controllers.mellinger import mellinger_step_kernel
 from ..controllers.snap import antiwindup_kernel, snap_step_kernel
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle.allocation import bls_kernel, torque_priority_kernel
-from ..vehicle.dynamics import advance_serial
+from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial
 from ..vehicle.params import ParamArrays
 from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
 
@@ -115,8 +115,9 @@ def divergence_check(x, rT, psiT, active, status, t_break, delta, yaw_err, t, ma
             t_break[n] = t
 
 
-@_jit.njit(parallel=True)
-def _run_instants(
+@_jit.njit
+def _run_block(
+    b,
     law,
     G,
     M,
@@ -176,220 +177,470 @@ def _run_instants(
     rec_cs,
     block,
 ):
-    """Instants i0 .. i1-1 of the loop (module docstring); reference arrays hold those instants."""
+    """Instants i0 .. i1-1 of the loop for block b (module docstring); the reference arrays hold them."""
     N = x.shape[0]
-    nb = (N + block - 1) // block
     shared = rT.shape[1] == 1
-    for b in numba.prange(nb):
-        lo = b * block
-        hi = min(N, lo + block)
-        if record or block_off[b] > K:
-            nv = hi - lo
-            xb = x[lo:hi]
-            act = active[lo:hi]
-            st = status[lo:hi]
-            tb = t_break[lo:hi]
-            de = delta[lo:hi]
-            ye = yaw_err[lo:hi]
-            Gb = G[lo:hi] if G.shape[0] > 1 else G[0:1]
-            Mb = M[lo:hi] if M.shape[0] > 1 else M[0:1]
-            kFb = k_F[lo:hi]
-            kMb = k_M[lo:hi]
-            Lb = L[lo:hi]
-            layb = layout[lo:hi]
-            uminb = u_min[lo:hi]
-            umaxb = u_max[lo:hi]
-            mb = m[lo:hi]
-            gb = g[lo:hi]
-            Jxb = J_x[lo:hi]
-            Jyb = J_y[lo:hi]
-            Jzb = J_z[lo:hi]
-            mem_b = np.ascontiguousarray(mem[:, lo:hi])
-            mem_n = np.empty_like(mem_b)
-            r = np.empty((nv, 3))
-            v = np.empty((nv, 3))
-            R = np.empty((nv, 3, 3))
-            w = np.empty((nv, 3))
-            rTb = np.empty((nv, 3))
-            vTb = np.empty((nv, 3))
-            aTb = np.empty((nv, 3))
-            jTb = np.empty((nv, 3))
-            sTb = np.empty((nv, 3))
-            psiTb = np.empty(nv)
-            psidTb = np.empty(nv)
-            psiddTb = np.empty(nv)
-            p_cmd = np.empty(nv)
-            tau_cmd = np.empty((nv, 3))
-            cs = np.empty(nv, dtype=np.int8)
-            u_req = np.empty((nv, 4))
-            u = np.empty((nv, 4))
-            p_real = np.empty(nv)
-            tau_real = np.empty((nv, 3))
-            sat = np.empty((nv, 4), dtype=np.bool_)
-            x_prev = np.empty((nv, 18))
-            for k in range(i0, i1):
-                j = k - i0
+    lo = b * block
+    hi = min(N, lo + block)
+    if record or block_off[b] > K:
+        nv = hi - lo
+        xb = x[lo:hi]
+        act = active[lo:hi]
+        st = status[lo:hi]
+        tb = t_break[lo:hi]
+        de = delta[lo:hi]
+        ye = yaw_err[lo:hi]
+        Gb = G[lo:hi] if G.shape[0] > 1 else G[0:1]
+        Mb = M[lo:hi] if M.shape[0] > 1 else M[0:1]
+        kFb = k_F[lo:hi]
+        kMb = k_M[lo:hi]
+        Lb = L[lo:hi]
+        layb = layout[lo:hi]
+        uminb = u_min[lo:hi]
+        umaxb = u_max[lo:hi]
+        mb = m[lo:hi]
+        gb = g[lo:hi]
+        Jxb = J_x[lo:hi]
+        Jyb = J_y[lo:hi]
+        Jzb = J_z[lo:hi]
+        mem_b = np.ascontiguousarray(mem[:, lo:hi])
+        mem_n = np.empty_like(mem_b)
+        r = np.empty((nv, 3))
+        v = np.empty((nv, 3))
+        R = np.empty((nv, 3, 3))
+        w = np.empty((nv, 3))
+        rTb = np.empty((nv, 3))
+        vTb = np.empty((nv, 3))
+        aTb = np.empty((nv, 3))
+        jTb = np.empty((nv, 3))
+        sTb = np.empty((nv, 3))
+        psiTb = np.empty(nv)
+        psidTb = np.empty(nv)
+        psiddTb = np.empty(nv)
+        p_cmd = np.empty(nv)
+        tau_cmd = np.empty((nv, 3))
+        cs = np.empty(nv, dtype=np.int8)
+        u_req = np.empty((nv, 4))
+        u = np.empty((nv, 4))
+        p_real = np.empty(nv)
+        tau_real = np.empty((nv, 3))
+        sat = np.empty((nv, 4), dtype=np.bool_)
+        x_prev = np.empty((nv, 18))
+        for k in range(i0, i1):
+            j = k - i0
+            for n in range(nv):
+                q = 0 if shared else lo + n
+                for i in range(3):
+                    rTb[n, i] = rT[j, q, i]
+                psiTb[n] = psiT[j, q]
+            divergence_check(xb, rTb, psiTb, act, st, tb, de, ye, t[k], max_err, min_kz)
+            if record:
                 for n in range(nv):
-                    q = 0 if shared else lo + n
                     for i in range(3):
-                        rTb[n, i] = rT[j, q, i]
-                    psiTb[n] = psiT[j, q]
-                divergence_check(xb, rTb, psiTb, act, st, tb, de, ye, t[k], max_err, min_kz)
-                if record:
-                    for n in range(nv):
-                        for i in range(3):
-                            rec_r[k, lo + n, i] = xb[n, i]
-                            rec_v[k, lo + n, i] = xb[n, 3 + i]
-                            rec_w[k, lo + n, i] = xb[n, 15 + i]
-                            for c in range(3):
-                                rec_R[k, lo + n, i, c] = xb[n, 6 + 3 * i + c]
-                if k == K:
-                    break
-                flying = False
-                for n in range(nv):
-                    if act[n]:
-                        flying = True
-                if not flying:
-                    if block_off[b] > k:
-                        block_off[b] = k
-                    if not record:
-                        break
-                # the controller reads the state and the reference of the block
-                for n in range(nv):
-                    q = 0 if shared else lo + n
-                    for i in range(3):
-                        r[n, i] = xb[n, i]
-                        v[n, i] = xb[n, 3 + i]
-                        w[n, i] = xb[n, 15 + i]
+                        rec_r[k, lo + n, i] = xb[n, i]
+                        rec_v[k, lo + n, i] = xb[n, 3 + i]
+                        rec_w[k, lo + n, i] = xb[n, 15 + i]
                         for c in range(3):
-                            R[n, i, c] = xb[n, 6 + 3 * i + c]
-                        vTb[n, i] = vT[j, q, i]
-                        aTb[n, i] = aT[j, q, i]
-                        jTb[n, i] = jT[j, q, i]
-                        sTb[n, i] = sT[j, q, i]
-                    psidTb[n] = psidT[j, q]
-                    psiddTb[n] = psiddT[j, q]
-                if law == _SNAP:
-                    snap_step_kernel(
-                        r,
-                        v,
-                        R,
-                        w,
-                        rTb,
-                        vTb,
-                        aTb,
-                        jTb,
-                        sTb,
-                        psiTb,
-                        psidTb,
-                        psiddTb,
-                        mem_b[0],
-                        mem_b[1],
-                        Gb,
-                        Mb,
-                        opt[0],
-                        opt[1] != 0.0,
-                        opt[2] != 0.0,
-                        opt[3] != 0.0,
-                        opt[4] != 0.0,
-                        p_cmd,
-                        tau_cmd,
-                        cs,
-                        mem_n[0],
-                        mem_n[1],
-                    )
-                elif law == _MELLINGER:
-                    mellinger_step_kernel(
-                        r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs
-                    )
-                else:
-                    lee_step_kernel(
-                        r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs
-                    )
+                            rec_R[k, lo + n, i, c] = xb[n, 6 + 3 * i + c]
+            if k == K:
+                break
+            flying = False
+            for n in range(nv):
+                if act[n]:
+                    flying = True
+            if not flying:
+                if block_off[b] > k:
+                    block_off[b] = k
+                if not record:
+                    break
+            # the controller reads the state and the reference of the block
+            for n in range(nv):
+                q = 0 if shared else lo + n
+                for i in range(3):
+                    r[n, i] = xb[n, i]
+                    v[n, i] = xb[n, 3 + i]
+                    w[n, i] = xb[n, 15 + i]
+                    for c in range(3):
+                        R[n, i, c] = xb[n, 6 + 3 * i + c]
+                    vTb[n, i] = vT[j, q, i]
+                    aTb[n, i] = aT[j, q, i]
+                    jTb[n, i] = jT[j, q, i]
+                    sTb[n, i] = sT[j, q, i]
+                psidTb[n] = psidT[j, q]
+                psiddTb[n] = psiddT[j, q]
+            if law == _SNAP:
+                snap_step_kernel(
+                    r,
+                    v,
+                    R,
+                    w,
+                    rTb,
+                    vTb,
+                    aTb,
+                    jTb,
+                    sTb,
+                    psiTb,
+                    psidTb,
+                    psiddTb,
+                    mem_b[0],
+                    mem_b[1],
+                    Gb,
+                    Mb,
+                    opt[0],
+                    opt[1] != 0.0,
+                    opt[2] != 0.0,
+                    opt[3] != 0.0,
+                    opt[4] != 0.0,
+                    p_cmd,
+                    tau_cmd,
+                    cs,
+                    mem_n[0],
+                    mem_n[1],
+                )
+            elif law == _MELLINGER:
+                mellinger_step_kernel(
+                    r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs
+                )
+            else:
+                lee_step_kernel(r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs)
+            for n in range(nv):
+                if act[n] and cs[n] != 0:
+                    st[n] = _CONTROLLER_SINGULAR
+                    ctrl_status[lo + n] = cs[n]
+                    tb[n] = t[k]
+                    act[n] = False
+            if akind == _CLAMP:
+                clamp_kernel(p_cmd, tau_cmd, kFb, kMb, Lb, layb, uminb, umaxb, u_req, u, p_real, tau_real, sat)
+            elif akind == _TORQUE_PRIORITY:
+                torque_priority_kernel(
+                    p_cmd,
+                    tau_cmd,
+                    kFb,
+                    kMb,
+                    Lb,
+                    layb,
+                    uminb,
+                    umaxb,
+                    aopt[0] != 0.0,
+                    u_req,
+                    u,
+                    p_real,
+                    tau_real,
+                    sat,
+                )
+            else:
+                bls_kernel(
+                    p_cmd,
+                    tau_cmd,
+                    kFb,
+                    kMb,
+                    Lb,
+                    layb,
+                    mb,
+                    Jxb,
+                    Jyb,
+                    Jzb,
+                    uminb,
+                    umaxb,
+                    aopt,
+                    u_req,
+                    u,
+                    p_real,
+                    tau_real,
+                    sat,
+                )
+            for n in range(nv):
+                if act[n]:
+                    if sat[n, 0] or sat[n, 1] or sat[n, 2] or sat[n, 3]:
+                        sat_steps[lo + n] += 1.0
+                        if math.isnan(first_sat[lo + n]):
+                            first_sat[lo + n] = t[k]
+                    steps_run[lo + n] += 1.0
+            if record:
                 for n in range(nv):
-                    if act[n] and cs[n] != 0:
-                        st[n] = _CONTROLLER_SINGULAR
-                        ctrl_status[lo + n] = cs[n]
-                        tb[n] = t[k]
-                        act[n] = False
-                if akind == _CLAMP:
-                    clamp_kernel(p_cmd, tau_cmd, kFb, kMb, Lb, layb, uminb, umaxb, u_req, u, p_real, tau_real, sat)
-                elif akind == _TORQUE_PRIORITY:
-                    torque_priority_kernel(
-                        p_cmd,
-                        tau_cmd,
-                        kFb,
-                        kMb,
-                        Lb,
-                        layb,
-                        uminb,
-                        umaxb,
-                        aopt[0] != 0.0,
-                        u_req,
-                        u,
-                        p_real,
-                        tau_real,
-                        sat,
-                    )
-                else:
-                    bls_kernel(
-                        p_cmd,
-                        tau_cmd,
-                        kFb,
-                        kMb,
-                        Lb,
-                        layb,
-                        mb,
-                        Jxb,
-                        Jyb,
-                        Jzb,
-                        uminb,
-                        umaxb,
-                        aopt,
-                        u_req,
-                        u,
-                        p_real,
-                        tau_real,
-                        sat,
-                    )
-                for n in range(nv):
-                    if act[n]:
-                        if sat[n, 0] or sat[n, 1] or sat[n, 2] or sat[n, 3]:
-                            sat_steps[lo + n] += 1.0
-                            if math.isnan(first_sat[lo + n]):
-                                first_sat[lo + n] = t[k]
-                        steps_run[lo + n] += 1.0
-                if record:
-                    for n in range(nv):
-                        rec_p_cmd[k, lo + n] = p_cmd[n]
-                        rec_p[k, lo + n] = p_real[n]
-                        rec_cs[k, lo + n] = cs[n]
-                        for i in range(3):
-                            rec_tau_cmd[k, lo + n, i] = tau_cmd[n, i]
-                            rec_tau[k, lo + n, i] = tau_real[n, i]
-                        for i in range(4):
-                            rec_u[k, lo + n, i] = u[n, i]
-                            rec_sat[k, lo + n, i] = sat[n, i]
-                # the memory of the next step (Snap: anti-windup after allocation, SnapAntiWindup)
-                if law == _SNAP and opt[5] != 0.0:
-                    antiwindup_kernel(mem_n[0], mem_n[1], p_cmd, p_real, Mb, opt[0], opt[5] == 2.0, mem_b[0], mem_b[1])
-                else:
-                    mem_b[:, :] = mem_n
-                x_prev[:, :] = xb
-                advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
-                for n in range(nv):
-                    if act[n]:
-                        finite = True
+                    rec_p_cmd[k, lo + n] = p_cmd[n]
+                    rec_p[k, lo + n] = p_real[n]
+                    rec_cs[k, lo + n] = cs[n]
+                    for i in range(3):
+                        rec_tau_cmd[k, lo + n, i] = tau_cmd[n, i]
+                        rec_tau[k, lo + n, i] = tau_real[n, i]
+                    for i in range(4):
+                        rec_u[k, lo + n, i] = u[n, i]
+                        rec_sat[k, lo + n, i] = sat[n, i]
+            # the memory of the next step (Snap: anti-windup after allocation, SnapAntiWindup)
+            if law == _SNAP and opt[5] != 0.0:
+                antiwindup_kernel(mem_n[0], mem_n[1], p_cmd, p_real, Mb, opt[0], opt[5] == 2.0, mem_b[0], mem_b[1])
+            else:
+                mem_b[:, :] = mem_n
+            x_prev[:, :] = xb
+            advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
+            for n in range(nv):
+                if act[n]:
+                    finite = True
+                    for i in range(18):
+                        if not math.isfinite(xb[n, i]):
+                            finite = False
+                    if not finite:
                         for i in range(18):
-                            if not math.isfinite(xb[n, i]):
-                                finite = False
-                        if not finite:
-                            for i in range(18):
-                                xb[n, i] = x_prev[n, i]
-                            st[n] = _NON_FINITE
-                            tb[n] = t[k + 1]
-                            act[n] = False
-            mem[:, lo:hi] = mem_b
+                            xb[n, i] = x_prev[n, i]
+                        st[n] = _NON_FINITE
+                        tb[n] = t[k + 1]
+                        act[n] = False
+        mem[:, lo:hi] = mem_b
+
+
+@_jit.njit(parallel=True)
+def _run_parallel(
+    law,
+    G,
+    M,
+    opt,
+    mem,
+    akind,
+    aopt,
+    k_F,
+    k_M,
+    L,
+    layout,
+    u_min,
+    u_max,
+    m,
+    g,
+    J_x,
+    J_y,
+    J_z,
+    x,
+    active,
+    status,
+    ctrl_status,
+    t_break,
+    delta,
+    yaw_err,
+    sat_steps,
+    steps_run,
+    first_sat,
+    block_off,
+    t,
+    i0,
+    i1,
+    K,
+    rT,
+    vT,
+    aT,
+    jT,
+    sT,
+    psiT,
+    psidT,
+    psiddT,
+    dt,
+    n_sub,
+    max_err,
+    min_kz,
+    record,
+    rec_r,
+    rec_v,
+    rec_R,
+    rec_w,
+    rec_p_cmd,
+    rec_tau_cmd,
+    rec_p,
+    rec_tau,
+    rec_u,
+    rec_sat,
+    rec_cs,
+    block,
+):
+    """:func:`_run_block` for every block, blocks spread over threads."""
+    nb = (x.shape[0] + block - 1) // block
+    for b in numba.prange(nb):
+        _run_block(
+            b,
+            law,
+            G,
+            M,
+            opt,
+            mem,
+            akind,
+            aopt,
+            k_F,
+            k_M,
+            L,
+            layout,
+            u_min,
+            u_max,
+            m,
+            g,
+            J_x,
+            J_y,
+            J_z,
+            x,
+            active,
+            status,
+            ctrl_status,
+            t_break,
+            delta,
+            yaw_err,
+            sat_steps,
+            steps_run,
+            first_sat,
+            block_off,
+            t,
+            i0,
+            i1,
+            K,
+            rT,
+            vT,
+            aT,
+            jT,
+            sT,
+            psiT,
+            psidT,
+            psiddT,
+            dt,
+            n_sub,
+            max_err,
+            min_kz,
+            record,
+            rec_r,
+            rec_v,
+            rec_R,
+            rec_w,
+            rec_p_cmd,
+            rec_tau_cmd,
+            rec_p,
+            rec_tau,
+            rec_u,
+            rec_sat,
+            rec_cs,
+            block,
+        )
+
+
+@_jit.njit
+def _run_serial(
+    law,
+    G,
+    M,
+    opt,
+    mem,
+    akind,
+    aopt,
+    k_F,
+    k_M,
+    L,
+    layout,
+    u_min,
+    u_max,
+    m,
+    g,
+    J_x,
+    J_y,
+    J_z,
+    x,
+    active,
+    status,
+    ctrl_status,
+    t_break,
+    delta,
+    yaw_err,
+    sat_steps,
+    steps_run,
+    first_sat,
+    block_off,
+    t,
+    i0,
+    i1,
+    K,
+    rT,
+    vT,
+    aT,
+    jT,
+    sT,
+    psiT,
+    psidT,
+    psiddT,
+    dt,
+    n_sub,
+    max_err,
+    min_kz,
+    record,
+    rec_r,
+    rec_v,
+    rec_R,
+    rec_w,
+    rec_p_cmd,
+    rec_tau_cmd,
+    rec_p,
+    rec_tau,
+    rec_u,
+    rec_sat,
+    rec_cs,
+    block,
+):
+    """:func:`_run_block` for every block, in this thread (small batches: no thread start-up)."""
+    nb = (x.shape[0] + block - 1) // block
+    for b in range(nb):
+        _run_block(
+            b,
+            law,
+            G,
+            M,
+            opt,
+            mem,
+            akind,
+            aopt,
+            k_F,
+            k_M,
+            L,
+            layout,
+            u_min,
+            u_max,
+            m,
+            g,
+            J_x,
+            J_y,
+            J_z,
+            x,
+            active,
+            status,
+            ctrl_status,
+            t_break,
+            delta,
+            yaw_err,
+            sat_steps,
+            steps_run,
+            first_sat,
+            block_off,
+            t,
+            i0,
+            i1,
+            K,
+            rT,
+            vT,
+            aT,
+            jT,
+            sT,
+            psiT,
+            psidT,
+            psiddT,
+            dt,
+            n_sub,
+            max_err,
+            min_kz,
+            record,
+            rec_r,
+            rec_v,
+            rec_R,
+            rec_w,
+            rec_p_cmd,
+            rec_tau_cmd,
+            rec_p,
+            rec_tau,
+            rec_u,
+            rec_sat,
+            rec_cs,
+            block,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -579,6 +830,7 @@ def run_compiled(
             "controller_status": np.zeros((1, 1), dtype=np.int8),
         }
     pa = params
+    run = _run_parallel if N >= PARALLEL_THRESHOLD else _run_serial
     for i0, i1 in stream.bounds():
         if i0 > 0 and not record and (block_off <= K).all():
             break  # every vehicle broke
@@ -587,7 +839,7 @@ def run_compiled(
         if record:
             rec["r_T"][i0:i1] = fo.r
             rec["psi_T"][i0:i1] = fo.psi
-        _run_instants(
+        run(
             int(step.law),
             step.gains,
             step.model,
