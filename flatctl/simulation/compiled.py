@@ -10,8 +10,9 @@ calls the same kernels one control step at a time.
 Per control instant t_k the loop does, for each vehicle, what the Python loop does for the batch
 (module docstring of :mod:`flatctl.simulation.simulator`): divergence checks, the controller's
 batched kernel, the singular-point statuses, the allocator's kernel, the saturation counters, the
-anti-windup, ``n_sub`` RK4 steps of :func:`flatctl.vehicle.dynamics.advance_serial` and the
-non-finite check.  The kernels are the very functions the Python path calls (no copy of a law),
+anti-windup, ``n_sub`` RK4 steps (:func:`flatctl.vehicle.dynamics.advance_soa`, the arithmetic of
+:func:`~flatctl.vehicle.dynamics.advance_serial` on a structure-of-arrays block) and the non-finite
+check.  The kernels are the very functions the Python path calls (no copy of a law),
 the arithmetic per vehicle is independent of the batch, so the two paths give the same bytes
 (``tests/test_compiled_loop.py``).
 
@@ -37,7 +38,7 @@ from ..controllers.mellinger import mellinger_step_kernel
 from ..controllers.snap import antiwindup_kernel, snap_step_kernel
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle.allocation import bls_kernel, torque_priority_kernel
-from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial
+from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_soa
 from ..vehicle.params import ParamArrays
 from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
 
@@ -226,6 +227,11 @@ def _run_block(
         tau_real = np.empty((nv, 3))
         sat = np.empty((nv, 4), dtype=np.bool_)
         x_prev = np.empty((nv, 18))
+        XS = np.empty((18, nv))  # the block's state as structure of arrays, for the vectorized RK4
+        work = np.empty((6, 18, nv))
+        tx = np.empty(nv)
+        ty = np.empty(nv)
+        tz = np.empty(nv)
         for k in range(i0, i1):
             j = k - i0
             for n in range(nv):
@@ -373,7 +379,19 @@ def _run_block(
             else:
                 mem_b[:, :] = mem_n
             x_prev[:, :] = xb
-            advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
+            for n in range(nv):
+                tx[n] = tau_real[n, 0]
+                ty[n] = tau_real[n, 1]
+                tz[n] = tau_real[n, 2]
+                for i in range(18):
+                    XS[i, n] = xb[n, i]
+            advance_soa(
+                XS, p_real, tx, ty, tz, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act,
+                work[0], work[1], work[2], work[3], work[4], work[5],
+            )  # fmt: skip
+            for n in range(nv):
+                for i in range(18):
+                    xb[n, i] = XS[i, n]
             for n in range(nv):
                 if act[n]:
                     finite = True

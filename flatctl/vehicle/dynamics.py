@@ -286,6 +286,154 @@ def advance_parallel(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active):
             )
 
 
+@_jit.njit(inline="always")
+def _rhs_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, out):
+    """:func:`_rhs` for every vehicle (column) of a structure-of-arrays state X (18, n)."""
+    for v in range(X.shape[1]):
+        d = _jit.rigid_body_rhs_inline(
+            X[6, v],
+            X[7, v],
+            X[8, v],
+            X[9, v],
+            X[10, v],
+            X[11, v],
+            X[12, v],
+            X[13, v],
+            X[14, v],
+            X[15, v],
+            X[16, v],
+            X[17, v],
+            p[v],
+            tx[v],
+            ty[v],
+            tz[v],
+            m[v],
+            g[v],
+            Jx[v],
+            Jy[v],
+            Jz[v],
+        )
+        out[0, v] = X[3, v]
+        out[1, v] = X[4, v]
+        out[2, v] = X[5, v]
+        out[3, v] = d[0]
+        out[4, v] = d[1]
+        out[5, v] = d[2]
+        out[6, v] = d[3]
+        out[7, v] = d[4]
+        out[8, v] = d[5]
+        out[9, v] = d[6]
+        out[10, v] = d[7]
+        out[11, v] = d[8]
+        out[12, v] = d[9]
+        out[13, v] = d[10]
+        out[14, v] = d[11]
+        out[15, v] = d[12]
+        out[16, v] = d[13]
+        out[17, v] = d[14]
+
+
+@_jit.njit(inline="always")
+def _project_soa(X):
+    """:func:`_project_rotation` for every vehicle (column) of X (18, n), the same operations in the same order."""
+    for v in range(X.shape[1]):
+        R0 = X[6, v]
+        R1 = X[7, v]
+        R2 = X[8, v]
+        R3 = X[9, v]
+        R4 = X[10, v]
+        R5 = X[11, v]
+        R6 = X[12, v]
+        R7 = X[13, v]
+        R8 = X[14, v]
+        # M = R^T R, M[3 i + j] = R[i] R[j] + R[3 + i] R[3 + j] + R[6 + i] R[6 + j]
+        M0 = R0 * R0 + R3 * R3 + R6 * R6
+        M1 = R0 * R1 + R3 * R4 + R6 * R7
+        M2 = R0 * R2 + R3 * R5 + R6 * R8
+        M3 = R1 * R0 + R4 * R3 + R7 * R6
+        M4 = R1 * R1 + R4 * R4 + R7 * R7
+        M5 = R1 * R2 + R4 * R5 + R7 * R8
+        M6 = R2 * R0 + R5 * R3 + R8 * R6
+        M7 = R2 * R1 + R5 * R4 + R8 * R7
+        M8 = R2 * R2 + R5 * R5 + R8 * R8
+        # C = 3 I - M (column j: C[k, j] = (3 if k == j else 0) - M[3 k + j])
+        C0 = 3.0 - M0
+        C1 = 0.0 - M1
+        C2 = 0.0 - M2
+        C3 = 0.0 - M3
+        C4 = 3.0 - M4
+        C5 = 0.0 - M5
+        C6 = 0.0 - M6
+        C7 = 0.0 - M7
+        C8 = 3.0 - M8
+        # Rn[3 i + j] = 0.5 (((0 + R[3 i] C[0, j]) + R[3 i + 1] C[1, j]) + R[3 i + 2] C[2, j])
+        X[6, v] = 0.5 * (((0.0 + R0 * C0) + R1 * C3) + R2 * C6)
+        X[7, v] = 0.5 * (((0.0 + R0 * C1) + R1 * C4) + R2 * C7)
+        X[8, v] = 0.5 * (((0.0 + R0 * C2) + R1 * C5) + R2 * C8)
+        X[9, v] = 0.5 * (((0.0 + R3 * C0) + R4 * C3) + R5 * C6)
+        X[10, v] = 0.5 * (((0.0 + R3 * C1) + R4 * C4) + R5 * C7)
+        X[11, v] = 0.5 * (((0.0 + R3 * C2) + R4 * C5) + R5 * C8)
+        X[12, v] = 0.5 * (((0.0 + R6 * C0) + R7 * C3) + R8 * C6)
+        X[13, v] = 0.5 * (((0.0 + R6 * C1) + R7 * C4) + R8 * C7)
+        X[14, v] = 0.5 * (((0.0 + R6 * C2) + R7 * C5) + R8 * C8)
+
+
+@_jit.njit
+def advance_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, dt, n_steps, active, K1, K2, K3, K4, XT, X0):
+    """:func:`advance_serial` on a structure-of-arrays state: the same bytes, vectorized across vehicles.
+
+    Parameters
+    ----------
+    X : ndarray, shape (18, n)
+        State of n vehicles, one column each (rows as in :func:`pack`) [m, m/s, -, rad/s]; the
+        active columns are advanced in place.
+    p, tx, ty, tz : ndarray, shape (n,)
+        Held thrust [N] and body torque [N m].
+    m, g, Jx, Jy, Jz : ndarray, shape (n,)
+        Mass [kg], gravity [m/s^2], inertia [kg m^2].
+    dt : float
+        RK4 step [s].
+    n_steps : int
+        Number of steps.
+    active : ndarray of bool, shape (n,)
+        Vehicles to advance; the others keep their state.
+    K1, K2, K3, K4, XT, X0 : ndarray, shape (18, n)
+        Work arrays [units of X and X / s].
+
+    Notes
+    -----
+    Every vehicle's arithmetic is that of :func:`_rk4_vehicle` operation for operation (no
+    fast-math, so vector lanes round like scalars); loops over vehicles are innermost, so LLVM
+    vectorizes them.  Inactive vehicles are computed too and restored at the end.
+    """
+    n = X.shape[1]
+    for i in range(18):
+        for v in range(n):
+            X0[i, v] = X[i, v]
+    for _ in range(n_steps):
+        _rhs_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, K1)
+        for i in range(18):
+            for v in range(n):
+                XT[i, v] = X[i, v] + 0.5 * dt * K1[i, v]
+        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K2)
+        for i in range(18):
+            for v in range(n):
+                XT[i, v] = X[i, v] + 0.5 * dt * K2[i, v]
+        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K3)
+        for i in range(18):
+            for v in range(n):
+                XT[i, v] = X[i, v] + dt * K3[i, v]
+        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K4)
+        for i in range(18):
+            for v in range(n):
+                X[i, v] = X[i, v] + (dt / 6.0) * (K1[i, v] + 2.0 * K2[i, v] + 2.0 * K3[i, v] + K4[i, v])
+        _project_soa(X)
+    for v in range(n):
+        if not active[v]:
+            for i in range(18):
+                X[i, v] = X0[i, v]
+
+
 PARALLEL_THRESHOLD = 256  # vehicles; below this the serial loop is faster
 
 
