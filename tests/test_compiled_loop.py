@@ -258,3 +258,28 @@ def test_a_batch_over_threads_equals_python(record):
     a, b = both(CONTROLLERS["snap-paper"], big, st, record=record)
     assert a.n == 260 and same(a, b) == []
     assert np.array_equal(a.status[:10], a.status[250:])
+
+
+def test_structure_of_arrays_rk4_equals_the_scalar_rk4():
+    """dynamics.advance_soa (vehicles in columns, vectorized) gives advance_serial's bytes, inactive rows kept."""
+    from flatctl.vehicle import dynamics, stack_params
+    from tests.helpers import random_rotations
+
+    rng = np.random.default_rng(7)
+    n = 37
+    x = np.concatenate(
+        [rng.standard_normal((n, 6)), random_rotations(rng, n).reshape(n, 9), 2.0 * rng.standard_normal((n, 3))], axis=1
+    )
+    p = 2.0 + 8.0 * rng.random(n)
+    tau = 0.05 * rng.standard_normal((n, 3))
+    params = [P.replace(m=P.m * (0.5 + 0.5 * rng.random()), J_x=P.J_x * (1 + rng.random())) for _ in range(n)]
+    pa = stack_params(params, n)
+    active = rng.random(n) > 0.3
+    ref = x.copy()
+    dynamics.advance_serial(ref, p, tau, pa.m, pa.g, pa.J_x, pa.J_y, pa.J_z, 1e-3, 50, active)
+    X = np.ascontiguousarray(x.T)
+    work = [np.empty_like(X) for _ in range(6)]
+    t = [np.ascontiguousarray(tau[:, i]) for i in range(3)]
+    dynamics.advance_soa(X, p, *t, pa.m, pa.g, pa.J_x, pa.J_y, pa.J_z, 1e-3, 50, active, *work)
+    assert np.array_equal(X.T, ref)
+    assert np.array_equal(ref[~active], x[~active]) and not np.array_equal(ref[active], x[active])
