@@ -51,6 +51,8 @@ BLOCK = 64
 CHUNK_BYTES = 32 * 2**20
 #: Most instants in one chunk of a batched reference.
 MAX_CHUNK = 256
+#: Evaluate the next chunk of a batched reference in a helper thread while the loop flies this one.
+PREFETCH = True
 #: Bytes of one vehicle's flat outputs at one instant (5 vectors and 3 scalars of float64).
 _FLAT_BYTES = 18 * 8
 
@@ -849,74 +851,92 @@ def run_compiled(
         }
     pa = params
     run = _run_parallel if N >= PARALLEL_THRESHOLD else _run_serial
-    for i0, i1 in stream.bounds():
-        if i0 > 0 and not record and (block_off <= K).all():
-            break  # every vehicle broke
-        fo = first if i0 == 0 else stream.evaluate(i0, i1)
-        rT, vT, aT, jT, sT, psiT, psidT, psiddT = _contiguous(fo)
-        if record:
-            rec["r_T"][i0:i1] = fo.r
-            rec["psi_T"][i0:i1] = fo.psi
-        run(
-            int(step.law),
-            step.gains,
-            step.model,
-            np.ascontiguousarray(step.options, dtype=np.float64),
-            mem,
-            int(allocation.kind),
-            np.ascontiguousarray(allocation.options, dtype=np.float64),
-            pa.k_F,
-            pa.k_M,
-            pa.L,
-            pa.layout,
-            pa.u_min,
-            pa.u_max,
-            pa.m,
-            pa.g,
-            pa.J_x,
-            pa.J_y,
-            pa.J_z,
-            x,
-            active,
-            status,
-            ctrl_status,
-            t_break,
-            delta,
-            yaw_err,
-            sat_steps,
-            steps_run,
-            first_sat,
-            block_off,
-            t,
-            i0,
-            i1,
-            K,
-            rT,
-            vT,
-            aT,
-            jT,
-            sT,
-            psiT,
-            psidT,
-            psiddT,
-            float(dt_physics),
-            int(n_sub),
-            float(max_err),
-            float(min_kz),
-            bool(record),
-            rec["r"],
-            rec["r_dot"],
-            rec["R"],
-            rec["omega"],
-            rec["p_cmd"],
-            rec["tau_cmd"],
-            rec["p"],
-            rec["tau"],
-            rec["u"],
-            rec["saturated"],
-            rec["controller_status"],
-            BLOCK,
-        )
+    bounds = stream.bounds()
+    prefetch = PREFETCH and len(bounds) > 1
+    if prefetch:  # the next chunk of the reference is evaluated (numpy) while this one flies (numba)
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(1, thread_name_prefix="flatctl-reference")
+        pending = pool.submit(stream.evaluate, *bounds[1])
+    try:
+        for c, (i0, i1) in enumerate(bounds):
+            if c > 0 and not record and (block_off <= K).all():
+                break  # every vehicle broke
+            if c == 0:
+                fo = first
+            elif prefetch:
+                fo = pending.result()
+                if c + 1 < len(bounds):
+                    pending = pool.submit(stream.evaluate, *bounds[c + 1])
+            else:
+                fo = stream.evaluate(i0, i1)
+            rT, vT, aT, jT, sT, psiT, psidT, psiddT = _contiguous(fo)
+            if record:
+                rec["r_T"][i0:i1] = fo.r
+                rec["psi_T"][i0:i1] = fo.psi
+            run(
+                int(step.law),
+                step.gains,
+                step.model,
+                np.ascontiguousarray(step.options, dtype=np.float64),
+                mem,
+                int(allocation.kind),
+                np.ascontiguousarray(allocation.options, dtype=np.float64),
+                pa.k_F,
+                pa.k_M,
+                pa.L,
+                pa.layout,
+                pa.u_min,
+                pa.u_max,
+                pa.m,
+                pa.g,
+                pa.J_x,
+                pa.J_y,
+                pa.J_z,
+                x,
+                active,
+                status,
+                ctrl_status,
+                t_break,
+                delta,
+                yaw_err,
+                sat_steps,
+                steps_run,
+                first_sat,
+                block_off,
+                t,
+                i0,
+                i1,
+                K,
+                rT,
+                vT,
+                aT,
+                jT,
+                sT,
+                psiT,
+                psidT,
+                psiddT,
+                float(dt_physics),
+                int(n_sub),
+                float(max_err),
+                float(min_kz),
+                bool(record),
+                rec["r"],
+                rec["r_dot"],
+                rec["R"],
+                rec["omega"],
+                rec["p_cmd"],
+                rec["tau_cmd"],
+                rec["p"],
+                rec["tau"],
+                rec["u"],
+                rec["saturated"],
+                rec["controller_status"],
+                BLOCK,
+            )
+    finally:
+        if prefetch:
+            pool.shutdown(wait=True, cancel_futures=True)
     out = {
         "status": status,
         "controller_status": ctrl_status,
