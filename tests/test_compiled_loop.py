@@ -283,3 +283,22 @@ def test_structure_of_arrays_rk4_equals_the_scalar_rk4():
     dynamics.advance_soa(X, p, *t, pa.m, pa.g, pa.J_x, pa.J_y, pa.J_z, 1e-3, 50, active, *work)
     assert np.array_equal(X.T, ref)
     assert np.array_equal(ref[~active], x[~active]) and not np.array_equal(ref[active], x[active])
+
+
+class LateNaN(Helix):
+    """A batched helix whose position is not finite after 0.5 s (a reference that is bad input)."""
+
+    def flat_output(self, t):
+        fo = super().flat_output(t)
+        bad = np.asarray(t) > 0.5
+        r = fo.r.copy()
+        r[bad] = np.nan
+        return dataclasses.replace(fo, r=r)
+
+
+def test_a_reference_not_finite_in_a_later_chunk_is_the_same_error(monkeypatch):
+    monkeypatch.setattr(compiled, "CHUNK_BYTES", 5 * 18 * 8 * 4)  # chunks of 5 instants
+    ref = LateNaN(np.array([0.1, 0.2, 0.3, 0.4]), duration=1.0)
+    for cfg in (SimConfig(record=False), SimConfig(record=True), SimConfig(compiled=False)):
+        with pytest.raises(ValueError, match=r"^reference\.r is not finite; every entry must be a finite float$"):
+            simulate(SnapController(), ref, P, config=cfg)
