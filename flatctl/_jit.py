@@ -46,7 +46,7 @@ def _compile(module, name: str, **extra):
 
 rigid_body_rhs = _compile(dynamics, "rigid_body_rhs")
 #: The same, inlined into its caller (numba IR inlining): the structure-of-arrays RK4 of
-#: :func:`flatctl.vehicle.dynamics.advance_soa` loops over vehicles with it, and LLVM vectorizes that loop.
+#: ``flatctl.vehicle.dynamics.advance_soa`` loops over vehicles with it, and LLVM vectorizes that loop.
 rigid_body_rhs_inline = _compile(dynamics, "rigid_body_rhs", inline="always")
 mixer = _compile(dynamics, "mixer")
 mixer_inverse = _compile(dynamics, "mixer_inverse")

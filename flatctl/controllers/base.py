@@ -220,11 +220,11 @@ class Controller(ABC):
 class CompiledLaw(IntEnum):
     """Which built-in batched kernel a :class:`CompiledStep` runs (the compiled loop's switch)."""
 
-    #: :func:`flatctl.controllers.snap.snap_step_kernel` (memory p, p').
+    #: ``flatctl.controllers.snap.snap_step_kernel`` (memory p, p').
     SNAP = 0
-    #: :func:`flatctl.controllers.mellinger.mellinger_step_kernel` (no memory).
+    #: ``flatctl.controllers.mellinger.mellinger_step_kernel`` (no memory).
     MELLINGER = 1
-    #: :func:`flatctl.controllers.lee.lee_step_kernel` (no memory).
+    #: ``flatctl.controllers.lee.lee_step_kernel`` (no memory).
     LEE = 2
 
 

@@ -1,10 +1,10 @@
 """The batched simulator.
 
-* :mod:`~flatctl.simulation.simulator`: :func:`simulate`, its configuration and results, and the
+* :mod:`~flatctl.simulation.simulator`: :func:`~flatctl.simulation.simulator.simulate`, its configuration and results, and the
   Python loop (any controller, allocator, plant, effects);
-* :mod:`~flatctl.simulation.compiled`: the compiled loop that :func:`simulate` runs when every part
+* :mod:`~flatctl.simulation.compiled`: the compiled loop that :func:`~flatctl.simulation.simulator.simulate` runs when every part
   of the flight is compiled (built-in controllers and allocators, the RK4 plant, no effects);
-* :mod:`~flatctl.simulation.plant`: the plants (:class:`RK4Plant`, the interface of others);
+* :mod:`~flatctl.simulation.plant`: the plants (:class:`~flatctl.simulation.plant.RK4Plant`, the interface of others);
 * :mod:`~flatctl.simulation.effects`: the runtime of the plant effects.
 """
 

@@ -10,8 +10,8 @@ calls the same kernels one control step at a time.
 Per control instant t_k the loop does, for each vehicle, what the Python loop does for the batch
 (module docstring of :mod:`flatctl.simulation.simulator`): divergence checks, the controller's
 batched kernel, the singular-point statuses, the allocator's kernel, the saturation counters, the
-anti-windup, ``n_sub`` RK4 steps (:func:`flatctl.vehicle.dynamics.advance_soa`, the arithmetic of
-:func:`~flatctl.vehicle.dynamics.advance_serial` on a structure-of-arrays block) and the non-finite
+anti-windup, ``n_sub`` RK4 steps (``flatctl.vehicle.dynamics.advance_soa``, the arithmetic of
+``advance_serial`` on a structure-of-arrays block) and the non-finite
 check.  The kernels are the very functions the Python path calls (no copy of a law),
 the arithmetic per vehicle is independent of the batch, so the two paths give the same bytes
 (``tests/test_compiled_loop.py``).
@@ -20,7 +20,10 @@ Layout.  The vehicles are cut into blocks of :data:`BLOCK` (threads take blocks,
 block runs every instant of a chunk of instants before the next block, so a thread synchronizes
 once per chunk, not once per control step, and a block's state stays in the first-level cache.
 The reference is evaluated per chunk of instants (:class:`ReferenceStream`): memory is
-proportional to N, not to N x steps.
+proportional to N, not to N x steps; the next chunk is evaluated (numpy, in a helper thread) while
+the loop flies the current one (``PREFETCH``).  Inside a block the RK4 runs on the block's state
+as structure of arrays (18, n) with the loops over vehicles innermost, which LLVM vectorizes (no
+fast-math: the vector lanes round as the scalar code does).
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ __all__ = ["BLOCK", "CHUNK_BYTES", "ReferenceStream", "divergence_check", "run_c
 #: Vehicles per block of the compiled loop (a thread's unit of work).
 BLOCK = 64
 #: Budget of one chunk of evaluated reference [bytes]; a batched reference is evaluated this many
-#: bytes at a time (at least 1, at most :data:`MAX_CHUNK` instants).
+#: bytes at a time (at least 1, at most ``MAX_CHUNK`` instants).
 CHUNK_BYTES = 32 * 2**20
 #: Most instants in one chunk of a batched reference.
 MAX_CHUNK = 256
