@@ -87,8 +87,8 @@ def both(controller, reference, initial_state=None, params=P, **config):
 
 @pytest.fixture
 def small_blocks(monkeypatch):
-    """Blocks of 3 vehicles: a batch of 10 spreads over 4 blocks (and threads)."""
-    monkeypatch.setattr(compiled, "BLOCK", 3)
+    """Blocks of 8 vehicles: a batch of 10 is a block of 8 (structure-of-arrays RK4) and one of 2 (scalar RK4)."""
+    monkeypatch.setattr(compiled, "BLOCK", compiled.SOA_MIN)
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))

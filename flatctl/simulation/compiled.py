@@ -41,7 +41,7 @@ from ..controllers.mellinger import mellinger_step_kernel
 from ..controllers.snap import antiwindup_kernel, snap_step_kernel
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle.allocation import bls_kernel, torque_priority_kernel
-from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_soa
+from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial, advance_soa
 from ..vehicle.params import ParamArrays
 from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
 
@@ -49,6 +49,9 @@ __all__ = ["BLOCK", "CHUNK_BYTES", "ReferenceStream", "divergence_check", "run_c
 
 #: Vehicles per block of the compiled loop (a thread's unit of work).
 BLOCK = 64
+#: Fewest vehicles of a block for the structure-of-arrays RK4; smaller blocks (a single vehicle)
+#: take the scalar RK4, which is faster there (same bytes).
+SOA_MIN = 8
 #: Budget of one chunk of evaluated reference [bytes]; a batched reference is evaluated this many
 #: bytes at a time (at least 1, at most ``MAX_CHUNK`` instants).
 CHUNK_BYTES = 32 * 2**20
@@ -384,19 +387,22 @@ def _run_block(
             else:
                 mem_b[:, :] = mem_n
             x_prev[:, :] = xb
-            for n in range(nv):
-                tx[n] = tau_real[n, 0]
-                ty[n] = tau_real[n, 1]
-                tz[n] = tau_real[n, 2]
-                for i in range(18):
-                    XS[i, n] = xb[n, i]
-            advance_soa(
-                XS, p_real, tx, ty, tz, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act,
-                work[0], work[1], work[2], work[3], work[4], work[5],
-            )  # fmt: skip
-            for n in range(nv):
-                for i in range(18):
-                    xb[n, i] = XS[i, n]
+            if nv < SOA_MIN:  # too few vehicles to fill a vector: the scalar RK4 (the same bytes)
+                advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
+            else:
+                for n in range(nv):
+                    tx[n] = tau_real[n, 0]
+                    ty[n] = tau_real[n, 1]
+                    tz[n] = tau_real[n, 2]
+                    for i in range(18):
+                        XS[i, n] = xb[n, i]
+                advance_soa(
+                    XS, p_real, tx, ty, tz, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act,
+                    work[0], work[1], work[2], work[3], work[4], work[5],
+                )  # fmt: skip
+                for n in range(nv):
+                    for i in range(18):
+                        xb[n, i] = XS[i, n]
             for n in range(nv):
                 if act[n]:
                     finite = True
