@@ -212,8 +212,11 @@ def _run_block(
         Jxb = J_x[lo:hi]
         Jyb = J_y[lo:hi]
         Jzb = J_z[lo:hi]
-        mem_b = np.ascontiguousarray(mem[:, lo:hi])
-        mem_n = np.empty_like(mem_b)
+        mem_b = np.empty((mem.shape[0], nv))
+        mem_n = np.empty((mem.shape[0], nv))
+        for i in range(mem.shape[0]):  # element loops, not array assignment: nothing to shape-check
+            for n in range(nv):
+                mem_b[i, n] = mem[i, lo + n]
         r = np.empty((nv, 3))
         v = np.empty((nv, 3))
         R = np.empty((nv, 3, 3))
@@ -385,8 +388,12 @@ def _run_block(
             if law == _SNAP and opt[5] != 0.0:
                 antiwindup_kernel(mem_n[0], mem_n[1], p_cmd, p_real, Mb, opt[0], opt[5] == 2.0, mem_b[0], mem_b[1])
             else:
-                mem_b[:, :] = mem_n
-            x_prev[:, :] = xb
+                for i in range(mem.shape[0]):
+                    for n in range(nv):
+                        mem_b[i, n] = mem_n[i, n]
+            for n in range(nv):
+                for i in range(18):
+                    x_prev[n, i] = xb[n, i]
             if nv < SOA_MIN:  # too few vehicles to fill a vector: the scalar RK4 (the same bytes)
                 advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
             else:
@@ -415,7 +422,9 @@ def _run_block(
                         st[n] = _NON_FINITE
                         tb[n] = t[k + 1]
                         act[n] = False
-        mem[:, lo:hi] = mem_b
+        for i in range(mem.shape[0]):
+            for n in range(nv):
+                mem[i, lo + n] = mem_b[i, n]
 
 
 @_jit.njit(parallel=True)
