@@ -76,17 +76,6 @@ def problems(o: ApiObject) -> list[str]:
 #: brought the Cortex-M4F export and the claims per reading, 36 of their new public callables joined;
 #: at the merge of the minimum-snap subpackage, 24 more (its modules' ``__all__``).
 PENDING: set[str] = {
-    "flatctl.simulation.effects.EffectsRun",  # parameters not documented
-    "flatctl.simulation.effects.plant_table",  # parameters not documented; no Returns section
-    "flatctl.simulation.effects.stack_effects",  # parameters not documented; no Returns section
-    "flatctl.simulation.simulator.initial_state_on",  # parameters not documented; no Returns section
-    "flatctl.simulation.simulator.load_metadata",  # parameters not documented; no Returns section
-    "flatctl.vehicle.dynamics.advance",  # parameters not documented
-    "flatctl.vehicle.dynamics.advance_rotors",  # parameters not documented
-    "flatctl.vehicle.dynamics.integrate",  # no Returns section; no unit for p; no unit for tau
-    "flatctl.vehicle.dynamics.pack",  # parameters not documented; no Returns section
-    "flatctl.vehicle.dynamics.state_derivative",  # parameters not documented; no Returns section
-    "flatctl.vehicle.dynamics.unpack",  # parameters not documented; no Returns section
     "flatctl.studies.paper.paper_flights",
     "flatctl.studies.paper.run_paper",
     "flatctl.studies.sweep.Flights",
