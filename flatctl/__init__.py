@@ -21,6 +21,8 @@ The rooms of the package::
 
 __version__ = "0.1.0"
 
-from .vehicle import QuadParams, VehicleState
+from ._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(__name__, {".vehicle": ("QuadParams", "VehicleState")})
 
 __all__ = ["QuadParams", "VehicleState", "__version__"]

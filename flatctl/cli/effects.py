@@ -48,14 +48,16 @@ import copy
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from ..vehicle.effects import Effects
-from ..vehicle.params import QuadParams
-from ..vehicle.presets import VEHICLES
 from .errors import BadInput
-from .options import PLANTS, build_params
+from .options import PLANTS, LazyChoice, build_params
+
+if TYPE_CHECKING:  # imported where used: ``flatctl --help`` imports neither numpy nor numba
+    from ..vehicle.effects import Effects
+    from ..vehicle.params import QuadParams
 
 __all__ = ["EffectsSetup", "build_effects", "effects_options"]
 
@@ -69,12 +71,18 @@ _FLOAT_FLAGS = {
 }
 
 
+def _vehicle_names() -> list[str]:
+    from ..vehicle.presets import VEHICLES
+
+    return sorted(VEHICLES)
+
+
 def effects_options(f):
     """Add the plant-effect options (see the module docstring) to a click command."""
     opts = [
         click.option(
             "--vehicle",
-            type=click.Choice(sorted(VEHICLES)),
+            type=LazyChoice(_vehicle_names),
             default="paper",
             show_default=True,
             help="Vehicle parameters: the paper's Table I, or a published vehicle.",
@@ -157,8 +165,9 @@ def _load(path: Path) -> dict:
 
 def build_effects(options: dict, s_max, thrust_to_weight, bidirectional, plant_name: str) -> EffectsSetup:
     """Parse and check every effect option before any work (click errors: one line, exit 2)."""
-    from ..vehicle.effects import ModelError
+    from ..vehicle.effects import Effects, ModelError
     from ..vehicle.motors import RotorDynamics
+    from ..vehicle.presets import VEHICLES
     from ..vehicle.sensing import Sensing
     from ..wind import TURBULENCE_W20, Dryden, Wind
 

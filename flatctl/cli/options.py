@@ -17,16 +17,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 import click
 from click.core import ParameterSource
 
 from ..extras import install_hint
-from ..vehicle.params import QuadParams
 from .errors import BadInput
+
+if TYPE_CHECKING:  # imported where used: ``flatctl --help`` imports neither numpy nor numba
+    from ..vehicle.params import QuadParams
 
 __all__ = [
     "CONTROLLERS",
+    "LazyChoice",
     "PLANTS",
     "build_params",
     "controller_options",
@@ -43,6 +47,33 @@ __all__ = [
 
 CONTROLLERS = ("snap", "mellinger", "lee")
 ALLOCATORS = ("clamp", "torque-priority", "torque-priority-thrust", "optimal")
+
+
+class LazyChoice(click.Choice):
+    """A :class:`click.Choice` whose choices are computed at first use (parsing, the command's ``--help``).
+
+    ``flatctl --help`` lists the commands without building their options' choices, so a choice that needs
+    a heavy import (the vehicle presets import numba) costs nothing until its command runs.
+
+    Parameters
+    ----------
+    choices : callable
+        Returns the allowed values (a sequence of str), called once.
+    case_sensitive : bool
+        As :class:`click.Choice`.
+    """
+
+    def __init__(self, choices: Callable[[], Iterable[str]], case_sensitive: bool = True) -> None:
+        self._make_choices = choices
+        self._choices: tuple[str, ...] | None = None
+        self.case_sensitive = case_sensitive
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        """The allowed values (computed at first access)."""
+        if self._choices is None:
+            self._choices = tuple(self._make_choices())
+        return self._choices
 
 
 def given(ctx: click.Context, names: Iterable[str]) -> set[str]:
@@ -160,6 +191,8 @@ def build_params(
     s_max: float | None, thrust_to_weight: float | None, bidirectional: bool, base: QuadParams | None = None
 ) -> QuadParams:
     """The vehicle: ``base`` (default Table I) with the rotor options applied (raises :class:`BadInput`)."""
+    from ..vehicle.params import QuadParams
+
     if s_max is not None and thrust_to_weight is not None:
         raise BadInput("give either --s-max or --thrust-to-weight, not both")
     try:

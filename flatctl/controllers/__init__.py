@@ -5,36 +5,43 @@ gains fixed at construction (:class:`Controller`; subclass it to write your own)
 (:class:`ControllerSpec`) describes a configuration and builds it.
 """
 
-from .base import Command, Controller, ControllerStatus, check_rows, model_arrays, model_table
-from .gains import (
-    PAPER_POLES,
-    GainConvention,
-    LoopDesign,
-    MellingerGains,
-    PoleSet,
-    SnapGains,
-    cascade_designs,
-    chain_design,
-    mellinger_gains,
-    snap_gains,
-    stack_gains,
-    validate_poles,
-)
-from .lee import LeeController, LeeGains, lee_gains
-from .mellinger import MellingerController
-from .motor import MotorAwareController, MotorAwareMemory, MotorAwareSpec
-from .snap import SnapAntiWindup, SnapController, SnapLaw, SnapMemory
-from .specs import (
-    ControllerSpec,
-    LeeSpec,
-    Loop,
-    MellingerSpec,
-    SnapSpec,
-    build_batch,
-    parse_poles,
-    pole_label,
-    spec_from_dict,
-    spec_from_options,
+from .._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        ".base": ("Command", "Controller", "ControllerStatus", "check_rows", "model_arrays", "model_table"),
+        ".gains": (
+            "PAPER_POLES",
+            "GainConvention",
+            "LoopDesign",
+            "MellingerGains",
+            "PoleSet",
+            "SnapGains",
+            "cascade_designs",
+            "chain_design",
+            "mellinger_gains",
+            "snap_gains",
+            "stack_gains",
+            "validate_poles",
+        ),
+        ".lee": ("LeeController", "LeeGains", "lee_gains"),
+        ".mellinger": ("MellingerController",),
+        ".motor": ("MotorAwareController", "MotorAwareMemory", "MotorAwareSpec"),
+        ".snap": ("SnapAntiWindup", "SnapController", "SnapLaw", "SnapMemory"),
+        ".specs": (
+            "ControllerSpec",
+            "LeeSpec",
+            "Loop",
+            "MellingerSpec",
+            "SnapSpec",
+            "build_batch",
+            "parse_poles",
+            "pole_label",
+            "spec_from_dict",
+            "spec_from_options",
+        ),
+    },
 )
 
 __all__ = [

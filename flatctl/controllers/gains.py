@@ -14,6 +14,12 @@ Mellinger attitude          J_i theta'' = tau_i  (torque -> angle)   2
 The gains are placed with :func:`control.acker` (Ackermann's formula, which handles
 repeated poles such as -10 x 4 where :func:`control.place` cannot) and the realized
 closed-loop eigenvalues are computed from the resulting python-control ``StateSpace``.
+python-control is imported when a loop is placed, not with this module (importing it
+costs ~1 s: SciPy's signal module and matplotlib).  A loop designed with unit input gain
+(the Snap loops, and every loop of the ``MONIC`` reading) needs no import: there Ackermann's
+formula is exact in floating point, K = the coefficients of prod(s - lambda_i), and the
+realized eigenvalues are numpy's ``eigvals`` of the closed loop, the function python-control
+calls (:func:`chain_design`; ``tests/test_startup.py`` checks bit-equality with python-control).
 
 The paper does not say whether the Mellinger gains absorb m and J.  Two readings:
 
@@ -37,7 +43,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
-import control
 import numpy as np
 
 from ..vehicle.params import QuadParams
@@ -193,11 +198,22 @@ def chain_design(poles: np.ndarray, b: float, loop: str, monic: bool = False) ->
         and realized poles.
     """
     order = len(poles)
-    A, B = _chain(order, 1.0 if monic else b)
-    K = np.real_if_close(np.atleast_2d(control.acker(A, B, poles)), tol=1e6).astype(float)
+    b_place = 1.0 if monic else b
     A_true, B_true = _chain(order, b)
-    closed = control.ss(A_true - B_true @ K, B_true, np.eye(order), np.zeros((order, 1)))
-    realized = np.sort_complex(closed.poles())
+    if b_place == 1.0:
+        # Ackermann's formula K = e_n^T C^-1 p(A) on a chain of unit-gain integrators: C = [B, AB, ...]
+        # is the exchange matrix and p(A) the upper-triangular Toeplitz matrix of the coefficients
+        # p = real(poly(poles)), so K = (p_n, ..., p_1), every step of control.acker exact in floating
+        # point; the closed loop's eigenvalues are numpy's eigvals, as StateSpace.poles computes them.
+        K = np.real(np.poly(poles))[:0:-1].reshape(1, order).astype(float)
+        realized = np.sort_complex(np.linalg.eigvals(A_true - B_true @ K).astype(complex))
+    else:
+        import control  # ~1 s (scipy.signal, matplotlib): only where python-control places the poles
+
+        A, B = _chain(order, b_place)
+        K = np.real_if_close(np.atleast_2d(control.acker(A, B, poles)), tol=1e6).astype(float)
+        closed = control.ss(A_true - B_true @ K, B_true, np.eye(order), np.zeros((order, 1)))
+        realized = np.sort_complex(closed.poles())
     return LoopDesign(
         loop, tuple(complex(z) for z in poles), tuple(complex(z) for z in realized), tuple(float(k) for k in K.ravel())
     )

@@ -25,9 +25,16 @@ Examples
 >>> ctrl = c_controller(SnapController(), precision="double")   # doctest: +SKIP
 """
 
-from .c_backend import PRECISIONS, CController, c_controller
-from .compiler import CompilerError, find_compiler
-from .sources import CONTROLLERS, MARKER, ExportError, OutputError, export_c, source_dir
+from .._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        ".c_backend": ("PRECISIONS", "CController", "c_controller"),
+        ".compiler": ("CompilerError", "find_compiler"),
+        ".sources": ("CONTROLLERS", "MARKER", "ExportError", "OutputError", "export_c", "source_dir"),
+    },
+)
 
 __all__ = [
     "CONTROLLERS",

@@ -6,6 +6,13 @@ RotorPy, RotorPy trajectories in flatctl.
 The engines are imported lazily: importing this package never needs them.
 """
 
-from .mujoco import MuJoCoIntegrator, MuJoCoPlant, mujoco_available, quad_mjcf
+from .._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        ".mujoco": ("MuJoCoIntegrator", "MuJoCoPlant", "mujoco_available", "quad_mjcf"),
+    },
+)
 
 __all__ = ["MuJoCoIntegrator", "MuJoCoPlant", "mujoco_available", "quad_mjcf"]

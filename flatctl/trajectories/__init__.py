@@ -1,29 +1,33 @@
 """References: flat outputs, the paper's helix, yaw references."""
 
-from .flat_output import FlatOutput, StackedTrajectory, Trajectory, stack
-from .helix import Helix
-from .yaw import ConstantYaw, TangentYaw, YawReference
+from .._lazy import lazy_exports
 
-# isort: split
-# minimum-snap trajectories (issue 7)
-from .feasibility import FeasibilityCheck, FeasibilityLimits, check_feasibility
-from .minsnap import (  # the subpackage flatctl/trajectories/minsnap/
-    Backend,
-    Corridor,
-    FixedTimes,
-    FixedTotalTime,
-    InfeasibleProblemError,
-    MinimumTime,
-    MinSnapProblem,
-    MinSnapResult,
-    QPSolver,
-    SnapTimeTradeoff,
-    TimeAllocation,
-    YawCost,
-    minimum_snap,
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        ".flat_output": ("FlatOutput", "StackedTrajectory", "Trajectory", "stack"),
+        ".helix": ("Helix",),
+        ".yaw": ("ConstantYaw", "TangentYaw", "YawReference"),
+        ".feasibility": ("FeasibilityCheck", "FeasibilityLimits", "check_feasibility"),
+        ".minsnap": (
+            "Backend",
+            "Corridor",
+            "FixedTimes",
+            "FixedTotalTime",
+            "InfeasibleProblemError",
+            "MinimumTime",
+            "MinSnapProblem",
+            "MinSnapResult",
+            "QPSolver",
+            "SnapTimeTradeoff",
+            "TimeAllocation",
+            "YawCost",
+            "minimum_snap",
+        ),
+        ".polynomial": ("PiecewisePolynomial", "PolynomialTrajectory"),
+        ".waypoints": ("MAX_WAYPOINTS", "WaypointFileError", "Waypoints", "read_waypoints"),
+    },
 )
-from .polynomial import PiecewisePolynomial, PolynomialTrajectory
-from .waypoints import MAX_WAYPOINTS, WaypointFileError, Waypoints, read_waypoints
 
 __all__ = [
     "ConstantYaw",

@@ -1,14 +1,21 @@
 """The vehicle: parameters and presets, state, rotor mixing and allocation, dynamics, plant effects."""
 
-from .aero import Aerodynamics
-from .allocation import ALLOCATORS, BoundedLeastSquares, TorquePriority
-from .effects import Effects, ModelError, model_params
-from .motors import RotorDynamics
-from .params import ParamArrays, QuadParams, stack_params
-from .presets import CRAZYFLIE_2X, HUMMINGBIRD, PAPER_VEHICLE, VEHICLES, VehiclePreset
-from .rotors import AllocationResult, Allocator, Clamp, mix, rotor_speeds, unmix
-from .sensing import Sensing
-from .state import VehicleState
+from .._lazy import lazy_exports
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        ".aero": ("Aerodynamics",),
+        ".allocation": ("ALLOCATORS", "BoundedLeastSquares", "TorquePriority"),
+        ".effects": ("Effects", "ModelError", "model_params"),
+        ".motors": ("RotorDynamics",),
+        ".params": ("ParamArrays", "QuadParams", "stack_params"),
+        ".presets": ("CRAZYFLIE_2X", "HUMMINGBIRD", "PAPER_VEHICLE", "VEHICLES", "VehiclePreset"),
+        ".rotors": ("AllocationResult", "Allocator", "Clamp", "mix", "rotor_speeds", "unmix"),
+        ".sensing": ("Sensing",),
+        ".state": ("VehicleState",),
+    },
+)
 
 __all__ = [
     "ALLOCATORS",
