@@ -608,14 +608,88 @@ def render_readme(run: PaperRun, claims: list[Claim], command: str, criteria: Cr
     return "\n".join(lines).rstrip() + "\n"
 
 
-def _write_figures(run: PaperRun, fig_dir: Path) -> None:
-    figures.pole_types(fig_dir / "pole_types.png")
-    figures.tracking_error(run, fig_dir / "tracking_error.png")
+def _figures_without_run(fig_dir: Path) -> list[Callable[[], object]]:
+    """The figures that need no run (drawn while the sweeps fly)."""
+    return [
+        lambda: figures.pole_types(fig_dir / "pole_types.png"),
+        lambda: figures.dataflow_snap(fig_dir / "dataflow_snap.png"),
+        lambda: figures.dataflow_mellinger(fig_dir / "dataflow_mellinger.png"),
+    ]
+
+
+def _figures_of_run(run: PaperRun, fig_dir: Path) -> tuple[list[Callable[[], object]], list[Callable[[], object]]]:
+    """The figures of the run, in two shares of about equal drawing time (the 3-D and component
+    figures of ``trajectories``; the others)."""
     keys = ["snap-corrected", "mellinger-complex-monic", "mellinger-complex-plant"]
-    figures.trajectories(run, 0.5, keys, fig_dir / "trajectory_3d.png", fig_dir / "components.png")
-    figures.rotor_speeds_near_break(run, ["mellinger-real-plant", "mellinger-real-monic"], fig_dir / "rotor_speeds.png")
-    figures.dataflow_snap(fig_dir / "dataflow_snap.png")
-    figures.dataflow_mellinger(fig_dir / "dataflow_mellinger.png")
+    near_break = ["mellinger-real-plant", "mellinger-real-monic"]
+    return (
+        [lambda: figures.trajectories(run, 0.5, keys, fig_dir / "trajectory_3d.png", fig_dir / "components.png")],
+        [
+            lambda: figures.tracking_error(run, fig_dir / "tracking_error.png"),
+            lambda: figures.rotor_speeds_near_break(run, near_break, fig_dir / "rotor_speeds.png"),
+        ],
+    )
+
+
+def _draw_all(jobs: Sequence[Callable[[], object]], report) -> None:
+    """Draw ``jobs`` in a forked process; send None, or the traceback of the failure."""
+    try:
+        for job in jobs:
+            job()
+        report.send(None)
+    except BaseException:  # noqa: BLE001 - the parent raises it (one line, or the traceback with --debug)
+        import traceback
+
+        report.send(traceback.format_exc())
+    finally:
+        report.close()
+
+
+class _Drawing:
+    """Figures drawn in a forked copy of this process (the run inherited, not pickled), or here.
+
+    matplotlib draws one figure on one core and savefig is most of a report's wall time; the paper's
+    figures are independent, so they are drawn on two cores: the figures that need no run while the
+    sweeps fly, then the run's figures in two shares.  Each figure's bytes do not depend on the
+    process that draws it (fixed metadata, the same rc settings).  Without ``fork`` (not Linux) or
+    with one core the jobs run here, one after the other.
+    """
+
+    def __init__(self, jobs: Sequence[Callable[[], object]]) -> None:
+        import multiprocessing
+        import os
+        import sys
+
+        self._proc = self._recv = None
+        if not (sys.platform.startswith("linux") and len(os.sched_getaffinity(0)) > 1):
+            for job in jobs:
+                job()
+            return
+        ctx = multiprocessing.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_draw_all, args=(jobs, send), daemon=True)
+        self._proc.start()
+        send.close()
+
+    def wait(self) -> None:
+        """Wait for the figures; raise RuntimeError with the worker's traceback if one failed."""
+        if self._proc is None:
+            return
+        try:
+            failure = self._recv.recv()
+        except EOFError:
+            failure = "the figure process ended without a word"
+        self._proc.join()
+        self._proc = None
+        if failure is not None:
+            raise RuntimeError(f"drawing a figure failed:\n{failure}")
+
+    def cancel(self) -> None:
+        """Stop the worker (the report failed elsewhere)."""
+        if self._proc is not None:
+            self._proc.terminate()
+            self._proc.join()
+            self._proc = None
 
 
 def reproduce(
@@ -630,19 +704,30 @@ def reproduce(
     ``executor``: where the batches fly (default this process; a Dask cluster gives the same bytes).
     """
     out_dir = Path(out_dir)
-    with write_report(out_dir, "paper") as staging:
-        run = run_paper(experiment, progress=progress, executor=executor)
-        criteria = Criteria()
-        claims = check_claims(run, criteria)
-        with staging() as tmp:
-            _write_figures(run, tmp / "figures")
-            if progress:
-                progress("figures")
-            (tmp / "results.json").write_text(
-                json.dumps(_results_json(run, claims, command, criteria), indent=1, allow_nan=False) + "\n"
-            )
-            (tmp / "results.csv").write_text(_results_csv(run))
-            (tmp / "README.md").write_text(render_readme(run, claims, command, criteria))
+    with write_report(out_dir, "paper") as staging, staging() as tmp:
+        fig_dir = tmp / "figures"
+        fig_dir.mkdir()
+        drawing = [_Drawing(_figures_without_run(fig_dir))]  # forked before any numba thread starts
+        try:
+            run = run_paper(experiment, progress=progress, executor=executor)
+            criteria = Criteria()
+            claims = check_claims(run, criteria)
+            there, here = _figures_of_run(run, fig_dir)
+            drawing.append(_Drawing(there))
+            for job in here:
+                job()
+            for d in drawing:
+                d.wait()
+        finally:
+            for d in drawing:
+                d.cancel()
+        if progress:
+            progress("figures")
+        (tmp / "results.json").write_text(
+            json.dumps(_results_json(run, claims, command, criteria), indent=1, allow_nan=False) + "\n"
+        )
+        (tmp / "results.csv").write_text(_results_csv(run))
+        (tmp / "README.md").write_text(render_readme(run, claims, command, criteria))
     return ReproduceSummary(out_dir, run, claims)
 
 

@@ -32,7 +32,7 @@ from ..vehicle.effects import Effects
 from ..vehicle.params import QuadParams
 from .cascade import HypothesisResult, MatchedPair, matched_pairs, run_hypothesis
 from .executors import Executor
-from .sweep import PAPER_OMEGAS, Flights, HelixSweep, SweepResult, fly_all
+from .sweep import PAPER_OMEGAS, Flights, HelixSweep, SweepResult, fly_shared, share_batches
 
 __all__ = [
     "HoverLoop",
@@ -373,18 +373,21 @@ def run_paper(
 ) -> PaperRun:
     """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
 
-    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.fly`); every batch goes
-    to ``executor`` (default: this process) in one map, so a Dask cluster flies them in parallel
-    (``progress(label)`` as each comes back).  Then each configuration is linearized at hover and
+    The sweeps that can share a batch fly as one (:func:`~flatctl.studies.sweep.fly_shared`: one
+    controller kind and one setting; the 22 sweeps of the paper's table fly as 10 batches, bit for bit
+    the results of one batch per sweep); every batch goes to ``executor`` (default: this process) in
+    one map, so a Dask cluster flies them in parallel (``progress(label)`` once per sweep as its batch
+    comes back).  Then each configuration is linearized at hover and
     the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     flights = paper_flights(experiment, configs)
+    order = [m for b in share_batches([f for _, _, f in flights]) for m in b.members]  # as they come back
 
     def step(done: int, total: int) -> None:
         if progress:
-            key, bounded, _ = flights[done - 1]
+            key, bounded, _ = flights[order[done - 1]]
             progress(key if bounded else key + " (no rotor bounds)")
 
-    results = fly_all([f for _, _, f in flights], executor, progress=step)
+    results = fly_shared([f for _, _, f in flights], executor, progress=step)
     return paper_run(experiment, configs, results, progress, executor)

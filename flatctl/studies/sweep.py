@@ -10,6 +10,9 @@ the cascade hypothesis, rotor saturation, plant validation) is a set of such run
   chunks of one batched :func:`~flatctl.simulation.simulate` call each, executed by an
   :class:`~flatctl.studies.executors.Executor` (this process or a Dask cluster), merged into one
   :class:`~flatctl.simulation.SimResult`;
+* :func:`fly_shared` — several sets of runs, those that can share a batch (:func:`share_batches`: one
+  controller kind, one simulation setting) flown as one: a study of many short sweeps pays the
+  per-call overhead once per batch, not per sweep;
 * :func:`run_sweep` — a sweep of one or more configurations over the helix speeds, as a
   :class:`SweepResult` with grid-shaped outcomes and breaking points.
 
@@ -25,6 +28,7 @@ the threshold within T), see the claims of :mod:`flatctl.studies.claims`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections.abc import Callable, Sequence
@@ -34,7 +38,7 @@ import numpy as np
 
 from ..controllers.gains import stack_gains
 from ..controllers.specs import ControllerSpec, build_batch
-from ..simulation.simulator import SimConfig, SimResult, VehicleStatus, simulate
+from ..simulation.simulator import Recording, SimConfig, SimResult, VehicleStatus, simulate
 from ..trajectories.helix import Helix
 from ..trajectories.yaw import ConstantYaw, TangentYaw
 from ..vehicle.effects import Effects
@@ -47,6 +51,7 @@ __all__ = [
     "BreakingPoint",
     "HelixSweep",
     "RunChunk",
+    "SharedBatch",
     "SweepResult",
     "breaking_point",
     "breaking_points",
@@ -54,7 +59,9 @@ __all__ = [
     "fly",
     "fly_all",
     "fly_chunk",
+    "fly_shared",
     "run_sweep",
+    "share_batches",
 ]
 
 #: The paper's sweep: w from 0 to 2 rad/s in steps of 0.1.
@@ -462,6 +469,169 @@ def fly_all(
     return [
         SimResult.concatenate([r for r, o in zip(results, owner, strict=True) if o == i]) for i in range(len(flights))
     ]
+
+
+@dataclass(frozen=True, eq=False)
+class SharedBatch:
+    """Sets of runs that fly as one batch (:func:`share_batches`).
+
+    Attributes
+    ----------
+    flights : Flights
+        The runs of the members, one after the other (specs, plants and effects one per run).
+    members : tuple of int
+        Positions of the member sets in the list given to :func:`share_batches`, in order.
+    offsets : tuple of int
+        Start of each member's runs in ``flights``, and the end: member k is runs
+        ``offsets[k] <= i < offsets[k + 1]`` (length ``len(members) + 1``).
+    """
+
+    flights: Flights
+    members: tuple[int, ...]
+    offsets: tuple[int, ...]
+
+
+def _per_run(items: tuple, n: int) -> tuple:
+    return items if len(items) == n else items * n
+
+
+def _share_key(f: Flights) -> tuple:
+    """Sets with equal keys may fly in one batch: one controller kind, the same settings, helix geometry,
+    controller model, and effects on all runs or none (plants, specs and effects may differ per run)."""
+    geometry = (f.sweep.radius, f.sweep.climb_rate, f.sweep.duration, f.sweep.yaw)
+    return (f.specs[0].batch_key, f.config, geometry, f.model, f.effects is None)
+
+
+def share_batches(flights: Sequence[Flights]) -> list[SharedBatch]:
+    """Group sets of runs that can share one batched simulation.
+
+    Sets share a batch when their specs have one :attr:`~flatctl.controllers.specs.ControllerSpec.batch_key`
+    and they have the same :class:`~flatctl.simulation.SimConfig`, helix geometry, controller model and
+    effects-or-none; plants, specs (gains) and effects may differ per run.  Each vehicle's arithmetic does
+    not depend on its batch, so flying a group as one batch gives every run's result bit for bit.
+
+    Parameters
+    ----------
+    flights : sequence of Flights
+        The sets (each one :func:`fly` call's runs).
+
+    Returns
+    -------
+    list of SharedBatch
+        One per group, in the order of each group's first set; a group of one set keeps its
+        :class:`Flights` unchanged.
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, f in enumerate(flights):
+        if not isinstance(f, Flights):
+            raise TypeError(f"share_batches: expected Flights, got {type(f).__name__}")
+        groups.setdefault(_share_key(f), []).append(i)
+    out = []
+    for members in groups.values():
+        sets = [flights[i] for i in members]
+        offsets = [0]
+        for f in sets:
+            offsets.append(offsets[-1] + f.n)
+        if len(sets) == 1:
+            merged = sets[0]
+        else:
+            first = sets[0]
+            merged = Flights(
+                tuple(s for f in sets for s in _per_run(f.specs, f.n)),
+                tuple(w for f in sets for w in f.omegas),
+                first.sweep,
+                tuple(p for f in sets for p in _per_run(f.params, f.n)),
+                first.config,
+                first.model,
+                None if first.effects is None else tuple(e for f in sets for e in _per_run(f.effects, f.n)),
+            )
+        out.append(SharedBatch(merged, tuple(members), tuple(offsets)))
+    return out
+
+
+def _vehicles(result: SimResult, start: int, stop: int) -> SimResult:
+    """The result of vehicles ``start <= i < stop`` of ``result`` (the inverse of ``SimResult.concatenate``)."""
+    if start == 0 and stop == result.n:
+        return result
+    cut = slice(start, stop)
+    recording = None
+    if result.recording is not None:
+        rec = result.recording
+        recording = Recording(
+            **{
+                f: None if getattr(rec, f) is None else getattr(rec, f)[:, cut].copy()
+                for f in Recording.__dataclass_fields__
+            }
+        )
+    return dataclasses.replace(
+        result,
+        status=result.status[cut].copy(),
+        t_break=result.t_break[cut].copy(),
+        controller_status=result.controller_status[cut].copy(),
+        delta=result.delta[cut].copy(),
+        yaw_error_max=result.yaw_error_max[cut].copy(),
+        saturation_fraction=result.saturation_fraction[cut].copy(),
+        first_saturation=result.first_saturation[cut].copy(),
+        final_state=type(result.final_state)._unchecked(
+            *(getattr(result.final_state, f)[cut].copy() for f in ("r", "r_dot", "R", "omega"))
+        ),
+        recording=recording,
+        effects=None if result.effects is None else result.effects[start:stop],
+        final_rotor_speeds=None if result.final_rotor_speeds is None else result.final_rotor_speeds[cut].copy(),
+    )
+
+
+def fly_shared(
+    flights: Sequence[Flights],
+    executor: Executor | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[SimResult]:
+    """Fly several sets of runs as :func:`fly_all` does, the sets that can share a batch in one.
+
+    The groups of :func:`share_batches` go through :func:`fly_all` (one chunk per group, or chunks of
+    ``chunk_size`` runs) and each set's result is cut back out: the results are those of
+    ``fly_all(flights)``, bit for bit, in fewer and larger batches (the paper's 22 sweeps of 21 runs fly
+    as 10 batches).
+
+    Parameters
+    ----------
+    flights : sequence of Flights
+        The sets.
+    executor : Executor, optional
+        Default :class:`~flatctl.studies.executors.LocalExecutor`.
+    chunk_size : int, optional
+        Runs per batched simulation (default: one batch per group).
+    progress : callable(done, total), optional
+        Called once per set (``total = len(flights)``): without ``chunk_size`` as its group's batch
+        comes back, the sets of a group in their order (the order of ``[m for b in share_batches(flights)
+        for m in b.members]``); with ``chunk_size``, for every set once all batches are back.
+
+    Returns
+    -------
+    list of SimResult
+        One per set, in the order of ``flights``.
+    """
+    flights = list(flights)
+    batches = share_batches(flights)
+    total, done = len(flights), 0
+
+    def step(k: int, _n: int) -> None:
+        nonlocal done
+        for _ in batches[k - 1].members:
+            done += 1
+            if progress is not None:
+                progress(done, total)
+
+    merged = fly_all([b.flights for b in batches], executor, chunk_size, step if chunk_size is None else None)
+    out: list[SimResult | None] = [None] * total
+    for b, result in zip(batches, merged, strict=True):
+        for k, i in enumerate(b.members):
+            out[i] = _vehicles(result, b.offsets[k], b.offsets[k + 1])
+    if chunk_size is not None and progress is not None:
+        for k in range(total):
+            progress(k + 1, total)
+    return out  # type: ignore[return-value]
 
 
 @dataclass(frozen=True, eq=False)
