@@ -193,8 +193,6 @@ PENDING: set[str] = {
     "flatctl.studies.crosscheck.CrossCheck",
     "flatctl.studies.crosscheck.cross_check",
     "flatctl.studies.crosscheck.default_cases",
-    "flatctl.studies.paper.paper_flights",
-    "flatctl.studies.paper.run_paper",
     "flatctl.studies.robustness.BoundsCheck",
     "flatctl.studies.robustness.Cell",
     "flatctl.studies.robustness.LagMismatch",
@@ -206,8 +204,6 @@ PENDING: set[str] = {
     "flatctl.studies.robustness.level_effects",
     "flatctl.studies.robustness.matched_designs",
     "flatctl.studies.robustness.noise_sensing",
-    "flatctl.studies.sweep.Flights",
-    "flatctl.studies.sweep.fly_all",
     "flatctl.vehicle.aero.rotor_drag_signs",
 }
 

@@ -285,8 +285,24 @@ def paper_flights(
     experiment: PaperExperiment = PaperExperiment(),
     configurations: Sequence[PaperConfiguration] | None = None,
 ) -> list[tuple[str, bool, Flights]]:
-    """The runs of the reproduction: per configuration, its sweep on the vehicle and without rotor
-    bounds, as ``(key, bounded, Flights)`` (for :func:`~flatctl.studies.sweep.fly_all`)."""
+    """The runs of the reproduction: per configuration, its sweep on the vehicle and without rotor bounds.
+
+    Parameters
+    ----------
+    experiment : PaperExperiment
+        The sweep (helix speeds w [rad/s], radius [m], climb rate [m/s], duration T [s]), the vehicle and
+        the simulation settings (controller period [s], RK4 step [s]).
+    configurations : sequence of PaperConfiguration, optional
+        Default :func:`paper_configurations` (the paper's Table "Used poles").
+
+    Returns
+    -------
+    list of (str, bool, Flights)
+        Per configuration and rotor bound: its key, True for the vehicle's bounds (recorded) or False
+        without rotor bounds (summaries only), and its runs (one per helix speed), in the order
+        configuration by configuration, bounded first (for :func:`~flatctl.studies.sweep.fly_shared`
+        or :func:`~flatctl.studies.sweep.fly_all`).
+    """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     sweep = experiment.sweep
     out = []
@@ -379,6 +395,25 @@ def run_paper(
     one map, so a Dask cluster flies them in parallel (``progress(label)`` once per sweep as its batch
     comes back).  Then each configuration is linearized at hover and
     the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
+
+    Parameters
+    ----------
+    experiment : PaperExperiment
+        The sweep (helix speeds w [rad/s], radius [m], climb rate [m/s], duration T [s]), the vehicle and
+        the simulation settings (controller period [s], RK4 step [s], divergence threshold [m]).
+    configurations : sequence of PaperConfiguration, optional
+        Default :func:`paper_configurations` (the paper's Table "Used poles").
+    progress : callable(str), optional
+        Called with a line of text per sweep and stage.
+    executor : Executor, optional
+        Where the batches fly (default :class:`~flatctl.studies.executors.LocalExecutor`: this process;
+        a Dask cluster gives the same bytes).
+
+    Returns
+    -------
+    PaperRun
+        Every configuration's sweep on the vehicle (recorded: delta [m], statuses, time series) and
+        without rotor bounds, its hover linearization and the matched-bandwidth pairs.
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     flights = paper_flights(experiment, configs)

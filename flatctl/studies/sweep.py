@@ -377,10 +377,30 @@ def fly(
 
 @dataclass(frozen=True, eq=False)
 class Flights:
-    """The runs of one :func:`fly` call, checked and normalized (see :func:`fly` for the fields).
+    """The runs of one :func:`fly` call, checked and normalized (build with :meth:`Flights.of`).
 
     ``specs``, ``params`` and ``effects`` hold one item (shared) or one per run; ``effects`` is
-    None for the paper's plant.  :func:`fly_all` flies several of them through one executor map.
+    None for the paper's plant.  :func:`fly_all` flies several of them through one executor map,
+    :func:`fly_shared` those that can share a batch as one.
+
+    Attributes
+    ----------
+    specs : tuple of ControllerSpec
+        One (every run) or one per run, of one controller kind (equal
+        :attr:`~flatctl.controllers.specs.ControllerSpec.batch_key`).
+    omegas : tuple of float
+        Helix angular speed of each run [rad/s]; their number is the number of runs N.
+    sweep : HelixSweep
+        The helix geometry: radius [m], climb rate [m/s], duration T [s], yaw (its own ``omegas`` are
+        not used).
+    params : tuple of QuadParams
+        The plant: one or one per run.
+    config : SimConfig
+        Simulation settings (controller period [s], RK4 step [s], recording), one for all runs.
+    model : QuadParams
+        The controllers' vehicle model (the gains of a model-based design follow its m [kg], J [kg m^2]).
+    effects : tuple of Effects, or None
+        The plant effects: one or one per run; None: the paper's plant.
     """
 
     specs: tuple[ControllerSpec, ...]
@@ -452,6 +472,23 @@ def fly_all(
     Every set is cut into chunks of ``chunk_size`` runs (default: one chunk per set), all chunks go
     to the executor at once (so a Dask cluster works on the chunks of every set in parallel), and
     the result of each set is merged in order.  ``fly_all([f])[0]`` is ``fly`` of the same runs.
+
+    Parameters
+    ----------
+    flights : sequence of Flights
+        The sets of runs (each one :func:`fly` call's).
+    executor : Executor, optional
+        Default :class:`~flatctl.studies.executors.LocalExecutor` (this process, all cores).
+    chunk_size : int, optional
+        Runs per batched simulation (>= 1; default: one batch per set).
+    progress : callable(done, total), optional
+        Called after each chunk (``total``: the number of chunks).
+
+    Returns
+    -------
+    list of SimResult
+        One per set, in the order of ``flights``: per run delta [m], t_break [s], statuses (and the
+        time series when recorded).
     """
     flights = list(flights)
     if chunk_size is not None and int(chunk_size) < 1:
