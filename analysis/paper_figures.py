@@ -30,6 +30,8 @@ __all__ = [
     "rotor_speeds_near_break",
     "tracking_error",
     "trajectories",
+    "trajectory_3d",
+    "trajectory_components",
 ]
 
 STYLE = {
@@ -96,6 +98,12 @@ def tracking_error(run: PaperRun, path: Path) -> list[Path]:
 @styled
 def trajectories(run: PaperRun, omega: float, keys: Sequence[str], path_3d: Path, path_components: Path) -> list[Path]:
     """Figs. 3d_* and 2d_*: real and desired trajectories at w, in 3-D and by component."""
+    return trajectory_3d(run, omega, keys, path_3d) + trajectory_components(run, omega, keys, path_components)
+
+
+@styled
+def trajectory_3d(run: PaperRun, omega: float, keys: Sequence[str], path: Path) -> list[Path]:
+    """Figs. 3d_*: real and desired trajectories at w in 3-D, one panel per configuration."""
     keys = [k for k in keys if k in run.bounded]
     fig = plt.figure(figsize=(5.5 * len(keys), 5))
     for j, key in enumerate(keys):
@@ -104,7 +112,13 @@ def trajectories(run: PaperRun, omega: float, keys: Sequence[str], path_3d: Path
         i = sw.index(omega)
         plot_trajectory_3d(ax, sw.result, i, f"{sw.label}\nw = {sw.omegas[i]:g} rad/s: delta = {sw.delta[i]:.2e} m")
     legend_below(fig, fig.axes[:1], ncol=2)
-    out = save_figure(fig, path_3d)
+    return save_figure(fig, path)
+
+
+@styled
+def trajectory_components(run: PaperRun, omega: float, keys: Sequence[str], path: Path) -> list[Path]:
+    """Figs. 2d_*: components of the real and desired trajectories at w against time, one column per configuration."""
+    keys = [k for k in keys if k in run.bounded]
     fig, axes = plt.subplots(3, len(keys), figsize=(5.5 * len(keys), 6.5), sharex=True, squeeze=False)
     for j, key in enumerate(keys):
         sw = run.bounded[key]
@@ -112,7 +126,7 @@ def trajectories(run: PaperRun, omega: float, keys: Sequence[str], path_3d: Path
         plot_components(axes[:, j], sw.result, i)
         axes[0, j].set_title(f"{sw.label}\nw = {sw.omegas[i]:g} rad/s")
     legend_below(fig, axes[:1, 0], ncol=2)
-    return out + save_figure(fig, path_components)
+    return save_figure(fig, path)
 
 
 @styled

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -49,12 +50,18 @@ def _digests(folder: Path) -> dict[str, str]:
     }
 
 
-def _run(tree: Path, out: Path) -> tuple[float, dict[str, str]]:
-    """Wall time [s] of one ``flatctl reproduce`` in a fresh process, and the digests of what it wrote."""
+def _cpu() -> float:
+    """CPU time [s] (user + system) of the finished child processes so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _run(tree: Path, out: Path) -> tuple[float, float, dict[str, str]]:
+    """Wall and CPU time [s] of one ``flatctl reproduce`` (its processes), and the digests of what it wrote."""
     shutil.rmtree(out, ignore_errors=True)
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env.update(PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1")
-    t0 = time.perf_counter()
+    c0, t0 = _cpu(), time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-c", _SCRIPT, "reproduce", "--quiet", "--out", str(out)],
         cwd=tree,
@@ -62,10 +69,10 @@ def _run(tree: Path, out: Path) -> tuple[float, dict[str, str]]:
         capture_output=True,
         text=True,
     )
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
     if proc.returncode != 0:
         raise RuntimeError(f"flatctl reproduce failed in {tree}:\n{proc.stdout}\n{proc.stderr}")
-    return wall, _digests(out)
+    return wall, cpu, _digests(out)
 
 
 def _fresh_copy(source: str | Path, dest: Path) -> Path:
@@ -100,6 +107,7 @@ def main(argv: list[str] | None = None) -> None:
     ).stdout.strip()
     load_before = os.getloadavg()
     times: dict[str, list[float]] = {}
+    cpus: dict[str, list[float]] = {}
     digests: dict[str, dict[str, str]] = {}
     with tempfile.TemporaryDirectory(prefix="flatctl-reproduce-") as tmp:
         tmp_path = Path(tmp)
@@ -107,18 +115,22 @@ def main(argv: list[str] | None = None) -> None:
         warm = {"before": _fresh_copy(rev, tmp_path / "before"), "after": ROOT}
         sources = {"before": rev, "after": ROOT}
         for label, tree in warm.items():  # fill the caches
-            _, digests[label] = _run(tree, out)
+            _, _, digests[label] = _run(tree, out)
         for _ in range(args.repeat):
             for label, tree in warm.items():
-                times.setdefault(f"warm|{label}", []).append(_run(tree, out)[0])
+                wall, cpu, _ = _run(tree, out)
+                times.setdefault(f"warm|{label}", []).append(wall)
+                cpus.setdefault(f"warm|{label}", []).append(cpu)
         for _ in range(args.repeat_first):
             for label, source in sources.items():
                 tree = _fresh_copy(source, tmp_path / f"fresh-{label}")
-                wall, digests[f"fresh-{label}"] = _run(tree, out)
+                wall, cpu, digests[f"fresh-{label}"] = _run(tree, out)
                 times.setdefault(f"first|{label}", []).append(wall)
+                cpus.setdefault(f"first|{label}", []).append(cpu)
                 shutil.rmtree(tree, ignore_errors=True)
     load_after = os.getloadavg()
     best = {k: min(v) for k, v in times.items()}
+    best_cpu = {k: min(v) for k, v in cpus.items()}
     differ = sorted(f for f in digests["before"] if digests["before"].get(f) != digests["after"].get(f))
     differ += sorted(set(digests["after"]) - set(digests["before"]))
     fresh_same = digests["fresh-after"] == digests["after"] and digests["fresh-before"] == digests["before"]
@@ -128,6 +140,8 @@ def main(argv: list[str] | None = None) -> None:
             f"{best[f'{key}|before']:.2f}",
             f"{best[f'{key}|after']:.2f}",
             f"{best[f'{key}|after'] / best[f'{key}|before']:.2f}",
+            f"{best_cpu[f'{key}|before']:.2f}",
+            f"{best_cpu[f'{key}|after']:.2f}",
         ]
         for what, key in (("warm (caches filled)", "warm"), ("first run (fresh copy, empty numba cache)", "first"))
     ]
@@ -140,14 +154,16 @@ def main(argv: list[str] | None = None) -> None:
         + f"; a fresh copy writes the same bytes as a warm tree: {'yes' if fresh_same else 'NO'}.",
         f"Load average (1, 5, 15 min) at start {', '.join(f'{x:.2f}' for x in load_before)}, at end "
         f"{', '.join(f'{x:.2f}' for x in load_after)} on {os.cpu_count()} cores (other jobs share the machine; "
-        "best-of-k is the least disturbed run).",
+        "best-of-k is the least disturbed run). CPU: user + system time of the run's processes (the figure "
+        "workers included), less sensitive to the load than the wall time; wall < CPU when the figures are drawn "
+        "on two cores.",
     ]
     write(
         "reproduce",
         "The main job: `flatctl reproduce`, warm and first run (issue 18)",
         "python -m analysis.benchmarks.reproduce",
         rows,
-        ["run", "before [s]", "after [s]", "after / before"],
+        ["run", "before [s]", "after [s]", "after / before", "CPU before [s]", "CPU after [s]"],
         notes,
         {
             "baseline": rev,
@@ -155,6 +171,8 @@ def main(argv: list[str] | None = None) -> None:
             "repeat_first": args.repeat_first,
             "best_s": best,
             "all_s": times,
+            "best_cpu_s": best_cpu,
+            "all_cpu_s": cpus,
             "identical_reports": not differ,
             "different_files": differ,
             "fresh_copy_same_bytes": fresh_same,

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -54,16 +55,22 @@ sys.exit(main())
 """
 
 
-def _run(tree: Path, args: list[str]) -> tuple[float, str, list[str]]:
-    """Wall time [s] of one fresh process, its stdout and the heavy modules it imported."""
+def _cpu() -> float:
+    """CPU time [s] (user + system) of the finished child processes so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _run(tree: Path, args: list[str]) -> tuple[float, float, str, list[str]]:
+    """Wall and CPU time [s] of one fresh process, its stdout and the heavy modules it imported."""
     env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
     code = _SCRIPT.format(heavy=HEAVY)
-    t0 = time.perf_counter()
+    c0, t0 = _cpu(), time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code, *args], cwd=tree, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
     if proc.returncode != 0:
         raise RuntimeError(f"flatctl {' '.join(args)} failed in {tree}:\n{proc.stderr}")
-    return wall, proc.stdout, json.loads(proc.stderr.strip().splitlines()[-1])
+    return wall, cpu, proc.stdout, json.loads(proc.stderr.strip().splitlines()[-1])
 
 
 def export_tree(rev: str, dest: Path, paths: tuple[str, ...] = ("flatctl",)) -> Path:
@@ -108,14 +115,18 @@ def main(argv: list[str] | None = None) -> None:
         outputs, imported = {}, {}
         for name, cmd in COMMANDS.items():  # warm-up: numba cache and bytecode of each tree
             for label, tree in trees.items():
-                _, outputs[name, label], imported[name, label] = _run(tree, cmd)
+                _, _, outputs[name, label], imported[name, label] = _run(tree, cmd)
         times = {(name, label): [] for name in COMMANDS for label in trees}
+        cpus = {(name, label): [] for name in COMMANDS for label in trees}
         for _ in range(args.repeat):
             for name, cmd in COMMANDS.items():
                 for label, tree in trees.items():
-                    times[name, label].append(_run(tree, cmd)[0])
+                    wall, cpu, _, _ = _run(tree, cmd)
+                    times[name, label].append(wall)
+                    cpus[name, label].append(cpu)
     load_after = os.getloadavg()
     best = {key: min(v) for key, v in times.items()}
+    best_cpu = {key: min(v) for key, v in cpus.items()}
     same = {name: outputs[name, "before"] == outputs[name, "after"] for name in COMMANDS if name != "flatctl --help"}
     rows = [
         [
@@ -123,6 +134,8 @@ def main(argv: list[str] | None = None) -> None:
             f"{best[name, 'before']:.3f}",
             f"{best[name, 'after']:.3f}",
             f"{best[name, 'after'] / best[name, 'before']:.2f}",
+            f"{best_cpu[name, 'before']:.3f}",
+            f"{best_cpu[name, 'after']:.3f}",
             ", ".join(imported[name, "before"]) or "-",
             ", ".join(imported[name, "after"]) or "-",
         ]
@@ -137,7 +150,7 @@ def main(argv: list[str] | None = None) -> None:
         + ".",
         f"Load average (1, 5, 15 min) at start {', '.join(f'{x:.2f}' for x in load_before)}, at end "
         f"{', '.join(f'{x:.2f}' for x in load_after)} on {os.cpu_count()} cores (other jobs share the machine; "
-        "best-of-k is the least disturbed run).",
+        "best-of-k is the least disturbed run); CPU: user + system time of the process, less sensitive to the load.",
         "Imported: the heavy packages in `sys.modules` at exit of the command.",
     ]
     write(
@@ -145,13 +158,23 @@ def main(argv: list[str] | None = None) -> None:
         "Start-up: cold `flatctl --help` and `flatctl simulate` (issue 18)",
         "python -m analysis.benchmarks.startup",
         rows,
-        ["command", "before [s]", "after [s]", "after / before", "imported before", "imported after"],
+        [
+            "command",
+            "before [s]",
+            "after [s]",
+            "after / before",
+            "CPU before [s]",
+            "CPU after [s]",
+            "imported before",
+            "imported after",
+        ],  # fmt: skip
         notes,
         {
             "baseline": rev,
             "repeat": args.repeat,
             "best_s": {f"{n}|{label}": best[n, label] for n in COMMANDS for label in trees},
             "all_s": {f"{n}|{label}": times[n, label] for n in COMMANDS for label in trees},
+            "best_cpu_s": {f"{n}|{label}": best_cpu[n, label] for n in COMMANDS for label in trees},
             "imported": {f"{n}|{label}": imported[n, label] for n in COMMANDS for label in trees},
             "same_output": same,
             "load_average": {"start": list(load_before), "end": list(load_after)},
