@@ -49,7 +49,7 @@ from flatctl.studies.executors import Executor, LocalExecutor
 from flatctl.studies.paper import PaperExperiment, PaperRun, run_paper
 from flatctl.studies.sweep import BreakingPoint
 
-__all__ = ["COMMAND", "ReproduceSummary", "command", "render_readme", "reproduce"]
+__all__ = ["COMMAND", "FIGURE_TIMEOUT", "FigureWorker", "ReproduceSummary", "command", "render_readme", "reproduce"]
 
 #: The command that regenerates the committed report (options that differ from the defaults are appended).
 COMMAND = "flatctl reproduce"
@@ -662,6 +662,10 @@ def _figures_of_run(run: PaperRun, fig_dir: Path) -> tuple[list[Callable[[], obj
 
 def _draw_all(jobs: Sequence[Callable[[], object]], report) -> None:
     """Draw ``jobs`` in a forked process; send None, or the traceback of the failure."""
+    import sys
+
+    # the parent's progress bar may have replaced the streams (and hold their lock at the fork)
+    sys.stdout, sys.stderr = sys.__stdout__, sys.__stderr__
     try:
         for job in jobs:
             job()
@@ -674,14 +678,23 @@ def _draw_all(jobs: Sequence[Callable[[], object]], report) -> None:
         report.close()
 
 
-class _Drawing:
-    """Figures drawn in a forked copy of this process (the run inherited, not pickled), or here.
+#: Longest wait for a figure worker [s] (its figures take seconds; then it is stopped and the report fails).
+FIGURE_TIMEOUT = 600.0
+
+
+class FigureWorker:
+    """Figure jobs drawn in a forked copy of this process (the run inherited, not pickled), or here.
 
     matplotlib draws one figure on one core and savefig is most of a report's wall time; the paper's
     figures are independent, so they are drawn on two cores: the figures that need no run while the
     sweeps fly, then the run's figures in two shares.  Each figure's bytes do not depend on the
     process that draws it (fixed metadata, the same rc settings).  Without ``fork`` (not Linux) or
     with one core the jobs run here, one after the other.
+
+    Parameters
+    ----------
+    jobs : sequence of callable
+        Called without arguments, in order (each draws and saves figures).
     """
 
     def __init__(self, jobs: Sequence[Callable[[], object]]) -> None:
@@ -705,13 +718,14 @@ class _Drawing:
         if self._proc is None:
             return
         try:
-            failure = self._recv.recv()
+            failure = self._recv.recv() if self._recv.poll(FIGURE_TIMEOUT) else f"no answer in {FIGURE_TIMEOUT:g} s"
         except EOFError:
             failure = "the figure process ended without a word"
+        if failure is not None:
+            self.cancel()
+            raise RuntimeError(f"drawing a figure failed:\n{failure}")
         self._proc.join()
         self._proc = None
-        if failure is not None:
-            raise RuntimeError(f"drawing a figure failed:\n{failure}")
 
     def cancel(self) -> None:
         """Stop the worker (the report failed elsewhere)."""
@@ -739,13 +753,13 @@ def reproduce(
         early = _figures_without_run(fig_dir)
         if executor is None or isinstance(executor, LocalExecutor):
             early.insert(0, _warm_up(experiment))
-        drawing = [_Drawing(early)]  # forked before any numba thread starts
+        drawing = [FigureWorker(early)]  # forked before any numba thread starts
         try:
             run = run_paper(experiment, progress=progress, executor=executor)
             criteria = Criteria()
             claims = check_claims(run, criteria)
             there, here = _figures_of_run(run, fig_dir)
-            drawing.append(_Drawing(there))
+            drawing.append(FigureWorker(there))
             for job in here:
                 job()
             for d in drawing:

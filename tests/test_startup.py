@@ -168,3 +168,14 @@ def test_shared_batches_give_the_results_of_one_batch_per_sweep():
             for name in one.recording.__dataclass_fields__:
                 a, b = getattr(one.recording, name), getattr(both.recording, name)
                 assert (a is None and b is None) or a.tobytes() == b.tobytes(), name
+
+
+def test_a_figure_worker_failure_is_raised_not_lost(tmp_path):
+    from analysis.paper import FigureWorker
+
+    done = tmp_path / "done"
+    FigureWorker([done.touch]).wait()
+    assert done.exists()  # the job ran (in a forked worker on Linux with 2 cores, else here)
+    drawing = FigureWorker([lambda: 1 / 0])
+    with pytest.raises((RuntimeError, ZeroDivisionError), match="ZeroDivisionError|division by zero"):
+        drawing.wait()
