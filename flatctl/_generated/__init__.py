@@ -4,4 +4,4 @@
 # Do not edit: tests/test_generated.py regenerates this file and diffs it.
 """Kernels generated from the sympy derivations in ``derivations/``; no sympy at run time."""
 
-MODULES = ("control_laws", "dynamics", "flat_outputs", "heading", "helix", "snap_map", "translational")
+MODULES = ('control_laws', 'dynamics', 'flat_outputs', 'heading', 'helix', 'snap_map', 'translational')
