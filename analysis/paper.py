@@ -645,7 +645,7 @@ def _warm_up(experiment: PaperExperiment) -> Callable[[], object]:
 
 
 def _figures_of_run(run: PaperRun, fig_dir: Path) -> tuple[list[Callable[[], object]], list[Callable[[], object]]]:
-    """The figures of the run, in two shares of about equal drawing time."""
+    """The figures of the run (they need its sweeps only), in two shares of about equal drawing time."""
     keys = ["snap-corrected", "mellinger-complex-monic", "mellinger-complex-plant"]
     near_break = ["mellinger-real-plant", "mellinger-real-monic"]
     return (
@@ -686,8 +686,9 @@ class FigureWorker:
     """Figure jobs drawn in a forked copy of this process (the run inherited, not pickled), or here.
 
     matplotlib draws one figure on one core and savefig is most of a report's wall time; the paper's
-    figures are independent, so they are drawn on two cores: the figures that need no run while the
-    sweeps fly, then the run's figures in two shares.  Each figure's bytes do not depend on the
+    figures are independent, so they are drawn beside the main work: the figures that need no run
+    while the sweeps fly, then the run's figures in two shares while this process linearizes the
+    configurations, flies the matched pairs and checks the claims.  Each figure's bytes do not depend on the
     process that draws it (fixed metadata, the same rc settings).  Without ``fork`` (not Linux) or
     with one core the jobs run here, one after the other.
 
@@ -754,14 +755,14 @@ def reproduce(
         if executor is None or isinstance(executor, LocalExecutor):
             early.insert(0, _warm_up(experiment))
         drawing = [FigureWorker(early)]  # forked before any numba thread starts
+
+        def draw_sweeps(sweeps: PaperRun) -> None:  # while this process linearizes and checks the claims
+            drawing.extend(FigureWorker(share) for share in _figures_of_run(sweeps, fig_dir))
+
         try:
-            run = run_paper(experiment, progress=progress, executor=executor)
+            run = run_paper(experiment, progress=progress, executor=executor, on_sweeps=draw_sweeps)
             criteria = Criteria()
             claims = check_claims(run, criteria)
-            there, here = _figures_of_run(run, fig_dir)
-            drawing.append(FigureWorker(there))
-            for job in here:
-                job()
             for d in drawing:
                 d.wait()
         finally:

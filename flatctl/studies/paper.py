@@ -321,6 +321,7 @@ def paper_run(
     results: Sequence[SimResult],
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    on_sweeps: Callable[[PaperRun], None] | None = None,
 ) -> PaperRun:
     """The :class:`PaperRun` of the results of :func:`paper_flights` (same order).
 
@@ -339,6 +340,9 @@ def paper_run(
         Called with a line of text per stage.
     executor : Executor, optional
         Where the matched-bandwidth runs go (default: this process).
+    on_sweeps : callable(PaperRun), optional
+        Called with the run of the sweeps alone (no hover linearization, no matched pairs) before the
+        linearizations: what needs only the sweeps (the paper's figures) may start.
 
     Returns
     -------
@@ -351,6 +355,11 @@ def paper_run(
     for (key, bounded, _), result in zip(paper_flights(experiment, configs), results, strict=True):
         label = next(c for c in configs if c.key == key).spec.label
         sweeps[key, bounded] = SweepResult(label, np.asarray(experiment.omegas, dtype=float), result)
+    if on_sweeps is not None:
+        on_sweeps(
+            PaperRun(experiment, configs, {c.key: sweeps[c.key, True] for c in configs},
+                     {c.key: sweeps[c.key, False] for c in configs})
+        )  # fmt: skip
     hover = {}
     for c in configs:
         lin = linearize(c.spec, experiment.params, dt=experiment.config.dt_control)
@@ -386,6 +395,7 @@ def run_paper(
     configurations: Sequence[PaperConfiguration] | None = None,
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    on_sweeps: Callable[[PaperRun], None] | None = None,
 ) -> PaperRun:
     """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
 
@@ -408,6 +418,8 @@ def run_paper(
     executor : Executor, optional
         Where the batches fly (default :class:`~flatctl.studies.executors.LocalExecutor`: this process;
         a Dask cluster gives the same bytes).
+    on_sweeps : callable(PaperRun), optional
+        Called with the run of the sweeps alone, before the linearizations (:func:`paper_run`).
 
     Returns
     -------
@@ -428,4 +440,4 @@ def run_paper(
             progress(key if bounded else key + " (no rotor bounds)")
 
     results = fly_shared(last_first, executor, progress=step)[::-1]
-    return paper_run(experiment, configs, results, progress, executor)
+    return paper_run(experiment, configs, results, progress, executor, on_sweeps)
