@@ -45,7 +45,7 @@ from flatctl.studies.claims import (
     growth_exponent,
     readings,
 )
-from flatctl.studies.executors import Executor, LocalExecutor
+from flatctl.studies.executors import Executor
 from flatctl.studies.paper import PaperExperiment, PaperRun, run_paper
 from flatctl.studies.sweep import BreakingPoint
 
@@ -617,33 +617,6 @@ def _figures_without_run(fig_dir: Path) -> list[Callable[[], object]]:
     ]
 
 
-def _warm_up(experiment: PaperExperiment) -> Callable[[], object]:
-    """A job that fills numba's cache for the paper's batches, first batch first.
-
-    One run per sweep of every shared batch, two control periods long: the kernels a batch calls, with
-    the argument types of the whole batch (the same specs per batch, so the same gain arrays).  Flown
-    in the figure worker while this process flies the batches last to first
-    (:func:`flatctl.studies.paper.run_paper`), so that on a fresh clone the two processes compile
-    different controllers' kernels at the same time, and this process then loads from the cache what
-    the worker compiled (numba's cache is shared on disk; a kernel both compile is the same code).  On
-    a warm cache the job only loads the kernels, on the other core.
-    """
-    from flatctl.studies.paper import paper_flights
-    from flatctl.studies.sweep import Flights, fly_all, share_batches
-
-    short = []
-    for batch in share_batches([f for _, _, f in paper_flights(experiment)]):
-        f, first = batch.flights, batch.offsets[:-1]
-
-        def pick(items: tuple, first=first) -> tuple:
-            return items if len(items) == 1 else tuple(items[i] for i in first)
-
-        config = dataclasses.replace(f.config, duration=2 * f.config.dt_control)
-        effects = None if f.effects is None else pick(f.effects)
-        short.append(Flights(pick(f.specs), pick(f.omegas), f.sweep, pick(f.params), config, f.model, effects))
-    return lambda: fly_all(short)
-
-
 def _figures_of_run(run: PaperRun, fig_dir: Path) -> tuple[list[Callable[[], object]], list[Callable[[], object]]]:
     """The figures of the run (they need its sweeps only), in two shares of about equal drawing time."""
     keys = ["snap-corrected", "mellinger-complex-monic", "mellinger-complex-plant"]
@@ -751,10 +724,7 @@ def reproduce(
     with write_report(out_dir, "paper") as staging, staging() as tmp:
         fig_dir = tmp / "figures"
         fig_dir.mkdir()
-        early = _figures_without_run(fig_dir)
-        if executor is None or isinstance(executor, LocalExecutor):
-            early.insert(0, _warm_up(experiment))
-        drawing = [FigureWorker(early)]  # forked before any numba thread starts
+        drawing = [FigureWorker(_figures_without_run(fig_dir))]  # forked before any numba thread starts
 
         def draw_sweeps(sweeps: PaperRun) -> None:  # while this process linearizes and checks the claims
             drawing.extend(FigureWorker(share) for share in _figures_of_run(sweeps, fig_dir))

@@ -403,7 +403,7 @@ def run_paper(
     controller kind and one setting; the 22 sweeps of the paper's table fly as 10 batches, bit for bit
     the results of one batch per sweep); every batch goes to ``executor`` (default: this process) in
     one map, so a Dask cluster flies them in parallel (``progress(label)`` once per sweep as its batch
-    comes back), the last configuration's first.  Then each configuration is linearized at hover and
+    comes back).  Then each configuration is linearized at hover and
     the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
 
     Parameters
@@ -429,15 +429,12 @@ def run_paper(
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     flights = paper_flights(experiment, configs)
-    # The batches fly last configuration first: a process that warms numba's cache in the table's order
-    # (analysis/paper.py, on a fresh clone) then compiles the other controller's kernels at the same time.
-    last_first = [f for _, _, f in flights][::-1]
-    order = [len(flights) - 1 - m for b in share_batches(last_first) for m in b.members]  # as they come back
+    order = [m for b in share_batches([f for _, _, f in flights]) for m in b.members]  # as they come back
 
     def step(done: int, total: int) -> None:
         if progress:
             key, bounded, _ = flights[order[done - 1]]
             progress(key if bounded else key + " (no rotor bounds)")
 
-    results = fly_shared(last_first, executor, progress=step)[::-1]
+    results = fly_shared([f for _, _, f in flights], executor, progress=step)
     return paper_run(experiment, configs, results, progress, executor, on_sweeps)
