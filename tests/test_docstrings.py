@@ -3,9 +3,8 @@
 numeric parameter or return value.
 
 The public objects are those of the API reference (:func:`analysis.docs.api.public_objects`: the
-``__all__`` of every public module).  ``PENDING`` lists the objects whose docstrings do not pass
-yet; it may only shrink: an object that passes must leave the list, and a new public object must
-pass.
+``__all__`` of every public module).  Every one of them passes: there is no list of exceptions,
+and a new public object must pass too.
 """
 
 from __future__ import annotations
@@ -72,25 +71,41 @@ def problems(o: ApiObject) -> list[str]:
     return out
 
 
-#: Public objects whose docstrings do not pass yet (may only shrink).  At the merge of main that
-#: brought the Cortex-M4F export and the claims per reading, 36 of their new public callables joined;
-#: at the merge of the minimum-snap subpackage, 24 more (its modules' ``__all__``).
-PENDING: set[str] = {
-    "flatctl.studies.paper.paper_flights",
-    "flatctl.studies.paper.run_paper",
-    "flatctl.studies.sweep.Flights",
-    "flatctl.studies.sweep.fly_all",
-}
-
-
 @pytest.mark.parametrize("o", callables(), ids=lambda o: o.target)
 def test_public_object_has_a_numpydoc_docstring_with_units(o):
     found = problems(o)
-    if o.target in PENDING:
-        assert found, f"{o.target} passes now: remove it from PENDING"
-        pytest.xfail("pending: " + "; ".join(found))
     assert not found, f"{o.target}: " + "; ".join(found)
 
 
-def test_pending_names_are_public_objects():
-    assert PENDING <= {o.target for o in callables()}
+def _no_units(duration, omega):
+    """Fly for a while.
+
+    Parameters
+    ----------
+    duration : float
+        How long.
+    """
+    return duration * omega
+
+
+def _documented(duration: float) -> float:
+    """Twice the duration.
+
+    Parameters
+    ----------
+    duration : float
+        Flight time [s].
+
+    Returns
+    -------
+    float
+        Twice ``duration`` [s].
+    """
+    return 2.0 * duration
+
+
+def test_the_check_finds_what_a_docstring_lacks():
+    """The checker is not vacuous: missing parameters, Returns and units are found."""
+    bad = problems(ApiObject("_no_units", __name__, "function", (__name__,)))
+    assert {"parameters not documented", "no Returns section", "no unit for duration"} <= set(bad)
+    assert problems(ApiObject("_documented", __name__, "function", (__name__,))) == []

@@ -32,7 +32,7 @@ from ..vehicle.effects import Effects
 from ..vehicle.params import QuadParams
 from .cascade import HypothesisResult, MatchedPair, matched_pairs, run_hypothesis
 from .executors import Executor
-from .sweep import PAPER_OMEGAS, Flights, HelixSweep, SweepResult, fly_all
+from .sweep import PAPER_OMEGAS, Flights, HelixSweep, SweepResult, fly_shared, share_batches
 
 __all__ = [
     "HoverLoop",
@@ -285,8 +285,24 @@ def paper_flights(
     experiment: PaperExperiment = PaperExperiment(),
     configurations: Sequence[PaperConfiguration] | None = None,
 ) -> list[tuple[str, bool, Flights]]:
-    """The runs of the reproduction: per configuration, its sweep on the vehicle and without rotor
-    bounds, as ``(key, bounded, Flights)`` (for :func:`~flatctl.studies.sweep.fly_all`)."""
+    """The runs of the reproduction: per configuration, its sweep on the vehicle and without rotor bounds.
+
+    Parameters
+    ----------
+    experiment : PaperExperiment
+        The sweep (helix speeds w [rad/s], radius [m], climb rate [m/s], duration T [s]), the vehicle and
+        the simulation settings (controller period [s], RK4 step [s]).
+    configurations : sequence of PaperConfiguration, optional
+        Default :func:`paper_configurations` (the paper's Table "Used poles").
+
+    Returns
+    -------
+    list of (str, bool, Flights)
+        Per configuration and rotor bound: its key, True for the vehicle's bounds (recorded) or False
+        without rotor bounds (summaries only), and its runs (one per helix speed), in the order
+        configuration by configuration, bounded first (for :func:`~flatctl.studies.sweep.fly_shared`
+        or :func:`~flatctl.studies.sweep.fly_all`).
+    """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     sweep = experiment.sweep
     out = []
@@ -305,6 +321,7 @@ def paper_run(
     results: Sequence[SimResult],
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    on_sweeps: Callable[[PaperRun], None] | None = None,
 ) -> PaperRun:
     """The :class:`PaperRun` of the results of :func:`paper_flights` (same order).
 
@@ -323,6 +340,9 @@ def paper_run(
         Called with a line of text per stage.
     executor : Executor, optional
         Where the matched-bandwidth runs go (default: this process).
+    on_sweeps : callable(PaperRun), optional
+        Called with the run of the sweeps alone (no hover linearization, no matched pairs) before the
+        linearizations: what needs only the sweeps (the paper's figures) may start.
 
     Returns
     -------
@@ -335,6 +355,11 @@ def paper_run(
     for (key, bounded, _), result in zip(paper_flights(experiment, configs), results, strict=True):
         label = next(c for c in configs if c.key == key).spec.label
         sweeps[key, bounded] = SweepResult(label, np.asarray(experiment.omegas, dtype=float), result)
+    if on_sweeps is not None:
+        on_sweeps(
+            PaperRun(experiment, configs, {c.key: sweeps[c.key, True] for c in configs},
+                     {c.key: sweeps[c.key, False] for c in configs})
+        )  # fmt: skip
     hover = {}
     for c in configs:
         lin = linearize(c.spec, experiment.params, dt=experiment.config.dt_control)
@@ -370,21 +395,46 @@ def run_paper(
     configurations: Sequence[PaperConfiguration] | None = None,
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    on_sweeps: Callable[[PaperRun], None] | None = None,
 ) -> PaperRun:
     """Fly every configuration over the sweep, on the vehicle and without rotor bounds.
 
-    Each configuration's sweep is one batch (:func:`~flatctl.studies.sweep.fly`); every batch goes
-    to ``executor`` (default: this process) in one map, so a Dask cluster flies them in parallel
-    (``progress(label)`` as each comes back).  Then each configuration is linearized at hover and
+    The sweeps that can share a batch fly as one (:func:`~flatctl.studies.sweep.fly_shared`: one
+    controller kind and one setting; the 22 sweeps of the paper's table fly as 10 batches, bit for bit
+    the results of one batch per sweep); every batch goes to ``executor`` (default: this process) in
+    one map, so a Dask cluster flies them in parallel (``progress(label)`` once per sweep as its batch
+    comes back).  Then each configuration is linearized at hover and
     the matched-bandwidth pairs are flown (progress: ``"linearizations"``, ``"matched bandwidth"``).
+
+    Parameters
+    ----------
+    experiment : PaperExperiment
+        The sweep (helix speeds w [rad/s], radius [m], climb rate [m/s], duration T [s]), the vehicle and
+        the simulation settings (controller period [s], RK4 step [s], divergence threshold [m]).
+    configurations : sequence of PaperConfiguration, optional
+        Default :func:`paper_configurations` (the paper's Table "Used poles").
+    progress : callable(str), optional
+        Called with a line of text per sweep and stage.
+    executor : Executor, optional
+        Where the batches fly (default :class:`~flatctl.studies.executors.LocalExecutor`: this process;
+        a Dask cluster gives the same bytes).
+    on_sweeps : callable(PaperRun), optional
+        Called with the run of the sweeps alone, before the linearizations (:func:`paper_run`).
+
+    Returns
+    -------
+    PaperRun
+        Every configuration's sweep on the vehicle (recorded: delta [m], statuses, time series) and
+        without rotor bounds, its hover linearization and the matched-bandwidth pairs.
     """
     configs = tuple(paper_configurations() if configurations is None else configurations)
     flights = paper_flights(experiment, configs)
+    order = [m for b in share_batches([f for _, _, f in flights]) for m in b.members]  # as they come back
 
     def step(done: int, total: int) -> None:
         if progress:
-            key, bounded, _ = flights[done - 1]
+            key, bounded, _ = flights[order[done - 1]]
             progress(key if bounded else key + " (no rotor bounds)")
 
-    results = fly_all([f for _, _, f in flights], executor, progress=step)
-    return paper_run(experiment, configs, results, progress, executor)
+    results = fly_shared([f for _, _, f in flights], executor, progress=step)
+    return paper_run(experiment, configs, results, progress, executor, on_sweeps)
