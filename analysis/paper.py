@@ -27,6 +27,7 @@ from analysis._report import default_out, json_number, pole_text, report_options
 from flatctl.cli.options import dask_option, make_executor
 from flatctl.cli.progress import progress_bar
 from flatctl.controllers.base import ControllerStatus
+from flatctl.io import ReportFolder
 from flatctl.linearization.roots import EPS, ROOT_SAFETY
 from flatctl.simulation.simulator import VehicleStatus
 from flatctl.studies.claims import (
@@ -792,8 +793,9 @@ def command(out, quiet, debug, quick, yaw, max_error, plant_name, dask_address, 
         return dataclasses.replace(base, config=config, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
 
     experiment = run_command(debug, build)
-    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
     target = out if out is not None else default_out("paper-quick" if quick else "paper")
+    run_command(debug, lambda: ReportFolder.check(target, "paper"))  # before the progress bar and the Dask client
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
     cmd = COMMAND + (" --quick" if quick else "")
     if out is not None and Path(out).resolve() != default_out("paper-quick" if quick else "paper").resolve():
         cmd += f" --out {out}"

@@ -26,6 +26,7 @@ from analysis._report import (
 from flatctl.cli.errors import BadInput
 from flatctl.cli.progress import progress_bar
 from flatctl.extras import install_hint
+from flatctl.io import ReportFolder
 from flatctl.studies.sweep import NO_BREAK
 from flatctl.studies.validation import (
     BUILTIN,
@@ -617,6 +618,7 @@ def command(out, quiet, debug, quick, configs, no_euler) -> None:
     experiment = dataclasses.replace(base, configurations=tuple(configs) or None, euler=not no_euler)
     n_steps = len(experiment.selected()) * len(experiment.plants()) + 2
     target = out if out is not None else default_out("validation-quick" if quick else "validation")
+    run_command(debug, lambda: ReportFolder.check(target, "validation"))  # before the progress bar
     cmd = (
         COMMAND
         + (" --quick" if quick else "")
