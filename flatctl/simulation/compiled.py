@@ -16,8 +16,10 @@ check.  The kernels are the very functions the Python path calls (no copy of a l
 the arithmetic per vehicle is independent of the batch, so the two paths give the same bytes
 (``tests/test_compiled_loop.py``).
 
-Layout.  The vehicles are cut into blocks of :data:`BLOCK` (threads take blocks, ``prange``); a
-block runs every instant of a chunk of instants before the next block, so a thread synchronizes
+Layout.  The vehicles are cut into blocks of :data:`BLOCK`; from ``PARALLEL_THRESHOLD`` vehicles
+on, contiguous ranges of blocks run in ``numba.get_num_threads()`` Python threads (the compiled
+driver releases the GIL; one driver, not a ``prange`` twin: a parallel twin re-optimizes every
+kernel it links, ~30 s more on an empty cache).  A block runs every instant of a chunk of instants before the next block, so a thread synchronizes
 once per chunk, not once per control step, and a block's state stays in the first-level cache.
 The reference is evaluated per chunk of instants (:class:`ReferenceStream`): memory is
 proportional to N, not to N x steps; the next chunk is evaluated (numpy, in a helper thread) while
@@ -427,135 +429,10 @@ def _run_block(
                 mem[i, lo + n] = mem_b[i, n]
 
 
-@_jit.njit(parallel=True)
-def _run_parallel(
-    law,
-    G,
-    M,
-    opt,
-    mem,
-    akind,
-    aopt,
-    k_F,
-    k_M,
-    L,
-    layout,
-    u_min,
-    u_max,
-    m,
-    g,
-    J_x,
-    J_y,
-    J_z,
-    x,
-    active,
-    status,
-    ctrl_status,
-    t_break,
-    delta,
-    yaw_err,
-    sat_steps,
-    steps_run,
-    first_sat,
-    block_off,
-    t,
-    i0,
-    i1,
-    K,
-    rT,
-    vT,
-    aT,
-    jT,
-    sT,
-    psiT,
-    psidT,
-    psiddT,
-    dt,
-    n_sub,
-    max_err,
-    min_kz,
-    record,
-    rec_r,
-    rec_v,
-    rec_R,
-    rec_w,
-    rec_p_cmd,
-    rec_tau_cmd,
-    rec_p,
-    rec_tau,
-    rec_u,
-    rec_sat,
-    rec_cs,
-    block,
-):
-    """:func:`_run_block` for every block, blocks spread over threads."""
-    nb = (x.shape[0] + block - 1) // block
-    for b in numba.prange(nb):
-        _run_block(
-            b,
-            law,
-            G,
-            M,
-            opt,
-            mem,
-            akind,
-            aopt,
-            k_F,
-            k_M,
-            L,
-            layout,
-            u_min,
-            u_max,
-            m,
-            g,
-            J_x,
-            J_y,
-            J_z,
-            x,
-            active,
-            status,
-            ctrl_status,
-            t_break,
-            delta,
-            yaw_err,
-            sat_steps,
-            steps_run,
-            first_sat,
-            block_off,
-            t,
-            i0,
-            i1,
-            K,
-            rT,
-            vT,
-            aT,
-            jT,
-            sT,
-            psiT,
-            psidT,
-            psiddT,
-            dt,
-            n_sub,
-            max_err,
-            min_kz,
-            record,
-            rec_r,
-            rec_v,
-            rec_R,
-            rec_w,
-            rec_p_cmd,
-            rec_tau_cmd,
-            rec_p,
-            rec_tau,
-            rec_u,
-            rec_sat,
-            rec_cs,
-            block,
-        )
-
-
 @_jit.njit
 def _run_serial(
+    b0,
+    b1,
     law,
     G,
     M,
@@ -615,9 +492,9 @@ def _run_serial(
     rec_cs,
     block,
 ):
-    """:func:`_run_block` for every block, in this thread (small batches: no thread start-up)."""
-    nb = (x.shape[0] + block - 1) // block
-    for b in range(nb):
+    """:func:`_run_block` for blocks ``b0 .. b1-1``, in this thread (without the GIL: the caller
+    runs disjoint block ranges in several threads)."""
+    for b in range(b0, b1):
         _run_block(
             b,
             law,
@@ -868,7 +745,26 @@ def run_compiled(
             "controller_status": np.zeros((1, 1), dtype=np.int8),
         }
     pa = params
-    run = _run_parallel if N >= PARALLEL_THRESHOLD else _run_serial
+    n_blocks = (N + BLOCK - 1) // BLOCK
+    workers = min(numba.get_num_threads(), n_blocks) if N >= PARALLEL_THRESHOLD else 1
+    # contiguous block ranges, one per thread (each vehicle's arithmetic is independent of the others':
+    # the same bytes for any split); one compiled driver, so a first run compiles the loop once
+    ranges = [(w * n_blocks // workers, (w + 1) * n_blocks // workers) for w in range(workers)]
+    threads = None
+    if workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        threads = ThreadPoolExecutor(workers - 1, thread_name_prefix="flatctl-blocks")
+
+    def run(*args):
+        if threads is None:
+            _run_serial(0, n_blocks, *args)
+            return
+        futures = [threads.submit(_run_serial, b0, b1, *args) for b0, b1 in ranges[1:]]
+        _run_serial(ranges[0][0], ranges[0][1], *args)
+        for f in futures:
+            f.result()
+
     bounds = stream.bounds()
     prefetch = PREFETCH and len(bounds) > 1
     if prefetch:  # the next chunk of the reference is evaluated (numpy) while this one flies (numba)
@@ -955,6 +851,8 @@ def run_compiled(
     finally:
         if prefetch:
             pool.shutdown(wait=True, cancel_futures=True)
+        if threads is not None:
+            threads.shutdown(wait=True)
     out = {
         "status": status,
         "controller_status": ctrl_status,
