@@ -66,6 +66,16 @@ def test_help_imports_nothing_heavy():
     assert _imported(_cli("--help"), NEVER_FOR_HELP) == []
 
 
+def test_help_imports_no_subcommand_and_lists_each_commands_own_short_help():
+    from flatctl.cli import COMMANDS
+
+    subcommands = tuple(f"flatctl.cli.{name}" for name in COMMANDS)
+    assert _imported(_cli("--help"), subcommands) == []
+    for name, line in COMMANDS.items():
+        command = importlib.import_module(f"flatctl.cli.{name}").command
+        assert command.get_short_help_str(limit=300) == line, name
+
+
 def test_simulate_imports_neither_plotting_nor_python_control():
     imported = _imported(_cli("simulate"), NEVER_FOR_SIMULATE + ("numba",))
     assert "numba" in imported  # the probe sees the simulation's own imports
