@@ -47,7 +47,7 @@ from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial, advance_soa
 from ..vehicle.params import ParamArrays
 from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
 
-__all__ = ["BLOCK", "CHUNK_BYTES", "ReferenceStream", "divergence_check", "run_compiled"]
+__all__ = ["BLOCK", "CHUNK_BYTES", "ReferenceStream", "divergence_check", "recording_buffers", "run_compiled"]
 
 #: Vehicles per block of the compiled loop (a thread's unit of work).
 BLOCK = 64
@@ -558,6 +558,38 @@ def _run_serial(
         )
 
 
+def recording_buffers(K: int, N: int) -> dict[str, np.ndarray]:
+    """The arrays a recorded flight of N vehicles over K control steps fills (both loops).
+
+    Parameters
+    ----------
+    K : int
+        Control steps (K + 1 instants).
+    N : int
+        Vehicles.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``r``, ``r_dot`` (K+1, N, 3) [m, m/s], ``R`` (K+1, N, 3, 3) [-], ``omega`` (K+1, N, 3)
+        [rad/s], ``p_cmd``, ``p`` (K, N) [N], ``tau_cmd``, ``tau`` (K, N, 3) [N m], ``u`` (K, N, 4)
+        [rad^2/s^2], ``saturated`` (K, N, 4) bool, ``controller_status`` (K, N) int8.
+    """
+    return {
+        "r": np.empty((K + 1, N, 3)),
+        "r_dot": np.empty((K + 1, N, 3)),
+        "R": np.empty((K + 1, N, 3, 3)),
+        "omega": np.empty((K + 1, N, 3)),
+        "p_cmd": np.zeros((K, N)),
+        "tau_cmd": np.zeros((K, N, 3)),
+        "p": np.zeros((K, N)),
+        "tau": np.zeros((K, N, 3)),
+        "u": np.zeros((K, N, 4)),
+        "saturated": np.zeros((K, N, 4), dtype=np.bool_),
+        "controller_status": np.zeros((K, N), dtype=np.int8),
+    }
+
+
 @dataclass(frozen=True, eq=False)
 class ReferenceStream:
     """A reference evaluated chunk by chunk over the control instants (memory O(N), not O(N K)).
@@ -714,36 +746,11 @@ def run_compiled(
     if mem.shape[0] == 0:
         mem = np.zeros((0, N))
     if record:
-        rec = {
-            "r": np.empty((K + 1, N, 3)),
-            "r_dot": np.empty((K + 1, N, 3)),
-            "R": np.empty((K + 1, N, 3, 3)),
-            "omega": np.empty((K + 1, N, 3)),
-            "p_cmd": np.zeros((K, N)),
-            "tau_cmd": np.zeros((K, N, 3)),
-            "p": np.zeros((K, N)),
-            "tau": np.zeros((K, N, 3)),
-            "u": np.zeros((K, N, 4)),
-            "saturated": np.zeros((K, N, 4), dtype=np.bool_),
-            "controller_status": np.zeros((K, N), dtype=np.int8),
-            "r_T": np.empty((K + 1, N, 3)),
-            "psi_T": np.empty((K + 1, N)),
-        }
-    else:
-        z3, z2, z1 = np.zeros((1, 1, 3)), np.zeros((1, 1)), np.zeros((1, 1, 4))
-        rec = {
-            "r": z3,
-            "r_dot": z3,
-            "R": np.zeros((1, 1, 3, 3)),
-            "omega": z3,
-            "p_cmd": z2,
-            "tau_cmd": z3,
-            "p": z2,
-            "tau": z3,
-            "u": z1,
-            "saturated": np.zeros((1, 1, 4), dtype=np.bool_),
-            "controller_status": np.zeros((1, 1), dtype=np.int8),
-        }
+        rec = recording_buffers(K, N)
+        rec["r_T"] = np.empty((K + 1, N, 3))
+        rec["psi_T"] = np.empty((K + 1, N))
+    else:  # the compiled loop writes nothing into these (record is False): one element each
+        rec = recording_buffers(0, 1)
     pa = params
     n_blocks = (N + BLOCK - 1) // BLOCK
     workers = min(numba.get_num_threads(), n_blocks) if N >= PARALLEL_THRESHOLD else 1

@@ -54,7 +54,7 @@ from ..vehicle.effects import Effects
 from ..vehicle.params import ParamArrays, QuadParams, stack_params
 from ..vehicle.rotors import Allocator, Clamp, CompiledAllocator, rotor_speeds
 from ..vehicle.state import VehicleState
-from .compiled import ReferenceStream, divergence_check, run_compiled
+from .compiled import ReferenceStream, divergence_check, recording_buffers, run_compiled
 from .effects import EffectsRun
 from .plant import Plant, RK4Plant
 
@@ -667,21 +667,7 @@ def simulate(
     steps_run = np.zeros(N)
     first_sat = np.full(N, np.nan)
 
-    rec = None
-    if config.record:
-        rec = {
-            "r": np.empty((K + 1, N, 3)),
-            "r_dot": np.empty((K + 1, N, 3)),
-            "R": np.empty((K + 1, N, 3, 3)),
-            "omega": np.empty((K + 1, N, 3)),
-            "p_cmd": np.zeros((K, N)),
-            "tau_cmd": np.zeros((K, N, 3)),
-            "p": np.zeros((K, N)),
-            "tau": np.zeros((K, N, 3)),
-            "u": np.zeros((K, N, 4)),
-            "saturated": np.zeros((K, N, 4), dtype=np.bool_),
-            "controller_status": np.zeros((K, N), dtype=np.int8),
-        }
+    rec = recording_buffers(K, N) if config.record else None
 
     command = Command.empty(N)
     cmd_p, cmd_tau, cmd_status = command.p, command.tau, command.status
