@@ -302,3 +302,18 @@ def test_a_reference_not_finite_in_a_later_chunk_is_the_same_error(monkeypatch):
     for cfg in (SimConfig(record=False), SimConfig(record=True), SimConfig(compiled=False)):
         with pytest.raises(ValueError, match=r"^reference\.r is not finite; every entry must be a finite float$"):
             simulate(SnapController(), ref, P, config=cfg)
+
+
+def test_vehicles_is_the_inverse_of_concatenate():
+    from flatctl.simulation import SimResult
+
+    res = simulate(SnapController(), Helix(np.linspace(0.0, 1.9, 7)), config=SimConfig(duration=0.3))
+    parts = [res.vehicles(0, 2), res.vehicles(2, 3), res.vehicles(3, 7)]
+    assert [p.n for p in parts] == [2, 1, 4] and res.vehicles(0, 7) is res
+    back = SimResult.concatenate(parts)
+    for f in ("status", "t_break", "delta", "yaw_error_max", "saturation_fraction", "first_saturation"):
+        np.testing.assert_array_equal(getattr(back, f), getattr(res, f))
+    np.testing.assert_array_equal(back.recording.r, res.recording.r)
+    np.testing.assert_array_equal(back.final_state.R, res.final_state.R)
+    with pytest.raises(ValueError, match="start < stop"):
+        res.vehicles(3, 3)

@@ -35,6 +35,7 @@ Two loops run these steps, with the same bytes (``tests/test_compiled_loop.py``)
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import zipfile
@@ -322,6 +323,51 @@ class SimResult:
             final_rotor_speeds=None
             if any(r.final_rotor_speeds is None for r in results)
             else np.concatenate([r.final_rotor_speeds for r in results]),
+        )
+
+    def vehicles(self, start: int, stop: int) -> SimResult:
+        """The result of vehicles ``start <= i < stop`` (the inverse of :meth:`concatenate`).
+
+        Parameters
+        ----------
+        start, stop : int
+            The vehicle range, 0 <= start < stop <= N.
+
+        Returns
+        -------
+        SimResult
+            Copies of those vehicles' summaries, final state, recording and effects (this result
+            itself when the range is every vehicle).
+        """
+        if not (0 <= start < stop <= self.n):
+            raise ValueError(f"SimResult.vehicles: need 0 <= start < stop <= {self.n}, got {start}, {stop}")
+        if start == 0 and stop == self.n:
+            return self
+        cut = slice(start, stop)
+        recording = None
+        if self.recording is not None:
+            rec = self.recording
+            recording = Recording(
+                **{
+                    f: None if getattr(rec, f) is None else getattr(rec, f)[:, cut].copy()
+                    for f in Recording.__dataclass_fields__
+                }
+            )
+        return dataclasses.replace(
+            self,
+            status=self.status[cut].copy(),
+            t_break=self.t_break[cut].copy(),
+            controller_status=self.controller_status[cut].copy(),
+            delta=self.delta[cut].copy(),
+            yaw_error_max=self.yaw_error_max[cut].copy(),
+            saturation_fraction=self.saturation_fraction[cut].copy(),
+            first_saturation=self.first_saturation[cut].copy(),
+            final_state=VehicleState._unchecked(
+                *(getattr(self.final_state, f)[cut].copy() for f in ("r", "r_dot", "R", "omega"))
+            ),
+            recording=recording,
+            effects=None if self.effects is None else self.effects[start:stop],
+            final_rotor_speeds=None if self.final_rotor_speeds is None else self.final_rotor_speeds[cut].copy(),
         )
 
     @property

@@ -28,7 +28,6 @@ the threshold within T), see the claims of :mod:`flatctl.studies.claims`.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import threading
 from collections.abc import Callable, Sequence
@@ -38,7 +37,7 @@ import numpy as np
 
 from ..controllers.gains import stack_gains
 from ..controllers.specs import ControllerSpec, build_batch
-from ..simulation.simulator import Recording, SimConfig, SimResult, VehicleStatus, simulate
+from ..simulation.simulator import SimConfig, SimResult, VehicleStatus, simulate
 from ..trajectories.helix import Helix
 from ..trajectories.yaw import ConstantYaw, TangentYaw
 from ..vehicle.effects import Effects
@@ -586,38 +585,6 @@ def share_batches(flights: Sequence[Flights]) -> list[SharedBatch]:
     return out
 
 
-def _vehicles(result: SimResult, start: int, stop: int) -> SimResult:
-    """The result of vehicles ``start <= i < stop`` of ``result`` (the inverse of ``SimResult.concatenate``)."""
-    if start == 0 and stop == result.n:
-        return result
-    cut = slice(start, stop)
-    recording = None
-    if result.recording is not None:
-        rec = result.recording
-        recording = Recording(
-            **{
-                f: None if getattr(rec, f) is None else getattr(rec, f)[:, cut].copy()
-                for f in Recording.__dataclass_fields__
-            }
-        )
-    return dataclasses.replace(
-        result,
-        status=result.status[cut].copy(),
-        t_break=result.t_break[cut].copy(),
-        controller_status=result.controller_status[cut].copy(),
-        delta=result.delta[cut].copy(),
-        yaw_error_max=result.yaw_error_max[cut].copy(),
-        saturation_fraction=result.saturation_fraction[cut].copy(),
-        first_saturation=result.first_saturation[cut].copy(),
-        final_state=type(result.final_state)._unchecked(
-            *(getattr(result.final_state, f)[cut].copy() for f in ("r", "r_dot", "R", "omega"))
-        ),
-        recording=recording,
-        effects=None if result.effects is None else result.effects[start:stop],
-        final_rotor_speeds=None if result.final_rotor_speeds is None else result.final_rotor_speeds[cut].copy(),
-    )
-
-
 def fly_shared(
     flights: Sequence[Flights],
     executor: Executor | None = None,
@@ -664,7 +631,7 @@ def fly_shared(
     out: list[SimResult | None] = [None] * total
     for b, result in zip(batches, merged, strict=True):
         for k, i in enumerate(b.members):
-            out[i] = _vehicles(result, b.offsets[k], b.offsets[k + 1])
+            out[i] = result.vehicles(b.offsets[k], b.offsets[k + 1])
     if chunk_size is not None and progress is not None:
         for k in range(total):
             progress(k + 1, total)
