@@ -30,11 +30,16 @@ fast-math: the vector lanes round as the scalar code does).
 
 from __future__ import annotations
 
+import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .. import _jit
 from ..controllers.base import CompiledLaw, CompiledStep
@@ -64,14 +69,178 @@ PREFETCH = True
 #: Bytes of one vehicle's flat outputs at one instant (5 vectors and 3 scalars of float64).
 _FLAT_BYTES = 18 * 8
 
-_SNAP = int(CompiledLaw.SNAP)
-_MELLINGER = int(CompiledLaw.MELLINGER)
-_CLAMP = int(AllocationKind.CLAMP)
-_TORQUE_PRIORITY = int(AllocationKind.TORQUE_PRIORITY)
 _POSITION_ERROR = 1
 _NON_FINITE = 2
 _FLIPPED = 3
 _CONTROLLER_SINGULAR = 4
+
+# --- the parts of a step, called by address ------------------------------------------------------
+# The loop calls the law, the memory update, the allocator and the physics through function
+# pointers (numba first-class functions made from the kernels' addresses), not as linked callees:
+# a linked callee is re-optimized inside its caller's module, so a loop that linked every law and
+# allocator took ~40 s to compile on an empty cache; called by address, each part compiles once, on
+# its own, and only the parts a flight uses.  The addresses travel as one int64 array
+# (:func:`_parts`), so a call costs what passing an array costs.  The parts are the kernels the
+# Python loop calls, with the same argument types: the two loops give the same bytes.
+
+_F1 = types.float64[::1]
+_F2 = types.float64[:, ::1]
+_F3 = types.float64[:, :, ::1]
+_I1 = types.int64[::1]
+_S1 = types.int8[::1]
+_B1 = types.boolean[::1]
+_B2 = types.boolean[:, ::1]
+
+#: A law on a block of nv vehicles: (r, r_dot (nv, 3) [m, m/s], R (nv, 3, 3) [-], omega (nv, 3)
+#: [rad/s], r_T .. r_T'''' (nv, 3) [m .. m/s^4], psi_T, psi_T', psi_T'' (nv,) [rad, rad/s, rad/s^2],
+#: memory (n_mem, nv), gains and model tables (nv or 1, .), options, then the outputs p_cmd (nv,)
+#: [N], tau_cmd (nv, 3) [N m], status (nv,) int8 and the next memory (n_mem, nv)).
+LAW_SIGNATURE = types.none(
+    _F2, _F2, _F3, _F2, _F2, _F2, _F2, _F2, _F2, _F1, _F1, _F1, _F2, _F2, _F2, _F1, _F1, _F2, _S1, _F2
+)
+#: The memory of the next step: (the law's next memory, p_cmd [N], p delivered [N], model table,
+#: options, then the output: the memory).
+MEMORY_SIGNATURE = types.none(_F2, _F1, _F1, _F2, _F1, _F2)
+#: An allocator on a block: (p_cmd [N], tau_cmd [N m], k_F, k_M, L, layout, m, J_x, J_y, J_z, u_min,
+#: u_max [rad^2/s^2], options, then the outputs u requested, u [rad^2/s^2], p, tau delivered,
+#: saturated (nv, 4) bool).
+ALLOCATION_SIGNATURE = types.none(
+    _F1, _F2, _F1, _F1, _F1, _I1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, _F2, _F2, _F1, _F2, _B2
+)
+_SOA_SIGNATURE = types.none(
+    _F2, _F1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, types.float64, types.int64, _B1, _F2, _F2, _F2, _F2, _F2, _F2
+)
+_SERIAL_SIGNATURE = types.none(_F2, _F1, _F2, _F1, _F1, _F1, _F1, _F1, types.float64, types.int64, _B1)
+_CHECK_SIGNATURE = types.none(_F2, _F2, _F1, _B1, _S1, _F1, _F1, _F1, types.float64, types.float64, types.float64)
+
+
+def _at(signature):
+    """An intrinsic: the first-class function of ``signature`` at (cfunc address, jit address)."""
+    fnty = types.FunctionType(signature)
+
+    @intrinsic
+    def at(typingctx, c_addr, jit_addr):
+        def codegen(context, builder, sig, args):
+            voidptr = context.get_value_type(types.voidptr)
+            fn = cgutils.create_struct_proxy(fnty)(context, builder)
+            fn.c_addr = builder.inttoptr(args[0], voidptr)
+            fn.py_addr = cgutils.get_null_value(voidptr)
+            fn.jit_addr = builder.inttoptr(args[1], voidptr)
+            return fn._getvalue()
+
+        return fnty(c_addr, jit_addr), codegen
+
+    return at
+
+
+_law_at = _at(LAW_SIGNATURE)
+_memory_at = _at(MEMORY_SIGNATURE)
+_allocation_at = _at(ALLOCATION_SIGNATURE)
+_soa_at = _at(_SOA_SIGNATURE)
+_serial_at = _at(_SERIAL_SIGNATURE)
+_check_at = _at(_CHECK_SIGNATURE)
+# where each part's two addresses sit in the array of :func:`_parts`
+_LAW, _MEMORY, _ALLOCATION, _SOA, _SERIAL, _CHECK = 0, 2, 4, 6, 8, 10
+
+
+@_jit.njit
+def _snap_law(r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT, mem, G, M, opt, p_cmd, tau_cmd, cs, mem_next):
+    """:func:`~flatctl.controllers.snap.snap_step_kernel` as a law of :data:`LAW_SIGNATURE`
+    (memory rows: p, p'; options: dt, then the law's flags as 0/1)."""
+    snap_step_kernel(
+        r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT, mem[0], mem[1], G, M,
+        opt[0], opt[1] != 0.0, opt[2] != 0.0, opt[3] != 0.0, opt[4] != 0.0,
+        p_cmd, tau_cmd, cs, mem_next[0], mem_next[1],
+    )  # fmt: skip
+
+
+@_jit.njit
+def _mellinger_law(r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT, mem, G, M, opt, p_cmd, tau_cmd, cs, mem_next):
+    """:func:`~flatctl.controllers.mellinger.mellinger_step_kernel` as a law (no memory)."""
+    mellinger_step_kernel(r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT, G, M, p_cmd, tau_cmd, cs)
+
+
+@_jit.njit
+def _lee_law(r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT, mem, G, M, opt, p_cmd, tau_cmd, cs, mem_next):
+    """:func:`~flatctl.controllers.lee.lee_step_kernel` as a law (no memory)."""
+    lee_step_kernel(r, v, R, w, rT, vT, aT, jT, sT, psiT, psidT, psiddT, G, M, p_cmd, tau_cmd, cs)
+
+
+@_jit.njit
+def _keep_memory(mem_next, p_cmd, p_real, M, opt, mem):
+    """The next memory is the law's (:data:`MEMORY_SIGNATURE`)."""
+    for i in range(mem.shape[0]):
+        for n in range(mem.shape[1]):
+            mem[i, n] = mem_next[i, n]
+
+
+@_jit.njit
+def _snap_memory(mem_next, p_cmd, p_real, M, opt, mem):
+    """Snap's next memory: after allocation, the anti-windup of options[5]
+    (:data:`~flatctl.controllers.snap.ANTIWINDUP_CODES`), or the law's."""
+    if opt[5] != 0.0:
+        antiwindup_kernel(mem_next[0], mem_next[1], p_cmd, p_real, M, opt[0], opt[5] == 2.0, mem[0], mem[1])
+    else:
+        _keep_memory(mem_next, p_cmd, p_real, M, opt, mem)
+
+
+@_jit.njit
+def _clamp(p_cmd, tau_cmd, kF, kM, L, lay, m, Jx, Jy, Jz, umin, umax, aopt, u_req, u, p_real, tau_real, sat):
+    """:func:`~flatctl.vehicle.rotors.clamp_kernel` as an allocator of :data:`ALLOCATION_SIGNATURE`."""
+    clamp_kernel(p_cmd, tau_cmd, kF, kM, L, lay, umin, umax, u_req, u, p_real, tau_real, sat)
+
+
+@_jit.njit
+def _torque_priority(p_cmd, tau_cmd, kF, kM, L, lay, m, Jx, Jy, Jz, umin, umax, aopt, u_req, u, p_real, tau_real, sat):
+    """:func:`~flatctl.vehicle.allocation.torque_priority_kernel` as an allocator (options[0]: yaw over thrust)."""
+    torque_priority_kernel(p_cmd, tau_cmd, kF, kM, L, lay, umin, umax, aopt[0] != 0.0, u_req, u, p_real, tau_real, sat)
+
+
+@_jit.njit
+def _least_squares(p_cmd, tau_cmd, kF, kM, L, lay, m, Jx, Jy, Jz, umin, umax, aopt, u_req, u, p_real, tau_real, sat):
+    """:func:`~flatctl.vehicle.allocation.bls_kernel` as an allocator (options: the weights)."""
+    bls_kernel(p_cmd, tau_cmd, kF, kM, L, lay, m, Jx, Jy, Jz, umin, umax, aopt, u_req, u, p_real, tau_real, sat)
+
+
+#: Each compiled law's (step, memory update); each compiled allocator's kernel.
+_LAWS = {
+    CompiledLaw.SNAP: (_snap_law, _snap_memory),
+    CompiledLaw.MELLINGER: (_mellinger_law, _keep_memory),
+    CompiledLaw.LEE: (_lee_law, _keep_memory),
+}
+_ALLOCATORS = {
+    AllocationKind.CLAMP: _clamp,
+    AllocationKind.TORQUE_PRIORITY: _torque_priority,
+    AllocationKind.LEAST_SQUARES: _least_squares,
+}
+
+
+def _addresses(dispatcher, signature) -> tuple[int, int]:
+    """(cfunc wrapper, jit entry) addresses of ``dispatcher`` compiled for ``signature`` (compiled,
+    or loaded from numba's cache, on first use; the dispatchers are module globals, so the code
+    stays alive)."""
+    from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
+
+    with warnings.catch_warnings():  # numba marks first-class functions experimental
+        warnings.simplefilter("ignore", numba.NumbaExperimentalFeatureWarning)
+        return _get_wrapper_address(dispatcher, signature), _get_jit_address(dispatcher, signature)
+
+
+@functools.cache
+def _parts(law: CompiledLaw, kind: AllocationKind) -> np.ndarray:
+    """The addresses of a flight's parts (law, memory, allocator, physics) at ``_LAW`` .. ``_CHECK``."""
+    step, memory = _LAWS[law]
+    parts = [
+        (step, LAW_SIGNATURE),
+        (memory, MEMORY_SIGNATURE),
+        (_ALLOCATORS[kind], ALLOCATION_SIGNATURE),
+        (advance_soa, _SOA_SIGNATURE),
+        (advance_serial, _SERIAL_SIGNATURE),
+        (divergence_check, _CHECK_SIGNATURE),
+    ]
+    out = np.array([a for fn, sig in parts for a in _addresses(fn, sig)], dtype=np.int64)
+    out.setflags(write=False)
+    return out
 
 
 @_jit.njit
@@ -127,318 +296,14 @@ def divergence_check(x, rT, psiT, active, status, t_break, delta, yaw_err, t, ma
 
 
 @_jit.njit
-def _run_block(
-    b,
-    law,
-    G,
-    M,
-    opt,
-    mem,
-    akind,
-    aopt,
-    k_F,
-    k_M,
-    L,
-    layout,
-    u_min,
-    u_max,
-    m,
-    g,
-    J_x,
-    J_y,
-    J_z,
-    x,
-    active,
-    status,
-    ctrl_status,
-    t_break,
-    delta,
-    yaw_err,
-    sat_steps,
-    steps_run,
-    first_sat,
-    block_off,
-    t,
-    i0,
-    i1,
-    K,
-    rT,
-    vT,
-    aT,
-    jT,
-    sT,
-    psiT,
-    psidT,
-    psiddT,
-    dt,
-    n_sub,
-    max_err,
-    min_kz,
-    record,
-    rec_r,
-    rec_v,
-    rec_R,
-    rec_w,
-    rec_p_cmd,
-    rec_tau_cmd,
-    rec_p,
-    rec_tau,
-    rec_u,
-    rec_sat,
-    rec_cs,
-    block,
-):
-    """Instants i0 .. i1-1 of the loop for block b (module docstring); the reference arrays hold them."""
-    N = x.shape[0]
-    shared = rT.shape[1] == 1
-    lo = b * block
-    hi = min(N, lo + block)
-    if record or block_off[b] > K:
-        nv = hi - lo
-        xb = x[lo:hi]
-        act = active[lo:hi]
-        st = status[lo:hi]
-        tb = t_break[lo:hi]
-        de = delta[lo:hi]
-        ye = yaw_err[lo:hi]
-        Gb = G[lo:hi] if G.shape[0] > 1 else G[0:1]
-        Mb = M[lo:hi] if M.shape[0] > 1 else M[0:1]
-        kFb = k_F[lo:hi]
-        kMb = k_M[lo:hi]
-        Lb = L[lo:hi]
-        layb = layout[lo:hi]
-        uminb = u_min[lo:hi]
-        umaxb = u_max[lo:hi]
-        mb = m[lo:hi]
-        gb = g[lo:hi]
-        Jxb = J_x[lo:hi]
-        Jyb = J_y[lo:hi]
-        Jzb = J_z[lo:hi]
-        mem_b = np.empty((mem.shape[0], nv))
-        mem_n = np.empty((mem.shape[0], nv))
-        for i in range(mem.shape[0]):  # element loops, not array assignment: nothing to shape-check
-            for n in range(nv):
-                mem_b[i, n] = mem[i, lo + n]
-        r = np.empty((nv, 3))
-        v = np.empty((nv, 3))
-        R = np.empty((nv, 3, 3))
-        w = np.empty((nv, 3))
-        rTb = np.empty((nv, 3))
-        vTb = np.empty((nv, 3))
-        aTb = np.empty((nv, 3))
-        jTb = np.empty((nv, 3))
-        sTb = np.empty((nv, 3))
-        psiTb = np.empty(nv)
-        psidTb = np.empty(nv)
-        psiddTb = np.empty(nv)
-        p_cmd = np.empty(nv)
-        tau_cmd = np.empty((nv, 3))
-        cs = np.empty(nv, dtype=np.int8)
-        u_req = np.empty((nv, 4))
-        u = np.empty((nv, 4))
-        p_real = np.empty(nv)
-        tau_real = np.empty((nv, 3))
-        sat = np.empty((nv, 4), dtype=np.bool_)
-        x_prev = np.empty((nv, 18))
-        XS = np.empty((18, nv))  # the block's state as structure of arrays, for the vectorized RK4
-        work = np.empty((6, 18, nv))
-        tx = np.empty(nv)
-        ty = np.empty(nv)
-        tz = np.empty(nv)
-        for k in range(i0, i1):
-            j = k - i0
-            for n in range(nv):
-                q = 0 if shared else lo + n
-                for i in range(3):
-                    rTb[n, i] = rT[j, q, i]
-                psiTb[n] = psiT[j, q]
-            divergence_check(xb, rTb, psiTb, act, st, tb, de, ye, t[k], max_err, min_kz)
-            if record:
-                for n in range(nv):
-                    for i in range(3):
-                        rec_r[k, lo + n, i] = xb[n, i]
-                        rec_v[k, lo + n, i] = xb[n, 3 + i]
-                        rec_w[k, lo + n, i] = xb[n, 15 + i]
-                        for c in range(3):
-                            rec_R[k, lo + n, i, c] = xb[n, 6 + 3 * i + c]
-            if k == K:
-                break
-            flying = False
-            for n in range(nv):
-                if act[n]:
-                    flying = True
-            if not flying:
-                if block_off[b] > k:
-                    block_off[b] = k
-                if not record:
-                    break
-            # the controller reads the state and the reference of the block
-            for n in range(nv):
-                q = 0 if shared else lo + n
-                for i in range(3):
-                    r[n, i] = xb[n, i]
-                    v[n, i] = xb[n, 3 + i]
-                    w[n, i] = xb[n, 15 + i]
-                    for c in range(3):
-                        R[n, i, c] = xb[n, 6 + 3 * i + c]
-                    vTb[n, i] = vT[j, q, i]
-                    aTb[n, i] = aT[j, q, i]
-                    jTb[n, i] = jT[j, q, i]
-                    sTb[n, i] = sT[j, q, i]
-                psidTb[n] = psidT[j, q]
-                psiddTb[n] = psiddT[j, q]
-            if law == _SNAP:
-                snap_step_kernel(
-                    r,
-                    v,
-                    R,
-                    w,
-                    rTb,
-                    vTb,
-                    aTb,
-                    jTb,
-                    sTb,
-                    psiTb,
-                    psidTb,
-                    psiddTb,
-                    mem_b[0],
-                    mem_b[1],
-                    Gb,
-                    Mb,
-                    opt[0],
-                    opt[1] != 0.0,
-                    opt[2] != 0.0,
-                    opt[3] != 0.0,
-                    opt[4] != 0.0,
-                    p_cmd,
-                    tau_cmd,
-                    cs,
-                    mem_n[0],
-                    mem_n[1],
-                )
-            elif law == _MELLINGER:
-                mellinger_step_kernel(
-                    r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs
-                )
-            else:
-                lee_step_kernel(r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, Gb, Mb, p_cmd, tau_cmd, cs)
-            for n in range(nv):
-                if act[n] and cs[n] != 0:
-                    st[n] = _CONTROLLER_SINGULAR
-                    ctrl_status[lo + n] = cs[n]
-                    tb[n] = t[k]
-                    act[n] = False
-            if akind == _CLAMP:
-                clamp_kernel(p_cmd, tau_cmd, kFb, kMb, Lb, layb, uminb, umaxb, u_req, u, p_real, tau_real, sat)
-            elif akind == _TORQUE_PRIORITY:
-                torque_priority_kernel(
-                    p_cmd,
-                    tau_cmd,
-                    kFb,
-                    kMb,
-                    Lb,
-                    layb,
-                    uminb,
-                    umaxb,
-                    aopt[0] != 0.0,
-                    u_req,
-                    u,
-                    p_real,
-                    tau_real,
-                    sat,
-                )
-            else:
-                bls_kernel(
-                    p_cmd,
-                    tau_cmd,
-                    kFb,
-                    kMb,
-                    Lb,
-                    layb,
-                    mb,
-                    Jxb,
-                    Jyb,
-                    Jzb,
-                    uminb,
-                    umaxb,
-                    aopt,
-                    u_req,
-                    u,
-                    p_real,
-                    tau_real,
-                    sat,
-                )
-            for n in range(nv):
-                if act[n]:
-                    if sat[n, 0] or sat[n, 1] or sat[n, 2] or sat[n, 3]:
-                        sat_steps[lo + n] += 1.0
-                        if math.isnan(first_sat[lo + n]):
-                            first_sat[lo + n] = t[k]
-                    steps_run[lo + n] += 1.0
-            if record:
-                for n in range(nv):
-                    rec_p_cmd[k, lo + n] = p_cmd[n]
-                    rec_p[k, lo + n] = p_real[n]
-                    rec_cs[k, lo + n] = cs[n]
-                    for i in range(3):
-                        rec_tau_cmd[k, lo + n, i] = tau_cmd[n, i]
-                        rec_tau[k, lo + n, i] = tau_real[n, i]
-                    for i in range(4):
-                        rec_u[k, lo + n, i] = u[n, i]
-                        rec_sat[k, lo + n, i] = sat[n, i]
-            # the memory of the next step (Snap: anti-windup after allocation, SnapAntiWindup)
-            if law == _SNAP and opt[5] != 0.0:
-                antiwindup_kernel(mem_n[0], mem_n[1], p_cmd, p_real, Mb, opt[0], opt[5] == 2.0, mem_b[0], mem_b[1])
-            else:
-                for i in range(mem.shape[0]):
-                    for n in range(nv):
-                        mem_b[i, n] = mem_n[i, n]
-            for n in range(nv):
-                for i in range(18):
-                    x_prev[n, i] = xb[n, i]
-            if nv < SOA_MIN:  # too few vehicles to fill a vector: the scalar RK4 (the same bytes)
-                advance_serial(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
-            else:
-                for n in range(nv):
-                    tx[n] = tau_real[n, 0]
-                    ty[n] = tau_real[n, 1]
-                    tz[n] = tau_real[n, 2]
-                    for i in range(18):
-                        XS[i, n] = xb[n, i]
-                advance_soa(
-                    XS, p_real, tx, ty, tz, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act,
-                    work[0], work[1], work[2], work[3], work[4], work[5],
-                )  # fmt: skip
-                for n in range(nv):
-                    for i in range(18):
-                        xb[n, i] = XS[i, n]
-            for n in range(nv):
-                if act[n]:
-                    finite = True
-                    for i in range(18):
-                        if not math.isfinite(xb[n, i]):
-                            finite = False
-                    if not finite:
-                        for i in range(18):
-                            xb[n, i] = x_prev[n, i]
-                        st[n] = _NON_FINITE
-                        tb[n] = t[k + 1]
-                        act[n] = False
-        for i in range(mem.shape[0]):
-            for n in range(nv):
-                mem[i, lo + n] = mem_b[i, n]
-
-
-@_jit.njit
-def _run_serial(
+def _run_blocks(
     b0,
     b1,
-    law,
+    parts,
     G,
     M,
     opt,
     mem,
-    akind,
     aopt,
     k_F,
     k_M,
@@ -492,70 +357,179 @@ def _run_serial(
     rec_cs,
     block,
 ):
-    """:func:`_run_block` for blocks ``b0 .. b1-1``, in this thread (without the GIL: the caller
-    runs disjoint block ranges in several threads)."""
+    """Instants i0 .. i1-1 of the loop for blocks b0 .. b1-1 (module docstring), the reference arrays
+    holding them; without the GIL, so the caller runs disjoint block ranges in several threads."""
+    law = _law_at(parts[_LAW], parts[_LAW + 1])
+    memory = _memory_at(parts[_MEMORY], parts[_MEMORY + 1])
+    allocate = _allocation_at(parts[_ALLOCATION], parts[_ALLOCATION + 1])
+    rk4_soa = _soa_at(parts[_SOA], parts[_SOA + 1])
+    rk4 = _serial_at(parts[_SERIAL], parts[_SERIAL + 1])
+    check = _check_at(parts[_CHECK], parts[_CHECK + 1])
+    N = x.shape[0]
+    shared = rT.shape[1] == 1
     for b in range(b0, b1):
-        _run_block(
-            b,
-            law,
-            G,
-            M,
-            opt,
-            mem,
-            akind,
-            aopt,
-            k_F,
-            k_M,
-            L,
-            layout,
-            u_min,
-            u_max,
-            m,
-            g,
-            J_x,
-            J_y,
-            J_z,
-            x,
-            active,
-            status,
-            ctrl_status,
-            t_break,
-            delta,
-            yaw_err,
-            sat_steps,
-            steps_run,
-            first_sat,
-            block_off,
-            t,
-            i0,
-            i1,
-            K,
-            rT,
-            vT,
-            aT,
-            jT,
-            sT,
-            psiT,
-            psidT,
-            psiddT,
-            dt,
-            n_sub,
-            max_err,
-            min_kz,
-            record,
-            rec_r,
-            rec_v,
-            rec_R,
-            rec_w,
-            rec_p_cmd,
-            rec_tau_cmd,
-            rec_p,
-            rec_tau,
-            rec_u,
-            rec_sat,
-            rec_cs,
-            block,
-        )
+        lo = b * block
+        hi = min(N, lo + block)
+        if record or block_off[b] > K:
+            nv = hi - lo
+            xb = x[lo:hi]
+            act = active[lo:hi]
+            st = status[lo:hi]
+            tb = t_break[lo:hi]
+            de = delta[lo:hi]
+            ye = yaw_err[lo:hi]
+            Gb = G[lo:hi] if G.shape[0] > 1 else G[0:1]
+            Mb = M[lo:hi] if M.shape[0] > 1 else M[0:1]
+            kFb = k_F[lo:hi]
+            kMb = k_M[lo:hi]
+            Lb = L[lo:hi]
+            layb = layout[lo:hi]
+            uminb = u_min[lo:hi]
+            umaxb = u_max[lo:hi]
+            mb = m[lo:hi]
+            gb = g[lo:hi]
+            Jxb = J_x[lo:hi]
+            Jyb = J_y[lo:hi]
+            Jzb = J_z[lo:hi]
+            mem_b = np.empty((mem.shape[0], nv))
+            mem_n = np.empty((mem.shape[0], nv))
+            for i in range(mem.shape[0]):  # element loops, not array assignment: nothing to shape-check
+                for n in range(nv):
+                    mem_b[i, n] = mem[i, lo + n]
+            r = np.empty((nv, 3))
+            v = np.empty((nv, 3))
+            R = np.empty((nv, 3, 3))
+            w = np.empty((nv, 3))
+            rTb = np.empty((nv, 3))
+            vTb = np.empty((nv, 3))
+            aTb = np.empty((nv, 3))
+            jTb = np.empty((nv, 3))
+            sTb = np.empty((nv, 3))
+            psiTb = np.empty(nv)
+            psidTb = np.empty(nv)
+            psiddTb = np.empty(nv)
+            p_cmd = np.empty(nv)
+            tau_cmd = np.empty((nv, 3))
+            cs = np.empty(nv, dtype=np.int8)
+            u_req = np.empty((nv, 4))
+            u = np.empty((nv, 4))
+            p_real = np.empty(nv)
+            tau_real = np.empty((nv, 3))
+            sat = np.empty((nv, 4), dtype=np.bool_)
+            x_prev = np.empty((nv, 18))
+            XS = np.empty((18, nv))  # the block's state as structure of arrays, for the vectorized RK4
+            work = np.empty((6, 18, nv))
+            tx = np.empty(nv)
+            ty = np.empty(nv)
+            tz = np.empty(nv)
+            for k in range(i0, i1):
+                j = k - i0
+                for n in range(nv):
+                    q = 0 if shared else lo + n
+                    for i in range(3):
+                        rTb[n, i] = rT[j, q, i]
+                    psiTb[n] = psiT[j, q]
+                check(xb, rTb, psiTb, act, st, tb, de, ye, t[k], max_err, min_kz)
+                if record:
+                    for n in range(nv):
+                        for i in range(3):
+                            rec_r[k, lo + n, i] = xb[n, i]
+                            rec_v[k, lo + n, i] = xb[n, 3 + i]
+                            rec_w[k, lo + n, i] = xb[n, 15 + i]
+                            for c in range(3):
+                                rec_R[k, lo + n, i, c] = xb[n, 6 + 3 * i + c]
+                if k == K:
+                    break
+                flying = False
+                for n in range(nv):
+                    if act[n]:
+                        flying = True
+                if not flying:
+                    if block_off[b] > k:
+                        block_off[b] = k
+                    if not record:
+                        break
+                # the controller reads the state and the reference of the block
+                for n in range(nv):
+                    q = 0 if shared else lo + n
+                    for i in range(3):
+                        r[n, i] = xb[n, i]
+                        v[n, i] = xb[n, 3 + i]
+                        w[n, i] = xb[n, 15 + i]
+                        for c in range(3):
+                            R[n, i, c] = xb[n, 6 + 3 * i + c]
+                        vTb[n, i] = vT[j, q, i]
+                        aTb[n, i] = aT[j, q, i]
+                        jTb[n, i] = jT[j, q, i]
+                        sTb[n, i] = sT[j, q, i]
+                    psidTb[n] = psidT[j, q]
+                    psiddTb[n] = psiddT[j, q]
+                law(
+                    r, v, R, w, rTb, vTb, aTb, jTb, sTb, psiTb, psidTb, psiddTb, mem_b, Gb, Mb, opt, p_cmd, tau_cmd, cs, mem_n
+                )  # fmt: skip
+                for n in range(nv):
+                    if act[n] and cs[n] != 0:
+                        st[n] = _CONTROLLER_SINGULAR
+                        ctrl_status[lo + n] = cs[n]
+                        tb[n] = t[k]
+                        act[n] = False
+                allocate(
+                    p_cmd, tau_cmd, kFb, kMb, Lb, layb, mb, Jxb, Jyb, Jzb, uminb, umaxb, aopt, u_req, u, p_real, tau_real, sat
+                )  # fmt: skip
+                for n in range(nv):
+                    if act[n]:
+                        if sat[n, 0] or sat[n, 1] or sat[n, 2] or sat[n, 3]:
+                            sat_steps[lo + n] += 1.0
+                            if math.isnan(first_sat[lo + n]):
+                                first_sat[lo + n] = t[k]
+                        steps_run[lo + n] += 1.0
+                if record:
+                    for n in range(nv):
+                        rec_p_cmd[k, lo + n] = p_cmd[n]
+                        rec_p[k, lo + n] = p_real[n]
+                        rec_cs[k, lo + n] = cs[n]
+                        for i in range(3):
+                            rec_tau_cmd[k, lo + n, i] = tau_cmd[n, i]
+                            rec_tau[k, lo + n, i] = tau_real[n, i]
+                        for i in range(4):
+                            rec_u[k, lo + n, i] = u[n, i]
+                            rec_sat[k, lo + n, i] = sat[n, i]
+                # the memory of the next step (Snap: anti-windup after allocation, SnapAntiWindup)
+                memory(mem_n, p_cmd, p_real, Mb, opt, mem_b)
+                for n in range(nv):
+                    for i in range(18):
+                        x_prev[n, i] = xb[n, i]
+                if nv < SOA_MIN:  # too few vehicles to fill a vector: the scalar RK4 (the same bytes)
+                    rk4(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
+                else:
+                    for n in range(nv):
+                        tx[n] = tau_real[n, 0]
+                        ty[n] = tau_real[n, 1]
+                        tz[n] = tau_real[n, 2]
+                        for i in range(18):
+                            XS[i, n] = xb[n, i]
+                    rk4_soa(
+                        XS, p_real, tx, ty, tz, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act,
+                        work[0], work[1], work[2], work[3], work[4], work[5],
+                    )  # fmt: skip
+                    for n in range(nv):
+                        for i in range(18):
+                            xb[n, i] = XS[i, n]
+                for n in range(nv):
+                    if act[n]:
+                        finite = True
+                        for i in range(18):
+                            if not math.isfinite(xb[n, i]):
+                                finite = False
+                        if not finite:
+                            for i in range(18):
+                                xb[n, i] = x_prev[n, i]
+                            st[n] = _NON_FINITE
+                            tb[n] = t[k + 1]
+                            act[n] = False
+            for i in range(mem.shape[0]):
+                for n in range(nv):
+                    mem[i, lo + n] = mem_b[i, n]
 
 
 def recording_buffers(K: int, N: int) -> dict[str, np.ndarray]:
@@ -752,6 +726,7 @@ def run_compiled(
     else:  # the compiled loop writes nothing into these (record is False): one element each
         rec = recording_buffers(0, 1)
     pa = params
+    parts = _parts(CompiledLaw(step.law), AllocationKind(allocation.kind))
     n_blocks = (N + BLOCK - 1) // BLOCK
     workers = min(numba.get_num_threads(), n_blocks) if N >= PARALLEL_THRESHOLD else 1
     # contiguous block ranges, one per thread (each vehicle's arithmetic is independent of the others':
@@ -765,10 +740,10 @@ def run_compiled(
 
     def run(*args):
         if threads is None:
-            _run_serial(0, n_blocks, *args)
+            _run_blocks(0, n_blocks, *args)
             return
-        futures = [threads.submit(_run_serial, b0, b1, *args) for b0, b1 in ranges[1:]]
-        _run_serial(ranges[0][0], ranges[0][1], *args)
+        futures = [threads.submit(_run_blocks, b0, b1, *args) for b0, b1 in ranges[1:]]
+        _run_blocks(ranges[0][0], ranges[0][1], *args)
         for f in futures:
             f.result()
 
@@ -796,12 +771,11 @@ def run_compiled(
                 rec["r_T"][i0:i1] = fo.r
                 rec["psi_T"][i0:i1] = fo.psi
             run(
-                int(step.law),
+                parts,
                 step.gains,
                 step.model,
                 np.ascontiguousarray(step.options, dtype=np.float64),
                 mem,
-                int(allocation.kind),
                 np.ascontiguousarray(allocation.options, dtype=np.float64),
                 pa.k_F,
                 pa.k_M,

@@ -411,19 +411,17 @@ def advance_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, dt, n_steps, active, K1, K2,
         for v in range(n):
             X0[i, v] = X[i, v]
     for _ in range(n_steps):
-        _rhs_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, K1)
-        for i in range(18):
-            for v in range(n):
-                XT[i, v] = X[i, v] + 0.5 * dt * K1[i, v]
-        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K2)
-        for i in range(18):
-            for v in range(n):
-                XT[i, v] = X[i, v] + 0.5 * dt * K2[i, v]
-        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K3)
-        for i in range(18):
-            for v in range(n):
-                XT[i, v] = X[i, v] + dt * K3[i, v]
-        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K4)
+        # the four stages through one inlined _rhs_soa (a quarter of the code to compile), each
+        # with the arithmetic of advance_serial: XT = X + c K_s, c = dt/2, dt/2, dt, then the sum
+        for stage in range(4):
+            src = X if stage == 0 else XT
+            K = K1 if stage == 0 else (K2 if stage == 1 else (K3 if stage == 2 else K4))
+            _rhs_soa(src, p, tx, ty, tz, m, g, Jx, Jy, Jz, K)
+            if stage < 3:
+                c = 0.5 * dt if stage < 2 else dt
+                for i in range(18):
+                    for v in range(n):
+                        XT[i, v] = X[i, v] + c * K[i, v]
         for i in range(18):
             for v in range(n):
                 X[i, v] = X[i, v] + (dt / 6.0) * (K1[i, v] + 2.0 * K2[i, v] + 2.0 * K3[i, v] + K4[i, v])
