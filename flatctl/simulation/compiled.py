@@ -48,7 +48,7 @@ from ..controllers.mellinger import mellinger_step_kernel
 from ..controllers.snap import antiwindup_kernel, snap_step_kernel
 from ..trajectories.flat_output import FlatOutput, Trajectory
 from ..vehicle.allocation import bls_kernel, torque_priority_kernel
-from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial, advance_soa
+from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial_into, advance_soa
 from ..vehicle.params import ParamArrays
 from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
 
@@ -110,7 +110,7 @@ ALLOCATION_SIGNATURE = types.none(
 _SOA_SIGNATURE = types.none(
     _F2, _F1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, _F1, types.float64, types.int64, _B1, _F2, _F2, _F2, _F2, _F2, _F2
 )
-_SERIAL_SIGNATURE = types.none(_F2, _F1, _F2, _F1, _F1, _F1, _F1, _F1, types.float64, types.int64, _B1)
+_SERIAL_SIGNATURE = types.none(_F2, _F1, _F2, _F1, _F1, _F1, _F1, _F1, types.float64, types.int64, _B1, _F2)
 _CHECK_SIGNATURE = types.none(_F2, _F2, _F1, _B1, _S1, _F1, _F1, _F1, types.float64, types.float64, types.float64)
 
 
@@ -235,7 +235,7 @@ def _parts(law: CompiledLaw, kind: AllocationKind) -> np.ndarray:
         (memory, MEMORY_SIGNATURE),
         (_ALLOCATORS[kind], ALLOCATION_SIGNATURE),
         (advance_soa, _SOA_SIGNATURE),
-        (advance_serial, _SERIAL_SIGNATURE),
+        (advance_serial_into, _SERIAL_SIGNATURE),
         (divergence_check, _CHECK_SIGNATURE),
     ]
     out = np.array([a for fn, sig in parts for a in _addresses(fn, sig)], dtype=np.int64)
@@ -419,6 +419,7 @@ def _run_blocks(
             x_prev = np.empty((nv, 18))
             XS = np.empty((18, nv))  # the block's state as structure of arrays, for the vectorized RK4
             work = np.empty((6, 18, nv))
+            rk4_work = np.empty((5, 18))  # the scalar RK4's stages
             tx = np.empty(nv)
             ty = np.empty(nv)
             tz = np.empty(nv)
@@ -500,7 +501,7 @@ def _run_blocks(
                     for i in range(18):
                         x_prev[n, i] = xb[n, i]
                 if nv < SOA_MIN:  # too few vehicles to fill a vector: the scalar RK4 (the same bytes)
-                    rk4(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act)
+                    rk4(xb, p_real, tau_real, mb, gb, Jxb, Jyb, Jzb, dt, n_sub, act, rk4_work)
                 else:
                     for n in range(nv):
                         tx[n] = tau_real[n, 0]

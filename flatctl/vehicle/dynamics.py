@@ -185,23 +185,47 @@ def _rhs(x, p, tx, ty, tz, m, g, Jx, Jy, Jz, out):
         out[15 + k] = d[12 + k]
 
 
+@_jit.njit(inline="always")
+def _newton_schulz(R0, R1, R2, R3, R4, R5, R6, R7, R8):
+    """One Newton-Schulz step R (3I - R^T R)/2 of a row-major R, as 9 scalars (no array: no allocation)."""
+    # M = R^T R, M[3 i + j] = R[i] R[j] + R[3 + i] R[3 + j] + R[6 + i] R[6 + j]
+    M0 = R0 * R0 + R3 * R3 + R6 * R6
+    M1 = R0 * R1 + R3 * R4 + R6 * R7
+    M2 = R0 * R2 + R3 * R5 + R6 * R8
+    M3 = R1 * R0 + R4 * R3 + R7 * R6
+    M4 = R1 * R1 + R4 * R4 + R7 * R7
+    M5 = R1 * R2 + R4 * R5 + R7 * R8
+    M6 = R2 * R0 + R5 * R3 + R8 * R6
+    M7 = R2 * R1 + R5 * R4 + R8 * R7
+    M8 = R2 * R2 + R5 * R5 + R8 * R8
+    # C = 3 I - M (column j: C[k, j] = (3 if k == j else 0) - M[3 k + j])
+    C0 = 3.0 - M0
+    C1 = 0.0 - M1
+    C2 = 0.0 - M2
+    C3 = 0.0 - M3
+    C4 = 3.0 - M4
+    C5 = 0.0 - M5
+    C6 = 0.0 - M6
+    C7 = 0.0 - M7
+    C8 = 3.0 - M8
+    # Rn[3 i + j] = 0.5 (((0 + R[3 i] C[0, j]) + R[3 i + 1] C[1, j]) + R[3 i + 2] C[2, j])
+    return (
+        0.5 * (((0.0 + R0 * C0) + R1 * C3) + R2 * C6),
+        0.5 * (((0.0 + R0 * C1) + R1 * C4) + R2 * C7),
+        0.5 * (((0.0 + R0 * C2) + R1 * C5) + R2 * C8),
+        0.5 * (((0.0 + R3 * C0) + R4 * C3) + R5 * C6),
+        0.5 * (((0.0 + R3 * C1) + R4 * C4) + R5 * C7),
+        0.5 * (((0.0 + R3 * C2) + R4 * C5) + R5 * C8),
+        0.5 * (((0.0 + R6 * C0) + R7 * C3) + R8 * C6),
+        0.5 * (((0.0 + R6 * C1) + R7 * C4) + R8 * C7),
+        0.5 * (((0.0 + R6 * C2) + R7 * C5) + R8 * C8),
+    )
+
+
 @_jit.njit
 def _project_rotation(x):
     """One Newton-Schulz step R <- R (3I - R^T R)/2 on x[6:15] (row-major R)."""
-    R = x[6:15]
-    # M = R^T R
-    M = np.empty(9)
-    for i in range(3):
-        for j in range(3):
-            M[3 * i + j] = R[i] * R[j] + R[3 + i] * R[3 + j] + R[6 + i] * R[6 + j]
-    Rn = np.empty(9)
-    for i in range(3):
-        for j in range(3):
-            acc = 0.0
-            for k in range(3):
-                c = (3.0 if k == j else 0.0) - M[3 * k + j]
-                acc += R[3 * i + k] * c
-            Rn[3 * i + j] = 0.5 * acc
+    Rn = _newton_schulz(x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14])
     for k in range(9):
         x[6 + k] = Rn[k]
 
@@ -227,11 +251,18 @@ def _rk4_vehicle(x, p, tx, ty, tz, m, g, Jx, Jy, Jz, dt, n_steps, k1, k2, k3, k4
 @_jit.njit
 def advance_serial(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active):
     """Advance every active vehicle of x (N, 18) by n_steps RK4 steps of dt under a held wrench."""
-    k1 = np.empty(18)
-    k2 = np.empty(18)
-    k3 = np.empty(18)
-    k4 = np.empty(18)
-    xt = np.empty(18)
+    work = np.empty((5, 18))
+    advance_serial_into(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active, work)
+
+
+@_jit.njit
+def advance_serial_into(x, p, tau, m, g, Jx, Jy, Jz, dt, n_steps, active, work):
+    """:func:`advance_serial` with the caller's work array (5, 18) (a loop allocates it once)."""
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    xt = work[4]
     for n in range(x.shape[0]):
         if active[n]:
             _rk4_vehicle(
@@ -337,45 +368,9 @@ def _rhs_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, out):
 def _project_soa(X):
     """:func:`_project_rotation` for every vehicle (column) of X (18, n), the same operations in the same order."""
     for v in range(X.shape[1]):
-        R0 = X[6, v]
-        R1 = X[7, v]
-        R2 = X[8, v]
-        R3 = X[9, v]
-        R4 = X[10, v]
-        R5 = X[11, v]
-        R6 = X[12, v]
-        R7 = X[13, v]
-        R8 = X[14, v]
-        # M = R^T R, M[3 i + j] = R[i] R[j] + R[3 + i] R[3 + j] + R[6 + i] R[6 + j]
-        M0 = R0 * R0 + R3 * R3 + R6 * R6
-        M1 = R0 * R1 + R3 * R4 + R6 * R7
-        M2 = R0 * R2 + R3 * R5 + R6 * R8
-        M3 = R1 * R0 + R4 * R3 + R7 * R6
-        M4 = R1 * R1 + R4 * R4 + R7 * R7
-        M5 = R1 * R2 + R4 * R5 + R7 * R8
-        M6 = R2 * R0 + R5 * R3 + R8 * R6
-        M7 = R2 * R1 + R5 * R4 + R8 * R7
-        M8 = R2 * R2 + R5 * R5 + R8 * R8
-        # C = 3 I - M (column j: C[k, j] = (3 if k == j else 0) - M[3 k + j])
-        C0 = 3.0 - M0
-        C1 = 0.0 - M1
-        C2 = 0.0 - M2
-        C3 = 0.0 - M3
-        C4 = 3.0 - M4
-        C5 = 0.0 - M5
-        C6 = 0.0 - M6
-        C7 = 0.0 - M7
-        C8 = 3.0 - M8
-        # Rn[3 i + j] = 0.5 (((0 + R[3 i] C[0, j]) + R[3 i + 1] C[1, j]) + R[3 i + 2] C[2, j])
-        X[6, v] = 0.5 * (((0.0 + R0 * C0) + R1 * C3) + R2 * C6)
-        X[7, v] = 0.5 * (((0.0 + R0 * C1) + R1 * C4) + R2 * C7)
-        X[8, v] = 0.5 * (((0.0 + R0 * C2) + R1 * C5) + R2 * C8)
-        X[9, v] = 0.5 * (((0.0 + R3 * C0) + R4 * C3) + R5 * C6)
-        X[10, v] = 0.5 * (((0.0 + R3 * C1) + R4 * C4) + R5 * C7)
-        X[11, v] = 0.5 * (((0.0 + R3 * C2) + R4 * C5) + R5 * C8)
-        X[12, v] = 0.5 * (((0.0 + R6 * C0) + R7 * C3) + R8 * C6)
-        X[13, v] = 0.5 * (((0.0 + R6 * C1) + R7 * C4) + R8 * C7)
-        X[14, v] = 0.5 * (((0.0 + R6 * C2) + R7 * C5) + R8 * C8)
+        Rn = _newton_schulz(X[6, v], X[7, v], X[8, v], X[9, v], X[10, v], X[11, v], X[12, v], X[13, v], X[14, v])
+        for k in range(9):
+            X[6 + k, v] = Rn[k]
 
 
 @_jit.njit
