@@ -85,6 +85,8 @@ def test_save_records_the_effects(tmp_path):
         (("--position-noise", "-1"), ["--position-noise:", "allowed range [0, inf)"]),
         (("--mass-error", "0"), ["--mass-error:", "allowed range (0, inf)"]),
         (("--seed", "-3"), ["--seed:", ">= 0"]),
+        (("--seed", "3"), ["--seed:", "none is on"]),  # no random effect: the seed would change nothing
+        (("--seed", "3", "--mass-error", "1.05", "--delay-steps", "1"), ["--seed:", "none is on"]),
         (("--wind", "1,2"), ["--wind:", "3 finite numbers"]),
         (("--wind", "2,0,0"), ["--wind and --turbulence need aerodynamics"]),
         (("--turbulence", "strong", "--aero", "--vehicle", "crazyflie"), ["--turbulence:", "light, moderate, severe"]),

@@ -276,6 +276,12 @@ def build_effects(options: dict, s_max, thrust_to_weight, bidirectional, plant_n
         effects = Effects.from_dict(data, source)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from exc
+    if options["seed"] is not None and not effects.random:
+        raise _bad(
+            "--seed",
+            "seeds the random effects only (sensor noise --position/velocity/attitude/rate-noise, "
+            "--turbulence, --motor-noise), and none is on; drop --seed or turn one on",
+        )
     try:
         model = effects.model_params(params)
         if plant_name in PLANTS:

@@ -191,6 +191,16 @@ class Effects:
         """False when every effect is off (the paper's plant)."""
         return bool(self.plant_level) or self.sensing_on or self.model_error_on
 
+    @property
+    def random(self) -> bool:
+        """True when an effect draws from the random streams that ``seed`` seeds (motor noise,
+        Dryden turbulence, sensor noise); otherwise the seed changes nothing."""
+        return (
+            (self.rotor_on and self.rotor.noise_std > 0)
+            or (self.wind_on and self.wind.turbulent)
+            or (self.sensing_on and self.sensing.noisy)
+        )
+
     def model_params(self, params: QuadParams) -> QuadParams:
         """The parameters to build this vehicle's controller with (``params`` unless a model error is on)."""
         return self.model_error.model(params) if self.model_error_on else params
@@ -216,13 +226,7 @@ class Effects:
             lines.append(self.sensing.describe())
         if self.model_error_on:
             lines.append(self.model_error.describe())
-        if lines and any(
-            (
-                self.rotor_on and self.rotor.noise_std > 0,
-                self.wind_on and self.wind.turbulent,
-                self.sensing_on and self.sensing.noisy,
-            )
-        ):
+        if self.random:
             lines.append(f"seed {self.seed}")
         return lines
 
