@@ -795,7 +795,7 @@ def command(out, quiet, debug, quick, yaw, max_error, plant_name, dask_address, 
     experiment = run_command(debug, build)
     target = out if out is not None else default_out("paper-quick" if quick else "paper")
     run_command(debug, lambda: ReportFolder.check(target, "paper"))  # before the progress bar and the Dask client
-    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout, debug))
     cmd = COMMAND + (" --quick" if quick else "")
     if out is not None and Path(out).resolve() != default_out("paper-quick" if quick else "paper").resolve():
         cmd += f" --out {out}"

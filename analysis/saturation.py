@@ -1003,7 +1003,7 @@ def command(out, quiet, debug, quick, dask_address, dask_timeout) -> None:
 
     spec = saturation.quick_spec() if quick else saturation.SaturationStudySpec()
     target = out if out is not None else default_out("saturation-quick" if quick else "saturation")
-    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout))
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout, debug))
     with write_report(target, "saturation") as staging:
         study = run_command(debug, lambda: saturation.run(spec, None if quiet else click.echo, executor))
         with staging() as tmp:

@@ -168,15 +168,15 @@ def _results_csv(run: ValidationRun, rows: list[ComparisonRow]) -> str:
             [
                 r.config,
                 f"{r.omega:g}",
-                *(repr(r.delta[k]) for k in keys),
+                *(repr(float(r.delta[k])) for k in keys),
                 *(r.status[k] for k in keys),
                 *("" if math.isnan(r.t_break[k]) else f"{r.t_break[k]:.2f}" for k in keys),
                 *(
-                    "" if math.isnan(v) else repr(v)
+                    "" if math.isnan(v) else repr(float(v))
                     for v in (r.rel_diff, r.rel_diff_fine, r.err_builtin, r.err_mujoco, r.tolerance)
                 ),
                 "yes" if r.within else "no",
-                "" if math.isnan(r.rel_diff_euler) else repr(r.rel_diff_euler),
+                "" if math.isnan(r.rel_diff_euler) else repr(float(r.rel_diff_euler)),
             ]
         )
     return buf.getvalue()

@@ -334,14 +334,15 @@ def dask_option(f: Callable) -> Callable:
     )(f)
 
 
-def make_executor(dask_address: str | None, timeout: float = 30.0):
-    """The executor of :func:`dask_option` (raises :class:`BadInput` on a malformed address)."""
+def make_executor(dask_address: str | None, timeout: float = 30.0, debug: bool = False):
+    """The executor of :func:`dask_option` (raises :class:`BadInput` on a malformed address);
+    ``debug`` (``--debug``) lets dask.distributed's own log records through."""
     from ..studies.executors import DaskExecutor, LocalExecutor
 
     if not dask_address:
         return LocalExecutor()
     try:
-        return DaskExecutor(dask_address, timeout=timeout)
+        return DaskExecutor(dask_address, timeout=timeout, logs=debug)
     except ValueError as exc:
         raise BadInput(f"--dask: {exc}") from None
 

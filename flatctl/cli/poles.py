@@ -184,7 +184,7 @@ def study(ctx: click.Context, **kwargs) -> None:
         raise BadInput(f"--duration must be at least one control period (0.01 s), got {duration!r}")
     if out is not None:
         guarded(debug, lambda: check_output_file(out, "--out", (".npz",)))
-    executor = make_executor(kwargs["dask_address"], kwargs["dask_timeout"])
+    executor = make_executor(kwargs["dask_address"], kwargs["dask_timeout"], debug)
 
     def build():
         grid = PoleGrid.geometric(wn_min, wn_max, kwargs["n_wn"], zetas)

@@ -457,7 +457,7 @@ class SimResult:
                      "saturation_fraction,first_saturation_s"]  # fmt: skip
             for i in range(self.n):
                 lines.append(
-                    f'{i},{self.delta[i]!r},{VehicleStatus(int(self.status[i])).label},"{self.reason(i)}",'
+                    f'{i},{float(self.delta[i])!r},{VehicleStatus(int(self.status[i])).label},"{self.reason(i)}",'
                     f"{'' if math.isnan(self.t_break[i]) else repr(float(self.t_break[i]))},"
                     f"{int(self.controller_status[i])},{float(self.yaw_error_max[i])!r},"
                     f"{float(self.saturation_fraction[i])!r},"

@@ -19,6 +19,7 @@ numba already uses every core of it); pass ``--dask tcp://SCHEDULER:8786`` to
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import re
 import socket
@@ -67,6 +68,46 @@ class LocalExecutor(Executor):
         return f"local (this process, numba {numba.config.NUMBA_NUM_THREADS} threads)"
 
 
+#: Top-level loggers of dask.distributed and its event loop, kept quiet while a :class:`DaskExecutor` runs.
+_DASK_LOGGERS = ("distributed", "tornado")
+
+
+class _DropDask(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.name.split(".", 1)[0] not in _DASK_LOGGERS
+
+
+@contextlib.contextmanager
+def _quiet_dask_logs():
+    """Drop the log records of dask.distributed while the block runs (restored after).
+
+    distributed logs a lost scheduler as ERROR records with whole tracebacks (from its event-loop
+    thread, while it retries) before the failure reaches the caller; the executor turns that failure
+    into one RuntimeError, so the records only repeat it.  Each existing distributed/tornado logger
+    is disabled, and a filter on the handlers they reach (and on logging's last-resort handler)
+    drops records of loggers created meanwhile.
+    """
+    manager = logging.Logger.manager
+    names = {*_DASK_LOGGERS, *(n for n in list(manager.loggerDict) if n.split(".", 1)[0] in _DASK_LOGGERS)}
+    loggers = [logging.getLogger(n) for n in sorted(names)]
+    disabled = [lg for lg in loggers if not lg.disabled]
+    handlers = {h for lg in (logging.getLogger(), *loggers) for h in lg.handlers}
+    if logging.lastResort is not None:
+        handlers.add(logging.lastResort)
+    drop = _DropDask()
+    for lg in disabled:
+        lg.disabled = True
+    for h in handlers:
+        h.addFilter(drop)
+    try:
+        yield
+    finally:
+        for h in handlers:
+            h.removeFilter(drop)
+        for lg in disabled:
+            lg.disabled = False
+
+
 _ADDRESS = re.compile(r"^(tcp|tls|ws|wss)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 
 
@@ -90,11 +131,16 @@ class DaskExecutor(Executor):
         ``scheduler_address``).
     timeout : float
         Seconds [s] to wait for the connection, and for a worker when none is left (> 0).
+    logs : bool
+        Let dask.distributed's own log records through while :meth:`map` runs (default False:
+        they are dropped, since a failure reaches the caller as the one error above; a lost
+        scheduler otherwise logs whole tracebacks first).  ``--debug`` of the commands sets it.
     """
 
     name = "dask"
 
-    def __init__(self, address: str, timeout: float = 30.0) -> None:
+    def __init__(self, address: str, timeout: float = 30.0, logs: bool = False) -> None:
+        self.logs = bool(logs)
         if isinstance(address, str) and address.startswith("inproc://"):  # a LocalCluster in this process
             self.address, self.timeout = address, float(timeout)
             return
@@ -156,6 +202,10 @@ class DaskExecutor(Executor):
             import distributed
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError(f"DaskExecutor needs the dask extra; install it {install_hint('dask')}") from exc
+        with contextlib.nullcontext() if self.logs else _quiet_dask_logs():
+            return self._map(distributed, fn, items, progress)
+
+    def _map(self, distributed, fn, items, progress):
         t0 = time.perf_counter()
         client = self._connect()
         try:
