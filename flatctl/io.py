@@ -15,8 +15,9 @@ Three rules, for every file flatctl writes:
 A report folder is locked while a run writes it (an advisory ``flock`` on the folder itself,
 released by the kernel when the process ends, even on SIGKILL): a second concurrent writer
 fails at once.  The new files are staged in a hidden folder inside the report folder and
-renamed into place at the end (``README.md`` last); a killed run leaves at most its staging
-folder, which the next run of that report removes (it is the report's own).
+renamed into place at the end (``README.md`` last), with SIGTERM, SIGINT and SIGHUP held
+until the last rename; a killed run leaves at most its staging folder, which the next run of
+that report removes (it is the report's own).
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ import fcntl
 import json
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -151,6 +154,32 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+#: Signals held while a report's files are renamed into place.
+_HELD_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGINT", "SIGHUP") if hasattr(signal, n))
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGTERM, SIGINT and SIGHUP while the block runs, then deliver the first one caught.
+
+    Python runs signal handlers in the main thread between bytecodes, so a handler that raises
+    (a report stopped cleanly, KeyboardInterrupt) could cut the renames of a report half-way;
+    held, it raises after them.  Outside the main thread (where handlers cannot be set) a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum)) for sig in _HELD_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, signal.SIG_DFL if old is None else old)
+        if caught:
+            signal.raise_signal(caught[0])
+
+
 def _read_marker(folder: Path) -> dict | None:
     marker = folder / MARKER
     if not marker.is_file():
@@ -259,6 +288,10 @@ class ReportFolder:
         union of the old and new files while they move, then the new ones.  Returns the new file
         list (relative POSIX paths).
         """
+        with _signals_held():
+            return self._install(staged)
+
+    def _install(self, staged: Path) -> list[str]:
         new = sorted(p.relative_to(staged).as_posix() for p in staged.rglob("*") if p.is_file() or p.is_symlink())
         marker = _read_marker(self.path)
         old = [] if marker is None else [str(f) for f in marker["files"]]

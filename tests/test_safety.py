@@ -140,3 +140,76 @@ def test_the_csv_of_a_run_reads_back_to_the_same_numbers(tmp_path):
             got = number(row[column])
             assert got == want or (math.isnan(got) and math.isnan(want)), (column, row[column], want)
         assert int(row["controller_status"]) == int(res.controller_status[i])
+
+
+# ----------------------------------------------------------------------------- a report stopped by a signal
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_sigterm_to_a_report_verb_stops_the_report_cleanly(tmp_path):
+    import fcntl
+    import signal
+
+    from flatctl.io import ReportFolder
+
+    out = tmp_path / "paper"
+    flatctl = [sys.executable, "-c", "from flatctl.cli import main; main(prog_name='flatctl')"]
+    proc = subprocess.Popen(
+        [*flatctl, "reproduce", "--quick", "--quiet", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+    )
+    report = []
+    try:
+        deadline = time.monotonic() + 120
+        while not list(out.glob(".flatctl-staging-*")):  # the report has claimed its folder and started
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        report = _children(proc.pid)  # python -m analysis paper
+        assert len(report) == 1
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        for pid in [*report, proc.pid]:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert proc.returncode == 128 + signal.SIGTERM
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("Error: stopped by SIGTERM"), err
+    assert not _alive(report[0])  # the report process went with flatctl
+    fd = os.open(out, os.O_RDONLY)  # nothing holds the folder's lock (not even a forked figure worker)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(fd)
+    assert list(out.iterdir()) == []  # no staging folder, no half report, no marker
+    with ReportFolder.claim(out, "paper"):  # a second run is not refused
+        pass
+
+
+def test_a_signal_during_the_install_of_a_report_waits_for_its_last_file():
+    import signal
+
+    from flatctl.io import _signals_held
+
+    renamed = []
+    with pytest.raises(KeyboardInterrupt):
+        with _signals_held():
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C between two renames
+            renamed.append("README.md")
+    assert renamed == ["README.md"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
