@@ -214,7 +214,17 @@ def _linear_summary(spec, params: QuadParams, sweep: HelixSweep) -> dict:
     return d
 
 
-def _compute(config: ReportConfig, executor: Executor, previous: Path | None, log: Callable[[str], None]) -> _Data:
+def _warn(message: str) -> None:
+    click.echo(message, err=True)
+
+
+def _compute(
+    config: ReportConfig,
+    executor: Executor,
+    previous: Path | None,
+    log: Callable[[str], None],
+    warn: Callable[[str], None] = _warn,
+) -> _Data:
     params = config.params
     studies, reused = {}, {}
     for name, study in config.studies().items():
@@ -222,12 +232,16 @@ def _compute(config: ReportConfig, executor: Executor, previous: Path | None, lo
         if old is not None and old.exists():
             try:
                 res = StudyResult.load(old)
-                if study_to_dict(res.study) == study_to_dict(study):
+                same = study_to_dict(res.study) == study_to_dict(study)
+            except (ValueError, KeyError, OSError) as exc:  # load names the file and what is wrong
+                why = str(exc) if isinstance(exc, ValueError) else f"{old}: {type(exc).__name__}: {exc}"
+                warn(f"Warning: --reuse: {why.splitlines()[0]}; recomputing the {name} study")
+            else:
+                if same:
                     studies[name], reused[name] = res, True
                     log(f"  {name}: reused {old}")
                     continue
-            except (ValueError, KeyError, OSError):
-                pass
+                log(f"  {name}: {old} holds another study (not reused)")
         t0 = time.perf_counter()
         log(f"  {name}: {study.n_runs} runs ...")
         studies[name] = run_study(study, executor, config.chunk_size)
@@ -1207,6 +1221,7 @@ def build_report(
     reuse: bool = False,
     log: Callable[[str], None] = print,
     figures: bool = True,
+    warn: Callable[[str], None] = _warn,
 ) -> Path:
     """Compute everything and write ``out/`` (README.md, figures, data) whole or not at all.
 
@@ -1224,6 +1239,9 @@ def build_report(
         Progress messages.
     figures : bool
         Draw the figures (False: README and data only, e.g. for tests).
+    warn : callable(str)
+        Warnings, even when ``log`` is quiet (default: stderr), e.g. a ``data/<study>.npz``
+        that ``reuse`` could not read and recomputes.
     """
     t0 = time.perf_counter()
     config = ReportConfig() if config is None else config
@@ -1231,7 +1249,7 @@ def build_report(
     out = Path(out)
     with write_report(out, "poles") as staging:
         log(f"computing ({executor.describe()}) ...")
-        data = _compute(config, executor, out if (reuse and out.exists()) else None, log)
+        data = _compute(config, executor, out if (reuse and out.exists()) else None, log, warn)
         with staging() as tmp:
             _write(data, tmp, figures, log)
     log(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.0f} s")

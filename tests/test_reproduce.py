@@ -82,3 +82,26 @@ def test_runs_are_bit_identical():
     for key in a.bounded:
         np.testing.assert_array_equal(a.bounded[key].delta, b.bounded[key].delta)
         np.testing.assert_array_equal(a.bounded[key].result.status, b.bounded[key].result.status)
+
+
+def test_yaw_tangent_from_the_command_line_reaches_the_runs_and_the_report(quick_report, tmp_path):
+    out = tmp_path / "paper-tangent"
+    result = CliRunner().invoke(paper_command, ["--quick", "--quiet", "--yaw", "tangent", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    const = json.loads((quick_report / "results.json").read_text())
+    tangent = json.loads((out / "results.json").read_text())
+    omegas = tangent["experiment"]["omegas_rad_s"]
+    assert omegas == const["experiment"]["omegas_rad_s"] and max(omegas) > 0
+    assert tangent["experiment"]["yaw_reference"].startswith("facing the horizontal direction of travel")
+    assert const["experiment"]["yaw_reference"].startswith("constant")
+    assert "--yaw tangent" in tangent["command"] and "--yaw" not in const["command"]
+    readme = (out / "README.md").read_text()
+    assert "| yaw reference | facing the horizontal direction of travel" in readme
+    for c, t in zip(const["configurations"], tangent["configurations"], strict=True):
+        assert c["key"] == t["key"]
+        moving = [i for i, w in enumerate(omegas) if w > 0 and c["status"][i] == t["status"][i] == "ok"]
+        # the yaw turns with the helix: every flown run's delta changes (the Snap law tracks yaw too)
+        assert all(c["delta_m"][i] != t["delta_m"][i] for i in moving), c["key"]
+    assert any(
+        c["status"][i] == "ok" for c in const["configurations"] for i, w in enumerate(omegas) if w > 0
+    )  # something to compare

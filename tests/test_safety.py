@@ -213,3 +213,23 @@ def test_a_signal_during_the_install_of_a_report_waits_for_its_last_file():
             renamed.append("README.md")
     assert renamed == ["README.md"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+# ----------------------------------------------------------------------------- poles report --reuse
+def test_reuse_names_a_corrupt_study_file_and_recomputes_it(tmp_path):
+    from analysis.poles import ReportConfig, build_report
+    from flatctl.studies.poles import StudyResult
+
+    out = tmp_path / "poles"
+    build_report(out, ReportConfig.smoke(), log=lambda s: None, figures=False, warn=pytest.fail)
+    files = sorted((out / "data").glob("*.npz"))
+    assert len(files) >= 2
+    bad = files[0]
+    good = StudyResult.load(bad).delta
+    bad.write_bytes(b"PK\x03\x04 not a whole zip")  # e.g. a copy cut short
+    log, warnings = [], []
+    build_report(out, ReportConfig.smoke(), reuse=True, log=log.append, figures=False, warn=warnings.append)
+    assert len(warnings) == 1 and "\n" not in warnings[0]
+    assert str(bad) in warnings[0] and "not a readable" in warnings[0] and f"recomputing the {bad.stem}" in warnings[0]
+    assert {m for m in log if "reused" in m} == {f"  {f.stem}: reused {f}" for f in files[1:]}  # the others reused
+    assert (StudyResult.load(bad).delta == good).all()  # recomputed, the same numbers
