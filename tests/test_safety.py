@@ -233,3 +233,32 @@ def test_reuse_names_a_corrupt_study_file_and_recomputes_it(tmp_path):
     assert str(bad) in warnings[0] and "not a readable" in warnings[0] and f"recomputing the {bad.stem}" in warnings[0]
     assert {m for m in log if "reused" in m} == {f"  {f.stem}: reused {f}" for f in files[1:]}  # the others reused
     assert (StudyResult.load(bad).delta == good).all()  # recomputed, the same numbers
+
+
+# ----------------------------------------------------------------------------- a short helix
+def test_a_short_helix_says_what_it_asks_of_the_rotors():
+    """simulate --duration 0.5 breaks as 'controller singular (zero thrust)': the time scaling packs the
+    helix into 0.5 s, and its flat-output map asks some rotor to spin backwards; the output says so."""
+    import re
+
+    from click.testing import CliRunner
+
+    from flatctl.cli import main
+
+    def run(*args):
+        res = CliRunner().invoke(main, ["simulate", "--duration", "0.5", *args], catch_exceptions=False)
+        assert res.exit_code == 0, res.output
+        return res.output
+
+    short = run()
+    assert "controller singular" in short
+    m = re.search(r"demand     : the reference asks for rotor speeds from (\S+) to (\S+) rad/s, outside the rotors' "
+                  r"\[0, 300\] rad/s .*peak snap (\S+) m/s\^4 over T = 0.5 s.*, and the run breaks", short)  # fmt: skip
+    assert m, short
+    s_lo, s_hi, snap = (float(g) for g in m.groups())
+    assert s_lo < 0 < 300 < s_hi  # one rotor backwards, another beyond s_max
+    # the peak snap of R w sigma_T: R w sigma''''(0) / T^3 = 1 * 0.5 * 840 / 0.125 at t = 0 (plus the climb's)
+    assert snap == pytest.approx(math.hypot(0.5 * 840 / 0.5**3, 0.1 * 840 / 0.5**3), rel=1e-2)
+    # rotors that give those speeds fly it: the break was the rotors', not the controller's
+    strong = run("--bidirectional", "--s-max", "1000")
+    assert "status     : ok" in strong and "demand" not in strong

@@ -31,6 +31,34 @@ def _check_run_size(duration: float, dt_control: float, record: bool) -> None:
         )
 
 
+def rotor_demand(reference, params, dt: float) -> str | None:
+    """What ``reference`` asks of the rotors, when it is more than they give; else None.
+
+    The flat-output map (:func:`flatctl.trajectories.feasibility.check_feasibility`, no margin)
+    at every control instant gives the rotor speeds [rad/s] that fly the reference exactly.  A
+    short ``--duration`` compresses the helix's time scaling sigma_T(t) = T sigma(t/T): the
+    snap grows as 1/T^3, and below T of about 2 s the rotors of the paper's vehicle would have to
+    spin backwards or beyond s_max at the start, so no controller can follow it.
+    """
+    import numpy as np
+
+    from ..trajectories.feasibility import FeasibilityLimits, check_feasibility
+
+    n = int(min(max(round(reference.duration / dt), 1), 100_000)) + 1
+    chk = check_feasibility(reference, FeasibilityLimits(params, margin=0.0), n)
+    if not chk.rotor_range_violation > 0:
+        return None
+    lo = -params.s_max if params.bidirectional else 0.0
+    outside = np.any((chk.s < lo) | (chk.s > params.s_max), axis=1)
+    snap = float(np.max(np.linalg.norm(reference.flat_output(chk.t).r_ddddot, axis=-1)))
+    return (
+        f"the reference asks for rotor speeds from {chk.s_min:.4g} to {chk.s_max:.4g} rad/s, outside the rotors' "
+        f"[{lo:g}, {params.s_max:g}] rad/s in {100 * outside.mean():.0f} % of the flight (first at "
+        f"t = {chk.t[np.argmax(outside)]:.3g} s; peak snap {snap:.3g} m/s^4 over T = {reference.duration:g} s, "
+        "growing as 1/T^3): more than the rotors give, so they saturate"
+    )
+
+
 @click.command("simulate")
 @controller_options()
 @click.option(
@@ -111,9 +139,9 @@ def command(ctx: click.Context, **kwargs) -> None:
             except CompilerError as exc:
                 raise BadInput(f"--backend {backend}: {str(exc).splitlines()[0]}") from None
         reference = Helix(omega, duration=duration, yaw=TangentYaw() if yaw == "tangent" else ConstantYaw())
-        return ctrl, simulate(ctrl, reference, params, config=config, effects=setup.effects)
+        return ctrl, reference, simulate(ctrl, reference, params, config=config, effects=setup.effects)
 
-    ctrl, result = guarded(debug, run)
+    ctrl, reference, result = guarded(debug, run)
     click.echo(f"controller : {spec.label}" + ("" if backend == "numba" else f" [generated C, {ctrl.precision}]"))
     for d in ctrl.gains.designs:
         req = ", ".join(f"{z:.4g}" for z in d.requested)
@@ -129,6 +157,12 @@ def command(ctx: click.Context, **kwargs) -> None:
         click.echo(f"effect     : {line}")
     click.echo(f"delta      : {result.delta[0]:.6e} m (max |r - r_T| over the control instants)")
     click.echo(f"status     : {result.reason(0)}")
+    saturated = result.status[0] != 0 or result.saturation_fraction[0] > 0  # else the rotors did not run short
+    demand = rotor_demand(reference, params, config.dt_control) if saturated else None
+    if demand is not None:
+        ideal = " (the ideal vehicle, without the effects)" if setup.effects.active else ""
+        broke = ", and the run breaks" if result.status[0] != 0 else ""
+        click.echo(f"demand     : {demand}{ideal}{broke}")
     click.echo(
         f"saturation : rotors on a bound in {100 * result.saturation_fraction[0]:.1f} % of control steps "
         f"({config.allocator.name} allocation)"
