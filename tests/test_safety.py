@@ -112,6 +112,10 @@ def test_dask_log_records_are_dropped_only_while_the_executor_runs():
     finally:
         logger.removeHandler(handler)
     assert seen == ["after"]
+    from flatctl.cli.options import make_executor
+
+    assert make_executor("tcp://127.0.0.1:8786", 1.0, debug=True).logs  # --debug keeps them
+    assert not make_executor("tcp://127.0.0.1:8786", 1.0).logs
 
 
 # ----------------------------------------------------------------------------- saved numbers
