@@ -186,6 +186,6 @@ def test_a_figure_worker_failure_is_raised_not_lost(tmp_path):
     done = tmp_path / "done"
     FigureWorker([done.touch]).wait()
     assert done.exists()  # the job ran (in a forked worker on Linux with 2 cores, else here)
-    drawing = FigureWorker([lambda: 1 / 0])
+    # forked, the failure comes back at wait(); with one core the job runs (and raises) at construction
     with pytest.raises((RuntimeError, ZeroDivisionError), match="ZeroDivisionError|division by zero"):
-        drawing.wait()
+        FigureWorker([lambda: 1 / 0]).wait()
