@@ -336,8 +336,8 @@ def render_readme(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         f"The sweep is {run.vehicle_steps[BUILTIN]} vehicle periods of 10 ms on flatctl's plant (fewer than vehicles x "
         "periods where runs break).  Flatctl's plant advances each configuration's sweep as one "
         "numba-compiled batch, the MuJoCo plant steps each vehicle through MuJoCo from Python (one `mj_step(m, d, n)` "
-        "call per vehicle and period; the cost is MuJoCo's RK4, four forward passes per step).  The wall time of "
-        "both is measured by `python -m analysis.benchmarks.studies` (`reports/benchmarks/`).",
+        "call per vehicle and period; the cost is MuJoCo's RK4, four forward passes per step).  Their wall times "
+        "are not part of this report (a committed report carries no timings).",
         "",
         "The MuJoCo model (`flatctl.plants.quad_mjcf(params)`): one body on a free joint with `<inertial>` mass m and "
         "diagonal inertia (J_x, J_y, J_z) at its origin (geoms are visual only, no mass, no contacts); gravity -g k; no "
