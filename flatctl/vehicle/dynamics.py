@@ -366,11 +366,51 @@ def _rhs_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, out):
 
 @_jit.njit(inline="always")
 def _project_soa(X):
-    """:func:`_project_rotation` for every vehicle (column) of X (18, n), the same operations in the same order."""
+    """:func:`_project_rotation` for every vehicle (column) of X (18, n), the same operations in the same order.
+
+    The arithmetic of :func:`_newton_schulz`, written out per column: calling that tuple-valued
+    helper inside the vector loop costs 7 % more instructions (callgrind, N = 192).
+    """
     for v in range(X.shape[1]):
-        Rn = _newton_schulz(X[6, v], X[7, v], X[8, v], X[9, v], X[10, v], X[11, v], X[12, v], X[13, v], X[14, v])
-        for k in range(9):
-            X[6 + k, v] = Rn[k]
+        R0 = X[6, v]
+        R1 = X[7, v]
+        R2 = X[8, v]
+        R3 = X[9, v]
+        R4 = X[10, v]
+        R5 = X[11, v]
+        R6 = X[12, v]
+        R7 = X[13, v]
+        R8 = X[14, v]
+        # M = R^T R, M[3 i + j] = R[i] R[j] + R[3 + i] R[3 + j] + R[6 + i] R[6 + j]
+        M0 = R0 * R0 + R3 * R3 + R6 * R6
+        M1 = R0 * R1 + R3 * R4 + R6 * R7
+        M2 = R0 * R2 + R3 * R5 + R6 * R8
+        M3 = R1 * R0 + R4 * R3 + R7 * R6
+        M4 = R1 * R1 + R4 * R4 + R7 * R7
+        M5 = R1 * R2 + R4 * R5 + R7 * R8
+        M6 = R2 * R0 + R5 * R3 + R8 * R6
+        M7 = R2 * R1 + R5 * R4 + R8 * R7
+        M8 = R2 * R2 + R5 * R5 + R8 * R8
+        # C = 3 I - M (column j: C[k, j] = (3 if k == j else 0) - M[3 k + j])
+        C0 = 3.0 - M0
+        C1 = 0.0 - M1
+        C2 = 0.0 - M2
+        C3 = 0.0 - M3
+        C4 = 3.0 - M4
+        C5 = 0.0 - M5
+        C6 = 0.0 - M6
+        C7 = 0.0 - M7
+        C8 = 3.0 - M8
+        # Rn[3 i + j] = 0.5 (((0 + R[3 i] C[0, j]) + R[3 i + 1] C[1, j]) + R[3 i + 2] C[2, j])
+        X[6, v] = 0.5 * (((0.0 + R0 * C0) + R1 * C3) + R2 * C6)
+        X[7, v] = 0.5 * (((0.0 + R0 * C1) + R1 * C4) + R2 * C7)
+        X[8, v] = 0.5 * (((0.0 + R0 * C2) + R1 * C5) + R2 * C8)
+        X[9, v] = 0.5 * (((0.0 + R3 * C0) + R4 * C3) + R5 * C6)
+        X[10, v] = 0.5 * (((0.0 + R3 * C1) + R4 * C4) + R5 * C7)
+        X[11, v] = 0.5 * (((0.0 + R3 * C2) + R4 * C5) + R5 * C8)
+        X[12, v] = 0.5 * (((0.0 + R6 * C0) + R7 * C3) + R8 * C6)
+        X[13, v] = 0.5 * (((0.0 + R6 * C1) + R7 * C4) + R8 * C7)
+        X[14, v] = 0.5 * (((0.0 + R6 * C2) + R7 * C5) + R8 * C8)
 
 
 @_jit.njit
@@ -406,17 +446,19 @@ def advance_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, dt, n_steps, active, K1, K2,
         for v in range(n):
             X0[i, v] = X[i, v]
     for _ in range(n_steps):
-        # the four stages through one inlined _rhs_soa (a quarter of the code to compile), each
-        # with the arithmetic of advance_serial: XT = X + c K_s, c = dt/2, dt/2, dt, then the sum
-        for stage in range(4):
-            src = X if stage == 0 else XT
-            K = K1 if stage == 0 else (K2 if stage == 1 else (K3 if stage == 2 else K4))
-            _rhs_soa(src, p, tx, ty, tz, m, g, Jx, Jy, Jz, K)
-            if stage < 3:
-                c = 0.5 * dt if stage < 2 else dt
-                for i in range(18):
-                    for v in range(n):
-                        XT[i, v] = X[i, v] + c * K[i, v]
+        _rhs_soa(X, p, tx, ty, tz, m, g, Jx, Jy, Jz, K1)
+        for i in range(18):
+            for v in range(n):
+                XT[i, v] = X[i, v] + 0.5 * dt * K1[i, v]
+        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K2)
+        for i in range(18):
+            for v in range(n):
+                XT[i, v] = X[i, v] + 0.5 * dt * K2[i, v]
+        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K3)
+        for i in range(18):
+            for v in range(n):
+                XT[i, v] = X[i, v] + dt * K3[i, v]
+        _rhs_soa(XT, p, tx, ty, tz, m, g, Jx, Jy, Jz, K4)
         for i in range(18):
             for v in range(n):
                 X[i, v] = X[i, v] + (dt / 6.0) * (K1[i, v] + 2.0 * K2[i, v] + 2.0 * K3[i, v] + K4[i, v])
