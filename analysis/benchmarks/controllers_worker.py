@@ -74,4 +74,8 @@ def timing(repeat: int) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(timing(int(sys.argv[1]))))
+    arg = sys.argv[1] if len(sys.argv) > 1 else "--help"
+    if arg in ("-h", "--help") or not arg.isdigit():  # answers --help without measuring anything
+        print(f"usage: python -m analysis.benchmarks.controllers_worker REPEAT\n\n{__doc__}")
+        sys.exit(0 if arg in ("-h", "--help") else 2)
+    print(json.dumps(timing(int(arg))))
