@@ -3,8 +3,8 @@
 * :func:`write_report` claims a report folder (:class:`flatctl.io.ReportFolder`: new, empty,
   or one this report wrote; locked while it runs) *before* the work starts and installs
   what the report function wrote into its staging folder at the end;
-* :func:`json_number` is the one encoding of floats in every report's JSON (NaN -> null,
-  +-inf -> "inf"/"-inf", so the files are strict JSON);
+* :func:`json_number` (:func:`flatctl.io.json_number`, re-exported) is the one encoding of
+  floats in every report's JSON (NaN -> null, +-inf -> "inf"/"-inf", so the files are strict JSON);
 * :func:`table` renders a Markdown table;
 * :func:`pole_text` prints computed poles or eigenvalues: each root once with its
   multiplicity, within the eigensolver's error (:func:`flatctl.linearization.group_roots`);
@@ -18,7 +18,6 @@ machine leaves git clean; wall times are the business of ``reports/benchmarks/``
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
@@ -26,7 +25,7 @@ from pathlib import Path
 import click
 
 from flatctl.cli.errors import BadInput, guarded
-from flatctl.io import OutputError, ReportFolder
+from flatctl.io import OutputError, ReportFolder, json_number
 from flatctl.linearization import group_roots
 
 __all__ = [
@@ -47,19 +46,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def default_out(name: str) -> Path:
     """``reports/<name>`` of this checkout."""
     return ROOT / "reports" / name
-
-
-def json_number(x: float | None, digits: int | None = None) -> float | str | None:
-    """A float for strict JSON: NaN and None -> null, +-inf -> "inf" / "-inf"; ``digits``: round
-    to that many significant digits (default: every digit)."""
-    if x is None:
-        return None
-    x = float(x)
-    if math.isnan(x):
-        return None
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return float(f"{x:.{digits}g}") if digits else x
 
 
 def pole_text(values: Sequence[complex], digits: int = 3) -> str:

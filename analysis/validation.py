@@ -61,10 +61,6 @@ class ValidationSummary:
     headline: Headline
 
 
-def _num(v: float) -> float | None:
-    return json_number(v)
-
-
 def _e(v: float, fmt: str = ".2e") -> str:
     return "-" if math.isnan(v) else format(v, fmt)
 
@@ -100,15 +96,15 @@ def _results_json(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
         },
         "plants": {k: {"describe": run.descriptions[k], "control_periods": run.vehicle_steps[k]} for k in run.sweeps},
         "headline": {
-            "max_rel_diff_delta": _num(head.max_rel_diff),
-            "max_rel_diff_at": {"config": head.max_rel_diff_at[0], "omega_rad_s": _num(head.max_rel_diff_at[1])},
-            "max_diff_over_integration_error": _num(head.max_tolerance_ratio),
+            "max_rel_diff_delta": json_number(head.max_rel_diff),
+            "max_rel_diff_at": {"config": head.max_rel_diff_at[0], "omega_rad_s": json_number(head.max_rel_diff_at[1])},
+            "max_diff_over_integration_error": json_number(head.max_tolerance_ratio),
             "runs_compared": head.n_compared,
             "runs_outside_tolerance": head.n_outside_tolerance,
             "breaking_points_within_one_step": head.breaking_points_agree,
             "breaking_points_equal": head.breaking_points_equal,
             "max_t_break_diff_s": head.max_t_break_diff,
-            "max_rel_diff_delta_mujoco_euler": _num(head.max_rel_diff_euler),
+            "max_rel_diff_delta_mujoco_euler": json_number(head.max_rel_diff_euler),
             "mujoco_euler_breaking_points_within_one_step": head.euler_breaking_points_agree,
         },
         "breaking_points_rad_s": {
@@ -128,15 +124,15 @@ def _results_json(run: ValidationRun, rows: list[ComparisonRow], head: Headline,
                 "omega_rad_s": r.omega,
                 "delta_m": r.delta,
                 "status": r.status,
-                "t_break_s": {k: _num(v) for k, v in r.t_break.items()},
+                "t_break_s": {k: json_number(v) for k, v in r.t_break.items()},
                 "compared": r.both_ok,
-                "rel_diff": _num(r.rel_diff),
-                "rel_diff_fine": _num(r.rel_diff_fine),
-                "integration_error_builtin": _num(r.err_builtin),
-                "integration_error_mujoco": _num(r.err_mujoco),
-                "tolerance": _num(r.tolerance),
+                "rel_diff": json_number(r.rel_diff),
+                "rel_diff_fine": json_number(r.rel_diff_fine),
+                "integration_error_builtin": json_number(r.err_builtin),
+                "integration_error_mujoco": json_number(r.err_mujoco),
+                "tolerance": json_number(r.tolerance),
                 "within_tolerance": r.within,
-                "rel_diff_mujoco_euler": _num(r.rel_diff_euler),
+                "rel_diff_mujoco_euler": json_number(r.rel_diff_euler),
             }
             for r in rows
         ],

@@ -8,6 +8,8 @@ Three rules, for every file flatctl writes:
   it is new, empty, or holds a report of the same kind that flatctl wrote before (a marker
   file, :data:`MARKER`, lists the files it wrote).  A report replaces only its own files
   and removes only files its previous run wrote; foreign files in the folder are left alone;
+* **strict JSON numbers**: every float a JSON file of flatctl's holds goes through
+  :func:`json_number` (NaN -> null, +-inf -> ``"inf"`` / ``"-inf"``);
 * **fail before the work**: :meth:`ReportFolder.claim` and :func:`check_output_file` raise
   :class:`OutputError` (one line naming the option, the path and what is allowed) before a
   command starts computing.
@@ -25,6 +27,7 @@ from __future__ import annotations
 import errno
 import fcntl
 import json
+import math
 import os
 import shutil
 import signal
@@ -42,12 +45,39 @@ __all__ = [
     "atomic_file",
     "atomic_write_text",
     "check_output_file",
+    "json_number",
 ]
 
 #: Name of the marker file a report folder carries: JSON ``{"format", "kind", "files"}``.
 MARKER = ".flatctl-report.json"
 _MARKER_FORMAT = "flatctl report folder v1"
 _STAGING_PREFIX = ".flatctl-staging-"
+
+
+def json_number(x: float | None, digits: int | None = None) -> float | str | None:
+    """A float for strict JSON (the one encoding of floats in flatctl's JSON files and reports).
+
+    Parameters
+    ----------
+    x : float or None
+        The number [the unit its JSON key names].
+    digits : int, optional
+        Round to that many significant digits (default: every digit).
+
+    Returns
+    -------
+    float, str or None
+        ``x`` [unit of ``x``] (rounded with ``digits``); None for NaN and None; ``"inf"`` /
+        ``"-inf"`` for +-inf.
+    """
+    if x is None:
+        return None
+    x = float(x)
+    if math.isnan(x):
+        return None
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return float(f"{x:.{digits}g}") if digits else x
 
 
 class OutputError(ValueError):

@@ -39,6 +39,7 @@ import numpy as np
 from ..controllers.gains import PAPER_POLES, GainConvention, LoopDesign
 from ..controllers.snap import SnapLaw
 from ..controllers.specs import MellingerSpec, SnapSpec, pole_label
+from ..io import json_number
 from ..linearization import group_roots, time_scales
 from ..linearization.roots import EPS, ROOT_SAFETY
 from .cascade import Matching
@@ -417,22 +418,12 @@ class SpeedComparison:
             "b_better_at_rad_s": list(self.at(Outcome.B)),
             "ties_at_rad_s": list(self.at(Outcome.TIE)),
             "both_broke_at_rad_s": list(self.at(Outcome.BOTH_BROKE)),
-            "hold_floor_a_m": _num(self.floor_a),
-            "hold_floor_b_m": _num(self.floor_b),
-            "tie_tolerance_m": _num(self.tie_tolerance),
+            "hold_floor_a_m": json_number(self.floor_a),
+            "hold_floor_b_m": json_number(self.floor_b),
+            "tie_tolerance_m": json_number(self.tie_tolerance),
             "breaking_point_a_rad_s": _bp(self.breaking_a),
             "breaking_point_b_rad_s": _bp(self.breaking_b),
         }
-
-
-def _num(x: float) -> float | str | None:
-    """A float for JSON: NaN -> None, +-inf -> "inf" / "-inf"."""
-    x = float(x)
-    if math.isnan(x):
-        return None
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
 
 
 def _bp(x: float) -> float | None:
@@ -686,7 +677,7 @@ class ComplexAttitudeEvidence:
             "time_scale_separation_real": self.separation_real,
             "time_scale_separation_complex": self.separation_complex,
             "comparison_complex_vs_real": self.comparison.to_dict(),
-            "median_delta_ratio_real_over_complex": _num(self.median_ratio),
+            "median_delta_ratio_real_over_complex": json_number(self.median_ratio),
             "real_unusable_fraction": self.real_unusable,
             "observed_improvement": self.observed,
             "matched_bandwidth": None if self.matched is None else self.matched.to_dict(),
@@ -741,7 +732,7 @@ class SameTest:
             "complex_designs": _designs_dict(self.complex_designs),
             "realizes_complex_poles": self.realizes_complex,
             "shared_speeds_rad_s": list(self.shared),
-            "delta_ratio_complex_over_real": [_num(self.ratio_min), _num(self.ratio_max)],
+            "delta_ratio_complex_over_real": [json_number(self.ratio_min), json_number(self.ratio_max)],
             "breaking_point_real_rad_s": _bp(self.breaking_real),
             "breaking_point_complex_rad_s": _bp(self.breaking_complex),
             "same_performance": self.same,
@@ -828,7 +819,7 @@ class OscillationEvidence:
         return {
             "omega_rad_s": self.omega,
             "oscillatory_damping": self.oscillatory_damping,
-            "supported_only_by_damping_at_least": _num(self.supporting_damping),
+            "supported_only_by_damping_at_least": json_number(self.supporting_damping),
             "runs": [r.to_dict() for r in self.runs],
         }
 
@@ -887,8 +878,8 @@ class BreakCause:
         return {
             "key": self.key,
             "breaking_point_rad_s": _bp(self.omega_star),
-            "t_break_s": _num(self.t_break),
-            "first_saturation_s": _num(self.first_saturation),
+            "t_break_s": json_number(self.t_break),
+            "first_saturation_s": json_number(self.first_saturation),
             "saturated_before_break": self.saturated_before_break,
             "without_rotor_bounds_ok": self.without_bounds_ok,
             "without_rotor_bounds_status": self.without_bounds_status,
