@@ -9,8 +9,8 @@ from click.testing import CliRunner
 
 from analysis.saturation import render
 from flatctl import QuadParams
-from flatctl.controllers.gains import GainConvention
-from flatctl.controllers.snap import SnapAntiWindup
+from flatctl.controllers.gains import PAPER_POLES, GainConvention
+from flatctl.controllers.snap import SnapAntiWindup, SnapLaw
 from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, VehicleStatus, simulate
 from flatctl.studies import saturation
@@ -60,8 +60,8 @@ def test_spec_rejects_bad_input():
         SaturationStudySpec(s_max=(150.0, 300.0))
     with pytest.raises(ValueError, match="distinct"):
         SaturationStudySpec(allocators=(Clamp(), Clamp()))
-    with pytest.raises(TypeError, match="SnapSpec or MellingerSpec"):
-        ControllerCase(LeeSpec())
+    with pytest.raises(TypeError, match="must be a ControllerSpec"):
+        ControllerCase("lee")
     with pytest.raises(TypeError, match="SnapAntiWindup"):
         SnapSpec(anti_windup="thrust")
     assert saturation.s_max_grid((2.2, 5.0))[0] == pytest.approx(300.0, rel=1e-3)
@@ -92,6 +92,13 @@ def test_default_study_covers_the_issue():
 SNAP = ControllerCase(SnapSpec())
 MEL = ControllerCase(MellingerSpec(convention=GainConvention.MONIC))
 SNAP_AW = ControllerCase(SnapSpec(anti_windup=SnapAntiWindup.THRUST))
+
+
+def test_case_labels_are_the_specs_own():
+    assert (SNAP.label, SNAP_AW.label, MEL.label) == ("Snap", "Snap + AW thrust", "Mellinger complex, monic")
+    assert ControllerCase(SnapSpec(law=SnapLaw.PAPER)).controller == f"Snap ({SnapLaw.PAPER.label})"
+    lee = ControllerCase(LeeSpec(attitude_poles=PAPER_POLES.mellinger_attitude_real))
+    assert lee.label == "Lee real, plant" and lee.anti_windup is MEL.anti_windup is SnapAntiWindup.NONE
 
 
 def tiny_spec() -> SaturationStudySpec:

@@ -161,6 +161,12 @@ class ControllerSpec(ABC):
     def label(self) -> str:
         """One line naming the configuration (reports, tables)."""
 
+    @property
+    def short_label(self) -> str:
+        """A few words naming the configuration without its poles and saturation options (groups
+        configurations in study tables; default: the ``name``)."""
+        return self.name
+
     @abstractmethod
     def gains(self, params: QuadParams) -> Any:
         """Place the gains for the vehicle model ``params`` (python-control)."""
@@ -177,6 +183,22 @@ class ControllerSpec(ABC):
     def batch_key(self) -> tuple:
         """Specs that may share one batched controller have equal keys (default: the kind)."""
         return (type(self),)
+
+    #: The generated control law this kind runs (``SECTIONS["<law>_law"]`` of
+    #: ``flatctl/_generated/control_laws.py``), from which :mod:`flatctl.linearization` builds
+    #: its symbolic closed loop; None: no generated law (no linearization).
+    generated_law: ClassVar[str | None] = None
+
+    @property
+    def law_options(self) -> dict[str, bool]:
+        """The generated law's option flags by input name (default: none)."""
+        return {}
+
+    @property
+    def model_key(self) -> ControllerSpec:
+        """What a symbolic closed-loop model depends on: the kind and its law options, not the
+        poles or gain convention (gains are a model input); equal keys share one model."""
+        return type(self)()
 
     def poles(self, loop: Loop) -> tuple[complex, ...]:
         """The poles of ``loop`` [1/s]."""
@@ -286,6 +308,7 @@ class SnapSpec(ControllerSpec):
 
     kind: ClassVar[str] = "snap"
     name: ClassVar[str] = "Snap"
+    generated_law: ClassVar[str | None] = "snap"
     loops: ClassVar[tuple[tuple[Loop, int], ...]] = ((Loop.POSITION, 4), (Loop.YAW, 2))
 
     def __post_init__(self) -> None:
@@ -304,11 +327,32 @@ class SnapSpec(ControllerSpec):
         aw = "" if self.anti_windup is SnapAntiWindup.NONE else f", anti-windup {self.anti_windup.value}"
         return f"Snap ({self.law.label}{extra}){aw}"
 
+    @property
+    def short_label(self) -> str:
+        """``Snap``, or ``Snap (<law>)`` for a law other than the default (anti-windup not named)."""
+        return "Snap" if self.law == SnapSpec().law else f"Snap ({self.law.label})"
+
     def gains(self, params: QuadParams):
         return snap_gains(self.position_poles, self.yaw_poles)
 
     def build_with(self, gains, params: QuadParams, dt: float) -> SnapController:
         return SnapController(gains, params, self.law, dt, anti_windup=self.anti_windup)
+
+    @property
+    def law_options(self) -> dict[str, bool]:
+        """The law's flags (feedforward terms, printed jerk sign, midpoint hold)."""
+        law = self.law
+        return {
+            "snap_feedforward": law.snap_feedforward,
+            "yaw_feedforward": law.yaw_feedforward,
+            "jerk_sign_as_printed": law.jerk_sign_as_printed,
+            "midpoint_hold": law.midpoint_hold,
+        }
+
+    @property
+    def model_key(self) -> SnapSpec:
+        """The law alone (anti-windup acts only on saturated rotors, outside the linear model)."""
+        return SnapSpec(law=self.law)
 
     @property
     def batch_key(self) -> tuple:
@@ -351,6 +395,11 @@ class _CascadeSpec(ControllerSpec):
             pos = f", position poles {pole_label(self.position_poles)}"
         return f"{self.name} ({self.pole_kind} attitude poles {poles}{pos}, {self.convention.value} gains)"
 
+    @property
+    def short_label(self) -> str:
+        """E.g. ``Mellinger complex, plant``: the attitude pole kind and the gain convention."""
+        return f"{self.name} {self.pole_kind}, {self.convention.value}"
+
 
 @dataclass(frozen=True)
 class MellingerSpec(_CascadeSpec):
@@ -369,6 +418,7 @@ class MellingerSpec(_CascadeSpec):
 
     kind: ClassVar[str] = "mellinger"
     name: ClassVar[str] = "Mellinger"
+    generated_law: ClassVar[str | None] = "mellinger"
 
     def gains(self, params: QuadParams):
         return mellinger_gains(self.position_poles, self.attitude_poles, params, self.convention)
@@ -394,6 +444,7 @@ class LeeSpec(_CascadeSpec):
 
     kind: ClassVar[str] = "lee"
     name: ClassVar[str] = "Lee"
+    generated_law: ClassVar[str | None] = "lee"
 
     def gains(self, params: QuadParams):
         from .lee import lee_gains

@@ -51,7 +51,6 @@ from .. import kernels
 from .._generated.control_laws import GAINS, SECTIONS
 from ..controllers.gains import MellingerGains, SnapGains
 from ..controllers.lee import LeeGains
-from ..controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from ..vehicle.params import QuadParams
 
 __all__ = [
@@ -277,7 +276,7 @@ class ClosedLoopModel:
 
     Parameters
     ----------
-    spec : MellingerSpec, LeeSpec or SnapSpec
+    spec : ControllerSpec
         The controller kind (and, for Snap, its law); its poles are not used: gains are an
         input of every function (see :func:`gain_vector`).
     params : QuadParams
@@ -300,29 +299,20 @@ class ClosedLoopModel:
         self.xp = kernels.casadi_namespace()
         self.params = params
         self.dt = float(dt)
-        self._options: dict[str, bool] = {}
-        if isinstance(spec, MellingerSpec):
-            self.kind = "mellinger"
-            self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.FORCE)
-            self.n_m, self.n_K = 0, 12
-        elif isinstance(spec, LeeSpec):
-            self.kind = "lee"
-            self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.FORCE)
-            self.n_m, self.n_K = 0, 12
-        elif isinstance(spec, SnapSpec):
-            self.kind = "snap"
-            law = spec.law
-            self.midpoint_hold = law.midpoint_hold
-            self._options = {
-                "snap_feedforward": law.snap_feedforward,
-                "yaw_feedforward": law.yaw_feedforward,
-                "jerk_sign_as_printed": law.jerk_sign_as_printed,
-                "midpoint_hold": law.midpoint_hold,
-            }
-            self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, BreakPoint.SNAP, BreakPoint.YAW_ACCELERATION)
-            self.n_m, self.n_K = 2, 14
-        else:
-            raise TypeError(f"no symbolic closed loop for {type(spec).__name__}; use MellingerSpec, LeeSpec, SnapSpec")
+        law = spec.generated_law
+        if law is None:
+            raise TypeError(f"no symbolic closed loop for {type(spec).__name__}: it names no generated law")
+        self.kind = law
+        self._options: dict[str, bool] = dict(spec.law_options)
+        self.midpoint_hold = self._options.get("midpoint_hold", False)
+        # the law's structure, read from the generated law: its break signals (in the order of
+        # _BREAK_SIGNALS), its memory (inputs p, p_dot) and its gains
+        outputs = {name for _, _, outs in SECTIONS[f"{law}_law"] for name in outs}
+        inputs = {name for _, ins, _ in SECTIONS[f"{law}_law"] for name in ins}
+        inner = tuple(bp for bp, names in _BREAK_SIGNALS.items() if set(names) <= outputs)
+        self.breaks = (BreakPoint.THRUST, BreakPoint.TORQUE, *inner)
+        self.n_m = len(SNAP_MEMORY_STATES) if {"p", "p_dot"} <= inputs else 0
+        self.n_K = len(_gain_names(law))
         self.n_x = len(ERROR_STATES)
         self.n_d = sum(bp.size for bp in self.breaks)
         self.state_names = ERROR_STATES + (SNAP_MEMORY_STATES if self.n_m else ())
@@ -521,7 +511,8 @@ def closed_loop_model(spec, params: QuadParams = QuadParams(), dt: float = 0.01)
     Parameters
     ----------
     spec : ControllerSpec
-        SnapSpec, MellingerSpec or LeeSpec.
+        One whose kind names a generated law (:attr:`~flatctl.controllers.ControllerSpec.generated_law`:
+        SnapSpec, MellingerSpec, LeeSpec).
     params : QuadParams
         The vehicle model.
     dt : float
@@ -532,14 +523,9 @@ def closed_loop_model(spec, params: QuadParams = QuadParams(), dt: float = 0.01)
     ClosedLoopModel
         The closed loop on CasADi symbols (state, gains and reference as inputs).
     """
-    if isinstance(spec, SnapSpec):
-        key = SnapSpec(law=spec.law)
-    elif isinstance(spec, LeeSpec):
-        key = LeeSpec()
-    elif isinstance(spec, MellingerSpec):
-        key = MellingerSpec()
-    else:
-        raise TypeError(f"no symbolic closed loop for {type(spec).__name__}; use MellingerSpec, LeeSpec or SnapSpec")
+    if getattr(spec, "generated_law", None) is None:
+        raise TypeError(f"no symbolic closed loop for {type(spec).__name__}: it names no generated law")
+    key = spec.model_key
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be finite and > 0 s (allowed range (0, inf)), got {dt!r}")
     return _cached_model(key, params, float(dt))

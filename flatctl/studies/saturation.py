@@ -109,27 +109,28 @@ class ControllerCase:
 
     Attributes
     ----------
-    spec : SnapSpec or MellingerSpec
+    spec : ControllerSpec
         Poles, gain convention, law and (Snap) anti-windup.
     """
 
     spec: ControllerSpec
 
     def __post_init__(self) -> None:
-        if not isinstance(self.spec, (SnapSpec, MellingerSpec)):
-            raise TypeError(f"ControllerCase.spec must be a SnapSpec or MellingerSpec, got {self.spec!r}")
+        if not isinstance(self.spec, ControllerSpec):
+            raise TypeError(
+                f"ControllerCase.spec must be a ControllerSpec (SnapSpec, MellingerSpec, ...), got {self.spec!r}"
+            )
 
     @property
     def anti_windup(self) -> SnapAntiWindup:
-        """The Snap anti-windup mode (NONE for Mellinger, which has no memory)."""
-        return self.spec.anti_windup if isinstance(self.spec, SnapSpec) else SnapAntiWindup.NONE
+        """The spec's anti-windup mode (NONE for a kind without one: the cascades have no memory)."""
+        return getattr(self.spec, "anti_windup", SnapAntiWindup.NONE)
 
     @property
     def controller(self) -> str:
-        """The controller without the anti-windup option (groups cases in tables)."""
-        if isinstance(self.spec, SnapSpec):
-            return "Snap" if self.spec.law == SnapSpec().law else f"Snap ({self.spec.law.label})"
-        return f"Mellinger {self.spec.pole_kind}, {self.spec.convention.value}"
+        """The controller without the anti-windup option (groups cases in tables): the spec's
+        :attr:`~flatctl.controllers.ControllerSpec.short_label`."""
+        return self.spec.short_label
 
     @property
     def label(self) -> str:
