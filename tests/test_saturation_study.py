@@ -187,8 +187,20 @@ def test_report_is_rendered_from_the_data(study, tmp_path):
 def test_cli_runs_the_study_and_writes_the_report(tmp_path, monkeypatch):
     from analysis.saturation import command
 
+    studies = []
+    run = saturation.run
     monkeypatch.setattr(saturation, "quick_spec", tiny_spec)
+    monkeypatch.setattr(saturation, "run", lambda *a, **k: studies.append(run(*a, **k)) or studies[-1])
     res = CliRunner().invoke(command, ["--quick", "--quiet", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
-    assert "Snap" in res.output and "clamp:   1.4" in res.output
+    # the summary prints the computed breaking points: the derived Snap law with the clamp breaks at
+    # the flat-output map's feasibility limit at the default s_max (see test_the_papers_claim_on_the_tiny_grid)
+    (study,) = studies
+    spec, k = study.spec, study.spec.default_index
+    limit = HelixSweep(spec.omegas, duration=spec.duration).feasibility_limit(P.replace(s_max=spec.s_max[k]))
+    bp = study.sweep(SNAP, Clamp()).breaking[k]
+    assert bp.omega_star == limit
+    clamp = f"{Clamp().name}:"
+    (line,) = [ln for ln in res.output.splitlines() if clamp in ln and ln.split(clamp)[0].strip() == SNAP.label]
+    assert line.split(clamp)[1].split()[0] == bp.text
     assert (tmp_path / "r" / "README.md").exists()
