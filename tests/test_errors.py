@@ -93,8 +93,8 @@ def test_output_paths_are_checked_before_the_run(tmp_path, monkeypatch):
         assert res.exit_code == 2 and "is not writable" in one_line_error(res)
     finally:
         ro.chmod(0o755)
-    res = CliRunner().invoke(main, ["poles", "study", "--out", str(afile / "x.npz"), "--n-wn", "1"])
-    assert res.exit_code == 2 and "--out" in one_line_error(res)
+    res = CliRunner().invoke(main, ["poles", "study", "--save", str(afile / "x.npz"), "--n-wn", "1"])
+    assert res.exit_code == 2 and "--save" in one_line_error(res)
 
 
 POLES_BAD = [
@@ -105,7 +105,8 @@ POLES_BAD = [
     (["study", "--wn-min", "5", "--wn-max", "1"], "--wn-min and --wn-max must satisfy"),
     (["study", "--controller", "snap", "--loop", "attitude"], "--loop attitude: the Snap controller has no such"),
     (["study", "--dask", "notanaddress"], "is not a Dask scheduler address"),
-    (["study", "--out", "result.csv"], "--out result.csv: unknown format '.csv'"),
+    (["study", "--save", "result.csv"], "--save result.csv: unknown format '.csv'"),
+    (["study", "--out", "result.npz"], "No such option '--out'"),  # a file is --save, as in simulate and minsnap
     (["analyze", "--dt-control", "100"], "--dt-control must be in (0, 1]"),
     (["analyze", "--omega", "2"], "--omega and --t apply to --at helix only"),
     (["analyze", "--at", "helix", "--t", "99"], "--t must be in [0, 10] s"),

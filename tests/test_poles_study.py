@@ -182,7 +182,7 @@ def test_cli_study_writes_a_loadable_result(tmp_path):
         "--duration",
         "1",
         "--no-linear",
-        "--out",
+        "--save",
         str(path),
     ]
     out = CliRunner().invoke(main, args)

@@ -144,10 +144,10 @@ def analyze(ctx: click.Context, **kwargs) -> None:
 @dask_option
 @click.option("--no-linear", is_flag=True, help="Skip the hover linearization of every grid point.")
 @click.option(
-    "--out",
+    "--save",
     type=click.Path(path_type=Path),
     default=None,
-    help="Write the result (.npz; flatctl.studies.poles.StudyResult.load reads it back).",
+    help="Write the result as .npz (flatctl.studies.poles.StudyResult.load reads it back).",
 )
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @params_options
@@ -163,7 +163,7 @@ def study(ctx: click.Context, **kwargs) -> None:
     from ..studies.sweep import HelixSweep
     from .progress import progress_bar
 
-    debug, quiet, out = kwargs.pop("debug"), kwargs.pop("quiet"), kwargs.pop("out")
+    debug, quiet, save = kwargs.pop("debug"), kwargs.pop("quiet"), kwargs.pop("save")
     spec = controller_spec(ctx, kwargs)
     params = build_params(kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional"))
     loop = Loop(kwargs.pop("loop"))
@@ -182,8 +182,8 @@ def study(ctx: click.Context, **kwargs) -> None:
         raise BadInput(f"--omegas must lie in [0, 100] rad/s, got {omegas}")
     if not (math.isfinite(duration) and duration >= 0.01):
         raise BadInput(f"--duration must be at least one control period (0.01 s), got {duration!r}")
-    if out is not None:
-        guarded(debug, lambda: check_output_file(out, "--out", (".npz",)))
+    if save is not None:
+        guarded(debug, lambda: check_output_file(save, "--save", (".npz",)))
     executor = make_executor(kwargs["dask_address"], kwargs["dask_timeout"], debug)
 
     def build():
@@ -210,8 +210,8 @@ def study(ctx: click.Context, **kwargs) -> None:
     for i, wn in enumerate(grid.natural_frequencies):
         cells = " ".join("    -" if np.isinf(b) else f"{b:5.2g}" for b in bp[i])
         click.echo(f"{wn:9.3g} {cells}")
-    if out is not None:
-        click.echo(f"saved      : {guarded(debug, lambda: res.save(out))}")
+    if save is not None:
+        click.echo(f"saved      : {guarded(debug, lambda: res.save(save))}")
 
 
 command.add_command(report_verb("report", "poles", "Regenerate reports/poles/: studies, linearizations, the verdict."))
