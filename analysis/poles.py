@@ -49,7 +49,7 @@ COMMAND = "flatctl poles report"
 
 @dataclass(frozen=True)
 class ReportConfig:
-    """What the report computes (the full report, or a quick smoke version).
+    """What the report computes (the full report, or the tiny one of ``--quick``).
 
     Attributes
     ----------
@@ -65,7 +65,7 @@ class ReportConfig:
     params : QuadParams
     chunk_size : int
     quick : bool
-        A smoke-test report (tiny grids), marked as such in its README.
+        The ``--quick`` report (tiny grids, a test of the pipeline), marked as such in its README.
     """
 
     attitude_grid: PoleGrid = PoleGrid.geometric(1.0, 300.0, 20, DEFAULT_DAMPING)
@@ -80,8 +80,8 @@ class ReportConfig:
     quick: bool = False
 
     @classmethod
-    def smoke(cls) -> ReportConfig:
-        """A tiny report (3 x 3 grids, 4 sweep values, 3 s helix) for tests."""
+    def quick_config(cls) -> ReportConfig:
+        """The ``--quick`` report: 3 x 3 grids, 4 sweep values, 3 s helix (tests, CI)."""
         z = (0.5, 1.0, 2.0)
         return cls(
             PoleGrid((8.0, 20.0, 60.0), z),
@@ -716,7 +716,7 @@ def _readme(data: _Data, fig: dict[str, str]) -> str:
     )
     if cfg.quick:
         add("")
-        add("**Smoke-test report (tiny grids): not the study.**")
+        add("**Quick report (`--quick`, tiny grids): a test of the pipeline, not the study.**")
     add("")
     n_runs = sum(r.study.n_runs for r in data.studies.values())
     per_study = ", ".join(f"{k} {r.study.n_runs}" for k, r in data.studies.items())
@@ -1306,7 +1306,7 @@ def _write(data: _Data, tmp: Path, figures: bool, log: Callable[[str], None]) ->
 
 
 @click.command("poles")
-@report_options("poles", "poles-smoke")
+@report_options("poles", "poles-quick")
 @click.option(
     "--dask",
     "dask_address",
@@ -1318,16 +1318,16 @@ def _write(data: _Data, tmp: Path, figures: bool, log: Callable[[str], None]) ->
     "--chunk-size", type=click.IntRange(min=1), default=2048, show_default=True, help="Runs per batched simulate call."
 )
 @click.option("--reuse", is_flag=True, help="Reuse OUT/data/<study>.npz whose stored study is the same.")
-@click.option("--smoke", "--quick", "smoke", is_flag=True, help="Tiny grids (a test of the pipeline, not the study).")
-def command(out, quiet, debug, dask_address, chunk_size, reuse, smoke) -> None:
+@click.option("--quick", is_flag=True, help="Tiny grids (a test of the pipeline, not the study).")
+def command(out, quiet, debug, dask_address, chunk_size, reuse, quick) -> None:
     """Regenerate reports/poles/ (README with figures and the computed verdict)."""
     from dataclasses import replace
 
     from flatctl.studies.executors import DaskExecutor
 
-    config = ReportConfig.smoke() if smoke else replace(ReportConfig(), chunk_size=chunk_size)
+    config = ReportConfig.quick_config() if quick else replace(ReportConfig(), chunk_size=chunk_size)
     executor = run_command(debug, lambda: DaskExecutor(dask_address) if dask_address else LocalExecutor())
-    target = out if out is not None else default_out("poles-smoke" if smoke else "poles")
+    target = out if out is not None else default_out("poles-quick" if quick else "poles")
     run_command(
         debug, lambda: build_report(target, config, executor, reuse, log=(lambda m: None) if quiet else click.echo)
     )

@@ -285,6 +285,15 @@ def test_the_report_verbs_run_the_analysis_scripts():
     assert bad.returncode == 2 and "--max-error" in bad.stderr and "Traceback" not in bad.stderr
 
 
+@pytest.mark.parametrize("name", ["paper", "poles", "saturation", "validation", "robustness"])
+def test_every_long_report_command_spells_quick_quiet_and_out_alike(name):
+    import importlib
+
+    params = importlib.import_module(f"analysis.{name}").command.params
+    by_name = {p.name: p.opts for p in params}
+    assert by_name["quick"] == ["--quick"] and by_name["quiet"] == ["--quiet"] and by_name["out"] == ["--out"]
+
+
 def test_quick_yaw_tangent_changes_the_data(tmp_path):
     """--yaw tangent reaches the runs (it used to fly psi_T = 0 under a tangent label)."""
     from flatctl.studies.paper import PaperExperiment, paper_configurations, run_paper

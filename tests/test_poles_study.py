@@ -194,11 +194,11 @@ def test_cli_study_writes_a_loadable_result(tmp_path):
 
 
 def test_report_pipeline_writes_readme_and_data(tmp_path):
-    """The smoke report: every section is produced, numbers are consistent with the stored data."""
+    """The --quick report: every section is produced, numbers are consistent with the stored data."""
     from analysis.poles import ReportConfig, build_report
 
     out = tmp_path / "poles"
-    readme = build_report(out, ReportConfig.smoke(), log=lambda s: None, figures=False)
+    readme = build_report(out, ReportConfig.quick_config(), log=lambda s: None, figures=False)
     text = readme.read_text()
     for heading in ("## Verdict", "## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "**Conclusion"):
         assert heading in text
