@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,9 +18,11 @@ import click
 import numpy as np
 
 from analysis._report import default_out, pole_text, report_options, run_command, write_report
+from flatctl.cli.options import dask_option, make_executor
+from flatctl.cli.progress import progress_bar
 from flatctl.controllers import PAPER_POLES, GainConvention
 from flatctl.controllers.specs import LeeSpec, Loop, MellingerSpec, SnapSpec, pole_label
-from flatctl.io import atomic_write_text
+from flatctl.io import ReportFolder, atomic_write_text
 from flatctl.linearization.closed_loop import BreakPoint
 from flatctl.linearization.linearize import OperatingPoint, linearize, time_scales
 from flatctl.simulation import SimConfig, simulate
@@ -42,7 +43,7 @@ from flatctl.trajectories import Helix
 from flatctl.vehicle.params import QuadParams
 from flatctl.vehicle.state import VehicleState
 
-__all__ = ["ReportConfig", "build_report"]
+__all__ = ["ReportConfig", "build_report", "n_steps"]
 
 COMMAND = "flatctl poles report"
 
@@ -218,11 +219,17 @@ def _warn(message: str) -> None:
     click.echo(message, err=True)
 
 
+def n_steps(config: ReportConfig) -> int:
+    """The steps :func:`build_report` reports to its ``progress``: each chunk of each study, then the
+    paper pole sets, the matched-bandwidth comparisons, the linearizations and the files."""
+    return sum(-(-study.n_runs // config.chunk_size) for study in config.studies().values()) + 4
+
+
 def _compute(
     config: ReportConfig,
     executor: Executor,
     previous: Path | None,
-    log: Callable[[str], None],
+    step: Callable[[str], None],
     warn: Callable[[str], None] = _warn,
 ) -> _Data:
     params = config.params
@@ -239,15 +246,13 @@ def _compute(
             else:
                 if same:
                     studies[name], reused[name] = res, True
-                    log(f"  {name}: reused {old}")
+                    for _ in range(-(-study.n_runs // config.chunk_size)):
+                        step(f"{name} (reused)")
                     continue
-                log(f"  {name}: {old} holds another study (not reused)")
-        t0 = time.perf_counter()
-        log(f"  {name}: {study.n_runs} runs ...")
-        studies[name] = run_study(study, executor, config.chunk_size)
+        studies[name] = run_study(
+            study, executor, config.chunk_size, progress=lambda d, n, k=name: step(f"{k} {d}/{n}")
+        )
         reused[name] = False
-        log(f"  {name}: {time.perf_counter() - t0:.1f} s (simulations {studies[name].wall_time:.1f} s)")
-    log("  paper pole sets ...")
     paper = {}
     specs = {**_paper_specs(), **_example_specs()}
     by_kind: dict[tuple, list[str]] = {}
@@ -264,13 +269,13 @@ def _compute(
         )
         for k, lab in enumerate(labels):
             paper[lab] = {key: getattr(out, key)[k].tolist() for key in ("delta", "status", "t_break")}
-    log("  matched-bandwidth comparisons ...")
+    step("paper pole sets")
     pairs = matched_pairs(config.hypothesis_wn, config.hypothesis_zeta)
     hyp = {
         kind: run_hypothesis(base, pairs, config.sweep, params, executor, config.chunk_size)
         for kind, base in (("Mellinger", MellingerSpec()), ("Lee", LeeSpec()))
     }
-    log("  linearizations ...")
+    step("matched-bandwidth comparisons")
     linear = {label: _linear_summary(spec, params, config.sweep) for label, spec in specs.items()}
     diffs = []
     for label, spec in _paper_specs().items():
@@ -278,6 +283,7 @@ def _compute(
             twin = MellingerSpec(spec.attitude_poles, spec.position_poles, spec.convention)
             a, b = linearize(spec, params), linearize(twin, params)
             diffs.append(float(np.max(np.abs(a.continuous.A - b.continuous.A))))
+    step("linearizations")
     return _Data(
         config,
         studies,
@@ -1219,7 +1225,7 @@ def build_report(
     config: ReportConfig | None = None,
     executor: Executor | None = None,
     reuse: bool = False,
-    log: Callable[[str], None] = print,
+    progress: Callable[[str], None] | None = None,
     figures: bool = True,
     warn: Callable[[str], None] = _warn,
 ) -> Path:
@@ -1235,32 +1241,31 @@ def build_report(
         Where the study chunks run (default: this process).
     reuse : bool
         Reuse ``out/data/<study>.npz`` whose stored study equals the configured one.
-    log : callable(str)
-        Progress messages.
+    progress : callable(str), optional
+        Called after each of the :func:`n_steps` steps with what was done (e.g. the ``advance``
+        of :func:`flatctl.cli.progress.progress_bar`).
     figures : bool
         Draw the figures (False: README and data only, e.g. for tests).
     warn : callable(str)
-        Warnings, even when ``log`` is quiet (default: stderr), e.g. a ``data/<study>.npz``
+        Warnings, shown with or without ``progress`` (default: stderr), e.g. a ``data/<study>.npz``
         that ``reuse`` could not read and recomputes.
     """
-    t0 = time.perf_counter()
     config = ReportConfig() if config is None else config
     executor = LocalExecutor() if executor is None else executor
+    step = progress or (lambda message: None)
     out = Path(out)
     with write_report(out, "poles") as staging:
-        log(f"computing ({executor.describe()}) ...")
-        data = _compute(config, executor, out if (reuse and out.exists()) else None, log, warn)
+        data = _compute(config, executor, out if (reuse and out.exists()) else None, step, warn)
         with staging() as tmp:
-            _write(data, tmp, figures, log)
-    log(f"wrote {out / 'README.md'} in {time.perf_counter() - t0:.0f} s")
+            _write(data, tmp, figures)
+            step("figures and data" if figures else "data")
     return out / "README.md"
 
 
-def _write(data: _Data, tmp: Path, figures: bool, log: Callable[[str], None]) -> None:
+def _write(data: _Data, tmp: Path, figures: bool) -> None:
     (tmp / "data").mkdir()
     for name, res in data.studies.items():
         res.save(tmp / "data" / f"{name}.npz")
-    log("figures ...")
     fig = {}
     limit = data.feasible_limit
     P = PAPER_POLES
@@ -1307,30 +1312,24 @@ def _write(data: _Data, tmp: Path, figures: bool, log: Callable[[str], None]) ->
 
 @click.command("poles")
 @report_options("poles", "poles-quick")
-@click.option(
-    "--dask",
-    "dask_address",
-    default=None,
-    metavar="ADDRESS",
-    help="Run the studies' chunks on a Dask scheduler (e.g. tcp://host:8786).",
-)
+@dask_option
 @click.option(
     "--chunk-size", type=click.IntRange(min=1), default=2048, show_default=True, help="Runs per batched simulate call."
 )
 @click.option("--reuse", is_flag=True, help="Reuse OUT/data/<study>.npz whose stored study is the same.")
 @click.option("--quick", is_flag=True, help="Tiny grids (a test of the pipeline, not the study).")
-def command(out, quiet, debug, dask_address, chunk_size, reuse, quick) -> None:
+def command(out, quiet, debug, dask_address, dask_timeout, chunk_size, reuse, quick) -> None:
     """Regenerate reports/poles/ (README with figures and the computed verdict)."""
     from dataclasses import replace
 
-    from flatctl.studies.executors import DaskExecutor
-
     config = ReportConfig.quick_config() if quick else replace(ReportConfig(), chunk_size=chunk_size)
-    executor = run_command(debug, lambda: DaskExecutor(dask_address) if dask_address else LocalExecutor())
     target = out if out is not None else default_out("poles-quick" if quick else "poles")
-    run_command(
-        debug, lambda: build_report(target, config, executor, reuse, log=(lambda m: None) if quiet else click.echo)
-    )
+    run_command(debug, lambda: ReportFolder.check(target, "poles"))  # before the progress bar and the Dask client
+    executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout, debug))
+    click.echo(f"computing on {executor.describe()}")
+    with progress_bar(n_steps(config), f"{len(config.studies())} pole studies, then the paper sets", quiet) as step:
+        readme = run_command(debug, lambda: build_report(target, config, executor, reuse, progress=step))
+    click.echo(f"report: {readme}")
 
 
 if __name__ == "__main__":

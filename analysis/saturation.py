@@ -17,6 +17,7 @@ import numpy as np
 
 from analysis._report import default_out, json_number, report_options, run_command, table, write_report
 from flatctl.cli.options import dask_option, make_executor
+from flatctl.cli.progress import progress_bar
 from flatctl.controllers.gains import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import VehicleStatus
@@ -1005,7 +1006,9 @@ def command(out, quiet, debug, quick, dask_address, dask_timeout) -> None:
     target = out if out is not None else default_out("saturation-quick" if quick else "saturation")
     executor = run_command(debug, lambda: make_executor(dask_address, dask_timeout, debug))
     with write_report(target, "saturation") as staging:
-        study = run_command(debug, lambda: saturation.run(spec, None if quiet else click.echo, executor))
+        title = f"{len(spec.cases)} controllers x {len(spec.allocators)} allocations x {len(spec.s_max)} s_max"
+        with progress_bar(spec.n_batches, title, quiet) as step:
+            study = run_command(debug, lambda: saturation.run(spec, step, executor))
         with staging() as tmp:
             render(study, tmp)
     k = spec.default_index

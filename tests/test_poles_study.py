@@ -195,10 +195,11 @@ def test_cli_study_writes_a_loadable_result(tmp_path):
 
 def test_report_pipeline_writes_readme_and_data(tmp_path):
     """The --quick report: every section is produced, numbers are consistent with the stored data."""
-    from analysis.poles import ReportConfig, build_report
+    from analysis.poles import ReportConfig, build_report, n_steps
 
-    out = tmp_path / "poles"
-    readme = build_report(out, ReportConfig.quick_config(), log=lambda s: None, figures=False)
+    out, config, steps = tmp_path / "poles", ReportConfig.quick_config(), []
+    readme = build_report(out, config, progress=steps.append, figures=False)
+    assert len(steps) == n_steps(config)  # the progress bar's total is the number of steps reported
     text = readme.read_text()
     for heading in ("## Verdict", "## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "**Conclusion"):
         assert heading in text

@@ -225,17 +225,19 @@ def test_reuse_names_a_corrupt_study_file_and_recomputes_it(tmp_path):
     from flatctl.studies.poles import StudyResult
 
     out = tmp_path / "poles"
-    build_report(out, ReportConfig.quick_config(), log=lambda s: None, figures=False, warn=pytest.fail)
+    build_report(out, ReportConfig.quick_config(), figures=False, warn=pytest.fail)
     files = sorted((out / "data").glob("*.npz"))
     assert len(files) >= 2
     bad = files[0]
     good = StudyResult.load(bad).delta
     bad.write_bytes(b"PK\x03\x04 not a whole zip")  # e.g. a copy cut short
-    log, warnings = [], []
-    build_report(out, ReportConfig.quick_config(), reuse=True, log=log.append, figures=False, warn=warnings.append)
+    steps, warnings = [], []
+    build_report(
+        out, ReportConfig.quick_config(), reuse=True, progress=steps.append, figures=False, warn=warnings.append
+    )
     assert len(warnings) == 1 and "\n" not in warnings[0]
     assert str(bad) in warnings[0] and "not a readable" in warnings[0] and f"recomputing the {bad.stem}" in warnings[0]
-    assert {m for m in log if "reused" in m} == {f"  {f.stem}: reused {f}" for f in files[1:]}  # the others reused
+    assert {m for m in steps if "reused" in m} == {f"{f.stem} (reused)" for f in files[1:]}  # the others reused
     assert (StudyResult.load(bad).delta == good).all()  # recomputed, the same numbers
 
 

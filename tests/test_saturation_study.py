@@ -187,12 +187,18 @@ def test_report_is_rendered_from_the_data(study, tmp_path):
 def test_cli_runs_the_study_and_writes_the_report(tmp_path, monkeypatch):
     from analysis.saturation import command
 
-    studies = []
+    studies, steps = [], []
     run = saturation.run
+
+    def counted(spec, progress, executor):
+        studies.append(run(spec, lambda m: (steps.append(m), progress(m)), executor))
+        return studies[-1]
+
     monkeypatch.setattr(saturation, "quick_spec", tiny_spec)
-    monkeypatch.setattr(saturation, "run", lambda *a, **k: studies.append(run(*a, **k)) or studies[-1])
+    monkeypatch.setattr(saturation, "run", counted)
     res = CliRunner().invoke(command, ["--quick", "--quiet", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
+    assert len(steps) == tiny_spec().n_batches  # the progress bar's total is the number of batches reported
     # the summary prints the computed breaking points: the derived Snap law with the clamp breaks at
     # the flat-output map's feasibility limit at the default s_max (see test_the_papers_claim_on_the_tiny_grid)
     (study,) = studies

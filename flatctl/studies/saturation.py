@@ -244,6 +244,14 @@ class SaturationStudySpec:
         """Index of the default s_max in ``s_max``."""
         return int(np.argmin(np.abs(np.asarray(self.s_max) - self.base.s_max)))
 
+    @property
+    def n_batches(self) -> int:
+        """The batches :func:`~flatctl.studies.saturation.run` reports to its ``progress`` (the
+        sweeps, the approach and the unbounded sweeps; the few recorded traces are not counted)."""
+        n_alloc = len(self.allocators)
+        approach = sum(c.anti_windup is SnapAntiWindup.NONE for c in self.cases) * n_alloc
+        return len(self.cases) * (n_alloc * len(self.rotor_kinds) + 1 + n_alloc) + approach
+
     def thrust_to_weight(self, s_max: float) -> float:
         """Thrust-to-weight ratio of the base vehicle with rotor bound ``s_max`` [-]."""
         return 4.0 * self.base.k_F * s_max**2 / (self.base.m * self.base.g)
@@ -496,7 +504,9 @@ def run(
     spec : SaturationStudySpec, optional
         Default: the full study (about 25 000 simulated flights).
     progress : callable, optional
-        Called with a one-line message after each batch (e.g. ``print``).
+        Called with a one-line message after each of the
+        :attr:`~flatctl.studies.saturation.SaturationStudySpec.n_batches` batches (e.g. ``print``,
+        or the ``advance`` of ``flatctl.cli.progress.progress_bar``).
     executor : Executor, optional
         Where the batches run (default: this process).
 
@@ -518,8 +528,7 @@ def run(
                 sweeps.append(sw)
                 k = spec.default_index
                 say(
-                    f"sweep {case.label:<34} {allocator.name:<32} {sw.rotors:<14} "
-                    f"omega* at default s_max {sw.breaking[k].text:>5}  ({sw.wall_time:.1f} s)"
+                    f"sweep {case.label}, {allocator.name}, {sw.rotors}: omega* {sw.breaking[k].text} at the default s_max"
                 )
     walls["sweeps"] = time.perf_counter() - t0
 
@@ -531,10 +540,7 @@ def run(
         for allocator in spec.allocators:
             sw = _run_sweep(spec, case, allocator, False, (spec.base.s_max,), spec.approach_omegas, executor)
             approach.append(sw)
-            say(
-                f"approach {case.label:<31} {allocator.name:<32} fine omega* {sw.breaking[0].text:>5}  "
-                f"({sw.wall_time:.1f} s)"
-            )
+            say(f"approach {case.label}, {allocator.name}: fine omega* {sw.breaking[0].text}")
     walls["approach"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -542,14 +548,11 @@ def run(
     for case in spec.cases:
         sw = _run_sweep(spec, case, Clamp(), True, (math.inf,), spec.unbounded_omegas, executor)
         unbounded.append(sw)
-        say(f"unbounded {case.label:<30} bidirectional, s_max = inf: omega* {sw.breaking[0].text:>5}")
+        say(f"unbounded {case.label}, bidirectional: omega* {sw.breaking[0].text}")
         for allocator in spec.allocators:
             sw = _run_sweep(spec, case, allocator, False, (math.inf,), spec.unbounded_omegas, executor)
             unbounded.append(sw)
-            say(
-                f"unbounded {case.label:<30} {allocator.name:<32} unidirectional, s_max = inf: "
-                f"omega* {sw.breaking[0].text:>5}"
-            )
+            say(f"unbounded {case.label}, {allocator.name}, unidirectional: omega* {sw.breaking[0].text}")
     walls["unbounded"] = time.perf_counter() - t0
 
     partial = SaturationStudy(spec, tuple(sweeps), tuple(approach), tuple(unbounded), (), {})
