@@ -281,6 +281,8 @@ def test_the_report_verbs_run_the_analysis_scripts():
     flatctl = str(Path(sys.executable).parent / "flatctl")
     proc = subprocess.run([flatctl, "reproduce", "--help"], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 0 and "Usage: flatctl reproduce [OPTIONS]" in proc.stdout
+    proc = subprocess.run([flatctl, "poles", "report", "--help"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "Usage: flatctl poles report [OPTIONS]" in proc.stdout  # the subcommand's path
     bad = subprocess.run([flatctl, "reproduce", "--max-error", "-1"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--max-error" in bad.stderr and "Traceback" not in bad.stderr
 

@@ -91,7 +91,7 @@ def report_verb(name: str, verb: str, summary: str) -> click.Command:
             )
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(root), *filter(None, [env.get("PYTHONPATH")])])
-        env["FLATCTL_ANALYSIS_PROG"] = f"flatctl {name}"
+        env["FLATCTL_ANALYSIS_PROG"] = click.get_current_context().command_path  # e.g. "flatctl poles report"
         raise SystemExit(run_forwarding_signals([sys.executable, "-m", "analysis", verb, *args], env=env))
 
     return command
