@@ -9,8 +9,8 @@ from click.testing import CliRunner
 
 from analysis.saturation import render
 from flatctl import QuadParams
-from flatctl.controllers.gains import GainConvention
-from flatctl.controllers.snap import SnapAntiWindup
+from flatctl.controllers.gains import PAPER_POLES, GainConvention
+from flatctl.controllers.snap import SnapAntiWindup, SnapLaw
 from flatctl.controllers.specs import LeeSpec, MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, VehicleStatus, simulate
 from flatctl.studies import saturation
@@ -60,8 +60,8 @@ def test_spec_rejects_bad_input():
         SaturationStudySpec(s_max=(150.0, 300.0))
     with pytest.raises(ValueError, match="distinct"):
         SaturationStudySpec(allocators=(Clamp(), Clamp()))
-    with pytest.raises(TypeError, match="SnapSpec or MellingerSpec"):
-        ControllerCase(LeeSpec())
+    with pytest.raises(TypeError, match="must be a ControllerSpec"):
+        ControllerCase("lee")
     with pytest.raises(TypeError, match="SnapAntiWindup"):
         SnapSpec(anti_windup="thrust")
     assert saturation.s_max_grid((2.2, 5.0))[0] == pytest.approx(300.0, rel=1e-3)
@@ -92,6 +92,13 @@ def test_default_study_covers_the_issue():
 SNAP = ControllerCase(SnapSpec())
 MEL = ControllerCase(MellingerSpec(convention=GainConvention.MONIC))
 SNAP_AW = ControllerCase(SnapSpec(anti_windup=SnapAntiWindup.THRUST))
+
+
+def test_case_labels_are_the_specs_own():
+    assert (SNAP.label, SNAP_AW.label, MEL.label) == ("Snap", "Snap + AW thrust", "Mellinger complex, monic")
+    assert ControllerCase(SnapSpec(law=SnapLaw.PAPER)).controller == f"Snap ({SnapLaw.PAPER.label})"
+    lee = ControllerCase(LeeSpec(attitude_poles=PAPER_POLES.mellinger_attitude_real))
+    assert lee.label == "Lee real, plant" and lee.anti_windup is MEL.anti_windup is SnapAntiWindup.NONE
 
 
 def tiny_spec() -> SaturationStudySpec:
@@ -180,8 +187,26 @@ def test_report_is_rendered_from_the_data(study, tmp_path):
 def test_cli_runs_the_study_and_writes_the_report(tmp_path, monkeypatch):
     from analysis.saturation import command
 
+    studies, steps = [], []
+    run = saturation.run
+
+    def counted(spec, progress, executor):
+        studies.append(run(spec, lambda m: (steps.append(m), progress(m)), executor))
+        return studies[-1]
+
     monkeypatch.setattr(saturation, "quick_spec", tiny_spec)
+    monkeypatch.setattr(saturation, "run", counted)
     res = CliRunner().invoke(command, ["--quick", "--quiet", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
-    assert "Snap" in res.output and "clamp:   1.4" in res.output
+    assert len(steps) == tiny_spec().n_batches  # the progress bar's total is the number of batches reported
+    # the summary prints the computed breaking points: the derived Snap law with the clamp breaks at
+    # the flat-output map's feasibility limit at the default s_max (see test_the_papers_claim_on_the_tiny_grid)
+    (study,) = studies
+    spec, k = study.spec, study.spec.default_index
+    limit = HelixSweep(spec.omegas, duration=spec.duration).feasibility_limit(P.replace(s_max=spec.s_max[k]))
+    bp = study.sweep(SNAP, Clamp()).breaking[k]
+    assert bp.omega_star == limit
+    clamp = f"{Clamp().name}:"
+    (line,) = [ln for ln in res.output.splitlines() if clamp in ln and ln.split(clamp)[0].strip() == SNAP.label]
+    assert line.split(clamp)[1].split()[0] == bp.text
     assert (tmp_path / "r" / "README.md").exists()

@@ -109,27 +109,28 @@ class ControllerCase:
 
     Attributes
     ----------
-    spec : SnapSpec or MellingerSpec
+    spec : ControllerSpec
         Poles, gain convention, law and (Snap) anti-windup.
     """
 
     spec: ControllerSpec
 
     def __post_init__(self) -> None:
-        if not isinstance(self.spec, (SnapSpec, MellingerSpec)):
-            raise TypeError(f"ControllerCase.spec must be a SnapSpec or MellingerSpec, got {self.spec!r}")
+        if not isinstance(self.spec, ControllerSpec):
+            raise TypeError(
+                f"ControllerCase.spec must be a ControllerSpec (SnapSpec, MellingerSpec, ...), got {self.spec!r}"
+            )
 
     @property
     def anti_windup(self) -> SnapAntiWindup:
-        """The Snap anti-windup mode (NONE for Mellinger, which has no memory)."""
-        return self.spec.anti_windup if isinstance(self.spec, SnapSpec) else SnapAntiWindup.NONE
+        """The spec's anti-windup mode (NONE for a kind without one: the cascades have no memory)."""
+        return getattr(self.spec, "anti_windup", SnapAntiWindup.NONE)
 
     @property
     def controller(self) -> str:
-        """The controller without the anti-windup option (groups cases in tables)."""
-        if isinstance(self.spec, SnapSpec):
-            return "Snap" if self.spec.law == SnapSpec().law else f"Snap ({self.spec.law.label})"
-        return f"Mellinger {self.spec.pole_kind}, {self.spec.convention.value}"
+        """The controller without the anti-windup option (groups cases in tables): the spec's
+        :attr:`~flatctl.controllers.ControllerSpec.short_label`."""
+        return self.spec.short_label
 
     @property
     def label(self) -> str:
@@ -242,6 +243,14 @@ class SaturationStudySpec:
     def default_index(self) -> int:
         """Index of the default s_max in ``s_max``."""
         return int(np.argmin(np.abs(np.asarray(self.s_max) - self.base.s_max)))
+
+    @property
+    def n_batches(self) -> int:
+        """The batches :func:`~flatctl.studies.saturation.run` reports to its ``progress`` (the
+        sweeps, the approach and the unbounded sweeps; the few recorded traces are not counted)."""
+        n_alloc = len(self.allocators)
+        approach = sum(c.anti_windup is SnapAntiWindup.NONE for c in self.cases) * n_alloc
+        return len(self.cases) * (n_alloc * len(self.rotor_kinds) + 1 + n_alloc) + approach
 
     def thrust_to_weight(self, s_max: float) -> float:
         """Thrust-to-weight ratio of the base vehicle with rotor bound ``s_max`` [-]."""
@@ -495,7 +504,9 @@ def run(
     spec : SaturationStudySpec, optional
         Default: the full study (about 25 000 simulated flights).
     progress : callable, optional
-        Called with a one-line message after each batch (e.g. ``print``).
+        Called with a one-line message after each of the
+        :attr:`~flatctl.studies.saturation.SaturationStudySpec.n_batches` batches (e.g. ``print``,
+        or the ``advance`` of ``flatctl.cli.progress.progress_bar``).
     executor : Executor, optional
         Where the batches run (default: this process).
 
@@ -517,8 +528,7 @@ def run(
                 sweeps.append(sw)
                 k = spec.default_index
                 say(
-                    f"sweep {case.label:<34} {allocator.name:<32} {sw.rotors:<14} "
-                    f"omega* at default s_max {sw.breaking[k].text:>5}  ({sw.wall_time:.1f} s)"
+                    f"sweep {case.label}, {allocator.name}, {sw.rotors}: omega* {sw.breaking[k].text} at the default s_max"
                 )
     walls["sweeps"] = time.perf_counter() - t0
 
@@ -530,10 +540,7 @@ def run(
         for allocator in spec.allocators:
             sw = _run_sweep(spec, case, allocator, False, (spec.base.s_max,), spec.approach_omegas, executor)
             approach.append(sw)
-            say(
-                f"approach {case.label:<31} {allocator.name:<32} fine omega* {sw.breaking[0].text:>5}  "
-                f"({sw.wall_time:.1f} s)"
-            )
+            say(f"approach {case.label}, {allocator.name}: fine omega* {sw.breaking[0].text}")
     walls["approach"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -541,14 +548,11 @@ def run(
     for case in spec.cases:
         sw = _run_sweep(spec, case, Clamp(), True, (math.inf,), spec.unbounded_omegas, executor)
         unbounded.append(sw)
-        say(f"unbounded {case.label:<30} bidirectional, s_max = inf: omega* {sw.breaking[0].text:>5}")
+        say(f"unbounded {case.label}, bidirectional: omega* {sw.breaking[0].text}")
         for allocator in spec.allocators:
             sw = _run_sweep(spec, case, allocator, False, (math.inf,), spec.unbounded_omegas, executor)
             unbounded.append(sw)
-            say(
-                f"unbounded {case.label:<30} {allocator.name:<32} unidirectional, s_max = inf: "
-                f"omega* {sw.breaking[0].text:>5}"
-            )
+            say(f"unbounded {case.label}, {allocator.name}, unidirectional: omega* {sw.breaking[0].text}")
     walls["unbounded"] = time.perf_counter() - t0
 
     partial = SaturationStudy(spec, tuple(sweeps), tuple(approach), tuple(unbounded), (), {})
