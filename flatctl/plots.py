@@ -261,6 +261,10 @@ def plot_trajectory_3d(ax, result: SimResult, i: int, title: str = "") -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few enough ticks that the labels do not run together
+        axis.set_major_locator(MaxNLocator(5))
     ax.set_title(title)
 
 
