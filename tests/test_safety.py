@@ -185,14 +185,14 @@ def test_sigterm_to_a_report_verb_stops_the_report_cleanly(tmp_path):
             time.sleep(0.05)
         report = _children(proc.pid)  # python -m analysis paper
         assert len(report) == 1
-        time.sleep(1.0)
+        time.sleep(0.2)  # well before the quick run's end (seconds away): its figure workers have forked
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=120)
+        stdout, err = proc.communicate(timeout=120)
     finally:
         for pid in [*report, proc.pid]:
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
-    assert proc.returncode == 128 + signal.SIGTERM
+    assert proc.returncode == 128 + signal.SIGTERM, (stdout, err, sorted(p.name for p in out.iterdir()))
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("Error: stopped by SIGTERM"), err
     assert not _alive(report[0])  # the report process went with flatctl
     fd = os.open(out, os.O_RDONLY)  # nothing holds the folder's lock (not even a forked figure worker)
