@@ -3,8 +3,8 @@
 Each :class:`VehiclePreset` carries the rigid-body and rotor parameters (:class:`QuadParams`) and
 the vehicle's published motor time constant and aerodynamic coefficients, to switch on with
 ``preset.rotor`` and ``preset.aero`` (the presets do not switch any effect on by themselves).
-The values are RotorPy's parameter files [1]_ [2]_, which cite their sources, except where a
-value is not physical (below).  The paper's vehicle flies the paper's "+" layout; the two real
+The values are RotorPy's parameter files [1]_ [2]_ of the pinned version (rotorpy 3.0.0, the
+``rotorpy`` extra), which cite their sources, except where a value is not physical (below).  The paper's vehicle flies the paper's "+" layout; the two real
 vehicles are "x" frames, as in RotorPy's files: ``rotor_pos`` = ``d (+-0.7071, +-0.7071, 0)``
 (rotor 1 front left, 2 front right, 3 rear right, 4 rear left) and ``rotor_directions`` =
 ``(1, -1, 1, -1)``, which is flatctl's ``layout="x"`` (:mod:`flatctl.vehicle.params`) with
@@ -24,19 +24,20 @@ thrust measurements; Förster 2015 [3]_):
 * aerodynamics: k_d = 10.2506e-7, k_z = 7.553e-7 kg/rad, c_D = 0, k_h = 0, k_flap = 0
   (RotorPy notes its drag values are "mostly made up").
 
-AscTec Hummingbird (RotorPy ``hummingbird_params.py``; sources cited there):
+AscTec Hummingbird (RotorPy 3.0.0 ``hummingbird_params.py``; sources cited there):
 
 * "x" layout (``rotor_pos``, ``rotor_directions``); m = 0.5 kg, L = 0.17 m, J = (3.65e-3, 3.68e-3, 7.03e-3) kg m^2, k_F = 5.57e-6 N s^2/rad^2,
   k_M = 1.36e-7 N m s^2/rad^2, rotor speeds in [0, 1500] rad/s;
-* tau_m = 0.005 s; RotorPy's motor noise 50 rad/s is kept as ``motor_noise_std`` (not switched on);
+* tau_m = 0.005 s; ``motor_noise_std`` = 0 rad/s (RotorPy 3.0.0; older RotorPy files had 50 rad/s);
 * aerodynamics: c_D = (0.5e-2, 0.5e-2, 1e-2) kg/m, k_d = 1.19e-4, k_z = 2.32e-4 kg/rad
-  (RotorPy: "an order of magnitude smaller because 10^-3 was too large"), k_flap = 0, k_h = 0.
+  (RotorPy: "an order of magnitude smaller because 10^-3 was too large"), k_h = 3.39e-3 kg/m
+  (translational lift; older RotorPy files had 0), k_flap = 0.
 
 References
 ----------
 .. [1] S. Folk et al., RotorPy, ``rotorpy/vehicles/crazyflie_params.py``,
    https://github.com/spencerfolk/rotorpy
-.. [2] RotorPy, ``rotorpy/vehicles/hummingbird_params.py``.
+.. [2] RotorPy 3.0.0 (PyPI ``rotorpy==3.0.0``), ``rotorpy/vehicles/hummingbird_params.py``.
 .. [3] J. Förster, "System Identification of the Crazyflie 2.0 Nano Quadrocopter", BSc thesis,
    ETH Zurich, 2015.
 .. [4] Bitcraze, crazyflie-firmware, ``src/modules/src/controller/controller_lee.c`` (W. Hönig).
@@ -132,9 +133,9 @@ HUMMINGBIRD = VehiclePreset(
         m=0.5, L=0.17, J_x=3.65e-3, J_y=3.68e-3, J_z=7.03e-3, k_F=5.57e-06, k_M=1.36e-07, s_max=1500.0, layout="x"
     ),
     tau_m=0.005,
-    aerodynamics=Aerodynamics(c_D=(0.5e-2, 0.5e-2, 1e-2), k_d=1.19e-04, k_z=2.32e-04, k_h=0.0, k_flap=0.0),
-    motor_noise_std=50.0,
-    source="RotorPy rotorpy/vehicles/hummingbird_params.py",
+    aerodynamics=Aerodynamics(c_D=(0.5e-2, 0.5e-2, 1e-2), k_d=1.19e-04, k_z=2.32e-04, k_h=3.39e-03, k_flap=0.0),
+    motor_noise_std=0.0,
+    source="RotorPy 3.0.0 rotorpy/vehicles/hummingbird_params.py",
 )
 
 #: The presets by name (``flatctl simulate --vehicle NAME``).
