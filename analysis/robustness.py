@@ -20,7 +20,9 @@ from flatctl.cli.options import dask_option, make_executor
 from flatctl.studies.robustness import (
     CASCADE_SEPARATION,
     CLAIM_SHARE,
+    CONFIDENCE,
     CONTROLLERS,
+    FIX_VARIANTS,
     LAG_VARIANTS,
     NOISE_UNIT,
     STUDY_VEHICLES,
@@ -28,6 +30,8 @@ from flatctl.studies.robustness import (
     Axis,
     RobustnessResult,
     RobustnessSpec,
+    clopper_pearson,
+    median_ranks,
     run_robustness,
 )
 
@@ -61,6 +65,8 @@ def _w(x: float) -> str:
 
 
 def _cell_text(res: RobustnessResult, v: str, axis: Axis, level: float, ctrl: str) -> str:
+    if (v, axis, float(level), ctrl) not in res.cells:
+        return "not flown"
     c = res.cell(v, axis, level, ctrl)
     med, p95, broken, n = c.stats(res.spec.omega_ref)
     bps = c.breaking_points
@@ -95,12 +101,35 @@ def _range_text(res: RobustnessResult, axis: Axis, span) -> str:
     return ", ".join(parts)
 
 
+def _cannot_fly(res: RobustnessResult, v: str, ctrl: str) -> str:
+    """'' if the design flies in the ideal plant, else why not (computed)."""
+    c = res.ideal(v, ctrl)
+    if c.flies:
+        return ""
+    why = []
+    if c.spectral_radius >= 1:
+        why.append(f"its sampled hover loop is unstable, |z| = {c.spectral_radius:.3g}")
+    if not math.isfinite(c.ideal_delta):
+        why.append(f"its ideal-plant flight at w = {res.spec.omega_ref:g} breaks")
+    elif c.spectral_radius >= 1:
+        why.append(f"its ideal-plant flight at w = {res.spec.omega_ref:g} has delta {_m(c.ideal_delta)} m")
+    return f"{NAMES[ctrl]} cannot fly even in the ideal plant ({'; '.join(why)})"
+
+
 def findings(res: RobustnessResult) -> list[str]:
     """Computed statements (the verdicts of the report)."""
     out = []
     spec = res.spec
     for v in spec.vehicles:
         for other in ("mellinger-monic", "mellinger-plant", "lee"):
+            what = "paper claim 1" if other.startswith("mellinger") else "(not a paper claim)"
+            bad = _cannot_fly(res, v, "snap") or _cannot_fly(res, v, other)
+            if bad:
+                out.append(
+                    f"**{v}, Snap lower than {NAMES[other]}** {what}: **not judged** at any strength: {bad}, so a "
+                    "comparison with it says nothing about the effects."
+                )
+                continue
             parts = []
             for axis in spec.axes():
                 if axis is Axis.REALISTIC:
@@ -112,10 +141,15 @@ def findings(res: RobustnessResult) -> list[str]:
                     continue
                 span = res.holds_over(v, axis, lambda lv, a=axis, v=v, o=other: res.ranking(v, a, lv, o).holds)
                 parts.append(f"{axis.value}: {_range_text(res, axis, span)}")
-            what = "paper claim 1" if other.startswith("mellinger") else "(not a paper claim)"
             out.append(f"**{v}, Snap lower than {NAMES[other]}** {what}: " + "; ".join(parts) + ".")
     for v in spec.vehicles:
         for ctrl in CONTROLLERS:
+            bad = _cannot_fly(res, v, ctrl)
+            if bad:
+                out.append(
+                    f"**{v}, {NAMES[ctrl]}: breaking point set by the rotor bounds** (paper claim 5): **not judged**: {bad}."
+                )
+                continue
             parts = []
             for axis in spec.axes():
                 if axis is Axis.REALISTIC:
@@ -222,6 +256,267 @@ def _lag_findings(res: RobustnessResult) -> list[str]:
     return out
 
 
+def _case_text(axis: Axis, level: float) -> str:
+    if axis is Axis.WIND and level == 0:
+        return "drag alone"
+    if axis is Axis.REALISTIC:
+        return "realistic level"
+    return f"{axis.value} {axis.text(level)}"
+
+
+def _why_findings(res: RobustnessResult) -> list[str]:
+    """Drag, mass error and delay: the mechanism, measured, and what the Snap remedies do (computed)."""
+    from flatctl.controllers.gains import PAPER_POLES
+
+    spec, ref, out = res.spec, res.spec.omega_ref, []
+    c = np.poly(PAPER_POLES.snap_position).real  # s^4 + k3 s^3 + k2 s^2 + k1 s + k0
+    k2_k0 = c[2] / c[4]
+    for v in spec.vehicles:
+        rows = [d for d in res.disturbance if d.vehicle == v]
+        if rows:
+            C = {d.controller: d.compliance for d in rows}
+            fly = [k for k in CONTROLLERS if res.ideal(v, k).flies]
+            ratios = ", ".join(
+                f"{NAMES[k]} {C[k]:.4g} s^2 (Snap's is x{C['snap'] / C[k]:.3g})" for k in fly if k != "snap"
+            )
+            ok = [d for d in rows if not d.broke and res.ideal(v, d.controller).flies]
+            worst = {
+                k: max((abs(d.predicted / d.delta - 1) for d in ok if d.controller == k), default=math.nan) for k in fly
+            }
+            resid = {k: max((d.residual for d in ok if d.controller == k), default=math.nan) for k in fly}
+            meas = "; ".join(
+                f"{_case_text(a, lv)}: "
+                + ", ".join(
+                    f"{NAMES[k]} x{d.delta / s.delta:.3g}"
+                    for k in fly
+                    if k != "snap"
+                    for d in rows
+                    if d.controller == k and d.axis is a and d.level == lv
+                    for s in rows
+                    if s.controller == "snap" and s.axis is a and s.level == lv
+                )
+                for a, lv in dict.fromkeys((d.axis, d.level) for d in rows)
+            )
+            out.append(
+                f"**{v}, drag alone and mass error — why (measured):** both put an acceleration the controller does not "
+                "model on the vehicle (a_d = the vehicle's acceleration minus the one its model assigns to the thrust "
+                "command), and neither law has integral action, so the position settles at C a_d, C the loop's static "
+                f"compliance (`ClosedLoop.static_compliance`).  Snap's C = {C['snap']:.4g} s^2 = k_2/k_0 of its position "
+                f"poles ({k2_k0:.4g}): its r'' and r''' feedback is its memory's (the model's), not the vehicle's, so the loop "
+                "holds the model acceleration off the reference by -a_d and the k_2 term balances that with a position "
+                f"error; the cascades' 1/k_p (plant gains) or m/k_p (monic): {ratios}.  Measured delta at w = {ref:g} over "
+                f"Snap's: {meas}.  The hover loop driven by the measured a_d reproduces each flight's delta to within "
+                + ", ".join(f"{NAMES[k]} {100 * worst[k]:.2g} %" for k in fly)
+                + " (RMS residual of the error history at most "
+                + ", ".join(f"{NAMES[k]} {100 * resid[k]:.2g} %" for k in fly)
+                + "): the static compliance, not the thrust memory (without a lag the delivered thrust is the memory's), "
+                "sets Snap's loss."
+            )
+        loops = [d for d in res.delay_loops if d.vehicle == v and res.ideal(v, d.controller).flies]
+        if loops:
+            unstable = [d for d in loops if d.radius >= 1]
+            stable = [d for d in loops if d.radius < 1]
+            text = (
+                f"**{v}, delay — why (measured):** the sampled hover loop with the controller reading the state d periods "
+                "late (`ClosedLoop.delayed`) has |z|max "
+                + "; ".join(
+                    f"{Axis.DELAY.text(n)}: "
+                    + ", ".join(f"{NAMES[d.controller]} {d.radius:.4g}" for d in loops if d.steps == n)
+                    for n in sorted({d.steps for d in loops})
+                )
+                + "."
+            )
+            if unstable:
+                sat_u = [d.saturated_share for d in unstable]
+                sat_s = [d.saturated_share for d in stable] or [0.0]
+                freq = [d.frequency for d in unstable]
+                att = min(d.attitude_share for d in unstable)
+                text += (
+                    f"  Where it exceeds 1 the unstable mode is the attitude loop ({min(freq):.3g}-{max(freq):.3g} Hz, "
+                    f"attitude and rate errors >= {100 * att:.4g} % of its state), and the flight at w = {ref:g} has a rotor on a "
+                    f"bound {100 * min(sat_u):.3g}-{100 * max(sat_u):.3g} % of the periods (where the loop is stable: "
+                    f"at most {100 * max(sat_s):.3g} %): the rotor bounds hold a linearly unstable loop on a limit cycle, so "
+                    "such a run also breaks without bounds and claim 5's test (break caused by the bounds) cannot hold there."
+                )
+                top = max(d.steps for d in loops)
+                at_top = sorted((d for d in loops if d.steps == top), key=lambda d: -d.radius)
+                bps = {d.controller: res.cell(v, Axis.DELAY, float(top), d.controller).breaking_median for d in at_top}
+                text += (
+                    f"  At {Axis.DELAY.text(top)}: |z|max "
+                    + ", ".join(f"{NAMES[d.controller]} {d.radius:.4g}" for d in at_top)
+                    + "; breaking points "
+                    + ", ".join(f"{NAMES[d.controller]} {_w(bps[d.controller])}" for d in at_top)
+                    + " rad/s"
+                    + (
+                        f" (the fastest-growing mode, {NAMES[at_top[0].controller]}'s, breaks first)."
+                        if at_top[0].radius >= 1
+                        and all(bps[at_top[0].controller] < bps[d.controller] for d in at_top[1:])
+                        else "."
+                    )
+                )
+            out.append(text)
+        cases = [(Axis.WIND, 0.0)] if (v, Axis.WIND, 0.0, "snap-ma") in res.cells else []
+        cases += [(a, lv) for a in (Axis.MASS_ERROR, Axis.DELAY) for lv in spec.levels.get(a, ()) if lv != a.neutral]
+        for key in FIX_VARIANTS:
+            per, lower, higher = [], 0, 0
+            for a, lv in cases:
+                s, f = res.cell(v, a, lv, "snap"), res.cell(v, a, lv, key)
+                ds, df = s.stats(ref)[0], f.stats(ref)[0]
+                r = df / ds if math.isfinite(ds) and math.isfinite(df) and ds > 0 else math.nan
+                lower += bool(math.isfinite(r) and r < 0.99) or (not math.isfinite(ds) and math.isfinite(df))
+                higher += f.breaking_median > s.breaking_median
+                per.append(
+                    f"{_case_text(a, lv)} {'-' if not math.isfinite(r) else f'x{r:.3g}'} / {_w(f.breaking_median)}"
+                )
+            if cases:
+                out.append(
+                    f"{v}, {NAMES[key]}: delta at w = {ref:g} more than 1 % below plain Snap's in {lower} of {len(cases)} "
+                    f"cases, breaking point later in {higher} (delta over Snap's / w* [rad/s]: {'; '.join(per)})."
+                )
+    return out
+
+
+def _seed_bound(res: RobustnessResult) -> str:
+    """Whether the sweep seeds suffice, computed per stochastic cell (distribution-free bounds)."""
+    spec = res.spec
+    n = spec.sweep_seeds
+    cells = [c for c in res.cells.values() if c.axis.stochastic and c.sweep_rows > 1]
+    if not cells:
+        return ""
+    ranks = median_ranks(n)
+    pinned = [c for c in cells if (lambda iv: iv[0] == iv[1])(c.breaking_interval())]
+    loose = [c for c in cells if c not in pinned]
+    checks = [(c, res.bounds(c.vehicle, c.axis, c.level, c.controller)) for c in cells if c.controller in CONTROLLERS]
+    open_ = [(c, b) for c, b in checks if not b.settled]
+    extra = len(cells) * (spec.seeds - n) * (len(spec.omegas) - 1)
+    lo_all = clopper_pearson(n, n)[0]
+    text = (
+        f"  **Are {n} sweep seeds enough? (computed)** The distribution-free {100 * CONFIDENCE:g} % interval of a median "
+        + (f"from {n} seeds is the {ranks[0]}th to {ranks[1]}th order statistic" if ranks else "does not exist")
+        + f": it is one speed of the grid in {len(pinned)} of {len(cells)} stochastic cells (the median breaking point is "
+        f"pinned at the grid's resolution; more seeds cannot move it at that confidence)"
+        + (
+            "; wider in "
+            + ", ".join(
+                f"{c.vehicle} {_case_text(c.axis, c.level)} {NAMES[c.controller]} "
+                f"({_w(c.breaking_interval()[0])}-{_w(c.breaking_interval()[1])})"
+                for c in loose
+            )
+            if loose
+            else ""
+        )
+        + f".  Claim 5's shares: with {n} of {n} the Clopper-Pearson lower end is {lo_all:.3g} "
+        f"({'>=' if lo_all >= CLAIM_SHARE else '<'} {CLAIM_SHARE:g}); the verdict cannot flip at {100 * CONFIDENCE:g} % in "
+        f"{len(checks) - len(open_)} of {len(checks)} stochastic cells"
+        + (
+            ", not settled in "
+            + ", ".join(
+                f"{c.vehicle} {_case_text(c.axis, c.level)} {NAMES[c.controller]} ({b.caused}/{b.broke}/{b.seeds})"
+                for c, b in open_
+            )
+            if open_
+            else ""
+        )
+        + f".  Flying all {spec.seeds} seeds over every speed would add {extra} flights."
+    )
+    return text
+
+
+def _why_tables(res: RobustnessResult) -> list[str]:
+    L: list[str] = []
+    if res.disturbance:
+        rows = [[d.vehicle, _case_text(d.axis, d.level), NAMES[d.controller], f"{d.compliance:.4g}", f"{d.accel_rms:.3g}",
+                 _m(d.delta) + (" (broke)" if d.broke else ""), _m(d.predicted), f"{100 * d.residual:.2g} %"]
+                for d in res.disturbance]  # fmt: skip
+        L += table(["vehicle", "case", "controller", "static compliance C [s^2]", "RMS a_d [m/s^2]", "delta [m]",
+                    "linear loop driven by a_d: max |e| [m]", "RMS residual"], rows)  # fmt: skip
+        L += [""]
+    if res.delay_loops:
+        rows = [[d.vehicle, Axis.DELAY.text(d.steps), NAMES[d.controller], f"{d.radius:.4g}", f"{d.frequency:.3g}",
+                 f"{100 * d.attitude_share:.3g} %", f"{100 * d.saturated_share:.3g} %", _m(d.delta),
+                 _w(res.cell(d.vehicle, Axis.DELAY, float(d.steps), d.controller).breaking_median)]
+                for d in res.delay_loops]  # fmt: skip
+        L += table(["vehicle", "delay", "controller", "delayed sampled hover loop |z|max", "its frequency [Hz]",
+                    "attitude share of the mode", "periods with a rotor on a bound", "delta [m]", "w* [rad/s]"], rows)  # fmt: skip
+        L += [""]
+    return L
+
+
+#: The claim checker's verdicts in the per-effect tables (the legend above them).
+_VERDICT_LETTER = {"reproduced": "R", "refuted": "F", "inconclusive": "I"}
+
+
+def _claims_section(res: RobustnessResult) -> list[str]:
+    """The paper's claim checker at every strength of every effect, per vehicle (computed tallies)."""
+    spec = res.spec
+    if not res.paper_claims:
+        return []
+    L = [
+        "",
+        f"**The paper's own claim checker** (`flatctl/studies/claims.py`, its criteria and its readings: each Snap law "
+        f"with plant and monic gains) on the paper reproduction (its configurations, Table poles, {len(spec.claim_omegas)} "
+        f"speeds, T = {spec.claim_duration:g} s, on each vehicle's parameters) flown at every strength of every effect "
+        f"(seed 0) and at the realistic level ({spec.claim_seeds} seed{'s' if spec.claim_seeds != 1 else ''}); the reproduction's matched-bandwidth pairs are "
+        "not flown (they fly the ideal plant; this study's matched comparison is above).  Cell: the readings' verdicts "
+        "(R reproduced, F refuted, I inconclusive; at the realistic level summed over the seeds).",
+        "",
+    ]
+    claims = sorted({c.number: c.claim for *_, cl in res.paper_claims for c in cl}.items())
+    for v in spec.vehicles:
+        header = ["#", "claim", *(a.value for a in spec.axes())]
+        rows = []
+        for n, text in claims:
+            row = [str(n), text]
+            for axis in spec.axes():
+                parts = []
+                for lv in spec.levels_of(axis):
+                    counts = {}
+                    for (num, _reading), (_t, k) in res.paper_claim_counts(v, axis, lv).items():
+                        if num == n:
+                            for verdict, x in k.items():
+                                counts[verdict] = counts.get(verdict, 0) + x
+                    tally = " ".join(f"{x}{_VERDICT_LETTER[verdict]}" for verdict, x in counts.items() if x)
+                    parts.append(tally if axis is Axis.REALISTIC else f"{axis.text(lv)}: {tally}")
+                row.append("; ".join(parts))
+            rows.append(row)
+        L += [f"*{v}*", ""] + table(header, rows) + [""]
+    # which claims this study can and cannot judge per effect (computed where it can be)
+    zero = {tuple(rv.verdict.value for c in cl if c.number == 0 for rv in c.readings) for *_, cl in res.paper_claims}
+    L += [
+        "What can be judged per effect and vehicle: claims 1 and 5 by the matched-bandwidth comparison (verdicts above) "
+        "and by the checker on the reproduction (this table); claims 2, 3 and 4 compare real with complex pole sets, "
+        "which the matched study does not vary (one pole pattern per controller), so only the checker on the "
+        "reproduction judges them; claim 0 is a property of the linear error dynamics' responses (Theoretical "
+        "Comparison), not of a flight, so no effect can move it: "
+        + (
+            "its verdicts are the same at every strength on every vehicle (computed)."
+            if len(zero) == 1
+            else "yet its verdicts differ between strengths (see the table)."
+        ),
+        "",
+    ]
+    for v in spec.vehicles:
+        counts = res.paper_claim_counts(v)
+        if counts:
+            rows, seen = [], set()
+            for (n, reading), (text, k) in sorted(counts.items()):
+                rows.append(
+                    [
+                        n,
+                        "" if n in seen else text,
+                        reading,
+                        ", ".join(f"{verdict} {x}" for verdict, x in k.items() if x),
+                    ]
+                )
+                seen.add(n)
+            L += [
+                f"*{v}, realistic level, per reading ({spec.claim_seeds} seed{'s' if spec.claim_seeds != 1 else ''}):*",
+                "",
+            ]
+            L += table(["#", "claim", "reading", "verdicts over the seeds"], rows) + [""]
+    return L
+
+
 def _axis_table(res: RobustnessResult, v: str, axis: Axis) -> list[str]:
     ctrls = res.spec.controllers_of(axis)
     header = [axis.label, *(NAMES[c] for c in ctrls)]
@@ -279,6 +574,12 @@ def _figure(res: RobustnessResult, v: str, path: Path) -> None:
     fig.suptitle(f"{v}: median tracking error against each effect's strength (x: the median run broke)")
     fig.tight_layout()
     save_figure(fig, path, formats=("png",))
+
+
+def _plain(obj) -> dict:
+    """A result dataclass as strict-JSON values (floats through json_number, enums by value)."""
+    return {k: json_number(x) if isinstance(x, float) else (x.value if isinstance(x, Axis) else x)
+            for k, x in obj.__dict__.items()}  # fmt: skip
 
 
 def _data(res: RobustnessResult) -> dict:
@@ -340,8 +641,14 @@ def _data(res: RobustnessResult) -> dict:
             for v, ds in res.designs.items()
         },  # fmt: skip
         "cells": cells,
-        "paper_claims": [{"seed": s, "claims": [c.to_dict() for c in cl]} for s, cl in res.paper_claims],
+        "paper_claims": [
+            {"vehicle": v, "axis": a.value, "level": lv, "seed": sd, "claims": [c.to_dict() for c in cl]}
+            for v, a, lv, sd, cl in res.paper_claims
+        ],
         "lag_mismatch": [m.__dict__ for m in res.lag_mismatch],
+        "ideal": [_plain(res.ideal(v, k)) for v in spec.vehicles for k in CONTROLLERS],
+        "disturbance": [_plain(d) for d in res.disturbance],
+        "delay_loops": [_plain(d) for d in res.delay_loops],
     }
 
 
@@ -375,21 +682,7 @@ def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
         "",
     ]
     L += [f"- {f}" for f in findings(res)]
-    if res.paper_claims:
-        L += [
-            "",
-            f"**The paper's own claim checker** (`flatctl/studies/claims.py`, its criteria and readings) on the paper "
-            f"reproduction (its configurations, Table poles, {len(spec.claim_omegas)} speeds, T = {spec.claim_duration:g} s) "
-            "flown on the paper's vehicle at the realistic "
-            f"level, {len(res.paper_claims)} seeds (the reproduction's matched-bandwidth pairs are not flown: they fly the "
-            "ideal plant; this study's matched comparison is above):",
-            "",
-        ]
-        rows, seen = [], set()
-        for (n, reading), (text, counts) in sorted(res.paper_claim_counts().items()):
-            rows.append([n, "" if n in seen else text, reading, ", ".join(f"{v} {k}" for v, k in counts.items() if k)])
-            seen.add(n)
-        L += table(["#", "claim", "reading", "verdicts over the seeds"], rows)
+    L += _claims_section(res)
     L += ["", "## Where Snap degrades: motor lag", ""]
     L += [
         "Snap feeds back r'' and r''' computed from its memory (p, p'), the thrust it commanded; with a rotor lag the "
@@ -404,6 +697,16 @@ def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
         "",
     ]
     L += [f"- {f}" for f in _lag_findings(res)]
+    L += ["", "## Where Snap degrades without a motor lag: drag, mass error, delay", ""]
+    L += [
+        "Each mechanism measured on recorded flights at "
+        f"w = {spec.omega_ref:g} of every compared controller (`RobustnessResult.disturbance`, `.delay_loops`) and the "
+        "hover linearization (`flatctl.linearization`), and the Snap remedies (both anti-windup options and the "
+        "motor-aware wrapper, here with tau_m = 0: no lag to invert) flown on the same cells (tables below).",
+        "",
+    ]
+    L += [f"- {f}" for f in _why_findings(res)]
+    L += [""] + _why_tables(res)
     L += ["", "## Set-up", ""]
     L += [
         f"- **Matched bandwidth.** w_B: the -3 dB frequency of the reference-position-to-position response of the hover "
@@ -435,9 +738,14 @@ def render(res: RobustnessResult, folder: Path, command: str = COMMAND) -> None:
         "also at W = 0: the wind axis isolates the wind from the drag); mass / inertia error x f = the controller's "
         "(gains and allocation) model f times the true value.",
         f"- **Seeds.** A stochastic level (noise, wind, realistic) is flown with {spec.seeds} seeds at w = {spec.omega_ref:g} "
-        f"(median / 95th percentile of delta; a broken run counts as worse than any flight) and its first {spec.sweep_seeds} "
-        "seeds over every speed (their breaking points: median and range); a deterministic level is one run per speed.  "
-        "Seed i is the same noise and turbulence for every controller.",
+        "(median / 95th percentile of delta; a broken run counts as worse than any flight) and "
+        + (
+            f"all {spec.sweep_seeds} of them"
+            if spec.sweep_seeds == spec.seeds
+            else f"its first {spec.sweep_seeds} seeds"
+        )
+        + " over every speed (their breaking points: median and range); a deterministic level is one run per speed.  "
+        "Seed i is the same noise and turbulence for every controller." + _seed_bound(res),
         "- Control 10 ms (zero-order hold), physics RK4 1 ms with the rotor state integrated exactly, clamp allocation, "
         "a run breaks at |r - r_T| > 2 m, k_B . k < 0, a non-finite state or a controller singularity.",
         "",

@@ -317,3 +317,53 @@ def test_margins_of_a_coupled_trajectory_loop_match_a_brute_force_frequency_swee
     pm = pm - 360.0 if pm > 180.0 else pm
     assert m.gain_crossover == pytest.approx(wc, rel=1e-3)
     assert m.phase_margin == pytest.approx(pm, abs=0.2)
+
+
+def test_the_delayed_loop_without_delay_is_the_sampled_loop_and_predicts_delayed_flights():
+    """ClosedLoop.delayed(0) is the sampled loop; with d periods of measurement delay its spectral radius
+    says which flights (rotor bounds removed, so only the loop decides) diverge and which settle."""
+    from flatctl.simulation import SimConfig, simulate
+    from flatctl.studies.robustness import matched_designs
+    from flatctl.vehicle import Effects, Sensing
+
+    for spec in SPECS:
+        lin = linearize(spec, P)
+        np.testing.assert_array_equal(lin.delayed(0), np.asarray(lin.sampled.A))
+        assert lin.delayed_spectral_radius(0) == pytest.approx(lin.spectral_radius, rel=1e-12)
+        assert lin.delayed(2).shape == (12 * 3 + (2 if isinstance(spec, SnapSpec) else 0),) * 2
+    spec = matched_designs(P)[1].spec  # Mellinger, monic gains: its loop loses stability between 1 and 2 periods
+    lin = linearize(spec, P)
+    free = P.replace(s_max=math.inf, bidirectional=True)
+    radii = [lin.delayed_spectral_radius(d) for d in range(4)]
+    assert min(radii) < 1 < max(radii)  # both outcomes are tested
+    for d, rho in enumerate(radii):
+        res = simulate(spec.build(P), Helix(0.3, duration=5.0), free, config=SimConfig(record=False),
+                       effects=Effects(sensing=Sensing(delay_steps=d)))  # fmt: skip
+        assert bool(res.ok[0]) == (rho < 1), (d, rho)
+    with pytest.raises(ValueError, match="steps must be an integer >= 0"):
+        lin.delayed(-1)
+
+
+def test_static_compliance_is_the_closed_form_and_the_steady_error_of_a_mass_error():
+    """Snap: k_2 / k_0 (its r'', r''' feedback is the model's); plant-gain cascade 1 / k_p; monic m / k_p.
+    A controller mass f m leaves the unmodelled acceleration -g (1/f - 1) along z, so the hover error
+    settles at -C g (1/f - 1) (no integral action in either law)."""
+    from flatctl.controllers.gains import PAPER_POLES, GainConvention
+    from flatctl.simulation import SimConfig, simulate
+    from flatctl.vehicle import Effects, ModelError, model_params
+
+    c = np.poly(PAPER_POLES.snap_position).real
+    snap = SnapSpec()
+    assert linearize(snap, P).static_compliance(0) == pytest.approx(c[2] / c[4], rel=1e-9)
+    lee = LeeSpec((-20.0, -20.0), (-5.0, -5.0))
+    assert linearize(lee, P).static_compliance(1) == pytest.approx(1 / 25.0, rel=1e-9)
+    monic = MellingerSpec((-12.0, -12.0), (-4.0, -4.0), GainConvention.MONIC)
+    assert linearize(monic, P).static_compliance(0) == pytest.approx(P.m / 16.0, rel=1e-9)
+    f = 0.8
+    for spec in (snap, lee):
+        C = linearize(spec, P).static_compliance(2)
+        e = Effects(model_error=ModelError(m=f))
+        res = simulate(spec.build(model_params(P, e)), Helix(0.0, duration=8.0), P, config=SimConfig(record=True),
+                       effects=e)  # fmt: skip
+        e_z = res.recording.r[-1, 0, 2] - res.recording.r_T[-1, 0, 2]
+        assert e_z == pytest.approx(-C * P.g * (1 / f - 1), rel=5e-3), spec  # the helix climb still settling

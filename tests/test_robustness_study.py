@@ -192,6 +192,60 @@ def test_the_study_cells_verdicts_and_reruns():
     assert res.runs > 0 and len(res.lag_mismatch) == 1 and res.lag_mismatch[0].thrust_rms > 0
 
 
+def test_why_snap_degrades_and_the_ideal_plant_check():
+    """Drag and a wrong mass through each loop's static compliance, the delayed loops, the Snap remedies
+    on those cells, and no verdict against a design that cannot fly even in the ideal plant."""
+    spec = RobustnessSpec(
+        vehicles=("crazyflie",),
+        levels={
+            Axis.MOTOR_LAG: (0.0,),
+            Axis.DELAY: (0.0, 1.0),
+            Axis.NOISE: (0.0,),
+            Axis.WIND: (0.0,),
+            Axis.MASS_ERROR: (0.8, 1.0),
+            Axis.INERTIA_ERROR: (1.0,),
+        },
+        omegas=(0.0, 0.6),
+        omega_ref=0.6,
+        seeds=1,
+        sweep_seeds=1,
+        claim_seeds=0,
+        duration=3.0,
+    )
+    res = run_robustness(spec)
+    v = "crazyflie"
+    # the matched monic Mellinger's sampled hover loop is unstable: nothing is judged against it
+    monic, lee = res.ideal(v, "mellinger-monic"), res.ideal(v, "lee")
+    assert monic.spectral_radius > 1 and not monic.flies and lee.flies
+    r = res.ranking(v, Axis.MASS_ERROR, 0.8, "mellinger-monic")
+    assert not r.judged and not r.holds
+    assert not res.bounds(v, Axis.DELAY, 1.0, "mellinger-monic").judged
+    assert res.ranking(v, Axis.MASS_ERROR, 0.8, "lee").judged
+    # drag alone and the mass error: the hover loop driven by the measured unmodelled acceleration
+    # reproduces the flights of the designs that fly
+    cases = {(d.controller, d.axis, d.level): d for d in res.disturbance}
+    assert set(cases) == {(c, a, lv) for c in ("snap", "mellinger-monic", "mellinger-plant", "lee")
+                          for a, lv in ((Axis.WIND, 0.0), (Axis.MASS_ERROR, 0.8))}  # fmt: skip
+    for c in ("snap", "mellinger-plant", "lee"):
+        for a, lv in ((Axis.WIND, 0.0), (Axis.MASS_ERROR, 0.8)):
+            d = cases[c, a, lv]
+            assert not d.broke and d.accel_rms > 0
+            assert d.predicted == pytest.approx(d.delta, rel=0.05) and d.residual < 0.15, d
+    assert cases["snap", Axis.MASS_ERROR, 0.8].compliance == pytest.approx(0.06, rel=1e-9)
+    # under a mass error the unmodelled acceleration is about g (1/f - 1) (the climb adds a little)
+    assert cases["snap", Axis.MASS_ERROR, 0.8].accel_rms == pytest.approx(9.81 * 0.25, rel=0.05)
+    loops = {(d.controller, d.steps): d for d in res.delay_loops}
+    assert set(loops) == {(c, 1) for c in ("snap", "mellinger-monic", "mellinger-plant", "lee")}
+    assert loops["snap", 1].radius < 1 < loops["mellinger-monic", 1].radius
+    assert 0 <= loops["snap", 1].saturated_share <= 1
+    # the Snap remedies fly the drag, mass-error and delay cells; without a lag the motor-aware wrapper is Snap
+    assert "snap-aw-thrust" in spec.controllers_of(Axis.WIND, 0.0)
+    assert "snap-aw-thrust" not in spec.controllers_of(Axis.WIND, 2.0) + spec.controllers_of(Axis.NOISE)
+    for a, lv in ((Axis.WIND, 0.0), (Axis.MASS_ERROR, 0.8), (Axis.DELAY, 1.0)):
+        np.testing.assert_array_equal(res.cell(v, a, lv, "snap-ma").delta, res.cell(v, a, lv, "snap").delta)
+        assert res.cell(v, a, lv, "snap-aw-thrust").delta.shape == (1, 2)
+
+
 def test_dask_gives_every_study_the_same_bits():
     distributed = pytest.importorskip("distributed", reason="the dask extra")
     from flatctl.studies import saturation
@@ -245,5 +299,10 @@ def test_report_command_quick_writes_its_folder(tmp_path, monkeypatch):
 
     data = json.loads((out / "robustness.json").read_text())
     assert data["paper_claims"][0]["claims"][1]["readings"]  # the claim checker's verdicts, per reading
-    assert "claim checker" in readme
+    # the checker at every strength of every effect (the effect-free ones share one flight)
+    assert {(c["axis"], c["level"]) for c in data["paper_claims"]} == {
+        (a.value, float(lv)) for a in spec.axes() for lv in spec.levels_of(a)
+    }
+    assert data["disturbance"] and "ideal" in data
+    assert "claim checker" in readme and "Where Snap degrades without a motor lag" in readme
     assert "wall" not in readme.lower()  # committed reports carry no timings

@@ -294,6 +294,65 @@ class ClosedLoop:
         """Largest |z| of the sampled eigenvalues [-] (stable: < 1)."""
         return float(np.max(np.abs(self.sampled_eigenvalues)))
 
+    def delayed(self, steps: int) -> np.ndarray:
+        """State matrix of the sampled closed loop when the controller reads the state ``steps``
+        control periods late (a measurement delay, :class:`~flatctl.vehicle.sensing.Sensing`).
+
+        With the zero-order-hold plant ``x_k+1 = Phi x_k + Gam u_k`` and the sampled law
+        ``u_k = K_x x_k-d + K_m m_k``, ``m_k+1 = M_x x_k-d + M_m m_k`` (m: the Snap memory), the
+        state ``(x_k, x_k-1, ..., x_k-d, m_k)`` evolves linearly; ``steps = 0`` is :attr:`sampled`'s
+        ``A``.  The reference's own shift over the delay is a forcing, not part of the loop.
+
+        Parameters
+        ----------
+        steps : int
+            Delay d >= 0 [control periods].
+
+        Returns
+        -------
+        ndarray, shape (n_x (d + 1) + n_m, n_x (d + 1) + n_m)
+            The delayed loop's state matrix [-] (stable iff every |eigenvalue| < 1).
+        """
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise ValueError(f"ClosedLoop.delayed: steps must be an integer >= 0 control periods, got {steps!r}")
+        d = int(steps)
+        m = self._model
+        j = m.jacobians(self._ref, self._K, _cut_vector(m, self.open_loops), True)
+        nx, nm = m.n_x, m.n_m
+        plant = control.ss(j["A_p"], j["B_p"], np.eye(nx), np.zeros((nx, 4)))
+        disc = control.sample_system(plant, self.dt, method="zoh")
+        Phi, Gam = np.asarray(disc.A), np.asarray(disc.B)
+        n, late = nx * (d + 1) + nm, slice(nx * d, nx * (d + 1))
+        A = np.zeros((n, n))
+        A[:nx, :nx] = Phi
+        A[:nx, late] += Gam @ j["K_x"]
+        A[:nx, nx * (d + 1) :] = Gam @ j["K_m"]
+        for i in range(d):
+            A[nx * (i + 1) : nx * (i + 2), nx * i : nx * (i + 1)] = np.eye(nx)
+        A[nx * (d + 1) :, late] = j["M_x"]
+        A[nx * (d + 1) :, nx * (d + 1) :] = j["M_m"]
+        return A
+
+    def delayed_spectral_radius(self, steps: int) -> float:
+        """Largest |z| of :meth:`delayed` [-] (the sampled loop with a ``steps``-period measurement
+        delay is stable iff < 1; ``steps = 0``: :attr:`spectral_radius`)."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.delayed(steps)))))
+
+    def static_compliance(self, axis: int = 0) -> float:
+        """Steady position error per unit constant unmodelled acceleration along world ``axis``
+        [m / (m/s^2) = s^2] of the continuous loop (every loop closed).
+
+        A constant acceleration a_d the controller does not model (drag, a wrong mass, a force)
+        adds ``a_d`` to the velocity-error derivative; the steady state of ``x' = A x + e_v a_d``
+        is ``x = -A^-1 e_v a_d``, whose position-error entry is returned.  Neither law has integral
+        action, so it is finite: Snap, whose acceleration and jerk feedback are its memory's (the
+        model's), not the vehicle's, k_2 / k_0; a cascade 1 / k_p (plant gains) or m / k_p (monic).
+        """
+        A = np.asarray(self.continuous.A)
+        b = np.zeros(A.shape[0])
+        b[self.state_names.index(f"dv_{'xyz'[axis]}")] = 1.0
+        return float(-np.linalg.solve(A, b)[self.state_names.index(f"dr_{'xyz'[axis]}")])
+
     def _channel_index(self, break_point: BreakPoint, channel: int) -> int:
         if not isinstance(break_point, BreakPoint):
             raise TypeError(f"break_point must be a BreakPoint, got {break_point!r}")

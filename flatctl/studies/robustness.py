@@ -10,13 +10,19 @@ for a Crazyflie 2.x (its published parameters, "x" rotor layout), and reports
 * the maximum tracking error delta at the reference speed ``omega_ref``: median and 95th
   percentile over ``seeds`` seeds (stochastic effects; a deterministic effect is one run);
 * the breaking point (:func:`~flatctl.studies.sweep.breaking_point`, the one definition) of every
-  seed flown over the whole sweep (``sweep_seeds``);
+  seed flown over the whole sweep (``sweep_seeds``), with its distribution-free confidence interval
+  and whether the seeds settle each claim-5 verdict (:func:`median_ranks`, :func:`clopper_pearson`);
 * claim by claim, whether the paper's claims survive (:meth:`RobustnessResult.ranking`,
-  :meth:`RobustnessResult.bounds`; the paper's own claim checker on the reproduction flown at the
-  realistic level, :attr:`RobustnessResult.paper_claims`), computed from the data;
-* where Snap degrades under motor lag, why: the thrust its memory assumes against the thrust the
-  lagging rotors deliver, and the torque lag (:attr:`RobustnessResult.lag_mismatch`), and whether
-  the anti-windup options or motor-aware variants (:mod:`flatctl.controllers.motor`) recover it.
+  :meth:`RobustnessResult.bounds`, not judged against a design that cannot fly even in the ideal
+  plant, :meth:`RobustnessResult.ideal`; the paper's own claim checker on the reproduction flown
+  at every strength of every effect on each vehicle, :attr:`RobustnessResult.paper_claims`),
+  computed from the data;
+* where Snap degrades, why, measured: under motor lag the thrust its memory assumes against the
+  thrust the lagging rotors deliver, and the torque lag (:attr:`RobustnessResult.lag_mismatch`);
+  under drag and a wrong mass the unmodelled acceleration through each loop's static compliance
+  (:attr:`RobustnessResult.disturbance`); under delay the delayed sampled loop and the rotor
+  bounds (:attr:`RobustnessResult.delay_loops`); and whether the anti-windup options or
+  motor-aware variants (:mod:`flatctl.controllers.motor`) recover it.
 
 **Matched bandwidth** (:func:`matched_designs`).  The closed-loop position bandwidth w_B is the
 -3 dB frequency of the reference-position-to-position response of the hover linearization with
@@ -68,14 +74,19 @@ from .sweep import PAPER_OMEGAS, BreakingPoint, Flights, HelixSweep, breaking_po
 __all__ = [
     "CASCADE_SEPARATION",
     "CLAIM_SHARE",
+    "CONFIDENCE",
     "TRACKING_FLOOR",
     "CONTROLLERS",
+    "FIX_VARIANTS",
     "LAG_VARIANTS",
     "NOISE_UNIT",
     "STUDY_VEHICLES",
     "Axis",
     "BoundsCheck",
     "Cell",
+    "DelayLoop",
+    "DisturbanceResponse",
+    "IdealCheck",
     "LagMismatch",
     "MatchedDesign",
     "RankingCheck",
@@ -86,6 +97,8 @@ __all__ = [
     "level_effects",
     "matched_designs",
     "noise_sensing",
+    "clopper_pearson",
+    "median_ranks",
     "run_robustness",
 ]
 
@@ -96,6 +109,62 @@ CASCADE_SEPARATION = 4.0
 CLAIM_SHARE = 0.9
 #: Tracking errors below this are rounding (hover at w = 0): such a speed does not rank [m].
 TRACKING_FLOOR = 1e-9
+#: Confidence of the seed-count bounds (median breaking point, claim-5 shares) [-].
+CONFIDENCE = 0.95
+
+
+def median_ranks(n: int, confidence: float = CONFIDENCE) -> tuple[int, int] | None:
+    """Ranks (l, u), 1-based, of the order statistics that bracket the median of any continuous or
+    discrete distribution with probability >= ``confidence`` from ``n`` independent samples
+    (distribution-free: P(x_(l) <= median <= x_(u)) >= 1 - 2 P(B <= l - 1), B ~ Bin(n, 1/2)).
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    confidence : float, optional
+        Coverage wanted [-] (default CONFIDENCE).
+
+    Returns
+    -------
+    tuple of int or None
+        (l, u) with u = n + 1 - l, l the largest that keeps the coverage; None when ``n`` is too
+        small for any such pair.
+    """
+    from scipy.stats import binom
+
+    alpha = 1.0 - confidence
+    ok = [k for k in range(1, n // 2 + 1) if binom.cdf(k - 1, n, 0.5) <= alpha / 2]
+    if not ok:
+        return None
+    lo = max(ok)
+    return lo, n + 1 - lo
+
+
+def clopper_pearson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) two-sided ``confidence`` interval of a share from k successes in n.
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials (n = 0: the whole of [0, 1]).
+    confidence : float, optional
+        Coverage [-] (default CONFIDENCE).
+
+    Returns
+    -------
+    tuple of float
+        (lower, upper) ends of the share's interval [-].
+    """
+    from scipy.stats import beta
+
+    if n <= 0:
+        return 0.0, 1.0
+    a = 1.0 - confidence
+    lo = 0.0 if k == 0 else float(beta.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
 
 #: Sensor noise of level 1 (:func:`noise_sensing`): RotorPy's default motion capture
 #: (``rotorpy/environments.py``: noise densities 0.0005 m, 0.001 m/s, 0.0005 rad, 0.0005 rad/s per
@@ -368,6 +437,10 @@ LAG_VARIANTS = {
     "mellinger-plant-ma": ("mellinger-plant", "motor-aware (thrust and torque)"),
     "lee-ma": ("lee", "motor-aware (thrust and torque)"),
 }
+#: The Snap remedies also flown where Snap degrades without a motor lag (drag alone: the wind axis at
+#: 0 m/s; mass error; delay), on those deterministic cells: both anti-windup options and the
+#: motor-aware wrapper (tau_m = 0 there: the plant has no lag to invert).
+FIX_VARIANTS = ("snap-aw-thrust", "snap-aw-thrust-rate", "snap-ma")
 
 
 @dataclass(frozen=True)
@@ -515,9 +588,13 @@ class RobustnessSpec:
     seeds : int
         Seeds of a stochastic level at ``omega_ref`` (>= 200 in the full study).
     sweep_seeds : int
-        The first ``sweep_seeds`` of them are flown over every speed (breaking points).
+        The first ``sweep_seeds`` of them are flown over every speed (breaking points; 40 in the
+        full study: the fewest with which a unanimous claim-5 share can clear CLAIM_SHARE at
+        CONFIDENCE, :func:`clopper_pearson`; whether they settle each verdict is computed per
+        cell, :meth:`Cell.breaking_interval`, :attr:`BoundsCheck.settled`).
     claim_seeds : int
-        Seeds of the paper reproduction flown at the realistic level (paper's vehicle).
+        Seeds of the paper reproduction (the claim checker) flown at the realistic level of each
+        vehicle; every other strength of every effect is flown once (seed 0).  0: no claim checks.
     claim_omegas : tuple of float
         Helix speeds of that reproduction [rad/s] (default the paper's 0, 0.1, ..., 2).
     claim_duration : float
@@ -542,7 +619,7 @@ class RobustnessSpec:
     omegas: tuple[float, ...] = _grid(2.0, 0.2)
     omega_ref: float = 0.6
     seeds: int = 200
-    sweep_seeds: int = 20
+    sweep_seeds: int = 40
     claim_seeds: int = 5
     claim_omegas: tuple[float, ...] = PAPER_OMEGAS
     claim_duration: float = 10.0
@@ -600,9 +677,15 @@ class RobustnessSpec:
     def levels_of(self, axis: Axis) -> tuple[float, ...]:
         return (0.0,) if axis is Axis.REALISTIC else tuple(self.levels[axis])
 
-    def controllers_of(self, axis: Axis) -> tuple[str, ...]:
-        """The controllers flown on an axis (the motor-lag variants only on motor lag and realistic)."""
-        return CONTROLLERS + (tuple(LAG_VARIANTS) if axis in (Axis.MOTOR_LAG, Axis.REALISTIC) else ())
+    def controllers_of(self, axis: Axis, level: float | None = None) -> tuple[str, ...]:
+        """The controllers flown on an axis (at ``level``; None: every column of the axis): the motor-lag
+        variants on motor lag and realistic, the Snap remedies :data:`FIX_VARIANTS` on delay, mass
+        error and the wind axis at 0 m/s (drag alone)."""
+        if axis in (Axis.MOTOR_LAG, Axis.REALISTIC):
+            return CONTROLLERS + tuple(LAG_VARIANTS)
+        if axis in (Axis.DELAY, Axis.MASS_ERROR) or (axis is Axis.WIND and (level is None or level == 0)):
+            return CONTROLLERS + FIX_VARIANTS
+        return CONTROLLERS
 
     def seeds_of(self, axis: Axis) -> tuple[int, ...]:
         return tuple(range(self.seeds)) if axis.stochastic else (0,)
@@ -685,14 +768,28 @@ class Cell:
     def breaking_median(self) -> float:
         return float(np.quantile(self.breaking_points, 0.5, method="inverted_cdf"))
 
+    def breaking_interval(self, confidence: float = CONFIDENCE) -> tuple[float, float]:
+        """Distribution-free ``confidence`` interval of the median breaking point over the seeds
+        (:func:`median_ranks`) [rad/s]; a deterministic cell (one row) is exact; (nan, nan) when
+        there are too few seeds.  Equal ends: the seeds pin the median to one speed of the grid."""
+        bp = np.sort(self.breaking_points)
+        if self.sweep_rows == 1 or not self.axis.stochastic:
+            return float(bp[0]), float(bp[0])
+        ranks = median_ranks(bp.size, confidence)
+        if ranks is None:
+            return math.nan, math.nan
+        return float(bp[ranks[0] - 1]), float(bp[ranks[1] - 1])
+
 
 @dataclass(frozen=True)
 class RankingCheck:
     """Claim 1 in one cell: is Snap's tracking error lower than another controller's?
 
     ``lower`` of ``both`` speeds where both medians are finite (both fly in most seeds) and one
-    exceeds TRACKING_FLOOR (not rounding) have Snap's median delta lower; holds iff ``both`` > 0, ``lower`` >= CLAIM_SHARE ``both`` and Snap's median
-    breaking point is not earlier.
+    exceeds TRACKING_FLOOR (not rounding) have Snap's median delta lower; the rule is met iff
+    ``both`` > 0, ``lower`` >= CLAIM_SHARE ``both`` and Snap's median breaking point is not
+    earlier; the claim holds iff the rule is met and the comparison is judged (both designs fly in
+    the ideal plant, :meth:`RobustnessResult.ideal`).
 
     Attributes
     ----------
@@ -705,7 +802,12 @@ class RankingCheck:
     snap_breaking, other_breaking : float
         Median breaking point omega* over the sweep seeds [rad/s] (inf: no break).
     holds : bool
-        Claim 1 holds in the cell.
+        Claim 1 holds in the cell (judged and the rule met).
+    rule : bool
+        The rule is met (whether or not the comparison is judged).
+    judged : bool
+        Both designs fly in the ideal plant; False: the comparison is against a design that cannot
+        fly even there, and says nothing about the effect.
     """
 
     other: str
@@ -714,6 +816,8 @@ class RankingCheck:
     snap_breaking: float
     other_breaking: float
     holds: bool
+    rule: bool = False
+    judged: bool = True
 
 
 @dataclass(frozen=True)
@@ -733,13 +837,25 @@ class BoundsCheck:
     caused : int
         Breaks with a rotor on a bound before the break whose run survives without bounds.
     holds : bool
-        Claim 5 holds in the cell.
+        Claim 5 holds in the cell (judged and the rule met).
+    rule : bool
+        The rule is met.
+    judged : bool
+        The design flies in the ideal plant (:meth:`RobustnessResult.ideal`).
+    settled : bool
+        More seeds would not change whether the rule is met, at CONFIDENCE: the Clopper-Pearson
+        intervals of both shares (broke / seeds, caused / broke) lie on the rule's side of
+        CLAIM_SHARE (met: both lower ends >= it; not met: an upper end below it).  Deterministic
+        cells are settled.
     """
 
     seeds: int
     broke: int
     caused: int
     holds: bool
+    rule: bool = False
+    judged: bool = True
+    settled: bool = True
 
 
 @dataclass(frozen=True)
@@ -781,6 +897,109 @@ class LagMismatch:
     broke: bool
 
 
+@dataclass(frozen=True)
+class IdealCheck:
+    """Can a design fly at all?  Its sampled hover loop and its flight in the ideal plant.
+
+    Attributes
+    ----------
+    vehicle, controller : str
+    spectral_radius : float
+        Largest |z| of its sampled (10 ms) hover loop [-] (> 1: unstable even at hover).
+    ideal_delta : float
+        Its delta at ``omega_ref`` in the ideal plant (no effect) [m]; inf: the flight broke.
+    ideal_breaking : float
+        Its breaking point in the ideal plant [rad/s] (inf: none within the sweep).
+    flies : bool
+        The sampled hover loop is stable and the ideal-plant flight at ``omega_ref`` does not break.
+    """
+
+    vehicle: str
+    controller: str
+    spectral_radius: float
+    ideal_delta: float
+    ideal_breaking: float
+    flies: bool
+
+
+@dataclass(frozen=True)
+class DisturbanceResponse:
+    """Drag or a wrong mass seen as an unmodelled acceleration through the loop (one recorded flight).
+
+    The unmodelled acceleration is a_d = a - a_model over each control period: a the vehicle's
+    (its velocity change over the period / dt), a_model = p_cmd b3 / m_ctrl - g e3 the one the
+    controller's model assigns to its thrust command (b3 averaged over the period, m_ctrl the
+    controller's mass).  ``predicted``: the largest |e| of the hover linearization's continuous loop
+    driven by the measured a_d (zero-order hold, every axis); ``residual``: RMS |e - e_lin| over RMS
+    |e| of the flight; ``compliance``: its static position error per unit a_d
+    (:meth:`~flatctl.linearization.linearize.ClosedLoop.static_compliance`).
+
+    Attributes
+    ----------
+    vehicle, controller : str
+    axis : Axis
+        :attr:`Axis.WIND` (at 0 m/s: the vehicle's drag alone) or :attr:`Axis.MASS_ERROR`.
+    level : float
+        The axis's strength (m/s, or the controller's mass factor [-]).
+    compliance : float
+        Static position error per unit unmodelled acceleration, world x [s^2].
+    accel_rms : float
+        RMS |a_d| over the flight [m/s^2].
+    delta : float
+        The flight's delta at ``omega_ref`` [m].
+    predicted : float
+        Largest |e_lin| [m].
+    residual : float
+        RMS |e - e_lin| / RMS |e| [-].
+    broke : bool
+        The flight broke (the figures then include the loss of control).
+    """
+
+    vehicle: str
+    controller: str
+    axis: Axis
+    level: float
+    compliance: float
+    accel_rms: float
+    delta: float
+    predicted: float
+    residual: float
+    broke: bool
+
+
+@dataclass(frozen=True)
+class DelayLoop:
+    """A controller's sampled hover loop with a measurement delay, and its recorded flight at ``omega_ref``.
+
+    Attributes
+    ----------
+    vehicle, controller : str
+    steps : int
+        Delay [control periods].
+    radius : float
+        Largest |z| of the delayed sampled hover loop
+        (:meth:`~flatctl.linearization.linearize.ClosedLoop.delayed_spectral_radius`) [-]; > 1: the
+        linear loop is unstable, a flight survives only on a cycle the rotor bounds hold.
+    frequency : float
+        Frequency of that mode [Hz].
+    attitude_share : float
+        Share of the mode's current-state eigenvector in the attitude and body-rate errors [-].
+    saturated_share : float
+        Share of the flight's control periods with a rotor on a bound [-].
+    delta : float
+        The flight's delta [m] (inf: it broke).
+    """
+
+    vehicle: str
+    controller: str
+    steps: int
+    radius: float
+    frequency: float
+    attitude_share: float
+    saturated_share: float
+    delta: float
+
+
 @dataclass(frozen=True, eq=False)
 class RobustnessResult:
     """Everything the study measured (see the module docstring).
@@ -790,11 +1009,17 @@ class RobustnessResult:
     spec : RobustnessSpec
     designs : dict of vehicle -> tuple of MatchedDesign
     cells : dict of (vehicle, Axis, level, controller) -> Cell
-    paper_claims : tuple of (seed, tuple of Claim)
+    paper_claims : tuple of (vehicle, Axis, level, seed, tuple of Claim)
         The paper's claims checked (:func:`~flatctl.studies.claims.check_claims`, every reading) on
-        its reproduction flown at the paper vehicle's realistic level, one entry per seed (without
-        the reproduction's matched-bandwidth pairs, which fly the ideal plant).
+        its reproduction (its configurations, on the vehicle's parameters) flown at every strength
+        of every effect (seed 0) and at the realistic level (``claim_seeds`` seeds), without the
+        reproduction's matched-bandwidth pairs (they fly the ideal plant).  The effect-free
+        strengths of the axes are one flight, listed under each.
     lag_mismatch : tuple of LagMismatch
+    disturbance : tuple of DisturbanceResponse
+        Drag alone and each mass error, every compared controller.
+    delay_loops : tuple of DelayLoop
+        Every delay flown, every compared controller.
     runs : int
         Simulated flights.
     executor : str
@@ -807,9 +1032,24 @@ class RobustnessResult:
     lag_mismatch: tuple
     runs: int
     executor: str
+    disturbance: tuple = ()
+    delay_loops: tuple = ()
 
     def cell(self, vehicle: str, axis: Axis, level: float, controller: str) -> Cell:
         return self.cells[vehicle, axis, float(level), controller]
+
+    def ideal(self, vehicle: str, controller: str) -> IdealCheck:
+        """Whether ``controller``'s design flies at all on ``vehicle``: its sampled hover loop, and its
+        flight in the ideal plant (the effect-free level of an axis other than wind)."""
+        d = next(x for x in self.designs[vehicle] if x.key == controller)
+        axis = next((a for a in self.spec.levels if a is not Axis.WIND), None)
+        if axis is None:
+            delta, bp = math.nan, math.nan
+        else:
+            c = self.cell(vehicle, axis, axis.neutral, controller)
+            delta, bp = c.stats(self.spec.omega_ref)[0], c.breaking_median
+        flies = d.spectral_radius < 1.0 and (axis is None or math.isfinite(delta))
+        return IdealCheck(vehicle, controller, d.spectral_radius, delta, bp, bool(flies))
 
     def ranking(self, vehicle: str, axis: Axis, level: float, other: str, snap: str = "snap") -> RankingCheck:
         """Claim 1 in a cell: Snap (``snap``) against ``other`` (module docstring, :class:`RankingCheck`)."""
@@ -821,8 +1061,9 @@ class RobustnessResult:
                 both += 1
                 lower += ma < mb
         sa, sb = a.breaking_median, b.breaking_median
-        holds = both > 0 and lower >= CLAIM_SHARE * both and sa >= sb
-        return RankingCheck(other, lower, both, sa, sb, bool(holds))
+        rule = both > 0 and lower >= CLAIM_SHARE * both and sa >= sb
+        judged = self.ideal(vehicle, snap).flies and self.ideal(vehicle, other).flies
+        return RankingCheck(other, lower, both, sa, sb, bool(rule and judged), bool(rule), bool(judged))
 
     def bounds(self, vehicle: str, axis: Axis, level: float, controller: str) -> BoundsCheck:
         """Claim 5 in a cell (:class:`BoundsCheck`)."""
@@ -834,8 +1075,15 @@ class RobustnessResult:
                 broke += 1
                 caused += bool(bp.saturated_before_break and c.unbounded_ok[i] == 1)
         n = c.sweep_rows
-        holds = broke >= CLAIM_SHARE * n and caused >= CLAIM_SHARE * broke and broke > 0
-        return BoundsCheck(n, broke, caused, bool(holds))
+        rule = broke >= CLAIM_SHARE * n and caused >= CLAIM_SHARE * broke and broke > 0
+        judged = self.ideal(vehicle, controller).flies
+        settled = True
+        if axis.stochastic and n > 1:
+            (b_lo, b_hi), (c_lo, c_hi) = clopper_pearson(broke, n), clopper_pearson(caused, broke)
+            settled = (
+                (b_lo >= CLAIM_SHARE and c_lo >= CLAIM_SHARE) if rule else (b_hi < CLAIM_SHARE or c_hi < CLAIM_SHARE)
+            )
+        return BoundsCheck(n, broke, caused, bool(rule and judged), bool(rule), bool(judged), bool(settled))
 
     def holds_over(self, vehicle: str, axis: Axis, test: Callable[[float], bool]) -> tuple[float, float] | None:
         """The contiguous range of levels around the neutral one where ``test(level)`` holds (None: not
@@ -851,11 +1099,16 @@ class RobustnessResult:
             hi += 1
         return levels[lo], levels[hi]
 
-    def paper_claim_counts(self) -> dict[tuple[int, str], tuple[str, dict[str, int]]]:
+    def paper_claim_counts(
+        self, vehicle: str = "paper", axis: Axis = Axis.REALISTIC, level: float = 0.0
+    ) -> dict[tuple[int, str], tuple[str, dict[str, int]]]:
         """Per (claim number, reading label): (claim text, {verdict: number of seeds}) over the seeds of
-        :attr:`paper_claims` (verdicts ``reproduced``, ``refuted``, ``inconclusive``)."""
+        :attr:`paper_claims` at one strength of one effect on one vehicle (default the paper
+        vehicle's realistic level; verdicts ``reproduced``, ``refuted``, ``inconclusive``)."""
         out: dict[tuple[int, str], tuple[str, dict[str, int]]] = {}
-        for _seed, claims in self.paper_claims:
+        for v, a, lv, _seed, claims in self.paper_claims:
+            if (v, a, lv) != (vehicle, axis, float(level)):
+                continue
             for c in claims:
                 for rv in c.readings:
                     key = (c.number, rv.reading.label)
@@ -924,7 +1177,7 @@ def run_robustness(
             seeds = spec.seeds_of(axis)
             for level in spec.levels_of(axis):
                 tau = sv.realistic.tau_m if axis is Axis.REALISTIC else (level if axis is Axis.MOTOR_LAG else 0.0)
-                for ctrl in spec.controllers_of(axis):
+                for ctrl in spec.controllers_of(axis, level):
                     cspec = by_key[ctrl].spec if ctrl in by_key else _variant(ctrl, by_key, tau)
                     entries = []
                     for row, seed in enumerate(seeds):
@@ -940,23 +1193,52 @@ def run_robustness(
         Flights.of(g.specs, g.omegas, sweep, vehicles[g.vehicle].params, config, vehicles[g.vehicle].params, g.effects)
         for g in (groups[k] for k in keys)
     ]
-    # the paper's reproduction at the realistic level (claims), and Snap's recorded lag flights (mismatch)
-    claim_runs = []
-    if "paper" in vehicles:
-        pv = vehicles["paper"]
-        for seed in range(spec.claim_seeds):
-            exp = PaperExperiment(
-                omegas=spec.claim_omegas,
-                duration=spec.claim_duration,
-                config=SimConfig(record=False),
-                matched_pairs=(),
-                effects=pv.realistic.effects(pv, seed),
-            )
-            pf = paper_flights(exp)
-            claim_runs.append((seed, exp, len(flights), len(pf)))
-            flights += [f for _, _, f in pf]
-    lag_runs = []
+    # the paper's reproduction at every strength of every effect (claims; one flight per distinct effects),
+    # Snap's recorded lag flights (mismatch), the recorded drag / mass-error and delay flights (why)
+    claim_runs, claim_index = [], {}
+    for v, sv in vehicles.items():
+        if spec.claim_seeds <= 0:
+            break
+        for axis in spec.axes():
+            for level in spec.levels_of(axis):
+                for seed in range(spec.claim_seeds) if axis is Axis.REALISTIC else (0,):
+                    eff = level_effects(axis, level, sv, seed)
+                    if (v, eff) not in claim_index:
+                        exp = PaperExperiment(
+                            omegas=spec.claim_omegas,
+                            duration=spec.claim_duration,
+                            params=sv.params,
+                            config=SimConfig(record=False),
+                            matched_pairs=(),
+                            effects=eff,
+                        )
+                        pf = paper_flights(exp)
+                        claim_index[v, eff] = (exp, len(flights), len(pf))
+                        flights += [f for _, _, f in pf]
+                    claim_runs.append((v, axis, float(level), seed, (v, eff)))
     rec = SimConfig(record=True)
+    why_runs = []  # (kind, vehicle, axis, level, controller, flight index)
+    for v, sv in vehicles.items():
+        by_key = {d.key: d for d in designs[v]}
+        cases = [(Axis.WIND, 0.0)] if 0.0 in spec.levels.get(Axis.WIND, ()) else []
+        cases += [(Axis.MASS_ERROR, lv) for lv in spec.levels.get(Axis.MASS_ERROR, ()) if lv != 1.0]
+        delays = [(Axis.DELAY, lv) for lv in spec.levels.get(Axis.DELAY, ()) if lv > 0]
+        for kind, items in (("disturbance", cases), ("delay", delays)):
+            for axis, level in items:
+                for ctrl in CONTROLLERS:
+                    why_runs.append((kind, v, axis, float(level), ctrl, len(flights)))
+                    flights.append(
+                        Flights.of(
+                            by_key[ctrl].spec,
+                            [spec.omega_ref],
+                            sweep,
+                            sv.params,
+                            rec,
+                            sv.params,
+                            level_effects(axis, level, sv, 0),
+                        )  # fmt: skip
+                    )
+    lag_runs = []
     for v, sv in vehicles.items():
         for tau in spec.levels_of(Axis.MOTOR_LAG):
             if tau > 0:
@@ -1027,21 +1309,97 @@ def run_robustness(
         for j, (v, axis, level, ctrl, row) in enumerate(rks):
             cells[v, axis, level, ctrl].unbounded_ok[row] = int(res.status[j] == VehicleStatus.OK)
 
-    paper_claims = []
-    for seed, exp, start, count in claim_runs:
-        run = paper_run(exp, None, results[start : start + count])
-        paper_claims.append((seed, tuple(check_claims(run))))
+    checked = {}
+    for key, (exp, start, count) in claim_index.items():
+        checked[key] = tuple(check_claims(paper_run(exp, None, results[start : start + count])))
+    paper_claims = tuple((v, axis, level, seed, checked[key]) for v, axis, level, seed, key in claim_runs)
     mismatch = tuple(_mismatch(v, tau, vehicles[v].params, results[i]) for v, tau, i in lag_runs)
+    disturbance, delay_loops = [], []
+    for kind, v, axis, level, ctrl, i in why_runs:
+        design = next(d for d in designs[v] if d.key == ctrl)
+        eff = level_effects(axis, level, vehicles[v], 0)
+        if kind == "disturbance":
+            disturbance.append(_disturbance(v, axis, level, design, vehicles[v].params, eff, results[i]))
+        else:
+            delay_loops.append(_delay_loop(v, int(level), design, vehicles[v].params, results[i]))
     n_runs = sum(f.n for f in flights) + sum(f.n for f in rerun_flights)
     return RobustnessResult(
         spec,
         designs,
         cells,
-        tuple(paper_claims),
+        paper_claims,
         mismatch,
         n_runs,
         "local" if executor is None else executor.describe(),
+        tuple(disturbance),
+        tuple(delay_loops),
     )
+
+
+def _end(result: SimResult) -> int:
+    """Control periods flown (up to the break)."""
+    K = result.recording.p_cmd.shape[0]
+    return K if math.isnan(result.t_break[0]) else max(1, int(round(result.t_break[0] / result.config.dt_control)))
+
+
+def _disturbance(
+    vehicle: str,
+    axis: Axis,
+    level: float,
+    design: MatchedDesign,
+    params: QuadParams,
+    effects: Effects,
+    result: SimResult,
+) -> DisturbanceResponse:
+    from scipy.linalg import expm
+
+    rec, dt, end = result.recording, result.config.dt_control, _end(result)
+    m_ctrl = params.m * (effects.model_error.m if effects.model_error_on else 1.0)
+    v = rec.r_dot[: end + 1, 0]
+    b3 = 0.5 * (rec.R[:end, 0, :, 2] + rec.R[1 : end + 1, 0, :, 2])
+    a_d = np.diff(v, axis=0) / dt - (rec.p_cmd[:end, 0, None] * b3 / m_ctrl - np.array([0.0, 0.0, params.g]))
+    e = rec.r[: end + 1, 0] - rec.r_T[: end + 1, 0]
+    loop = linearize(design.spec, params, dt=dt)
+    A = np.asarray(loop.continuous.A)
+    n = A.shape[0]
+    e_lin = np.zeros((end + 1, 3))
+    for ax in range(3):  # zero-order hold of a_d over each period: the exact discretization
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = A * dt
+        M[loop.state_names.index(f"dv_{'xyz'[ax]}"), n] = dt
+        E = expm(M)
+        Ad, bd = E[:n, :n], E[:n, n]
+        x = np.zeros(n)
+        row = loop.state_names.index(f"dr_{'xyz'[ax]}")
+        for k in range(end):
+            x = Ad @ x + bd * a_d[k, ax]
+            e_lin[k + 1, ax] = x[row]
+    rms = math.sqrt(np.mean(np.sum(e**2, -1)))
+    return DisturbanceResponse(
+        vehicle, design.key, axis, float(level), loop.static_compliance(0),
+        float(math.sqrt(np.mean(np.sum(a_d**2, -1)))), float(result.delta[0]),
+        float(np.max(np.linalg.norm(e_lin, axis=-1))),
+        float(math.sqrt(np.mean(np.sum((e - e_lin) ** 2, -1))) / max(rms, 1e-300)),
+        bool(not math.isnan(result.t_break[0])),
+    )  # fmt: skip
+
+
+_ATTITUDE_STATES = ("theta_x", "theta_y", "theta_z", "dw_x", "dw_y", "dw_z")
+
+
+def _delay_loop(vehicle: str, steps: int, design: MatchedDesign, params: QuadParams, result: SimResult) -> DelayLoop:
+    loop = linearize(design.spec, params, dt=result.config.dt_control)
+    z, V = np.linalg.eig(loop.delayed(steps))
+    i = int(np.argmax(np.abs(z)))
+    nx = len(loop.state_names) - (2 if "dp" in loop.state_names else 0)
+    vec = np.abs(V[:nx, i])
+    att = [loop.state_names.index(n) for n in _ATTITUDE_STATES]
+    share = float(np.linalg.norm(vec[att]) / max(np.linalg.norm(vec), 1e-300))
+    end = _end(result)
+    sat = float(np.mean(np.any(result.recording.saturated[:end, 0], axis=-1)))
+    delta = float(result.delta[0]) if math.isnan(result.t_break[0]) else math.inf
+    freq = abs(float(np.angle(z[i]))) / (2 * math.pi * result.config.dt_control)
+    return DelayLoop(vehicle, design.key, int(steps), float(abs(z[i])), freq, share, sat, delta)
 
 
 def _mismatch(vehicle: str, tau: float, params: QuadParams, result: SimResult) -> LagMismatch:
