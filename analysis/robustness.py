@@ -391,7 +391,7 @@ def _seed_bound(res: RobustnessResult) -> str:
     extra = len(cells) * (spec.seeds - n) * (len(spec.omegas) - 1)
     lo_all = clopper_pearson(n, n)[0]
     text = (
-        f"  **Are {n} sweep seeds enough? (computed)** The distribution-free {100 * CONFIDENCE:g} % interval of a median "
+        f"  **How well do the {n} sweep seeds pin the verdicts? (computed)** The distribution-free {100 * CONFIDENCE:g} % interval of a median "
         + (f"from {n} seeds is the {ranks[0]}th to {ranks[1]}th order statistic" if ranks else "does not exist")
         + f": it is one speed of the grid in {len(pinned)} of {len(cells)} stochastic cells (the median breaking point is "
         f"pinned at the grid's resolution; more seeds cannot move it at that confidence)"
@@ -417,7 +417,8 @@ def _seed_bound(res: RobustnessResult) -> str:
             if open_
             else ""
         )
-        + f".  Flying all {spec.seeds} seeds over every speed would add {extra} flights."
+        + "."
+        + (f"  Flying all {spec.seeds} seeds over every speed would add {extra} flights." if extra else "")
     )
     return text
 

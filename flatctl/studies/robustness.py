@@ -588,10 +588,9 @@ class RobustnessSpec:
     seeds : int
         Seeds of a stochastic level at ``omega_ref`` (>= 200 in the full study).
     sweep_seeds : int
-        The first ``sweep_seeds`` of them are flown over every speed (breaking points; 40 in the
-        full study: the fewest with which a unanimous claim-5 share can clear CLAIM_SHARE at
-        CONFIDENCE, :func:`clopper_pearson`; whether they settle each verdict is computed per
-        cell, :meth:`Cell.breaking_interval`, :attr:`BoundsCheck.settled`).
+        The first ``sweep_seeds`` of them are flown over every speed (breaking points; all 200 in
+        the full study; how well they pin each median breaking point and each claim-5 verdict is
+        computed per cell, :meth:`Cell.breaking_interval`, :attr:`BoundsCheck.settled`).
     claim_seeds : int
         Seeds of the paper reproduction (the claim checker) flown at the realistic level of each
         vehicle; every other strength of every effect is flown once (seed 0).  0: no claim checks.
@@ -619,7 +618,7 @@ class RobustnessSpec:
     omegas: tuple[float, ...] = _grid(2.0, 0.2)
     omega_ref: float = 0.6
     seeds: int = 200
-    sweep_seeds: int = 40
+    sweep_seeds: int = 200
     claim_seeds: int = 5
     claim_omegas: tuple[float, ...] = PAPER_OMEGAS
     claim_duration: float = 10.0
