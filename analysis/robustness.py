@@ -548,33 +548,43 @@ def _designs_table(res: RobustnessResult, v: str) -> list[str]:
     )
 
 
+#: The x-axis of each effect's panel, with its unit.
+_X_LABELS = {
+    Axis.MOTOR_LAG: "motor time constant tau_m [ms]",
+    Axis.DELAY: "measurement delay [control periods of 10 ms]",
+    Axis.NOISE: "sensor noise [x RotorPy's motion-capture noise]",
+    Axis.WIND: "mean wind speed, with Dryden turbulence [m/s]",
+    Axis.MASS_ERROR: "controller's mass / true mass [-]",
+    Axis.INERTIA_ERROR: "controller's inertia / true inertia [-]",
+}
+
+
 def _figure(res: RobustnessResult, v: str, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.transforms import blended_transform_factory
 
-    from flatctl.plots import save_figure
+    from flatctl.plots import figure_style, legend_below, save_figure
 
     axes = [a for a in res.spec.axes() if a is not Axis.REALISTIC]
-    fig, grid = plt.subplots(2, 3, figsize=(13, 7))
-    for ax, axis in zip(grid.ravel(), axes, strict=False):
-        levels = sorted(res.spec.levels_of(axis))
-        x = [lv * 1e3 if axis is Axis.MOTOR_LAG else lv for lv in levels]
-        for c in CONTROLLERS + (("snap-ma",) if axis is Axis.MOTOR_LAG else ()):
-            med = [res.cell(v, axis, lv, c).stats(res.spec.omega_ref)[0] for lv in levels]
-            y = [m if math.isfinite(m) else np.nan for m in med]
-            line = ax.semilogy(x, y, marker="o", label=NAMES[c], ls="--" if c.endswith("-ma") else "-")[0]
-            broke = [xx for xx, m in zip(x, med, strict=True) if not math.isfinite(m)]
-            if broke:
-                ax.plot(broke, [ax.get_ylim()[1]] * len(broke), "x", color=line.get_color(), ms=9)
-        ax.set_xlabel(axis.label + (" [ms]" if axis is Axis.MOTOR_LAG else ""))
-        ax.set_ylabel(f"median delta at w = {res.spec.omega_ref:g} [m]")
-        ax.grid(True, which="both", alpha=0.3)
-    grid.ravel()[0].legend(fontsize=8)
-    fig.suptitle(f"{v}: median tracking error against each effect's strength (x: the median run broke)")
-    fig.tight_layout()
-    save_figure(fig, path, formats=("png",))
+    with figure_style():
+        fig, grid = plt.subplots(2, 3, figsize=(13, 7.5))
+        for ax, axis in zip(grid.ravel(), axes, strict=False):
+            levels = sorted(res.spec.levels_of(axis))
+            x = [lv * 1e3 if axis is Axis.MOTOR_LAG else lv for lv in levels]
+            top = blended_transform_factory(ax.transData, ax.transAxes)  # x in data, y at the panel's top
+            for c in CONTROLLERS + (("snap-ma",) if axis is Axis.MOTOR_LAG else ()):
+                med = [res.cell(v, axis, lv, c).stats(res.spec.omega_ref)[0] for lv in levels]
+                y = [m if math.isfinite(m) else np.nan for m in med]
+                line = ax.semilogy(x, y, marker="o", label=NAMES[c], ls="--" if c.endswith("-ma") else "-")[0]
+                broke = [xx for xx, m in zip(x, med, strict=True) if not math.isfinite(m)]
+                if broke:  # inside the panel, at its top edge (not clipped, not on a data scale)
+                    ax.plot(broke, [0.96] * len(broke), "x", color=line.get_color(), ms=9, transform=top)
+            ax.set_xlabel(_X_LABELS[axis])
+            ax.set_ylabel(f"median delta at w = {res.spec.omega_ref:g} [m]")
+            ax.grid(True, which="both", alpha=0.3)
+        legend_below(fig, grid.ravel()[:1], ncol=len(CONTROLLERS) + 1)
+        fig.suptitle(f"{v}: median tracking error against each effect's strength (x at the top: the median run broke)")
+        save_figure(fig, path)
 
 
 def _plain(obj) -> dict:
