@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from flatctl.controllers import SnapController
@@ -268,3 +269,29 @@ def test_a_short_helix_says_what_it_asks_of_the_rotors():
     # rotors that give those speeds fly it: the break was the rotors', not the controller's
     strong = run("--bidirectional", "--s-max", "1000")
     assert "status     : ok" in strong and "demand" not in strong
+
+
+def _quad(**kw):
+    from flatctl import QuadParams
+
+    return QuadParams(**kw)
+
+
+def _divergence(**kw):
+    from flatctl.simulation import DivergenceCriteria
+
+    return DivergenceCriteria(**kw)
+
+
+@pytest.mark.parametrize(
+    "build, shown",
+    [
+        (lambda: _quad(m=np.float64(-1.0)), "got -1.0"),
+        (lambda: _quad(s_max=np.float64(100.0)), "s_max = 100.0 rad/s"),
+        (lambda: _divergence(min_k_B_z=np.float64(2)), "got 2.0"),
+    ],
+)
+def test_a_numpy_scalar_in_a_message_reads_as_a_number(build, shown):
+    with pytest.raises(ValueError) as err:
+        build()
+    assert shown in str(err.value) and "np.float64" not in str(err.value)

@@ -107,10 +107,10 @@ class DivergenceCriteria:
     def __post_init__(self) -> None:
         if not (self.max_position_error > 0):
             raise ValueError(
-                f"max_position_error must be > 0 m (allowed range (0, inf]), got {self.max_position_error!r}"
+                f"max_position_error must be > 0 m (allowed range (0, inf]), got {self.max_position_error}"
             )
         if not (-1.0 <= self.min_k_B_z < 1.0):
-            raise ValueError(f"min_k_B_z must lie in [-1, 1), got {self.min_k_B_z!r}")
+            raise ValueError(f"min_k_B_z must lie in [-1, 1), got {self.min_k_B_z}")
 
 
 @dataclass(frozen=True)

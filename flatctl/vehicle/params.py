@@ -98,7 +98,7 @@ class QuadParams:
             if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool):
                 raise TypeError(f"QuadParams.{name} must be a real number, got {value!r}")
             if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f"QuadParams.{name} must be finite and > 0 (allowed range (0, inf)), got {value!r}")
+                raise ValueError(f"QuadParams.{name} must be finite and > 0 (allowed range (0, inf)), got {value}")
         if not isinstance(self.bidirectional, bool):
             raise TypeError(f"QuadParams.bidirectional must be a bool, got {self.bidirectional!r}")
         J = (self.J_x, self.J_y, self.J_z)
@@ -106,18 +106,18 @@ class QuadParams:
             others = J[(i + 1) % 3] + J[(i + 2) % 3]
             if J[i] > others * (1.0 + 1e-12):
                 raise ValueError(
-                    f"QuadParams.{name} = {J[i]!r} violates the triangle inequality of "
+                    f"QuadParams.{name} = {J[i]} violates the triangle inequality of "
                     f"a rigid body's principal inertia: it must be <= the sum of the "
-                    f"other two moments ({others!r})"
+                    f"other two moments ({others})"
                 )
         s_max = self.s_max
         if isinstance(s_max, bool) or not isinstance(s_max, (int, float, np.floating, np.integer)):
             raise TypeError(f"QuadParams.s_max must be a real number, got {s_max!r}")
         if math.isnan(s_max) or s_max <= 0.0:
-            raise ValueError(f"QuadParams.s_max must be > 0 (allowed range (s_hover, inf]), got {s_max!r}")
+            raise ValueError(f"QuadParams.s_max must be > 0 (allowed range (s_hover, inf]), got {s_max}")
         if not s_max > self.s_hover:
             raise ValueError(
-                f"QuadParams.s_max = {s_max!r} rad/s cannot hold hover: it must exceed the "
+                f"QuadParams.s_max = {s_max} rad/s cannot hold hover: it must exceed the "
                 f"hover rotor speed sqrt(m g / (4 k_F)) = {self.s_hover:.6g} rad/s "
                 f"(allowed range ({self.s_hover:.6g}, inf])"
             )
@@ -151,7 +151,7 @@ class QuadParams:
     def with_thrust_to_weight(self, ratio: float) -> QuadParams:
         """Return a copy whose s_max gives the thrust-to-weight ``ratio`` (> 1)."""
         if not (ratio > 1.0):
-            raise ValueError(f"thrust-to-weight ratio must be > 1 (allowed range (1, inf]), got {ratio!r}")
+            raise ValueError(f"thrust-to-weight ratio must be > 1 (allowed range (1, inf]), got {ratio}")
         s_max = math.inf if math.isinf(ratio) else math.sqrt(ratio * self.hover_thrust / (4 * self.k_F))
         return self.replace(s_max=s_max)
 
