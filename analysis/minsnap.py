@@ -11,6 +11,7 @@ Run: python -m analysis minsnap      (about a minute on 2 cores)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from analysis._report import ROOT, default_out, report_options, run_command, write_report
 from flatctl import QuadParams
+from flatctl.cli.progress import progress_bar
 from flatctl.controllers import GainConvention
 from flatctl.controllers.specs import MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, SimResult, simulate
@@ -76,36 +78,51 @@ def fmt_t(x: float) -> str:
     return "-" if np.isnan(x) else f"{x:.2f} s"
 
 
-def compute_and_write(out: Path) -> str:
-    """Solve the course's references, fly them, write the report into ``out`` (a staging folder)."""
+#: Steps of :func:`compute_and_write` (the progress bar's total): cases A-D, the QP check, the
+#: moderate course, the figures and README.
+N_STEPS = 7
+
+
+def compute_and_write(out: Path, step: Callable[..., None] = lambda message=None: None) -> str:
+    """Solve the course's references, fly them, write the report into ``out`` (a staging folder).
+
+    ``step(message)`` is called after each of the :data:`N_STEPS` steps (a progress bar's advance).
+    """
     wp = read_waypoints(COURSE)
     rng_margin = FeasibilityLimits(margin=0.0, heading_margin=0.0)  # the vehicle's own range, for checks
     cases: list[Case] = []
 
     free = timed(MinSnapProblem(wp))
     cases.append(Case("A", "unconstrained minimum snap, the course's times", free, fly(free)))
+    step("A: unconstrained")
     lim5 = FeasibilityLimits(params=P, margin=0.05)
     lim15 = FeasibilityLimits(params=P, margin=0.15)
     same = timed(MinSnapProblem(wp, feasibility=lim5, time_allocation=FixedTimes()))
     cases.append(Case("B", "rotor-feasible (margin 5 %), the same segment times", same, fly(same)))
+    step("B: feasible, same times")
     fast = timed(MinSnapProblem(wp, feasibility=lim5, time_allocation=MinimumTime()))
     cases.append(Case("C", "rotor-feasible (margin 5 %), minimum total time", fast, fly(fast)))
+    step("C: feasible, minimum time")
     safe = timed(MinSnapProblem(wp, feasibility=lim15, time_allocation=MinimumTime()))
     cases.append(Case("D", "rotor-feasible (margin 15 %), minimum total time", safe, fly(safe)))
+    step("D: margin 15 %")
 
     # independent check of the closed form on this course
     qp = timed(MinSnapProblem(wp), Backend.CASADI_QP)
     d_cost = abs(qp.cost - free.cost) / free.cost
     d_coef = float(np.max(np.abs(qp.control_points - free.control_points)) / np.max(np.abs(free.control_points)))
+    step("QP check")
 
     # moderate course: both tracking controllers within millimetres
     mod = solve(MinSnapProblem(read_waypoints(MODERATE)))
     mod_sims = fly(mod)
     mod_check = check_feasibility(mod.trajectory, rng_margin)
+    step("moderate course")
 
     figures(cases, out)
     text = readme(wp, cases, rng_margin, d_cost, d_coef, mod, mod_sims, mod_check)
     (out / "README.md").write_text(text)
+    step("figures and README")
     return text
 
 
@@ -365,7 +382,8 @@ def command(out, quiet, debug) -> None:
     target = out if out is not None else default_out("minsnap")
     with write_report(target, "minsnap") as staging:
         with staging() as tmp:
-            run_command(debug, lambda: compute_and_write(tmp))
+            with progress_bar(N_STEPS, "minimum snap", quiet) as step:
+                run_command(debug, lambda: compute_and_write(tmp, step))
     click.echo(f"report: {Path(target) / 'README.md'}")
 
 

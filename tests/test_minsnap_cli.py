@@ -314,3 +314,12 @@ def test_a_failing_disk_is_one_line_exit_1(tmp_path, monkeypatch):
     assert [ln for ln in result.output.splitlines() if ln.startswith("Error")] == [
         "Error: [Errno 28] No space left on device"
     ]
+
+
+def test_the_minsnap_report_bar_total_is_its_number_of_steps(tmp_path):
+    from analysis.minsnap import N_STEPS, compute_and_write
+
+    steps = []
+    text = compute_and_write(tmp_path, lambda message=None: steps.append(message))
+    assert len(steps) == N_STEPS and all(steps)  # every step names what it finished
+    assert (tmp_path / "README.md").read_text() == text
