@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 matplotlib.rcParams["svg.hashsalt"] = "flatctl"  # deterministic SVG ids: same run, same bytes
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .flatness import reference_inputs  # noqa: E402
 from .io import atomic_file  # noqa: E402
@@ -261,8 +262,6 @@ def plot_trajectory_3d(ax, result: SimResult, i: int, title: str = "") -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    from matplotlib.ticker import MaxNLocator
-
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few enough ticks that the labels do not run together
         axis.set_major_locator(MaxNLocator(5))
     ax.set_title(title)

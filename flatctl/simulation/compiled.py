@@ -18,8 +18,9 @@ the arithmetic per vehicle is independent of the batch, so the two paths give th
 
 Layout.  The vehicles are cut into blocks of :data:`BLOCK`; from ``PARALLEL_THRESHOLD`` vehicles
 on, contiguous ranges of blocks run in ``numba.get_num_threads()`` Python threads (the compiled
-driver releases the GIL; one driver, not a ``prange`` twin: a parallel twin re-optimizes every
-kernel it links, ~30 s more on an empty cache).  A block runs every instant of a chunk of instants before the next block, so a thread synchronizes
+driver releases the GIL; one driver, not a ``prange`` twin, which would be a second compile).
+The driver calls the law, memory update, allocator and RK4 by address (see "the parts of a step"
+below), so it links none of them and a first run compiles only the parts a flight uses.  A block runs every instant of a chunk of instants before the next block, so a thread synchronizes
 once per chunk, not once per control step, and a block's state stays in the first-level cache.
 The reference is evaluated per chunk of instants (:class:`ReferenceStream`): memory is
 proportional to N, not to N x steps; the next chunk is evaluated (numpy, in a helper thread) while
