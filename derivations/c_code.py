@@ -11,7 +11,9 @@ One header and one source per controller plus a common header:
 * ``flatctl_<law>.h`` / ``.c``: the gains (and, for Snap, law options and memory) structs,
   the law itself (a static function generated from the law's statements) and one pure step
   function: no heap, no globals, no I/O, only ``<math.h>``, no recursion, no variable-length
-  arrays.
+  arrays;
+* ``flatctl_motor_aware.h`` / ``.c``: the motor-aware wrapper of any of them (the command
+  through the inverse of the rotor lag, and the lag model), from the wrapper laws.
 
 The layout of every struct is also written to ``flatctl/_generated/control_laws.py``
 (``C_STRUCTS``) for the ctypes backend.
@@ -113,13 +115,24 @@ _SNAP_MEMORY = (
 
 _LAW_NAMES = {"snap": "Snap", "mellinger": "Mellinger", "lee": "Lee et al."}
 
+_MOTOR_CONFIG = (
+    ("e_m", "real", (), "decay of the rotor lag over one control period, exp(-dt / tau_m); 0 when tau_m = 0 [-]"),
+    ("lead_torque", "int", (), "1: the torque through the lag inverse too; 0: the thrust only"),
+)
+_MOTOR_MEMORY = (
+    ("p_k", "real", (), "thrust the lag model delivers at this instant [N]"),
+    ("tau_k", "real", (3,), "torque the lag model delivers at this instant, body axes [N m]"),
+    ("started", "int", (), "0 before the first command (the lag model then starts at it), 1 after"),
+)
+
 
 def _gains(law: Law) -> tuple:
     return tuple((g.name, "real", g.shape, g.doc) for g in law.groups if g.c.startswith("cfg->gains."))
 
 
-def structs(laws: tuple[Law, ...]) -> dict[str, tuple]:
-    """Every C struct: name -> ((field, type, shape, doc), ...); type is real, int or a struct."""
+def structs(laws: tuple[Law, ...], wrappers: bool = False) -> dict[str, tuple]:
+    """Every C struct: name -> ((field, type, shape, doc), ...); type is real, int or a struct
+    (with ``wrappers``, those of the motor-aware wrapper too)."""
     out = {
         "flatctl_params_t": _PARAMS,
         "flatctl_state_t": _STATE,
@@ -135,6 +148,9 @@ def structs(laws: tuple[Law, ...]) -> dict[str, tuple]:
             out["flatctl_snap_memory_t"] = _SNAP_MEMORY
             config.append(("law", "flatctl_snap_law_t", (), "law options and control period"))
         out[f"flatctl_{law.name}_config_t"] = tuple(config)
+    if wrappers:
+        out["flatctl_motor_aware_config_t"] = _MOTOR_CONFIG
+        out["flatctl_motor_aware_memory_t"] = _MOTOR_MEMORY
     return out
 
 
@@ -143,7 +159,7 @@ def c_layout() -> str:
     from .control_laws import laws
 
     text = "{\n"
-    for name, fields in structs(laws()).items():
+    for name, fields in structs(laws(), wrappers=True).items():
         text += f"    {name!r}: (\n"
         for f, t, shape, _doc in fields:
             text += f"        ({f!r}, {t!r}, {shape!r}),\n"
@@ -273,6 +289,7 @@ def _common_header(laws: tuple[Law, ...]) -> str:
         "#define FLATCTL_SIN sinf",
         "#define FLATCTL_FABS fabsf",
         "#define FLATCTL_FLOOR floorf",
+        "#define FLATCTL_EXP expf",
         "#else",
         "typedef double flatctl_real;",
         "#define FLATCTL_R(x) x",
@@ -282,6 +299,7 @@ def _common_header(laws: tuple[Law, ...]) -> str:
         "#define FLATCTL_SIN sin",
         "#define FLATCTL_FABS fabs",
         "#define FLATCTL_FLOOR floor",
+        "#define FLATCTL_EXP exp",
         "#endif",
         "",
         "/** pi in the build's precision. */",
@@ -559,7 +577,158 @@ def _step_source(law: Law, out_type: str) -> list[str]:
     ]
 
 
-def write_c_sources(out_dir: Path, laws: tuple[Law, ...]) -> list[str]:
+_MOTOR_USAGE = (
+    "Use, each control period, after the wrapped controller's step (which fills command with its "
+    "wrench w_des and status): flatctl_motor_aware_lead (command->p, command->tau become w_c), the "
+    "allocation of w_c (flatctl_allocate_clamp, which fills command->p_realized and tau_realized), "
+    "then flatctl_motor_aware_advance (the lag model under the allocated wrench).  The wrapped "
+    "controller's own memory (Snap's p, p_dot) is unchanged: with Snap's end-of-step hold the "
+    "delivered thrust then equals the stored p at every control instant."
+)
+
+
+def _motor_header(wrappers: tuple[Law, ...]) -> str:
+    st = structs((), wrappers=True)
+    lead, advance = wrappers
+    parts = [
+        _header("flatctl: the motor-aware wrapper (the rotor lag inverted on the commanded wrench)"),
+        "#ifndef FLATCTL_MOTOR_AWARE_H",
+        "#define FLATCTL_MOTOR_AWARE_H",
+        "",
+        '#include "flatctl_common.h"',
+        "",
+        "/*",
+        *[f" * {ln}" for ln in textwrap.wrap(_MOTOR_USAGE, 92)],
+        " */",
+        "",
+        _struct_text(
+            "flatctl_motor_aware_config_t",
+            st["flatctl_motor_aware_config_t"],
+            "The lag model of the wrapper (fixed at construction; flatctl_motor_aware_configure).",
+        ),
+        "",
+        _struct_text(
+            "flatctl_motor_aware_memory_t",
+            st["flatctl_motor_aware_memory_t"],
+            "Memory of the wrapper: the wrench the lag model delivers.",
+        ),
+        "",
+        "/** e_m = exp(-dt / tau_m) (0 for tau_m <= 0: the wrapper is then the identity) and the torque option. */",
+        "void flatctl_motor_aware_configure(flatctl_motor_aware_config_t *cfg, flatctl_real tau_m, flatctl_real dt,",
+        "                                   int lead_torque);",
+        "",
+        "/** Before the first command: started = 0. */",
+        "void flatctl_motor_aware_initial_memory(flatctl_motor_aware_memory_t *memory);",
+        "",
+        "/**",
+        *[
+            f" * {ln}"
+            for ln in textwrap.wrap(
+                f"{lead.title}: {lead.summary}  Rewrites command->p and command->tau; "
+                "the rotor speeds are not reallocated.",
+                92,
+            )
+        ],
+        " */",
+        "void flatctl_motor_aware_lead(const flatctl_motor_aware_config_t *cfg, const flatctl_motor_aware_memory_t *memory,",
+        "                              flatctl_command_t *command);",
+        "",
+        "/**",
+        *[
+            f" * {ln}"
+            for ln in textwrap.wrap(
+                f"{advance.title}: {advance.summary}  Reads command->p_realized and "
+                "command->tau_realized.  memory_next may point to memory.",
+                92,
+            )
+        ],
+        " */",
+        "void flatctl_motor_aware_advance(const flatctl_motor_aware_config_t *cfg,",
+        "                                 const flatctl_motor_aware_memory_t *memory, const flatctl_command_t *command,",
+        "                                 flatctl_motor_aware_memory_t *memory_next);",
+        "",
+        "#endif /* FLATCTL_MOTOR_AWARE_H */",
+        "",
+    ]
+    return "\n".join(parts)
+
+
+def _motor_source(wrappers: tuple[Law, ...]) -> str:
+    lead, advance = wrappers
+    parts = [_header("flatctl: the motor-aware wrapper (the rotor lag inverted on the commanded wrench)")]
+    parts += ['#include "flatctl_motor_aware.h"', ""]
+    for law in wrappers:
+        out_type = f"flatctl_{law.name}_law_out_t"
+        parts += [
+            _struct_text(out_type, tuple((o.name, "real", (), o.doc) for o in law.outputs), f"Outputs of {law.title}."),
+            "",
+            f"/* {law.title}.",
+            *[f" * {ln}" for ln in textwrap.wrap(law.summary, 92)],
+            " */",
+            f"static void flatctl_{law.name}_law(const flatctl_motor_aware_config_t *cfg,",
+            f"{' ' * (len(law.name) + 25)}const flatctl_motor_aware_memory_t *memory, const flatctl_command_t *command,",
+            f"{' ' * (len(law.name) + 25)}{out_type} *out)",
+            "{",
+            *c_law_body(law),
+            "}",
+            "",
+        ]
+    parts += [
+        "void flatctl_motor_aware_configure(flatctl_motor_aware_config_t *cfg, flatctl_real tau_m, flatctl_real dt,",
+        "                                   int lead_torque)",
+        "{",
+        "    cfg->e_m = tau_m > FLATCTL_R(0.0) ? FLATCTL_EXP(-dt / tau_m) : FLATCTL_R(0.0);",
+        "    cfg->lead_torque = lead_torque;",
+        "}",
+        "",
+        "void flatctl_motor_aware_initial_memory(flatctl_motor_aware_memory_t *memory)",
+        "{",
+        "    memory->p_k = FLATCTL_R(0.0);",
+        "    memory->tau_k[0] = FLATCTL_R(0.0);",
+        "    memory->tau_k[1] = FLATCTL_R(0.0);",
+        "    memory->tau_k[2] = FLATCTL_R(0.0);",
+        "    memory->started = 0;",
+        "}",
+        "",
+        "void flatctl_motor_aware_lead(const flatctl_motor_aware_config_t *cfg, const flatctl_motor_aware_memory_t *memory,",
+        "                              flatctl_command_t *command)",
+        "{",
+        "    flatctl_motor_lead_law_out_t law;",
+        "    if (command->status != FLATCTL_OK || !memory->started) {",
+        "        return; /* a zero command, or the first one (the rotors start at it) */",
+        "    }",
+        "    flatctl_motor_lead_law(cfg, memory, command, &law);",
+        "    command->p = law.p_c;",
+        "    command->tau[0] = law.tau_c_x;",
+        "    command->tau[1] = law.tau_c_y;",
+        "    command->tau[2] = law.tau_c_z;",
+        "}",
+        "",
+        "void flatctl_motor_aware_advance(const flatctl_motor_aware_config_t *cfg,",
+        "                                 const flatctl_motor_aware_memory_t *memory, const flatctl_command_t *command,",
+        "                                 flatctl_motor_aware_memory_t *memory_next)",
+        "{",
+        "    flatctl_motor_advance_law_out_t law;",
+        "    if (!memory->started) { /* the first period: the lag model is held at the allocated wrench */",
+        "        memory_next->p_k = command->p_realized;",
+        "        memory_next->tau_k[0] = command->tau_realized[0];",
+        "        memory_next->tau_k[1] = command->tau_realized[1];",
+        "        memory_next->tau_k[2] = command->tau_realized[2];",
+        "        memory_next->started = 1;",
+        "        return;",
+        "    }",
+        "    flatctl_motor_advance_law(cfg, memory, command, &law);",
+        "    memory_next->p_k = law.p_k_next;",
+        "    memory_next->tau_k[0] = law.tau_k_next_x;",
+        "    memory_next->tau_k[1] = law.tau_k_next_y;",
+        "    memory_next->tau_k[2] = law.tau_k_next_z;",
+        "    memory_next->started = 1;",
+        "}",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def write_c_sources(out_dir: Path, laws: tuple[Law, ...], wrappers: tuple[Law, ...] = ()) -> list[str]:
     """Write the C files into ``out_dir``; returns their names relative to its parent."""
     from .c_readme import readme
 
@@ -568,7 +737,10 @@ def write_c_sources(out_dir: Path, laws: tuple[Law, ...]) -> list[str]:
     for law in laws:
         files[f"flatctl_{law.name}.h"] = _law_header(law)
         files[f"flatctl_{law.name}.c"] = _law_source(law)
-    files["README.md"] = readme(laws, structs(laws))
+    if wrappers:
+        files["flatctl_motor_aware.h"] = _motor_header(wrappers)
+        files["flatctl_motor_aware.c"] = _motor_source(wrappers)
+    files["README.md"] = readme(laws, structs(laws, wrappers=bool(wrappers)), wrappers)
     for name, text in files.items():
         (out_dir / name).write_text(text, encoding="utf-8")
     return [f"{out_dir.name}/{n}" for n in sorted(files)]

@@ -105,7 +105,32 @@ def _cortex_m4f() -> list[str]:
     return lines
 
 
-def readme(laws: tuple[Law, ...], structs: dict) -> str:
+def _motor_use(wrappers: tuple[Law, ...]) -> list[str]:
+    lead, advance = wrappers
+    return [
+        "With rotors that lag their command (first order, time constant tau_m), the motor-aware wrapper "
+        "makes them deliver the wrench the controller asks for: `flatctl_motor_aware_lead` replaces the "
+        f"command by {lead.summary.split(': ')[1].split('.  ')[0]}, and `flatctl_motor_aware_advance` "
+        "advances the lag model with the allocated wrench.  It wraps any of the steps above "
+        "(`derivations/control_laws.py`, `motor_lead_law` and `motor_advance_law`):",
+        "",
+        "```c",
+        '#include "flatctl_motor_aware.h"',
+        "",
+        "flatctl_motor_aware_config_t lag;",
+        "flatctl_motor_aware_memory_t delivered;",
+        "flatctl_motor_aware_configure(&lag, tau_m, dt, 1);     /* 1: thrust and torque, 0: thrust only */",
+        "flatctl_motor_aware_initial_memory(&delivered);",
+        "/* every control period dt, after the controller's step filled command: */",
+        "flatctl_motor_aware_lead(&lag, &delivered, &command);         /* command.p, command.tau: w_c */",
+        "flatctl_allocate_clamp(&cfg.params, &command);                 /* command.s of w_c */",
+        "flatctl_motor_aware_advance(&lag, &delivered, &command, &delivered);",
+        "```",
+        "",
+    ]
+
+
+def readme(laws: tuple[Law, ...], structs: dict, wrappers: tuple[Law, ...] = ()) -> str:
     position, yaw, position_text = _paper_gains()
 
     from .codegen import generated_header
@@ -136,6 +161,11 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
     ]
     for n in names:
         lines.append(f"| `flatctl_{n}.h`, `flatctl_{n}.c` | the {n} controller: its structs and one step function |")
+    if wrappers:
+        lines.append(
+            "| `flatctl_motor_aware.h`, `flatctl_motor_aware.c` | the motor-aware wrapper of any controller: the "
+            "command through the inverse of the rotor lag, and the lag model (`flatctl.controllers.MotorAwareController`) |"
+        )
     lines += [
         "",
         "A controller needs `flatctl_common.h` and its own `.h`/`.c`; nothing else but `<math.h>` "
@@ -177,6 +207,7 @@ def readme(laws: tuple[Law, ...], structs: dict) -> str:
         "`{1, 1, 0, 0, dt}`, the paper's law as printed `{0, 0, 1, 0, dt}`, printed with the sign fixed "
         "`{0, 0, 0, 0, dt}`; `midpoint_hold = 1` holds the mid-step thrust.",
         "",
+        *(_motor_use(wrappers) if wrappers else []),
         "On a status other than `FLATCTL_OK` the command is zero (and the Snap memory unchanged): on a "
         "vehicle, fall back to another controller rather than fly a zero thrust.",
         "",

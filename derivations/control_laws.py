@@ -39,6 +39,7 @@ from .lawgen import (
     Var,
     add,
     compose,
+    div,
     evaluated,
     matrix,
     mul,
@@ -525,6 +526,120 @@ def lee_law() -> Law:
     )
 
 
+# ----------------------------------------------------------------------------- motor-aware wrapper
+
+#: The wrench w = (p, tau_x, tau_y, tau_z) of the motor-aware wrapper's lag model, by role.
+_WRENCH_DOC = "collective thrust [N]", "body torque, body axes [N m]"
+
+
+def _wrench(name: str, what: str, c_p: str, c_tau: str) -> tuple[Group, Group]:
+    """Thrust and torque inputs of the lag model: ``p_<name>`` and ``tau_<name>_{x,y,z}``."""
+    return (
+        scalar(f"p_{name}", f"{what}: {_WRENCH_DOC[0]}", c_p),
+        vector(f"tau_{name}", f"{what}: {_WRENCH_DOC[1]}", c_tau),
+    )
+
+
+_E_M = scalar(
+    "e_m",
+    "decay of the rotor lag over one control period, e_m = exp(-Delta t / tau_m) (0 when tau_m = 0) [-]",
+    "cfg->e_m",
+)
+
+
+def motor_lead_law() -> Law:
+    """The motor-aware command (``flatctl.controllers.MotorAwareController``): the deadbeat inverse
+    of the first-order wrench lag, w_c = (w_des - w_k e_m) / (1 - e_m)."""
+    e = S("e_m")
+    one = sp.Float(1.0)
+    lead = [
+        Let(
+            "p_c",
+            div(sub(S("p_des"), mul(S("p_k"), e)), sub(one, e)),
+            "deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des "
+            "after one period",
+        )
+    ]
+    torque = tuple(Let(f"tau_c_{x}", div(sub(S(f"tau_des_{x}"), mul(S(f"tau_k_{x}"), e)), sub(one, e))) for x in AXES)
+    lead.append(
+        Choose(
+            "lead_torque",
+            torque,
+            tuple(Let(f"tau_c_{x}", S(f"tau_des_{x}")) for x in AXES),
+            comment="the torque through the same inverse, or as the wrapped controller asks (thrust only)",
+        )
+    )
+    return Law(
+        name="motor_lead",
+        c_function="flatctl_motor_aware_lead",
+        title="Motor-aware command: the wrench through the inverse of the rotor lag",
+        summary=(
+            "Under the lag model dw/dt = (w_c - w)/tau_m of the wrench w = (p, tau), the command w_c held over "
+            "one control period carries the delivered wrench w_k to the wrapped controller's w_des exactly: "
+            "w_c = (w_des - w_k e_m)/(1 - e_m), e_m = exp(-Delta t/tau_m).  The caller skips it on the first "
+            "command (the rotors start at it) and on a zero command (a status)."
+        ),
+        groups=(
+            *_wrench("des", "the wrapped controller's command w_des", "command->p", "command->tau"),
+            *_wrench("k", "the lag model's delivered wrench w_k at this instant", "memory->p_k", "memory->tau_k"),
+            _E_M,
+        ),
+        options=(
+            Option(
+                "lead_torque", "pass the torque through the lag inverse too (else the thrust only)", "cfg->lead_torque"
+            ),
+        ),
+        sections=(Section("motor_lead", "Deadbeat command through the rotor lag", tuple(lead)),),
+        outputs=(
+            Var("p_c", "thrust to command [N]"),
+            *(Var(f"tau_c_{x}", f"torque to command, body {x} [N m]") for x in AXES),
+        ),
+    )
+
+
+def motor_advance_law() -> Law:
+    """The lag model over one period under the allocated wrench: the exact solution of
+    dw/dt = (w_a - w)/tau_m with w_a held, w_k+1 = w_a + (w_k - w_a) e_m."""
+    e = S("e_m")
+    steps = [
+        Let(
+            "p_k_next",
+            add(S("p_a"), mul(sub(S("p_k"), S("p_a")), e)),
+            "exact over a period of constant input: w_k+1 = w_a + (w_k - w_a) e_m",
+        ),
+        *(Let(f"tau_k_next_{x}", add(S(f"tau_a_{x}"), mul(sub(S(f"tau_k_{x}"), S(f"tau_a_{x}")), e))) for x in AXES),
+    ]
+    return Law(
+        name="motor_advance",
+        c_function="flatctl_motor_aware_advance",
+        title="Motor-aware lag model: the delivered wrench after one control period",
+        summary=(
+            "The lag model advanced exactly over one control period with the wrench the rotors were commanded "
+            "after allocation, w_a (the allocator's, which differs from w_c when the rotors saturate): "
+            "w_k+1 = w_a + (w_k - w_a) e_m.  On the first period the caller holds it at w_a."
+        ),
+        groups=(
+            *_wrench(
+                "a", "the allocated wrench w_a held over the period", "command->p_realized", "command->tau_realized"
+            ),
+            *_wrench("k", "the lag model's delivered wrench w_k at this instant", "memory->p_k", "memory->tau_k"),
+            _E_M,
+        ),
+        options=(),
+        sections=(Section("motor_advance", "The rotor lag over one control period", tuple(steps)),),
+        outputs=(
+            Var("p_k_next", "delivered thrust at the next instant [N]"),
+            *(Var(f"tau_k_next_{x}", f"delivered torque at the next instant, body {x} [N m]") for x in AXES),
+        ),
+    )
+
+
+@cache
+def wrapper_laws() -> tuple[Law, ...]:
+    """The laws of the motor-aware wrapper (they wrap any controller's command)."""
+    return (motor_lead_law(), motor_advance_law())
+
+
 @cache
 def laws() -> tuple[Law, ...]:
     return (snap_law(), mellinger_law(), lee_law())
@@ -606,8 +721,21 @@ def _checks() -> list[Check]:
             env[S(st.name)] = evaluated(st.expr).xreplace(env)
     M_law = sp.Matrix([env[S(f"tau_{x}")] for x in AXES])
     require((sp.expand(M_law - M16) == sp.zeros(3, 1), "symbolic"), "Lee eq. (16)")
-    # 5. every law's composition depends on its declared inputs only
-    for law in laws():
+    # 5. the motor-aware wrapper: its lag model is the exact solution of dw/dt = (w_a - w)/tau_m
+    #    over one period of constant input, and its command is deadbeat through that model
+    t, tau_m, w0, w_a = sp.symbols("t tau_m w_0 w_a", positive=True)
+    w = sp.Function("w")
+    sol = sp.dsolve(sp.Eq(w(t).diff(t), (w_a - w(t)) / tau_m), w(t), ics={w(0): w0}).rhs
+    lead, advance = (compose(law, {o.name: True for o in law.options}) for law in wrapper_laws())
+    stepped = advance["p_k_next"].xreplace({S("p_a"): w_a, S("p_k"): w0, S("e_m"): sp.exp(-S("dt") / tau_m)})
+    require((sp.simplify(stepped - sol.subs(t, S("dt"))) == 0, "symbolic"), "motor lag model: exact over a period")
+    pairs = [("p_c", "p_a", "p_k_next", "p_des")]
+    pairs += [(f"tau_c_{x}", f"tau_a_{x}", f"tau_k_next_{x}", f"tau_des_{x}") for x in AXES]
+    for command, allocated, delivered, wanted in pairs:  # allocated = commanded (no saturation)
+        reached = advance[delivered].xreplace({S(allocated): lead[command]})
+        require((sp.simplify(reached - S(wanted)) == 0, "symbolic"), f"motor-aware command is deadbeat ({wanted})")
+    # 6. every law's composition depends on its declared inputs only
+    for law in laws() + wrapper_laws():
         allowed = {S(n) for n in law.input_scalars()}
         for opts in option_sets(law)[:1] + option_sets(law)[-1:]:
             free = set().union(*(sp.sympify(e).free_symbols for e in compose(law, opts).values()))
@@ -651,7 +779,7 @@ def gain_groups(law: Law) -> list[Group]:
     return [g for g in law.groups if g.c.startswith("cfg->gains.")]
 
 
-def _render_python(all_laws: tuple[Law, ...]) -> str:
+def _render_python(all_laws: tuple[Law, ...], wrappers: tuple[Law, ...] = ()) -> str:
     from collections import namedtuple  # noqa: F401 - the generated module's import
 
     header = generated_header(SOURCE, TITLE)
@@ -662,7 +790,9 @@ def _render_python(all_laws: tuple[Law, ...]) -> str:
         "(vectors ``r[0..2]``, the rotation ``R[i, j]``) and returns a named tuple; the ``<section>`` functions\n"
         "are its sub-controllers on scalars (the linearization breaks the loop between them).  The batch\n"
         "loops, input checks and status handling are the controllers' (``flatctl/controllers``); the C\n"
-        "versions of the same laws are in ``flatctl/_generated/c/``.\n"
+        "versions of the same laws are in ``flatctl/_generated/c/``.  ``motor_lead_law`` and\n"
+        "``motor_advance_law`` are the motor-aware wrapper's (``flatctl.controllers.MotorAwareController``):\n"
+        "the command through the inverse of the rotor lag, and the lag model over one period.\n"
         '"""\n',
         "from collections import namedtuple\n",
     ]
@@ -674,11 +804,11 @@ def _render_python(all_laws: tuple[Law, ...]) -> str:
     sections_index = {}
     section_lines = []
     body = []
-    for law in all_laws:
+    for law in all_laws + wrappers:
         lines, infos = python_law(law, indent="    ")
         body += lines + [""]
         sections_index[law.function] = infos
-    for law in all_laws:
+    for law in all_laws + wrappers:
         parts.append(f"#: Outputs of ``{law.function}``.")
         parts.append(f"{law.result_type} = namedtuple({law.result_type!r}, {tuple(o.name for o in law.outputs)!r})")
         for name, _inputs, outs in sections_index[law.function]:
@@ -702,11 +832,12 @@ def _render_python(all_laws: tuple[Law, ...]) -> str:
             f"    {law.function!r}: (\n"
             + "".join(f"        ({n!r}, {tuple(i)!r}, {tuple(o)!r}),\n" for n, i, o in sections_index[law.function])
             + "    ),\n"
-            for law in all_laws
+            for law in all_laws + wrappers
         )
         + "}"
     )
-    names = [law.function for law in all_laws] + [n for law in all_laws for n, _, _ in sections_index[law.function]]
+    every = all_laws + wrappers
+    names = [law.function for law in every] + [n for law in every for n, _, _ in sections_index[law.function]]
     parts.append(f"KERNELS = {tuple(names)!r}\n")
     from .c_code import c_layout
 
@@ -733,6 +864,11 @@ def operation_counts() -> list[tuple[str, str, dict[str, int]]]:
     rows = [("Snap", label, operation_count(snap, opts)) for label, opts in SNAP_VARIANTS.items()]
     rows.append(("Mellinger", "as printed", operation_count(mel, {})))
     rows.append(("Lee et al.", "flatness feedforward", operation_count(lee, {})))
+    lead, advance = wrapper_laws()
+    rows.append(
+        ("Motor-aware", "command (lag inverse, thrust and torque)", operation_count(lead, {"lead_torque": True}))
+    )
+    rows.append(("Motor-aware", "lag model (one period)", operation_count(advance, {})))
     return rows
 
 
@@ -741,10 +877,10 @@ def generate(out_dir: Path) -> TopicResult:
 
     all_laws = laws()
     result = TopicResult(topic=TITLE, module=SOURCE)
-    result.files.append(write_module(out_dir, MODULE, _render_python(all_laws)))
-    result.files += write_c_sources(out_dir / "c", all_laws)
+    result.files.append(write_module(out_dir, MODULE, _render_python(all_laws, wrapper_laws())))
+    result.files += write_c_sources(out_dir / "c", all_laws, wrapper_laws())
     result.checks.extend(_checks())
-    result.laws = all_laws
+    result.laws = all_laws + wrapper_laws()
     result.operation_counts = operation_counts()
     result.summary = (
         "Each control law defined once from the checked building blocks; generated for numba/CasADi "
@@ -758,4 +894,16 @@ def kernels() -> list[Kernel]:
     return []
 
 
-__all__ = ["THRESHOLDS", "generate", "kernels", "laws", "lee_law", "mellinger_law", "option_sets", "snap_law"]
+__all__ = [
+    "THRESHOLDS",
+    "generate",
+    "kernels",
+    "laws",
+    "lee_law",
+    "mellinger_law",
+    "motor_advance_law",
+    "motor_lead_law",
+    "option_sets",
+    "snap_law",
+    "wrapper_laws",
+]

@@ -55,6 +55,7 @@ __all__ = [
     "add",
     "c_expression",
     "compose",
+    "div",
     "mul",
     "neg",
     "sub",
@@ -83,6 +84,15 @@ def sub(a: sp.Expr, b: sp.Expr) -> sp.Expr:
 def mul(*factors: sp.Expr) -> sp.Expr:
     """``f0 * f1 * ...`` evaluated left to right (an unevaluated sympy ``Mul``)."""
     return sp.Mul(*factors, evaluate=False)
+
+
+def div(a: sp.Expr, b: sp.Expr) -> sp.Expr:
+    """``a / b`` (one division, not ``a * (1/b)``: an unevaluated ``Mul(a, Pow(b, -1))``)."""
+    return sp.Mul(a, sp.Pow(b, -1, evaluate=False), evaluate=False)
+
+
+def _is_reciprocal(e: sp.Expr) -> bool:
+    return isinstance(e, sp.Pow) and e.exp == -1
 
 
 class wrap(sp.Function):  # noqa: N801 - a sympy function, named as printed
@@ -239,10 +249,15 @@ class Law:
     sections: tuple[Section, ...]
     outputs: tuple[Var, ...]
     variables: dict[str, str] = field(default_factory=dict)  # name -> doc of the intermediates
+    c_function: str = ""  # the C function that runs it (default: flatctl_<name>_step)
 
     @property
     def function(self) -> str:
         return f"{self.name}_law"
+
+    @property
+    def c_step(self) -> str:
+        return self.c_function or f"flatctl_{self.name}_step"
 
     @property
     def result_type(self) -> str:
@@ -331,10 +346,13 @@ def ordered_python(expr: sp.Expr, names: dict[str, str] | None = None) -> str:
             s0, p0 = go(e.args[0])
             text = f"({s0})" if p0 < _PREC["mul"] else s0
             for f in e.args[1:]:
+                op = "*"
+                if _is_reciprocal(f):  # a division (div)
+                    op, f = "/", f.base
                 s, p = go(f)
                 if p <= _PREC["mul"] or p == _PREC["unary"]:
                     s = f"({s})"
-                text += f"*{s}"
+                text += f"{op}{s}"
             return text, _PREC["mul"]
         if isinstance(e, sp.Pow) and e.exp.is_Integer and int(e.exp) > 0:
             s, p = go(e.base)

@@ -55,7 +55,7 @@ def _laws_section(results: list[TopicResult]) -> list[str]:
         options = ", ".join(f"`{o.name}`" for o in law.options) or "none"
         sections = ", ".join(f"`{sec.name}`" for sec in law.sections)
         out.append(
-            f"| {law.title} | `{law.function}` | {sections} | `flatctl_{law.name}_step` | {options} | {', '.join(blocks)} |"
+            f"| {law.title} | `{law.function}` | {sections} | `{law.c_step}` | {options} | {', '.join(blocks) or 'none (ordered expressions only)'} |"
         )
     out += [
         "",

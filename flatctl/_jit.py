@@ -87,3 +87,7 @@ flat_output_map = _compile(flat_outputs, "flat_output_map")
 snap_law = _compile(control_laws, "snap_law", inline="always")
 mellinger_law = _compile(control_laws, "mellinger_law", inline="always")
 lee_law = _compile(control_laws, "lee_law", inline="always")
+#: The motor-aware wrapper's laws (``flatctl.controllers.MotorAwareController``): the command through
+#: the inverse of the rotor lag, and the lag model over one period.
+motor_lead_law = _compile(control_laws, "motor_lead_law", inline="always")
+motor_advance_law = _compile(control_laws, "motor_advance_law", inline="always")

@@ -52,7 +52,8 @@ def test_export_writes_headers_sources_readme_and_marker(tmp_path):
     out = tmp_path / "fc"
     written = export_c(out)
     names = sorted(p.name for p in written)
-    want = ["README.md", "flatctl_common.h"] + [f"flatctl_{c}.{e}" for c in ("lee", "mellinger", "snap") for e in "ch"]
+    controllers = ("lee", "mellinger", "snap", "motor_aware")  # the motor-aware wrapper comes with every export
+    want = ["README.md", "flatctl_common.h"] + [f"flatctl_{c}.{e}" for c in controllers for e in "ch"]
     assert names == sorted(want)
     assert sorted(p.name for p in out.iterdir()) == sorted([*want, MARKER])
     for p in written:
@@ -71,8 +72,8 @@ def test_exported_c_compiles_strictly_and_uses_no_heap_globals_or_io(tmp_path, p
     out = tmp_path / "fc"
     export_c(out)
     defines = ("-DFLATCTL_USE_FLOAT",) if precision == "float" else ()
-    check_compiles(out, ["flatctl_snap.c", "flatctl_mellinger.c", "flatctl_lee.c"], defines)
-    for name in ("snap", "mellinger", "lee"):
+    check_compiles(out, ["flatctl_snap.c", "flatctl_mellinger.c", "flatctl_lee.c", "flatctl_motor_aware.c"], defines)
+    for name in ("snap", "mellinger", "lee", "motor_aware"):
         text = (out / f"flatctl_{name}.c").read_text()
         includes = {ln.split()[1] for ln in text.splitlines() if ln.startswith("#include")}
         assert includes == {f'"flatctl_{name}.h"'}
@@ -81,10 +82,12 @@ def test_exported_c_compiles_strictly_and_uses_no_heap_globals_or_io(tmp_path, p
     nm = shutil.which("nm")
     if nm is None:
         pytest.skip("nm (binutils) not available to read the object's symbols")
-    allowed = {"sqrt", "atan2", "cos", "sin", "fabs", "floor", "sincos"}  # sincos: gcc fuses cos(x), sin(x)
+    allowed = {"sqrt", "atan2", "cos", "sin", "fabs", "floor", "sincos", "exp"}  # sincos: gcc fuses cos(x), sin(x)
     if precision == "float":
         allowed = {f + "f" for f in allowed}
-    for name in ("snap", "mellinger", "lee"):
+    entry = {"snap": "flatctl_snap_step", "mellinger": "flatctl_mellinger_step", "lee": "flatctl_lee_step"}
+    entry["motor_aware"] = "flatctl_motor_aware_lead"
+    for name in ("snap", "mellinger", "lee", "motor_aware"):
         obj = tmp_path / f"{name}.o"
         subprocess.run(
             [*COMPILER, *STRICT_FLAGS, "-O2", *defines, "-c", str(out / f"flatctl_{name}.c"), "-o", str(obj)],
@@ -97,7 +100,7 @@ def test_exported_c_compiles_strictly_and_uses_no_heap_globals_or_io(tmp_path, p
         undefined = {r[1] for r in rows if len(r) == 2 and r[0] == "U"}
         extra = {u for u in undefined - allowed if not u.startswith("__")}
         assert not extra, f"{name}: calls outside <math.h>: {sorted(extra)}"
-        assert any(r[-1] == f"flatctl_{name}_step" and r[-2] == "T" for r in rows)
+        assert any(r[-1] == entry[name] and r[-2] == "T" for r in rows)
         objdump = shutil.which("objdump")
         if precision == "float" and objdump and platform.machine() == "x86_64":
             # no double arithmetic left: SSE scalar double instructions end in "sd" (addsd, cvtss2sd, ...)
@@ -309,7 +312,7 @@ def test_c_backend_rejects_other_controllers():
     class Mine(SnapController):
         pass
 
-    with pytest.raises(TypeError, match="SnapController, MellingerController and LeeController"):
+    with pytest.raises(TypeError, match="SnapController, MellingerController, LeeController"):
         c_controller(Mine())
     with pytest.raises(ValueError, match="precision"):
         c_controller(SnapController(), "half")

@@ -55,7 +55,10 @@ def test_every_generated_file_has_a_header_and_no_sympy():
         assert "Regenerate with: python -m derivations" in head, name
         assert f"sympy {sp.__version__}" in head, name
         assert "import sympy" not in text and "from sympy" not in text, name
-    assert sum(n.endswith((".c", ".h")) for n in names) == 7
+    from flatctl.export.sources import sources_of
+
+    c_files = {n.removeprefix("c/") for n in names if n.endswith((".c", ".h"))}
+    assert c_files == {n for n in sources_of() if n.endswith((".c", ".h"))}  # every C source, and only those
 
 
 def _topic_kernels():

@@ -9,7 +9,9 @@ Each ``<name>_law`` takes the state, reference, memory, gains and vehicle model 
 (vectors ``r[0..2]``, the rotation ``R[i, j]``) and returns a named tuple; the ``<section>`` functions
 are its sub-controllers on scalars (the linearization breaks the loop between them).  The batch
 loops, input checks and status handling are the controllers' (``flatctl/controllers``); the C
-versions of the same laws are in ``flatctl/_generated/c/``.
+versions of the same laws are in ``flatctl/_generated/c/``.  ``motor_lead_law`` and
+``motor_advance_law`` are the motor-aware wrapper's (``flatctl.controllers.MotorAwareController``):
+the command through the inverse of the rotor lag, and the lag model over one period.
 """
 
 from collections import namedtuple
@@ -34,12 +36,18 @@ SnapLawResult = namedtuple('SnapLawResult', ('p_cmd', 'tau_x', 'tau_y', 'tau_z',
 MellingerLawResult = namedtuple('MellingerLawResult', ('p_cmd', 'tau_x', 'tau_y', 'tau_z', 'norm_F_des', 'norm_kxk_des', 'norm_f_T', 'norm_kxk_T'))
 #: Outputs of ``lee_law``.
 LeeLawResult = namedtuple('LeeLawResult', ('p_cmd', 'tau_x', 'tau_y', 'tau_z', 'norm_F_des', 'norm_kxk_des', 'norm_f_T', 'norm_kxk_T', 'den_alpha_k_T'))
+#: Outputs of ``motor_lead_law``.
+MotorLeadLawResult = namedtuple('MotorLeadLawResult', ('p_c', 'tau_c_x', 'tau_c_y', 'tau_c_z'))
+#: Outputs of ``motor_advance_law``.
+MotorAdvanceLawResult = namedtuple('MotorAdvanceLawResult', ('p_k_next', 'tau_k_next_x', 'tau_k_next_y', 'tau_k_next_z'))
 SnapLoopsResult = namedtuple('SnapLoopsResult', ('psi_dot', 'c_psi', 's_psi', 'n_h', 'snap_des_x', 'snap_des_y', 'snap_des_z', 'psi_ddot_des'))
 SnapMappingResult = namedtuple('SnapMappingResult', ('p_ddot', 'tau_x', 'tau_y', 'tau_z', 'den_alpha_k', 'p_next', 'p_dot_next', 'p_cmd'))
 MellingerPositionResult = namedtuple('MellingerPositionResult', ('F_des_x', 'F_des_y', 'F_des_z'))
 MellingerAttitudeResult = namedtuple('MellingerAttitudeResult', ('p_cmd', 'norm_F_des', 'norm_kxk_des', 'norm_f_T', 'norm_kxk_T', 'tau_x', 'tau_y', 'tau_z'))
 LeePositionResult = namedtuple('LeePositionResult', ('F_des_x', 'F_des_y', 'F_des_z'))
 LeeAttitudeResult = namedtuple('LeeAttitudeResult', ('p_cmd', 'norm_F_des', 'norm_kxk_des', 'norm_f_T', 'norm_kxk_T', 'den_alpha_k_T', 'tau_x', 'tau_y', 'tau_z'))
+MotorLeadResult = namedtuple('MotorLeadResult', ('p_c', 'tau_c_x', 'tau_c_y', 'tau_c_z'))
+MotorAdvanceResult = namedtuple('MotorAdvanceResult', ('p_k_next', 'tau_k_next_x', 'tau_k_next_y', 'tau_k_next_z'))
 
 #: Gain groups of each law, in the order of the controllers' gain tables: (name, size).
 GAINS = {
@@ -61,8 +69,14 @@ SECTIONS = {
         ('lee_position', ('r_x', 'r_y', 'r_z', 'r_dot_x', 'r_dot_y', 'r_dot_z', 'r_T_x', 'r_T_y', 'r_T_z', 'r_dot_T_x', 'r_dot_T_y', 'r_dot_T_z', 'r_ddot_T_x', 'r_ddot_T_y', 'r_ddot_T_z', 'k_x_x', 'k_x_y', 'k_x_z', 'k_v_x', 'k_v_y', 'k_v_z', 'm', 'g'), ('F_des_x', 'F_des_y', 'F_des_z')),
         ('lee_attitude', ('R_00', 'R_01', 'R_02', 'R_10', 'R_11', 'R_12', 'R_20', 'R_21', 'R_22', 'omega_x', 'omega_y', 'omega_z', 'r_ddot_T_x', 'r_ddot_T_y', 'r_ddot_T_z', 'r_dddot_T_x', 'r_dddot_T_y', 'r_dddot_T_z', 'r_ddddot_T_x', 'r_ddddot_T_y', 'r_ddddot_T_z', 'psi_T', 'psi_dot_T', 'psi_ddot_T', 'k_R_x', 'k_R_y', 'k_R_z', 'k_Omega_x', 'k_Omega_y', 'k_Omega_z', 'm', 'g', 'J_x', 'J_y', 'J_z', 'F_des_x', 'F_des_y', 'F_des_z'), ('p_cmd', 'norm_F_des', 'norm_kxk_des', 'norm_f_T', 'norm_kxk_T', 'den_alpha_k_T', 'tau_x', 'tau_y', 'tau_z')),
     ),
+    'motor_lead_law': (
+        ('motor_lead', ('p_des', 'tau_des_x', 'tau_des_y', 'tau_des_z', 'p_k', 'tau_k_x', 'tau_k_y', 'tau_k_z', 'e_m', 'lead_torque'), ('p_c', 'tau_c_x', 'tau_c_y', 'tau_c_z')),
+    ),
+    'motor_advance_law': (
+        ('motor_advance', ('p_a', 'tau_a_x', 'tau_a_y', 'tau_a_z', 'p_k', 'tau_k_x', 'tau_k_y', 'tau_k_z', 'e_m'), ('p_k_next', 'tau_k_next_x', 'tau_k_next_y', 'tau_k_next_z')),
+    ),
 }
-KERNELS = ('snap_law', 'mellinger_law', 'lee_law', 'snap_loops', 'snap_mapping', 'mellinger_position', 'mellinger_attitude', 'lee_position', 'lee_attitude')
+KERNELS = ('snap_law', 'mellinger_law', 'lee_law', 'motor_lead_law', 'motor_advance_law', 'snap_loops', 'snap_mapping', 'mellinger_position', 'mellinger_attitude', 'lee_position', 'lee_attitude', 'motor_lead', 'motor_advance')
 
 #: Layout of the C structs of flatctl/_generated/c (for ctypes / numpy structured arrays).
 C_STRUCTS = {
@@ -146,6 +160,15 @@ C_STRUCTS = {
     'flatctl_lee_config_t': (
         ('params', 'flatctl_params_t', ()),
         ('gains', 'flatctl_lee_gains_t', ()),
+    ),
+    'flatctl_motor_aware_config_t': (
+        ('e_m', 'real', ()),
+        ('lead_torque', 'int', ()),
+    ),
+    'flatctl_motor_aware_memory_t': (
+        ('p_k', 'real', ()),
+        ('tau_k', 'real', (3,)),
+        ('started', 'int', ()),
     ),
 }
 
@@ -1148,4 +1171,119 @@ def build(xp):
         tau_z = -k_R_z*e_R_z - k_Omega_z*e_Omega_z + gyro_z - J_z*(Omega_cross_z - Omega_c_dot_body_z)
         return LeeAttitudeResult(p_cmd=p_cmd, norm_F_des=norm_F_des, norm_kxk_des=norm_kxk_des, norm_f_T=norm_f_T, norm_kxk_T=norm_kxk_T, den_alpha_k_T=den_alpha_k_T, tau_x=tau_x, tau_y=tau_y, tau_z=tau_z)
 
-    return {'snap_law': snap_law, 'mellinger_law': mellinger_law, 'lee_law': lee_law, 'snap_loops': snap_loops, 'snap_mapping': snap_mapping, 'mellinger_position': mellinger_position, 'mellinger_attitude': mellinger_attitude, 'lee_position': lee_position, 'lee_attitude': lee_attitude}
+    def motor_lead_law(p_des, tau_des, p_k, tau_k, e_m, lead_torque):
+        """Motor-aware command: the wrench through the inverse of the rotor lag.
+
+        Under the lag model dw/dt = (w_c - w)/tau_m of the wrench w = (p, tau), the command
+        w_c held over one control period carries the delivered wrench w_k to the wrapped
+        controller's w_des exactly: w_c = (w_des - w_k e_m)/(1 - e_m), e_m = exp(-Delta
+        t/tau_m).  The caller skips it on the first command (the rotors start at it) and on
+        a zero command (a status).
+
+        Parameters
+        ----------
+        p_des : the wrapped controller's command w_des: collective thrust [N]
+        tau_des, shape (3,) : the wrapped controller's command w_des: body torque, body axes [N m]
+        p_k : the lag model's delivered wrench w_k at this instant: collective thrust [N]
+        tau_k, shape (3,) : the lag model's delivered wrench w_k at this instant: body torque, body axes [N m]
+        e_m : decay of the rotor lag over one control period, e_m = exp(-Delta t / tau_m) (0 when tau_m = 0) [-]
+        lead_torque : bool, pass the torque through the lag inverse too (else the thrust only)
+
+        Returns
+        -------
+        MotorLeadLawResult
+            p_c : thrust to command [N]
+            tau_c_x : torque to command, body x [N m]
+            tau_c_y : torque to command, body y [N m]
+            tau_c_z : torque to command, body z [N m]
+        """
+        tau_des_x = tau_des[0]
+        tau_des_y = tau_des[1]
+        tau_des_z = tau_des[2]
+        tau_k_x = tau_k[0]
+        tau_k_y = tau_k[1]
+        tau_k_z = tau_k[2]
+        # deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des after one period
+        p_c = (p_des - p_k*e_m)/(1.0 - e_m)
+        # the torque through the same inverse, or as the wrapped controller asks (thrust only)
+        if lead_torque:
+            tau_c_x = (tau_des_x - tau_k_x*e_m)/(1.0 - e_m)
+            tau_c_y = (tau_des_y - tau_k_y*e_m)/(1.0 - e_m)
+            tau_c_z = (tau_des_z - tau_k_z*e_m)/(1.0 - e_m)
+        else:
+            tau_c_x = tau_des_x
+            tau_c_y = tau_des_y
+            tau_c_z = tau_des_z
+        return MotorLeadLawResult(p_c=p_c, tau_c_x=tau_c_x, tau_c_y=tau_c_y, tau_c_z=tau_c_z)
+
+    def motor_lead(
+        p_des, tau_des_x, tau_des_y, tau_des_z, p_k, tau_k_x, tau_k_y, tau_k_z, e_m,
+        lead_torque,
+    ):
+        """Deadbeat command through the rotor lag (a section of ``motor_lead_law``, on scalars).
+
+        Returns ``MotorLeadResult``: p_c, tau_c_x, tau_c_y, tau_c_z."""
+        # deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des after one period
+        p_c = (p_des - p_k*e_m)/(1.0 - e_m)
+        # the torque through the same inverse, or as the wrapped controller asks (thrust only)
+        if lead_torque:
+            tau_c_x = (tau_des_x - tau_k_x*e_m)/(1.0 - e_m)
+            tau_c_y = (tau_des_y - tau_k_y*e_m)/(1.0 - e_m)
+            tau_c_z = (tau_des_z - tau_k_z*e_m)/(1.0 - e_m)
+        else:
+            tau_c_x = tau_des_x
+            tau_c_y = tau_des_y
+            tau_c_z = tau_des_z
+        return MotorLeadResult(p_c=p_c, tau_c_x=tau_c_x, tau_c_y=tau_c_y, tau_c_z=tau_c_z)
+
+    def motor_advance_law(p_a, tau_a, p_k, tau_k, e_m):
+        """Motor-aware lag model: the delivered wrench after one control period.
+
+        The lag model advanced exactly over one control period with the wrench the rotors
+        were commanded after allocation, w_a (the allocator's, which differs from w_c when
+        the rotors saturate): w_k+1 = w_a + (w_k - w_a) e_m.  On the first period the caller
+        holds it at w_a.
+
+        Parameters
+        ----------
+        p_a : the allocated wrench w_a held over the period: collective thrust [N]
+        tau_a, shape (3,) : the allocated wrench w_a held over the period: body torque, body axes [N m]
+        p_k : the lag model's delivered wrench w_k at this instant: collective thrust [N]
+        tau_k, shape (3,) : the lag model's delivered wrench w_k at this instant: body torque, body axes [N m]
+        e_m : decay of the rotor lag over one control period, e_m = exp(-Delta t / tau_m) (0 when tau_m = 0) [-]
+
+        Returns
+        -------
+        MotorAdvanceLawResult
+            p_k_next : delivered thrust at the next instant [N]
+            tau_k_next_x : delivered torque at the next instant, body x [N m]
+            tau_k_next_y : delivered torque at the next instant, body y [N m]
+            tau_k_next_z : delivered torque at the next instant, body z [N m]
+        """
+        tau_a_x = tau_a[0]
+        tau_a_y = tau_a[1]
+        tau_a_z = tau_a[2]
+        tau_k_x = tau_k[0]
+        tau_k_y = tau_k[1]
+        tau_k_z = tau_k[2]
+        # exact over a period of constant input: w_k+1 = w_a + (w_k - w_a) e_m
+        p_k_next = p_a + (p_k - p_a)*e_m
+        tau_k_next_x = tau_a_x + (tau_k_x - tau_a_x)*e_m
+        tau_k_next_y = tau_a_y + (tau_k_y - tau_a_y)*e_m
+        tau_k_next_z = tau_a_z + (tau_k_z - tau_a_z)*e_m
+        return MotorAdvanceLawResult(p_k_next=p_k_next, tau_k_next_x=tau_k_next_x, tau_k_next_y=tau_k_next_y, tau_k_next_z=tau_k_next_z)
+
+    def motor_advance(
+        p_a, tau_a_x, tau_a_y, tau_a_z, p_k, tau_k_x, tau_k_y, tau_k_z, e_m,
+    ):
+        """The rotor lag over one control period (a section of ``motor_advance_law``, on scalars).
+
+        Returns ``MotorAdvanceResult``: p_k_next, tau_k_next_x, tau_k_next_y, tau_k_next_z."""
+        # exact over a period of constant input: w_k+1 = w_a + (w_k - w_a) e_m
+        p_k_next = p_a + (p_k - p_a)*e_m
+        tau_k_next_x = tau_a_x + (tau_k_x - tau_a_x)*e_m
+        tau_k_next_y = tau_a_y + (tau_k_y - tau_a_y)*e_m
+        tau_k_next_z = tau_a_z + (tau_k_z - tau_a_z)*e_m
+        return MotorAdvanceResult(p_k_next=p_k_next, tau_k_next_x=tau_k_next_x, tau_k_next_y=tau_k_next_y, tau_k_next_z=tau_k_next_z)
+
+    return {'snap_law': snap_law, 'mellinger_law': mellinger_law, 'lee_law': lee_law, 'motor_lead_law': motor_lead_law, 'motor_advance_law': motor_advance_law, 'snap_loops': snap_loops, 'snap_mapping': snap_mapping, 'mellinger_position': mellinger_position, 'mellinger_attitude': mellinger_attitude, 'lee_position': lee_position, 'lee_attitude': lee_attitude, 'motor_lead': motor_lead, 'motor_advance': motor_advance}

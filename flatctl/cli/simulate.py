@@ -59,6 +59,29 @@ def rotor_demand(reference, params, dt: float) -> str | None:
     )
 
 
+def _motor_aware(spec, value: str, effects):
+    """``--motor-aware``: the spec wrapped in :class:`~flatctl.controllers.MotorAwareSpec` (raises BadInput)."""
+    from ..controllers import MotorAwareSpec
+
+    if value == "plant":
+        if effects.rotor is None:
+            raise BadInput("--motor-aware plant needs a rotor lag in the plant (--motor-time-constant or --effects)")
+        if effects.rotor.tau_up is not None or effects.rotor.tau_down is not None:
+            raise BadInput(
+                "--motor-aware plant: the plant's rotors have separate up/down constants and the wrapper models "
+                "one; give --motor-aware a time constant [s]"
+            )
+        tau = effects.rotor.tau_m
+    else:
+        try:
+            tau = float(value)
+        except ValueError:
+            tau = math.nan
+        if not (math.isfinite(tau) and tau >= 0):
+            raise BadInput(f"--motor-aware must be a time constant tau_m >= 0 s or 'plant', got {value!r}")
+    return MotorAwareSpec(spec, tau)
+
+
 @click.command("simulate")
 @controller_options()
 @click.option(
@@ -87,6 +110,12 @@ def rotor_demand(reference, params, dt: float) -> str | None:
 @params_options
 @effects_options
 @click.option(
+    "--motor-aware",
+    default=None,
+    help="Pass the controller's commands through the inverse of a rotor lag tau_m [s] >= 0, or 'plant' "
+    "(the plant's --motor-time-constant); see flatctl.controllers.MotorAwareController.",
+)
+@click.option(
     "--save",
     type=click.Path(path_type=Path),
     default=None,
@@ -109,6 +138,7 @@ def command(ctx: click.Context, **kwargs) -> None:
     debug, backend = kwargs.pop("debug"), kwargs.pop("backend")
     save, plot = kwargs.pop("save"), kwargs.pop("plot")
     omega, yaw, duration = kwargs.pop("omega"), kwargs.pop("yaw"), kwargs.pop("duration")
+    motor_aware = kwargs.pop("motor_aware")
     spec = controller_spec(ctx, kwargs)
     rotors = kwargs.pop("s_max"), kwargs.pop("thrust_to_weight"), kwargs.pop("bidirectional")
     plant_name = kwargs["plant_name"]
@@ -118,6 +148,8 @@ def command(ctx: click.Context, **kwargs) -> None:
     config = sim_settings(kwargs, duration=duration, record=record)
     setup = build_effects(kwargs, *rotors, plant_name)  # the effect options are what is left
     params, model = setup.params, setup.model_params
+    if motor_aware is not None:
+        spec = _motor_aware(spec, motor_aware, setup.effects)
     if not (math.isfinite(omega) and abs(omega) <= 100.0):
         raise BadInput(f"--omega must be finite with |w| <= 100 rad/s, got {omega!r}")
     if duration < config.dt_control:

@@ -20,6 +20,11 @@ s_i) / tau ~ (u_c,i - u_i) / tau, and the wrench is linear in u, eq. (rotors)). 
    ``w_k+1 = w_alloc + (w_k - w_alloc) e``.  The wrapped controller observes its own command and
    w_k+1 as what was delivered (so its anti-windup, if any, acts on the delivered thrust).
 
+Steps 2 and 3 are generated, like the control laws, from one symbolic definition
+(``derivations/control_laws.py``: ``motor_lead_law``, ``motor_advance_law``, with the checks that the
+lag model solves the ODE exactly and the command is deadbeat through it); the C versions are
+``flatctl/_generated/c/flatctl_motor_aware.{h,c}`` (:func:`flatctl.export.c_controller` runs them).
+
 For the Snap controller (end-of-step hold) w_des's thrust is the law's integrated p_next: the
 delivered thrust then equals the Snap memory p at every control instant, i.e. the memory is the
 thrust propagated through the motor lag model (the motor-aware Snap of the robustness study).
@@ -75,7 +80,9 @@ class MotorAwareMemory:
 
 @_jit.njit
 def _lead_kernel(delivered, status, e, with_torque, p, tau, wanted):
-    """Deadbeat command through the lag (in place on p, tau); ``wanted`` <- the wrapped command."""
+    """Deadbeat command through the lag (in place on p, tau); ``wanted`` <- the wrapped command.
+
+    The arithmetic is the generated ``motor_lead_law`` (``derivations/control_laws.py``)."""
     for n in range(p.shape[0]):
         wanted[n, 0] = p[n]
         wanted[n, 1] = tau[n, 0]
@@ -83,24 +90,29 @@ def _lead_kernel(delivered, status, e, with_torque, p, tau, wanted):
         wanted[n, 3] = tau[n, 2]
         if status[n] != _OK or not math.isfinite(delivered[n, 0]):
             continue  # a zero command, or the first one (the rotors start at it)
-        p[n] = (p[n] - delivered[n, 0] * e) / (1.0 - e)
-        if with_torque:
-            for i in range(3):
-                tau[n, i] = (tau[n, i] - delivered[n, i + 1] * e) / (1.0 - e)
+        law = _jit.motor_lead_law(p[n], tau[n], delivered[n, 0], delivered[n, 1:], e, with_torque)
+        p[n] = law.p_c
+        tau[n, 0] = law.tau_c_x
+        tau[n, 1] = law.tau_c_y
+        tau[n, 2] = law.tau_c_z
 
 
 @_jit.njit
 def _advance_kernel(delivered, e, p, tau, out):
-    """The lag model over one period under the allocated wrench (the first period: held at it)."""
+    """The lag model over one period under the allocated wrench (the first period: held at it).
+
+    The arithmetic is the generated ``motor_advance_law`` (``derivations/control_laws.py``)."""
     for n in range(p.shape[0]):
         if not math.isfinite(delivered[n, 0]):
             out[n, 0] = p[n]
             for i in range(3):
                 out[n, i + 1] = tau[n, i]
             continue
-        out[n, 0] = p[n] + (delivered[n, 0] - p[n]) * e
-        for i in range(3):
-            out[n, i + 1] = tau[n, i] + (delivered[n, i + 1] - tau[n, i]) * e
+        law = _jit.motor_advance_law(p[n], tau[n], delivered[n, 0], delivered[n, 1:], e)
+        out[n, 0] = law.p_k_next
+        out[n, 1] = law.tau_k_next_x
+        out[n, 2] = law.tau_k_next_y
+        out[n, 3] = law.tau_k_next_z
 
 
 class MotorAwareController(Controller):
@@ -147,10 +159,21 @@ class MotorAwareController(Controller):
         inner = self.inner.step_into(state, reference, memory.inner, out)
         wanted = np.empty((state.n, 4))
         if self.tau > 0:
-            _lead_kernel(memory.delivered, out.status, self._e, self.torque, out.p, out.tau, wanted)
+            self._lead(memory.delivered, out.status, out.p, out.tau, wanted)
         else:
             wanted[:, 0], wanted[:, 1:] = out.p, out.tau
         return MotorAwareMemory(inner, memory.delivered, wanted)
+
+    def _lead(self, delivered, status, p, tau, wanted) -> None:
+        """The command through the lag inverse, in place on p (N,) and tau (N, 3); ``wanted`` <- the
+        wrapped command (the C backend overrides this with the generated C)."""
+        _lead_kernel(delivered, status, self._e, self.torque, p, tau, wanted)
+
+    def _advance(self, delivered, p, tau) -> np.ndarray:
+        """The lag model's delivered wrench (N, 4) after one period under the allocated (p, tau)."""
+        out = np.empty_like(delivered)
+        _advance_kernel(delivered, self._e, p, tau, out)
+        return out
 
     def observe_actuation(self, memory, p_cmd, tau_cmd, p, tau) -> MotorAwareMemory:
         """Advance the lag model with the allocated wrench; the wrapped controller observes its
@@ -158,8 +181,7 @@ class MotorAwareController(Controller):
         p = np.asarray(p, dtype=float)
         tau = np.asarray(tau, dtype=float)
         if self.tau > 0:
-            delivered = np.empty_like(memory.delivered)
-            _advance_kernel(memory.delivered, self._e, p, tau, delivered)
+            delivered = self._advance(memory.delivered, p, tau)
         else:
             delivered = np.column_stack([p, tau])
         inner = self.inner.observe_actuation(

@@ -5,7 +5,10 @@
 into an instance of a subclass whose batched step runs the generated C step function
 (``flatctl_<law>_step``) for every vehicle, through a small loop compiled with it.  Gains,
 vehicle model, law options, memory and the anti-windup hook are the Python controller's; only
-the step changes.  The library is compiled on first use (:mod:`flatctl.export.compiler`).
+the step changes.  A :class:`~flatctl.controllers.MotorAwareController` becomes a
+:class:`CMotorAwareController`: its wrapped controller's step and its own lag inverse and lag
+model (``flatctl_motor_aware_lead`` / ``_advance``) run in C.  The library is compiled on first
+use (:mod:`flatctl.export.compiler`).
 
 With ``precision="float"`` the C is built with ``-DFLATCTL_USE_FLOAT``: the inputs are rounded
 to float, the C computes in float, and its outputs are returned as float64.
@@ -31,6 +34,7 @@ from ..controllers import (
     LeeGains,
     MellingerController,
     MellingerGains,
+    MotorAwareController,
     SnapAntiWindup,
     SnapController,
     SnapGains,
@@ -47,11 +51,14 @@ __all__ = [
     "CController",
     "CLeeController",
     "CMellingerController",
+    "CMotorAwareController",
     "CSnapController",
     "c_controller",
     "config_struct",
     "controller_kind",
     "memory_struct",
+    "motor_decay",
+    "motor_memory_struct",
     "reference_struct",
     "state_struct",
     "struct_dtype",
@@ -503,14 +510,195 @@ class CLeeController(CController, LeeController):
 
 _C_CLASS = {"snap": CSnapController, "mellinger": CMellingerController, "lee": CLeeController}
 
+#: Structs of the motor-aware wrapper, in the order of its size check.
+_MOTOR_STRUCTS = ("flatctl_command_t", "flatctl_motor_aware_config_t", "flatctl_motor_aware_memory_t")
+
+_MOTOR_SHIM = """/* flatctl C backend: batch loops over the motor-aware wrapper (written by flatctl/export/c_backend.py). */
+#include "flatctl_motor_aware.h"
+
+void flatctl_motor_aware_lead_many(int n, const flatctl_motor_aware_config_t *cfg,
+                                   const flatctl_motor_aware_memory_t *memory, flatctl_command_t *command)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        flatctl_motor_aware_lead(cfg, &memory[i], &command[i]);
+    }
+}
+
+void flatctl_motor_aware_advance_many(int n, const flatctl_motor_aware_config_t *cfg,
+                                      const flatctl_motor_aware_memory_t *memory, const flatctl_command_t *command,
+                                      flatctl_motor_aware_memory_t *memory_next)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        flatctl_motor_aware_advance(cfg, &memory[i], &command[i], &memory_next[i]);
+    }
+}
+
+void flatctl_motor_aware_configure_one(flatctl_motor_aware_config_t *cfg, double tau_m, double dt, int lead_torque)
+{
+    flatctl_motor_aware_configure(cfg, (flatctl_real)tau_m, (flatctl_real)dt, lead_torque);
+}
+
+long flatctl_motor_aware_struct_size(int which)
+{
+    switch (which) {
+        case 0: return sizeof(flatctl_command_t);
+        case 1: return sizeof(flatctl_motor_aware_config_t);
+        case 2: return sizeof(flatctl_motor_aware_memory_t);
+        default: return -1;
+    }
+}
+"""
+
+
+@cache
+def _motor_library(precision: str) -> ctypes.CDLL:
+    src = source_dir()
+    names = ("flatctl_common.h", "flatctl_motor_aware.h", "flatctl_motor_aware.c")
+    sources = {n: (src / n).read_text(encoding="utf-8") for n in names}
+    sources["flatctl_motor_backend.c"] = _MOTOR_SHIM
+    flags = ["-O2"] + (["-DFLATCTL_USE_FLOAT"] if precision == "float" else [])
+    path = build_shared_library(
+        sources, ["flatctl_motor_aware.c", "flatctl_motor_backend.c"], flags, f"flatctl_motor_aware_{precision}"
+    )
+    lib = ctypes.CDLL(str(path))
+    lib.flatctl_motor_aware_struct_size.argtypes = [ctypes.c_int]
+    lib.flatctl_motor_aware_struct_size.restype = ctypes.c_long
+    for i, name in enumerate(_MOTOR_STRUCTS):
+        got, want = lib.flatctl_motor_aware_struct_size(i), struct_dtype(name, precision).itemsize
+        if got != want:
+            raise RuntimeError(f"{name}: sizeof {got} in C, {want} in the generated layout (regenerate the kernels)")
+    lib.flatctl_motor_aware_lead_many.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 3
+    lib.flatctl_motor_aware_lead_many.restype = None
+    lib.flatctl_motor_aware_advance_many.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 4
+    lib.flatctl_motor_aware_advance_many.restype = None
+    lib.flatctl_motor_aware_configure_one.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    lib.flatctl_motor_aware_configure_one.restype = None
+    return lib
+
+
+def motor_memory_struct(delivered: np.ndarray, precision: str) -> np.ndarray:
+    """``flatctl_motor_aware_memory_t`` of each vehicle from a :class:`~flatctl.controllers.MotorAwareMemory`'s
+    ``delivered`` wrench.
+
+    Parameters
+    ----------
+    delivered : ndarray, shape (n, 4)
+        The lag model's delivered thrust p [N] and torque tau [N m, body axes]; NaN (thrust) before
+        the first command.
+    precision : str
+        ``"double"`` or ``"float"`` (:data:`PRECISIONS`); values are rounded to it.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Structured array with ``p_k`` [N], ``tau_k`` [N m] and ``started`` (0 where the thrust is
+        not finite, with p_k = tau_k = 0).
+    """
+    started = np.isfinite(delivered[:, 0])
+    mem = np.zeros(delivered.shape[0], dtype=struct_dtype("flatctl_motor_aware_memory_t", precision))
+    mem["p_k"] = np.where(started, delivered[:, 0], 0.0)
+    mem["tau_k"] = np.where(started[:, None], delivered[:, 1:], 0.0)
+    mem["started"] = started
+    return mem
+
+
+class CMotorAwareController(MotorAwareController):
+    """A :class:`~flatctl.controllers.MotorAwareController` whose lag inverse and lag model run the
+    generated C (``flatctl_motor_aware_lead`` / ``flatctl_motor_aware_advance``) and whose wrapped
+    controller is its C counterpart (:func:`c_controller`).
+
+    Parameters
+    ----------
+    inner : Controller
+        The wrapped Snap, Mellinger or Lee controller (Python or already C).
+    tau : float
+        Motor time constant of the lag model [s], >= 0.
+    torque : bool
+        Invert the lag on the torque too (default); False: the thrust only.
+    precision : str, keyword-only
+        ``"double"`` (default) or ``"float"``: the C build's ``flatctl_real``.
+
+    Attributes
+    ----------
+    precision : str
+        ``"double"`` or ``"float"``.
+    """
+
+    def __init__(self, inner: Controller, tau: float, torque: bool = True, *, precision: str = "double") -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+        if not isinstance(inner, CController):
+            inner = c_controller(inner, precision)
+        MotorAwareController.__init__(self, inner, tau, torque)
+        self.precision = precision
+        self._lib = _motor_library(precision)
+        self._config = np.zeros(1, dtype=struct_dtype("flatctl_motor_aware_config_t", precision))
+        # e_m as the Python wrapper computes it (math.exp), rounded to the precision; the C's own
+        # flatctl_motor_aware_configure (libm exp) is checked against it in tests/test_c_export.py
+        self._config["e_m"] = self._e
+        self._config["lead_torque"] = self.torque
+
+    def __repr__(self) -> str:
+        return f"CMotorAwareController({self.inner!r}, tau={self.tau!r}, torque={self.torque!r}, precision={self.precision!r})"
+
+    def _command(self, n: int, status, p, tau, realized: bool) -> np.ndarray:
+        cmd = np.zeros(n, dtype=struct_dtype("flatctl_command_t", self.precision))
+        if realized:
+            cmd["p_realized"], cmd["tau_realized"] = p, tau
+        else:
+            cmd["p"], cmd["tau"], cmd["status"] = p, tau, status
+        return cmd
+
+    def _lead(self, delivered, status, p, tau, wanted) -> None:
+        wanted[:, 0], wanted[:, 1:] = p, tau
+        n = p.shape[0]
+        mem = motor_memory_struct(delivered, self.precision)
+        cmd = self._command(n, status, p, tau, realized=False)
+        self._lib.flatctl_motor_aware_lead_many(n, self._config.ctypes.data, mem.ctypes.data, cmd.ctypes.data)
+        p[:] = cmd["p"]
+        tau[:] = cmd["tau"]
+
+    def _advance(self, delivered, p, tau) -> np.ndarray:
+        n = p.shape[0]
+        mem = motor_memory_struct(delivered, self.precision)
+        cmd = self._command(n, None, p, tau, realized=True)
+        nxt = np.empty_like(mem)
+        self._lib.flatctl_motor_aware_advance_many(
+            n, self._config.ctypes.data, mem.ctypes.data, cmd.ctypes.data, nxt.ctypes.data
+        )
+        return np.column_stack([nxt["p_k"], nxt["tau_k"]]).astype(float)
+
+
+def motor_decay(tau: float, dt: float, precision: str = "double") -> float:
+    """e_m of the C's ``flatctl_motor_aware_configure(tau, dt)`` (libm ``exp``/``expf``), as float.
+
+    Parameters
+    ----------
+    tau, dt : float
+        Motor time constant and control period [s].
+    precision : str
+        ``"double"`` or ``"float"``.
+
+    Returns
+    -------
+    float
+        exp(-dt / tau) in the build's precision (0 for tau <= 0).
+    """
+    cfg = np.zeros(1, dtype=struct_dtype("flatctl_motor_aware_config_t", precision))
+    _motor_library(precision).flatctl_motor_aware_configure_one(cfg.ctypes.data, tau, dt, 1)
+    return float(cfg["e_m"][0])
+
 
 def c_controller(controller: Controller, precision: str = "double") -> CController:
     """The same controller (gains, model, law, memory, anti-windup) with its step in C.
 
     Parameters
     ----------
-    controller : SnapController, MellingerController or LeeController
-        The Python controller (exactly one of these classes); it is not modified.
+    controller : SnapController, MellingerController, LeeController or MotorAwareController
+        The Python controller (exactly one of these classes; a motor-aware one wraps one of the
+        other three); it is not modified.
     precision : str
         ``"double"`` (default) or ``"float"``: the C build's ``flatctl_real``.  With
         ``"float"`` the inputs are rounded to float32, the C computes in float and the outputs
@@ -518,9 +706,11 @@ def c_controller(controller: Controller, precision: str = "double") -> CControll
 
     Returns
     -------
-    CController
+    CController or CMotorAwareController
         A :class:`CSnapController`, :class:`CMellingerController` or :class:`CLeeController`
-        with a copy of ``controller``'s attributes and the compiled library loaded.
+        with a copy of ``controller``'s attributes and the compiled library loaded; for a
+        motor-aware controller, a :class:`CMotorAwareController` around the C counterpart of
+        its wrapped controller.
 
     Raises
     ------
@@ -531,10 +721,13 @@ def c_controller(controller: Controller, precision: str = "double") -> CControll
     ValueError
         ``precision`` is not one of :data:`PRECISIONS`.
     """
+    if type(controller) is MotorAwareController:
+        return CMotorAwareController(controller.inner, controller.tau, controller.torque, precision=precision)
     kind = _KIND_OF.get(type(controller))
     if kind is None:
         raise TypeError(
-            "c_controller: the C backend exists for SnapController, MellingerController and LeeController, "
+            "c_controller: the C backend exists for SnapController, MellingerController, LeeController "
+            "and MotorAwareController around one of them, "
             f"got {type(controller).__name__}"
         )
     if precision not in PRECISIONS:

@@ -17,6 +17,7 @@ __all__ = [
     "CONTROLLERS",
     "KIND",
     "MARKER",
+    "WRAPPER_FILES",
     "ExportError",
     "OutputError",
     "export_c",
@@ -27,6 +28,8 @@ __all__ = [
 
 #: Controllers with generated C, by the name their files carry (``flatctl_<name>.c``).
 CONTROLLERS = ("snap", "mellinger", "lee")
+#: The motor-aware wrapper (``flatctl.controllers.MotorAwareController``): exported with every controller.
+WRAPPER_FILES = ("flatctl_motor_aware.h", "flatctl_motor_aware.c")
 #: The kind of flatctl output folder an export is (the marker of :class:`flatctl.io.ReportFolder`).
 KIND = "c-export"
 
@@ -59,7 +62,8 @@ def sources_of(controllers: Sequence[str] = CONTROLLERS) -> list[str]:
     -------
     list of str
         ``flatctl_common.h``, ``README.md``, then ``flatctl_<name>.h`` and ``flatctl_<name>.c``
-        for each controller, in the given order.
+        for each controller, in the given order, then the motor-aware wrapper's
+        (:data:`WRAPPER_FILES`, which wraps any of them).
 
     Raises
     ------
@@ -72,7 +76,7 @@ def sources_of(controllers: Sequence[str] = CONTROLLERS) -> list[str]:
     names = ["flatctl_common.h", "README.md"]
     for c in controllers:
         names += [f"flatctl_{c}.h", f"flatctl_{c}.c"]
-    return names
+    return names + list(WRAPPER_FILES)
 
 
 def check_destination(out: str | Path, option: str = "--out") -> Path:

@@ -24,6 +24,7 @@ typedef float flatctl_real;
 #define FLATCTL_SIN sinf
 #define FLATCTL_FABS fabsf
 #define FLATCTL_FLOOR floorf
+#define FLATCTL_EXP expf
 #else
 typedef double flatctl_real;
 #define FLATCTL_R(x) x
@@ -33,6 +34,7 @@ typedef double flatctl_real;
 #define FLATCTL_SIN sin
 #define FLATCTL_FABS fabs
 #define FLATCTL_FLOOR floor
+#define FLATCTL_EXP exp
 #endif
 
 /** pi in the build's precision. */
