@@ -684,7 +684,7 @@ def motor_decay(tau: float, dt: float, precision: str = "double") -> float:
     Returns
     -------
     float
-        exp(-dt / tau) in the build's precision (0 for tau <= 0).
+        e_m = exp(-dt / tau) [-] in the build's precision (0 for tau <= 0).
     """
     cfg = np.zeros(1, dtype=struct_dtype("flatctl_motor_aware_config_t", precision))
     _motor_library(precision).flatctl_motor_aware_configure_one(cfg.ctypes.data, tau, dt, 1)
