@@ -91,3 +91,140 @@ lee_law = _compile(control_laws, "lee_law", inline="always")
 #: the inverse of the rotor lag, and the lag model over one period.
 motor_lead_law = _compile(control_laws, "motor_lead_law", inline="always")
 motor_advance_law = _compile(control_laws, "motor_advance_law", inline="always")
+
+
+# --------------------------------------------------------------------------- compiling ahead, in parallel
+
+#: Compile the parts a first run needs in several processes (:func:`compile_ahead`).
+PARALLEL_COMPILE = True
+#: Longest wait for a compiling process [s]; then this process compiles its share itself.
+COMPILE_TIMEOUT = 300.0
+
+
+def _in_cache(dispatcher, sig) -> bool:
+    """``dispatcher`` is compiled for ``sig`` here, or numba's disk cache holds it (read from the
+    cache's index, nothing loaded).  numba has no public query: this reads its cache index through
+    the private API that ``Dispatcher.compile`` itself uses; if that API changes, False."""
+    args = tuple(sig.args) if isinstance(sig, numba.core.typing.Signature) else tuple(sig)
+    if args in dispatcher.overloads:
+        return True
+    try:
+        cache = dispatcher._cache
+        key = cache._index_key(sig, dispatcher.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - no cache (cache=False), or another numba: compile as usual
+        return False
+
+
+def _weight(dispatcher) -> float:
+    return _COMPILE_SECONDS.get(dispatcher.py_func.__name__, 1.0)
+
+
+#: Seconds each part of the compiled loop takes to compile on an empty cache (measured on the
+#: 2.6 GHz Xeon of ``reports/benchmarks/reproduce.md``); they only balance the shares.
+_COMPILE_SECONDS = {
+    "_run_blocks": 4.1,
+    "advance_soa": 3.7,
+    "_snap_law": 2.6,
+    "_lee_law": 2.6,
+    "_mellinger_law": 1.5,
+    "_least_squares": 2.0,
+    "advance_serial_into": 1.2,
+    "_torque_priority": 1.0,
+    "_clamp": 0.9,
+    "_snap_memory": 0.8,
+    "divergence_check": 0.3,
+    "_keep_memory": 0.1,
+}
+
+
+def _shares(units: list, n: int) -> list[list]:
+    """``units`` in ``n`` shares of about equal compile time (longest first, each to the lightest)."""
+    shares: list[list] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for u in sorted(units, key=lambda u: -_weight(u[0])):
+        k = load.index(min(load))
+        shares[k].append(u)
+        load[k] += _weight(u[0])
+    return shares
+
+
+def compile_ahead(units) -> None:
+    """Compile every ``(dispatcher, signature)`` of ``units``; those numba's cache does not hold
+    are compiled in parallel, in forked processes, one per core, that write them to the cache.
+
+    A first run of the compiled loop compiles ~8 independent parts (``flatctl.simulation.compiled``,
+    15 s of LLVM on one core); they share no code, so they compile as fast in two processes as in
+    one.  This process compiles its own share, waits for the others, then loads theirs from the
+    cache (cheap).  The compiled code does not depend on the process that compiled it, so the
+    results are the same bytes.  Serial (the plain compile) on one core, without ``fork`` (not
+    Linux), off the main thread (e.g. a Dask worker's), with a warm cache, or when
+    :data:`PARALLEL_COMPILE` is False.  While the processes run, numba's cache writes are
+    serialized (one lock, taken around each save), since its index update is not atomic between
+    processes.
+
+    Parameters
+    ----------
+    units : iterable of (Dispatcher, Signature or tuple of types)
+        The functions and the signatures to compile.
+    """
+    import os
+    import sys
+    import threading
+
+    units = list(units)
+    todo = [u for u in units if not _in_cache(*u)]
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+    workers = min(cores, len(todo))
+    parallel = (
+        PARALLEL_COMPILE
+        and workers > 1
+        and sys.platform.startswith("linux")
+        and threading.current_thread() is threading.main_thread()
+    )
+    if parallel:
+        _compile_shares(_shares(todo, workers))
+    for dispatcher, sig in units:  # here, or loaded from the cache the other processes wrote
+        dispatcher.compile(sig)
+
+
+def _compile_shares(shares: list[list]) -> None:
+    """Compile ``shares[1:]`` in forked processes and ``shares[0]`` here, numba's cache writes locked."""
+    import multiprocessing
+    import warnings
+
+    from numba.core import caching
+    from numba.core.compiler_lock import global_compiler_lock
+
+    ctx = multiprocessing.get_context("fork")
+    lock = ctx.Lock()
+    save = caching.IndexDataCacheFile.save
+
+    def locked_save(self, key, data):
+        with lock:
+            save(self, key, data)
+
+    def compile_share(share, child=False):
+        if child:  # write nothing: a parent thread may hold the streams' locks at the fork
+            warnings.simplefilter("ignore")
+        for dispatcher, sig in share:
+            dispatcher.compile(sig)
+
+    caching.IndexDataCacheFile.save = locked_save
+    procs = []
+    try:
+        procs = [ctx.Process(target=compile_share, args=(share, True), daemon=True) for share in shares[1:]]
+        # forked holding numba's compiler lock: no other thread of this process is inside numba's
+        # compiler at the fork, so the children's copy of the lock is free for them
+        with global_compiler_lock:
+            for p in procs:
+                p.start()
+        compile_share(shares[0])
+        for p in procs:
+            p.join(COMPILE_TIMEOUT)
+    finally:
+        for p in procs:
+            if p.is_alive():  # too slow, or stuck: this process compiles its share (compile_ahead)
+                p.terminate()
+                p.join()
+        caching.IndexDataCacheFile.save = save

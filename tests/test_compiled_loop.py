@@ -317,3 +317,77 @@ def test_vehicles_is_the_inverse_of_concatenate():
     np.testing.assert_array_equal(back.final_state.R, res.final_state.R)
     with pytest.raises(ValueError, match="start < stop"):
         res.vehicles(3, 3)
+
+
+# ----------------------------------------------------------------------------- compiling ahead
+
+
+def test_the_driver_compiles_once_for_the_declared_argument_types(small_blocks):
+    """Every flight above (every controller and allocator, recorded or not, one vehicle or many, in
+    threads) called the driver with DRIVER_ARGS: compiled ahead, it is the only specialization."""
+    for record in (False, True):
+        for n in (1, 70):
+            simulate(SnapController(), Helix(0.5, duration=0.2), [P] * n, config=SimConfig(record=record))
+    assert compiled._run_blocks.signatures == [compiled.DRIVER_ARGS]
+
+
+def test_shares_balance_the_compile_time():
+    """Longest first, each to the lightest share: no share exceeds the mean by more than the
+    longest unit (the greedy bound), and every unit lands in exactly one share."""
+    from flatctl import _jit
+
+    units = compiled._units(compiled.CompiledLaw.SNAP, compiled.AllocationKind.CLAMP)
+    units += [(compiled._run_blocks, compiled.DRIVER_ARGS)]
+    for n in (1, 2, 3):
+        shares = _jit._shares(units, n)
+        assert sorted(id(u) for s in shares for u in s) == sorted(id(u) for u in units)
+        loads = [sum(_jit._weight(d) for d, _ in s) for s in shares]
+        mean = sum(loads) / n
+        assert max(loads) <= mean + max(_jit._weight(d) for d, _ in units)
+
+
+FIRST_RUN = """
+import sys, numpy as np
+from flatctl import QuadParams, _jit
+from flatctl.controllers import MellingerSpec, SnapSpec
+from flatctl.simulation import SimConfig, compiled, prepare_compiled, simulate
+from flatctl.trajectories import Helix
+calls = []
+run = _jit._compile_shares
+_jit._compile_shares = lambda shares: (calls.append([len(s) for s in shares]), run(shares))
+P = QuadParams()
+ctrls = [SnapSpec().build(P), MellingerSpec().build(P)]
+units = [u for law in (compiled.CompiledLaw.SNAP, compiled.CompiledLaw.MELLINGER)
+         for u in compiled._units(law, compiled.AllocationKind.CLAMP)]
+before = [_jit._in_cache(*u) for u in units]
+prepare_compiled(ctrls, SimConfig())
+after = [_jit._in_cache(*u) for u in units]
+out = [simulate(c, Helix(1.1, duration=2.0), [P] * 9, config=SimConfig(record=True)) for c in ctrls]
+np.savez(sys.argv[1], calls=np.array(calls, dtype=object), before=before, after=after,
+         **{f"r{i}": o.recording.r for i, o in enumerate(out)}, **{f"u{i}": o.recording.s for i, o in enumerate(out)})
+"""
+
+
+@pytest.mark.skipif(
+    not hasattr(__import__("os"), "sched_getaffinity") or len(__import__("os").sched_getaffinity(0)) < 2,
+    reason="compiling in parallel needs two cores",
+)
+def test_a_first_run_compiled_in_parallel_flies_the_same_bytes(tmp_path):
+    """A fresh process on an empty numba cache compiles the loops of two laws in two processes
+    (prepare_compiled), finds every part in the cache afterwards, and flies the bytes this process
+    flies with its own (warm) compiled code."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "first.npz"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
+    subprocess.run([sys.executable, "-c", FIRST_RUN, str(out)], check=True, env=env, timeout=600)
+    got = np.load(out, allow_pickle=True)
+    assert not got["before"].any() and got["after"].all()
+    assert len(got["calls"]) == 1 and len(got["calls"][0]) == 2  # one parallel compile, two shares
+    from flatctl.controllers import MellingerSpec, SnapSpec
+
+    for i, ctrl in enumerate((SnapSpec().build(P), MellingerSpec().build(P))):
+        ref = simulate(ctrl, Helix(1.1, duration=2.0), [P] * 9, config=SimConfig(record=True))
+        assert np.array_equal(got[f"r{i}"], ref.recording.r) and np.array_equal(got[f"u{i}"], ref.recording.s)

@@ -16,6 +16,7 @@ from .simulator import (
     SimResult,
     VehicleStatus,
     initial_state_on,
+    prepare_compiled,
     simulate,
 )
 
@@ -28,5 +29,6 @@ __all__ = [
     "SimResult",
     "VehicleStatus",
     "initial_state_on",
+    "prepare_compiled",
     "simulate",
 ]

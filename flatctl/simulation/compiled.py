@@ -53,7 +53,16 @@ from ..vehicle.dynamics import PARALLEL_THRESHOLD, advance_serial_into, advance_
 from ..vehicle.params import ParamArrays
 from ..vehicle.rotors import AllocationKind, CompiledAllocation, clamp_kernel
 
-__all__ = ["BLOCK", "CHUNK_BYTES", "ReferenceStream", "divergence_check", "recording_buffers", "run_compiled"]
+__all__ = [
+    "BLOCK",
+    "CHUNK_BYTES",
+    "DRIVER_ARGS",
+    "ReferenceStream",
+    "divergence_check",
+    "prepare",
+    "recording_buffers",
+    "run_compiled",
+]
 
 #: Vehicles per block of the compiled loop (a thread's unit of work).
 BLOCK = 64
@@ -140,6 +149,19 @@ _allocation_at = _at(ALLOCATION_SIGNATURE)
 _soa_at = _at(_SOA_SIGNATURE)
 _serial_at = _at(_SERIAL_SIGNATURE)
 _check_at = _at(_CHECK_SIGNATURE)
+#: The driver's argument types (what :func:`run_compiled` passes; ``tests/test_compiled_loop.py``
+#: checks that it compiles nothing else), compiled with the parts by :func:`_parts`.
+DRIVER_ARGS = (
+    types.int64, types.int64, types.Array(types.int64, 1, "C", readonly=True),  # b0, b1, parts
+    _F2, _F2, _F1, _F2, _F1,  # G, M, opt, mem, aopt
+    _F1, _F1, _F1, _I1, _F1, _F1, _F1, _F1, _F1, _F1, _F1,  # k_F, k_M, L, layout, u_min .. J_z
+    _F2, _B1, _S1, _S1, _F1, _F1, _F1, _F1, _F1, _F1, _I1,  # x, active .. first_sat, block_off
+    _F1, types.int64, types.int64, types.int64,  # t, i0, i1, K
+    _F3, _F3, _F3, _F3, _F3, _F2, _F2, _F2,  # rT .. sT, psiT .. psiddT
+    types.float64, types.int64, types.float64, types.float64, types.boolean,  # dt, n_sub, max_err, min_kz, record
+    _F3, _F3, types.float64[:, :, :, ::1], _F3, _F2, _F3, _F2, _F3, _F3,  # rec_r .. rec_u
+    types.boolean[:, :, ::1], types.int8[:, ::1], types.int64,  # rec_sat, rec_cs, block
+)  # fmt: skip
 # where each part's two addresses sit in the array of :func:`_parts`
 _LAW, _MEMORY, _ALLOCATION, _SOA, _SERIAL, _CHECK = 0, 2, 4, 6, 8, 10
 
@@ -227,11 +249,10 @@ def _addresses(dispatcher, signature) -> tuple[int, int]:
         return _get_wrapper_address(dispatcher, signature), _get_jit_address(dispatcher, signature)
 
 
-@functools.cache
-def _parts(law: CompiledLaw, kind: AllocationKind) -> np.ndarray:
-    """The addresses of a flight's parts (law, memory, allocator, physics) at ``_LAW`` .. ``_CHECK``."""
+def _units(law: CompiledLaw, kind: AllocationKind) -> list[tuple]:
+    """The parts of a flight (law, memory, allocator, physics, checks) with their signatures."""
     step, memory = _LAWS[law]
-    parts = [
+    return [
         (step, LAW_SIGNATURE),
         (memory, MEMORY_SIGNATURE),
         (_ALLOCATORS[kind], ALLOCATION_SIGNATURE),
@@ -239,6 +260,31 @@ def _parts(law: CompiledLaw, kind: AllocationKind) -> np.ndarray:
         (advance_serial_into, _SERIAL_SIGNATURE),
         (divergence_check, _CHECK_SIGNATURE),
     ]
+
+
+def prepare(flights) -> None:
+    """Compile the compiled loop of every ``(CompiledLaw, AllocationKind)`` of ``flights`` now: on an
+    empty numba cache all their parts at once, in parallel processes (:func:`flatctl._jit.compile_ahead`);
+    with a warm cache this only loads them.  A study calls it before its first flight.
+
+    Parameters
+    ----------
+    flights : iterable of (CompiledLaw, AllocationKind)
+        The laws and allocators the flights will run.
+    """
+    units: dict = {}
+    for law, kind in flights:
+        for u in _units(CompiledLaw(law), AllocationKind(kind)):
+            units[u[0]] = u
+    if units:
+        _jit.compile_ahead([*units.values(), (_run_blocks, DRIVER_ARGS)])
+
+
+@functools.cache
+def _parts(law: CompiledLaw, kind: AllocationKind) -> np.ndarray:
+    """The addresses of a flight's parts (law, memory, allocator, physics) at ``_LAW`` .. ``_CHECK``."""
+    parts = _units(law, kind)
+    _jit.compile_ahead([*parts, (_run_blocks, DRIVER_ARGS)])  # a first run: in parallel processes
     out = np.array([a for fn, sig in parts for a in _addresses(fn, sig)], dtype=np.int64)
     out.setflags(write=False)
     return out

@@ -67,6 +67,7 @@ __all__ = [
     "VehicleStatus",
     "initial_state_on",
     "load_metadata",
+    "prepare_compiled",
     "simulate",
 ]
 
@@ -795,6 +796,31 @@ def simulate(
         "first_saturation": first_sat,
     }
     return _result(t, config, x, summary, rec, fx)
+
+
+def prepare_compiled(controllers: Sequence[Controller], config: SimConfig) -> None:
+    """Compile now, in parallel on an empty numba cache, the compiled loop that ``simulate`` will run
+    for each of ``controllers`` under ``config`` (those that run the Python loop are skipped).
+
+    A study that flies several controller kinds calls it once before its first flight, so that a
+    first run compiles all their parts at once on every core (:func:`flatctl.simulation.compiled.prepare`);
+    with a warm cache it costs a few milliseconds.
+
+    Parameters
+    ----------
+    controllers : sequence of Controller
+        Controllers the study will fly (one of each kind is enough).
+    config : SimConfig
+        The settings they fly with (plant, allocator).
+    """
+    from .compiled import prepare
+
+    flights = set()
+    for controller in controllers:
+        plan = _compiled_plan(controller, config, 1)
+        if plan is not None:
+            flights.add((int(plan[0].law), int(plan[1].kind)))
+    prepare(sorted(flights))
 
 
 def _compiled_plan(controller: Controller, config: SimConfig, n: int):

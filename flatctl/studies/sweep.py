@@ -37,7 +37,7 @@ import numpy as np
 
 from ..controllers.gains import stack_gains
 from ..controllers.specs import ControllerSpec, build_batch
-from ..simulation.simulator import SimConfig, SimResult, VehicleStatus, simulate
+from ..simulation.simulator import SimConfig, SimResult, VehicleStatus, prepare_compiled, simulate
 from ..trajectories.helix import Helix
 from ..trajectories.yaw import ConstantYaw, TangentYaw
 from ..vehicle.effects import Effects
@@ -501,10 +501,21 @@ def fly_all(
         chunks += part
         owner += [i] * len(part)
     executor = LocalExecutor() if executor is None else executor
+    if flights and isinstance(executor, LocalExecutor):  # a first run compiles every kind's loop at once
+        prepare_compiled(_one_of_each(flights), flights[0].config)
     results = executor.map(fly_chunk, chunks, progress) if chunks else []
     return [
         SimResult.concatenate([r for r, o in zip(results, owner, strict=True) if o == i]) for i in range(len(flights))
     ]
+
+
+def _one_of_each(flights: Sequence[Flights]) -> list:
+    """One controller per kind among the flights that can run the compiled loop (no effects, one config)."""
+    kinds = {}
+    for f in flights:
+        if f.effects is None and f.config == flights[0].config:
+            kinds.setdefault(f.specs[0].batch_key, f.specs[0])
+    return [spec.build(flights[0].model, flights[0].config.dt_control) for spec in kinds.values()]
 
 
 @dataclass(frozen=True, eq=False)
