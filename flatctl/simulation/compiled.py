@@ -150,7 +150,7 @@ _soa_at = _at(_SOA_SIGNATURE)
 _serial_at = _at(_SERIAL_SIGNATURE)
 _check_at = _at(_CHECK_SIGNATURE)
 #: The driver's argument types (what :func:`run_compiled` passes; ``tests/test_compiled_loop.py``
-#: checks that it compiles nothing else), compiled with the parts by :func:`_parts`.
+#: checks that it compiles nothing else), compiled with the parts before the first flight.
 DRIVER_ARGS = (
     types.int64, types.int64, types.Array(types.int64, 1, "C", readonly=True),  # b0, b1, parts
     _F2, _F2, _F1, _F2, _F1,  # G, M, opt, mem, aopt
@@ -264,7 +264,7 @@ def _units(law: CompiledLaw, kind: AllocationKind) -> list[tuple]:
 
 def prepare(flights) -> None:
     """Compile the compiled loop of every ``(CompiledLaw, AllocationKind)`` of ``flights`` now: on an
-    empty numba cache all their parts at once, in parallel processes (:func:`flatctl._jit.compile_ahead`);
+    empty numba cache all their parts at once, in parallel processes (``flatctl._jit.compile_ahead``);
     with a warm cache this only loads them.  A study calls it before its first flight.
 
     Parameters
