@@ -1,7 +1,9 @@
 """One vehicle, 10 s of flight: the simulator's Python loop against its compiled loop (issue 18).
 
 A 10 s helix (w = 0.5 rad/s, the paper's 10 ms control period, 1 ms RK4 step, clamp allocation) is
-flown by each built-in controller (Snap, Mellinger, Lee), with recording off and on, through the
+flown by each built-in controller (Snap at the paper's poles; Mellinger and Lee at the paper's complex
+attitude poles with monic gains, the reading under which both fly the whole 10 s: a run that breaks
+stops early and would be timed short), with recording off and on, through the
 Python loop (``SimConfig(compiled=False)``: Python around each control step) and the compiled loop
 (``flatctl.simulation.compiled``: controller, allocation, plant and checks in one numba function).
 Both are timed in this process, alternately, best of several rounds, after a warm-up (numba caches
@@ -40,12 +42,15 @@ def main(argv: list[str] | None = None) -> None:
     import os
     import time
 
-    from flatctl.controllers import LeeController, MellingerController, SnapController
+    from flatctl.controllers import GainConvention, LeeSpec, MellingerSpec, SnapSpec
     from flatctl.simulation import SimConfig, simulate
     from flatctl.trajectories import Helix
 
     ref = Helix(0.5, duration=10.0)
-    cases = [("Snap", SnapController()), ("Mellinger", MellingerController()), ("Lee", LeeController())]
+    monic = GainConvention.MONIC
+    specs = [("Snap", SnapSpec()), ("Mellinger", MellingerSpec(convention=monic)), ("Lee", LeeSpec(convention=monic))]
+    cases = [(name, spec.build()) for name, spec in specs]
+    labels = {name: spec.label for name, spec in specs}
     load_before = os.getloadavg()
     rows, data = [], {"cases": []}
     for name, ctrl in cases:
@@ -59,6 +64,8 @@ def main(argv: list[str] | None = None) -> None:
                     simulate(ctrl, ref, config=c)
                     best[k] = min(best[k], time.perf_counter() - t0)
             same = _same(results["python"], results["compiled"])
+            if results["compiled"].status[0] != 0:
+                raise SystemExit(f"{name}: the flight broke ({results['compiled'].reason(0)}); it would be timed short")
             ratio = best["python"] / best["compiled"]
             rows.append(
                 [name, "on" if record else "off", f"{best['python'] * 1e3:.2f}", f"{best['compiled'] * 1e3:.2f}",
@@ -71,7 +78,8 @@ def main(argv: list[str] | None = None) -> None:
     load_after = os.getloadavg()
     data |= {"rounds": ROUNDS, "load_before": load_before, "load_after": load_after, "steps": 10000}
     notes = [
-        "10 s helix w = 0.5 rad/s, Delta t = 10 ms, 1 ms RK4 steps (10 000 vehicle-physics-steps), clamp allocation.",
+        "10 s helix w = 0.5 rad/s, Delta t = 10 ms, 1 ms RK4 steps (10 000 vehicle-physics-steps), clamp allocation; "
+        "every flight flies the whole 10 s (status ok): " + "; ".join(labels.values()) + ".",
         f"Best of {ROUNDS} alternating rounds per loop after one warm-up; wall time in this process.",
         "before = the Python loop (`SimConfig(compiled=False)`), after = the compiled loop (the default).",
         "bit-identical: status, times, delta, yaw error, saturation, final state (and, recorded, the time series).",
