@@ -331,9 +331,11 @@ def _why_findings(res: RobustnessResult) -> list[str]:
                 sat_s = [d.saturated_share for d in stable] or [0.0]
                 freq = [d.frequency for d in unstable]
                 att = min(d.attitude_share for d in unstable)
+                share = "over 99.99 %" if att > 0.9999 else f"at least {100 * att:.4g} %"
                 text += (
                     f"  Where it exceeds 1 the unstable mode is the attitude loop ({min(freq):.3g}-{max(freq):.3g} Hz, "
-                    f"attitude and rate errors >= {100 * att:.4g} % of its state), and the flight at w = {ref:g} has a rotor on a "
+                    f"its attitude and rate errors {share} of its state; the table's smaller shares are of stable "
+                    f"loops), and the flight at w = {ref:g} has a rotor on a "
                     f"bound {100 * min(sat_u):.3g}-{100 * max(sat_u):.3g} % of the periods (where the loop is stable: "
                     f"at most {100 * max(sat_s):.3g} %): the rotor bounds hold a linearly unstable loop on a limit cycle, so "
                     "such a run also breaks without bounds and claim 5's test (break caused by the bounds) cannot hold there."
