@@ -624,8 +624,12 @@ def _motor_header(wrappers: tuple[Law, ...]) -> str:
         *[
             f" * {ln}"
             for ln in textwrap.wrap(
-                f"{lead.title}: {lead.summary}  Rewrites command->p and command->tau; "
-                "the rotor speeds are not reallocated.",
+                f"{lead.title}: under the lag model dw/dt = (w_c - w)/tau_m of the wrench w = (p, tau), replaces "
+                "the wrapped controller's command->p, command->tau (w_des) by the command "
+                "w_c = (w_des - w_k e_m)/(1 - e_m) that the lag carries from the delivered w_k to w_des in one period "
+                "(the torque only with lead_torque).  Leaves the command unchanged on the first period "
+                "(memory->started == 0: the rotors start at it) and when command->status is not FLATCTL_OK.  The "
+                "rotor speeds are not reallocated.",
                 92,
             )
         ],
@@ -637,8 +641,10 @@ def _motor_header(wrappers: tuple[Law, ...]) -> str:
         *[
             f" * {ln}"
             for ln in textwrap.wrap(
-                f"{advance.title}: {advance.summary}  Reads command->p_realized and "
-                "command->tau_realized.  memory_next may point to memory.",
+                f"{advance.title}: advances the lag model exactly over one period under the wrench the rotors "
+                "were commanded after allocation, w_a = (command->p_realized, command->tau_realized): "
+                "w_k+1 = w_a + (w_k - w_a) e_m; on the first period (memory->started == 0) it starts at w_a.  "
+                "memory_next may point to memory.",
                 92,
             )
         ],

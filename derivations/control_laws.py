@@ -553,14 +553,15 @@ def motor_lead_law() -> Law:
     e = S("e_m")
     one = sp.Float(1.0)
     lead = [
+        Let("d_m", sub(one, e), "1 - e_m: the share of a step of the command the lag delivers in one period"),
         Let(
             "p_c",
-            div(sub(S("p_des"), mul(S("p_k"), e)), sub(one, e)),
+            div(sub(S("p_des"), mul(S("p_k"), e)), S("d_m")),
             "deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des "
             "after one period",
-        )
+        ),
     ]
-    torque = tuple(Let(f"tau_c_{x}", div(sub(S(f"tau_des_{x}"), mul(S(f"tau_k_{x}"), e)), sub(one, e))) for x in AXES)
+    torque = tuple(Let(f"tau_c_{x}", div(sub(S(f"tau_des_{x}"), mul(S(f"tau_k_{x}"), e)), S("d_m"))) for x in AXES)
     lead.append(
         Choose(
             "lead_torque",

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import numba
 
@@ -95,10 +96,14 @@ motor_advance_law = _compile(control_laws, "motor_advance_law", inline="always")
 
 # --------------------------------------------------------------------------- compiling ahead, in parallel
 
-#: Compile the parts a first run needs in several processes (:func:`compile_ahead`).
-PARALLEL_COMPILE = True
-#: Longest wait for a compiling process [s]; then this process compiles its share itself.
+#: Compile the parts a first run needs in several processes (:func:`compile_ahead`); the environment
+#: variable ``FLATCTL_PARALLEL_COMPILE=0`` turns it off.
+PARALLEL_COMPILE = os.environ.get("FLATCTL_PARALLEL_COMPILE", "1") != "0"
+#: Longest wait for the compiling processes [s]; then they are stopped and this process compiles
+#: their shares itself.
 COMPILE_TIMEOUT = 300.0
+#: Most compiling processes (an LLVM each: more cost memory and gain little for ~8 parts).
+MAX_COMPILE_PROCESSES = 4
 
 
 def _in_cache(dispatcher, sig) -> bool:
@@ -114,6 +119,14 @@ def _in_cache(dispatcher, sig) -> bool:
         return key in cache._cache_file._load_index()
     except Exception:  # noqa: BLE001 - no cache (cache=False), or another numba: compile as usual
         return False
+
+
+def _cachable(dispatcher) -> bool:
+    """numba's disk cache is on for ``dispatcher`` (else a compiling process's work would be lost)."""
+    from numba.core import caching
+
+    cache = getattr(dispatcher, "_cache", None)
+    return isinstance(cache, caching.Cache) and bool(getattr(cache, "_enabled", False))
 
 
 def _weight(dispatcher) -> float:
@@ -151,31 +164,29 @@ def _shares(units: list, n: int) -> list[list]:
 
 def compile_ahead(units) -> None:
     """Compile every ``(dispatcher, signature)`` of ``units``; those numba's cache does not hold
-    are compiled in parallel, in forked processes, one per core, that write them to the cache.
+    are compiled in parallel, in forked processes that write them to the cache.
 
     A first run of the compiled loop compiles ~8 independent parts (``flatctl.simulation.compiled``,
     15 s of LLVM on one core); they share no code, so they compile as fast in two processes as in
     one.  This process compiles its own share, waits for the others, then loads theirs from the
     cache (cheap).  The compiled code does not depend on the process that compiled it, so the
     results are the same bytes.  Serial (the plain compile) on one core, without ``fork`` (not
-    Linux), off the main thread (e.g. a Dask worker's), with a warm cache, or when
-    :data:`PARALLEL_COMPILE` is False.  While the processes run, numba's cache writes are
-    serialized (one lock, taken around each save), since its index update is not atomic between
-    processes.
+    Linux), off the main thread (e.g. a Dask worker's), with a warm cache, for a function numba
+    does not cache, when :data:`PARALLEL_COMPILE` is False, and whenever anything of the parallel
+    part fails: the serial compile at the end compiles what is missing.
 
     Parameters
     ----------
     units : iterable of (Dispatcher, Signature or tuple of types)
         The functions and the signatures to compile.
     """
-    import os
     import sys
     import threading
 
     units = list(units)
-    todo = [u for u in units if not _in_cache(*u)]
+    todo = [u for u in units if _cachable(u[0]) and not _in_cache(*u)]
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-    workers = min(cores, len(todo))
+    workers = min(cores, numba.config.NUMBA_NUM_THREADS, MAX_COMPILE_PROCESSES, len(todo))
     parallel = (
         PARALLEL_COMPILE
         and workers > 1
@@ -183,48 +194,93 @@ def compile_ahead(units) -> None:
         and threading.current_thread() is threading.main_thread()
     )
     if parallel:
-        _compile_shares(_shares(todo, workers))
+        try:
+            _compile_shares(_shares(todo, workers))
+        except Exception:  # noqa: BLE001 - no fork, no semaphore (/dev/shm), ...: compile here
+            pass
     for dispatcher, sig in units:  # here, or loaded from the cache the other processes wrote
         dispatcher.compile(sig)
 
 
-def _compile_shares(shares: list[list]) -> None:
-    """Compile ``shares[1:]`` in forked processes and ``shares[0]`` here, numba's cache writes locked."""
+def _compile_shares(shares: list[list]) -> list[int]:
+    """Compile ``shares[1:]`` in forked processes and ``shares[0]`` here; returns the processes'
+    exit codes (0: compiled and cached; None: stopped at the deadline).
+
+    * The fork happens holding numba's compiler lock: no other thread of this process is inside
+      numba's compiler then, and each child's only thread owns the (re-entrant) lock.
+    * A child resets SIGINT/SIGTERM to their defaults, writes nothing (warnings off) and ends with
+      ``os._exit``: no inherited handler, stream lock or exit hook runs in it.
+    * numba's cache index update is not atomic between processes (a save reads the index, picks a
+      data file, writes both): while the children run, every cache save and load of this process
+      tree takes one lock, and a child past the deadline is killed only while holding that lock
+      (never in the middle of a save).
+    """
     import multiprocessing
+    import signal
+    import time
     import warnings
 
     from numba.core import caching
     from numba.core.compiler_lock import global_compiler_lock
 
-    ctx = multiprocessing.get_context("fork")
-    lock = ctx.Lock()
-    save = caching.IndexDataCacheFile.save
+    lock = multiprocessing.get_context("fork").Lock()
+    save, load = caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load
 
-    def locked_save(self, key, data):
-        with lock:
-            save(self, key, data)
+    def locked(method):
+        def run(self, *args):
+            got = lock.acquire(timeout=COMPILE_TIMEOUT)
+            try:
+                return method(self, *args)
+            finally:
+                if got:
+                    lock.release()
 
-    def compile_share(share, child=False):
-        if child:  # write nothing: a parent thread may hold the streams' locks at the fork
-            warnings.simplefilter("ignore")
+        return run
+
+    def compile_share(share) -> None:
         for dispatcher, sig in share:
             dispatcher.compile(sig)
 
-    caching.IndexDataCacheFile.save = locked_save
-    procs = []
+    pids: list[int] = []
+    codes: list[int | None] = []
+    caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load = locked(save), locked(load)
     try:
-        procs = [ctx.Process(target=compile_share, args=(share, True), daemon=True) for share in shares[1:]]
-        # forked holding numba's compiler lock: no other thread of this process is inside numba's
-        # compiler at the fork, so the children's copy of the lock is free for them
-        with global_compiler_lock:
-            for p in procs:
-                p.start()
+        with global_compiler_lock, warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # Python >= 3.12: fork with threads alive
+            for share in shares[1:]:
+                pid = os.fork()
+                if pid == 0:  # the child
+                    code = 1
+                    try:
+                        signal.signal(signal.SIGINT, signal.SIG_DFL)
+                        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                        warnings.simplefilter("ignore")
+                        compile_share(share)
+                        code = 0
+                    finally:
+                        os._exit(code)
+                pids.append(pid)
         compile_share(shares[0])
-        for p in procs:
-            p.join(COMPILE_TIMEOUT)
+        deadline = time.monotonic() + COMPILE_TIMEOUT
+        for pid in pids:
+            code = None
+            while code is None and time.monotonic() < deadline:
+                done, status = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    code = os.waitstatus_to_exitcode(status)
+                else:
+                    time.sleep(0.01)
+            codes.append(code)
     finally:
-        for p in procs:
-            if p.is_alive():  # too slow, or stuck: this process compiles its share (compile_ahead)
-                p.terminate()
-                p.join()
-        caching.IndexDataCacheFile.save = save
+        stuck = [pid for pid, code in zip(pids, codes + [None] * len(pids), strict=False) if code is None]
+        if stuck:
+            got = lock.acquire(timeout=COMPILE_TIMEOUT)  # not in the middle of a cache save
+            try:
+                for pid in stuck:
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+            finally:
+                if got:
+                    lock.release()
+        caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load = save, load
+    return codes

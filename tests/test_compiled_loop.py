@@ -348,23 +348,33 @@ def test_shares_balance_the_compile_time():
 
 FIRST_RUN = """
 import sys, numpy as np
+from numba.core import caching
 from flatctl import QuadParams, _jit
 from flatctl.controllers import MellingerSpec, SnapSpec
 from flatctl.simulation import SimConfig, compiled, prepare_compiled, simulate
 from flatctl.trajectories import Helix
-calls = []
+calls, codes = [], []
 run = _jit._compile_shares
-_jit._compile_shares = lambda shares: (calls.append([len(s) for s in shares]), run(shares))
+def spy(shares):
+    calls.append(shares)
+    codes.extend(run(shares))
+    return codes
+_jit._compile_shares = spy
+save = caching.IndexDataCacheFile.save
 P = QuadParams()
 ctrls = [SnapSpec().build(P), MellingerSpec().build(P)]
 units = [u for law in (compiled.CompiledLaw.SNAP, compiled.CompiledLaw.MELLINGER)
          for u in compiled._units(law, compiled.AllocationKind.CLAMP)]
 before = [_jit._in_cache(*u) for u in units]
 prepare_compiled(ctrls, SimConfig())
-after = [_jit._in_cache(*u) for u in units]
+# what the other process compiled, this one loaded from the cache (a hit, no miss), unless it had
+# compiled it already as a callee of its own share (no hit, no miss: _keep_memory under _snap_memory)
+children = [u for share in calls[0][1:] for u in share]
+loaded = [(d.stats.cache_hits[s], d.stats.cache_misses[s], _jit._weight(d)) for d, s in children]
 out = [simulate(c, Helix(1.1, duration=2.0), [P] * 9, config=SimConfig(record=True)) for c in ctrls]
-np.savez(sys.argv[1], calls=np.array(calls, dtype=object), before=before, after=after,
-         **{f"r{i}": o.recording.r for i, o in enumerate(out)}, **{f"u{i}": o.recording.s for i, o in enumerate(out)})
+np.savez(sys.argv[1], shares=[len(x) for x in calls[0]], codes=codes, before=before, loaded=loaded,
+         restored=caching.IndexDataCacheFile.save is save,
+         **{f"r{i}": o.recording.r for i, o in enumerate(out)}, **{f"s{i}": o.recording.s for i, o in enumerate(out)})
 """
 
 
@@ -374,8 +384,8 @@ np.savez(sys.argv[1], calls=np.array(calls, dtype=object), before=before, after=
 )
 def test_a_first_run_compiled_in_parallel_flies_the_same_bytes(tmp_path):
     """A fresh process on an empty numba cache compiles the loops of two laws in two processes
-    (prepare_compiled), finds every part in the cache afterwards, and flies the bytes this process
-    flies with its own (warm) compiled code."""
+    (prepare_compiled): the other process exits 0, this one loads its share from the cache, and
+    the flights have the bytes this process flies with its own (warm) compiled code."""
     import os
     import subprocess
     import sys
@@ -383,11 +393,47 @@ def test_a_first_run_compiled_in_parallel_flies_the_same_bytes(tmp_path):
     out = tmp_path / "first.npz"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
     subprocess.run([sys.executable, "-c", FIRST_RUN, str(out)], check=True, env=env, timeout=600)
-    got = np.load(out, allow_pickle=True)
-    assert not got["before"].any() and got["after"].all()
-    assert len(got["calls"]) == 1 and len(got["calls"][0]) == 2  # one parallel compile, two shares
+    got = np.load(out)
+    assert not got["before"].any()  # an empty cache
+    assert len(got["shares"]) == 2 and got["codes"].tolist() == [0]  # two shares; the other process compiled its own
+    hits, misses, weight = got["loaded"].T
+    assert not misses.any() and (hits[weight > 0.5] == 1).all()  # and this one loaded them from the cache
+    assert got["restored"]  # numba's cache save is numba's again
     from flatctl.controllers import MellingerSpec, SnapSpec
 
     for i, ctrl in enumerate((SnapSpec().build(P), MellingerSpec().build(P))):
         ref = simulate(ctrl, Helix(1.1, duration=2.0), [P] * 9, config=SimConfig(record=True))
-        assert np.array_equal(got[f"r{i}"], ref.recording.r) and np.array_equal(got[f"u{i}"], ref.recording.s)
+        assert np.array_equal(got[f"r{i}"], ref.recording.r) and np.array_equal(got[f"s{i}"], ref.recording.s)
+
+
+def test_compile_ahead_falls_back_to_compiling_here(monkeypatch):
+    """A function numba does not cache never goes to another process, and when the parallel part
+    fails (no fork, no semaphore) every unit is still compiled here."""
+    import numba
+    from numba import types
+
+    from flatctl import _jit
+
+    def make():
+        return numba.njit(cache=False)(lambda x: x + 1.0)
+
+    sig = types.float64(types.float64)
+
+    def refuse(shares):
+        raise AssertionError("not cachable: must not be sent to another process")
+
+    monkeypatch.setattr(_jit, "_compile_shares", refuse)
+    f, g = make(), make()
+    _jit.compile_ahead([(f, sig), (g, sig)])
+    assert f(1.0) == 2.0 and g(1.0) == 2.0 and len(f.overloads) == 1
+
+    def broken(shares):
+        raise OSError("fork failed")
+
+    monkeypatch.setattr(_jit, "_compile_shares", broken)
+    monkeypatch.setattr(_jit, "_cachable", lambda d: True)
+    monkeypatch.setattr(_jit, "_in_cache", lambda d, s: False)
+    monkeypatch.setattr(_jit.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    f, g = make(), make()
+    _jit.compile_ahead([(f, sig), (g, sig)])
+    assert tuple(sig.args) in f.overloads and tuple(sig.args) in g.overloads

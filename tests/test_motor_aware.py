@@ -118,18 +118,39 @@ def test_command_is_deadbeat_through_the_lag_model(rng):
             np.testing.assert_array_equal(tau, tau_des)
 
 
-def test_first_command_and_zero_commands_pass_unchanged(rng):
+@pytest.mark.parametrize("backend", ["numba", "c", "c-float"])
+def test_first_command_and_zero_commands_pass_unchanged(backend, rng, request):
+    """Before the first command (NaN: the lag model has not started) and on a zero command (a
+    status) the command passes unchanged; the first period holds the lag model at the allocated
+    wrench: in the numba kernels and in the generated C (``started`` flag)."""
+    if backend == "numba":
+        ctrl = MotorAwareController(SnapController(dt=DT), TAU)
+    else:
+        request.getfixturevalue("compiler")
+        from flatctl.export.c_backend import CMotorAwareController
+
+        ctrl = CMotorAwareController(SnapController(dt=DT), TAU, precision={"c": "double", "c-float": "float"}[backend])
     p_des, tau_des = _wrenches(rng, 4)
     delivered = np.column_stack(_wrenches(rng, 4))
     delivered[0] = np.nan  # before the first command
     status = np.array([0, int(ControllerStatus.ZERO_THRUST), 0, 0], dtype=np.int8)
     p, tau, wanted = p_des.copy(), tau_des.copy(), np.empty((4, 4))
-    _lead_kernel(delivered, status, E, True, p, tau, wanted)
-    assert np.array_equal(p[:2], p_des[:2]) and np.array_equal(tau[:2], tau_des[:2])
+    ctrl._lead(delivered, status, p, tau, wanted)
+    through = np.float32 if backend == "c-float" else np.float64  # what the C computes in: inputs rounded to it
+    assert np.array_equal(p[:2], p_des[:2].astype(through)) and np.array_equal(tau[:2], tau_des[:2].astype(through))
     assert not np.any(p[2:] == p_des[2:])
-    nxt = np.empty_like(delivered)
-    _advance_kernel(delivered, E, p, tau, nxt)
+    np.testing.assert_array_equal(wanted, np.column_stack([p_des, tau_des]))
+    nxt = ctrl._advance(delivered, p, tau)
     np.testing.assert_array_equal(nxt[0], np.r_[p[0], tau[0]])  # the first period: held at the command
+    assert np.isfinite(nxt).all()
+
+
+def test_c_wrapper_refuses_a_wrapped_controller_of_another_precision(compiler):
+    from flatctl.export.c_backend import CMotorAwareController
+
+    inner = c_controller(SnapController(), "float")
+    with pytest.raises(ValueError, match="built in float, the wrapper in double"):
+        CMotorAwareController(inner, TAU)
 
 
 # ----------------------------------------------------------------------------- the generated C

@@ -1203,13 +1203,15 @@ def build(xp):
         tau_k_x = tau_k[0]
         tau_k_y = tau_k[1]
         tau_k_z = tau_k[2]
+        # 1 - e_m: the share of a step of the command the lag delivers in one period
+        d_m = 1.0 - e_m
         # deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des after one period
-        p_c = (p_des - p_k*e_m)/(1.0 - e_m)
+        p_c = (p_des - p_k*e_m)/d_m
         # the torque through the same inverse, or as the wrapped controller asks (thrust only)
         if lead_torque:
-            tau_c_x = (tau_des_x - tau_k_x*e_m)/(1.0 - e_m)
-            tau_c_y = (tau_des_y - tau_k_y*e_m)/(1.0 - e_m)
-            tau_c_z = (tau_des_z - tau_k_z*e_m)/(1.0 - e_m)
+            tau_c_x = (tau_des_x - tau_k_x*e_m)/d_m
+            tau_c_y = (tau_des_y - tau_k_y*e_m)/d_m
+            tau_c_z = (tau_des_z - tau_k_z*e_m)/d_m
         else:
             tau_c_x = tau_des_x
             tau_c_y = tau_des_y
@@ -1223,13 +1225,15 @@ def build(xp):
         """Deadbeat command through the rotor lag (a section of ``motor_lead_law``, on scalars).
 
         Returns ``MotorLeadResult``: p_c, tau_c_x, tau_c_y, tau_c_z."""
+        # 1 - e_m: the share of a step of the command the lag delivers in one period
+        d_m = 1.0 - e_m
         # deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des after one period
-        p_c = (p_des - p_k*e_m)/(1.0 - e_m)
+        p_c = (p_des - p_k*e_m)/d_m
         # the torque through the same inverse, or as the wrapped controller asks (thrust only)
         if lead_torque:
-            tau_c_x = (tau_des_x - tau_k_x*e_m)/(1.0 - e_m)
-            tau_c_y = (tau_des_y - tau_k_y*e_m)/(1.0 - e_m)
-            tau_c_z = (tau_des_z - tau_k_z*e_m)/(1.0 - e_m)
+            tau_c_x = (tau_des_x - tau_k_x*e_m)/d_m
+            tau_c_y = (tau_des_y - tau_k_y*e_m)/d_m
+            tau_c_z = (tau_des_z - tau_k_z*e_m)/d_m
         else:
             tau_c_x = tau_des_x
             tau_c_y = tau_des_y

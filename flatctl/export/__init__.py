@@ -30,7 +30,7 @@ from .._lazy import lazy_exports
 __getattr__, __dir__ = lazy_exports(
     __name__,
     {
-        ".c_backend": ("PRECISIONS", "CController", "c_controller"),
+        ".c_backend": ("PRECISIONS", "CController", "CMotorAwareController", "c_controller"),
         ".compiler": ("CompilerError", "find_compiler"),
         ".sources": ("CONTROLLERS", "MARKER", "ExportError", "OutputError", "export_c", "source_dir"),
     },
@@ -41,6 +41,7 @@ __all__ = [
     "MARKER",
     "PRECISIONS",
     "CController",
+    "CMotorAwareController",
     "CompilerError",
     "ExportError",
     "OutputError",

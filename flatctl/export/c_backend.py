@@ -631,6 +631,11 @@ class CMotorAwareController(MotorAwareController):
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
         if not isinstance(inner, CController):
             inner = c_controller(inner, precision)
+        elif inner.precision != precision:
+            raise ValueError(
+                f"CMotorAwareController: the wrapped C controller is built in {inner.precision}, the wrapper in "
+                f"{precision}; give the Python controller (or one of the same precision)"
+            )
         MotorAwareController.__init__(self, inner, tau, torque)
         self.precision = precision
         self._lib = _motor_library(precision)

@@ -501,21 +501,31 @@ def fly_all(
         chunks += part
         owner += [i] * len(part)
     executor = LocalExecutor() if executor is None else executor
-    if flights and isinstance(executor, LocalExecutor):  # a first run compiles every kind's loop at once
-        prepare_compiled(_one_of_each(flights), flights[0].config)
+    if isinstance(executor, LocalExecutor):  # a first run compiles every kind's loop at once
+        for config, controllers in _one_of_each(flights).items():
+            prepare_compiled(controllers, config)
     results = executor.map(fly_chunk, chunks, progress) if chunks else []
     return [
         SimResult.concatenate([r for r, o in zip(results, owner, strict=True) if o == i]) for i in range(len(flights))
     ]
 
 
-def _one_of_each(flights: Sequence[Flights]) -> list:
-    """One controller per kind among the flights that can run the compiled loop (no effects, one config)."""
-    kinds = {}
+def _one_of_each(flights: Sequence[Flights]) -> dict:
+    """One controller per kind and setting among the flights that may run the compiled loop (no
+    effects, ``config.compiled``), each built as :func:`fly_chunk` builds it; a spec that cannot be
+    built is left to :func:`fly_chunk` (which reports it)."""
+    kinds: dict = {}
     for f in flights:
-        if f.effects is None and f.config == flights[0].config:
-            kinds.setdefault(f.specs[0].batch_key, f.specs[0])
-    return [spec.build(flights[0].model, flights[0].config.dt_control) for spec in kinds.values()]
+        if f.effects is None and f.config.compiled:
+            kinds.setdefault((f.config, f.specs[0].batch_key), (f, f.specs[0]))
+    out: dict = {}
+    for (config, _), (f, spec) in kinds.items():
+        try:
+            controller = spec.build(f.model, config.dt_control)
+        except Exception:  # noqa: BLE001 - fly_chunk raises it with its context
+            continue
+        out.setdefault(config, []).append(controller)
+    return out
 
 
 @dataclass(frozen=True, eq=False)

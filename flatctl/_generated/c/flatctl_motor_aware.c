@@ -39,14 +39,16 @@ static void flatctl_motor_lead_law(const flatctl_motor_aware_config_t *cfg,
     const flatctl_real tau_k_y = memory->tau_k[1];
     const flatctl_real tau_k_z = memory->tau_k[2];
     const flatctl_real e_m = cfg->e_m;
+    /* 1 - e_m: the share of a step of the command the lag delivers in one period */
+    const flatctl_real d_m = FLATCTL_R(1.0) - e_m;
     /* deadbeat through the lag dw/dt = (w_c - w)/tau_m: w_c = (w_des - w_k e_m)/(1 - e_m) reaches w_des after one period */
-    const flatctl_real p_c = (p_des - p_k*e_m)/(FLATCTL_R(1.0) - e_m);
+    const flatctl_real p_c = (p_des - p_k*e_m)/d_m;
     /* the torque through the same inverse, or as the wrapped controller asks (thrust only) */
     flatctl_real tau_c_x, tau_c_y, tau_c_z;
     if (cfg->lead_torque) {
-        tau_c_x = (tau_des_x - tau_k_x*e_m)/(FLATCTL_R(1.0) - e_m);
-        tau_c_y = (tau_des_y - tau_k_y*e_m)/(FLATCTL_R(1.0) - e_m);
-        tau_c_z = (tau_des_z - tau_k_z*e_m)/(FLATCTL_R(1.0) - e_m);
+        tau_c_x = (tau_des_x - tau_k_x*e_m)/d_m;
+        tau_c_y = (tau_des_y - tau_k_y*e_m)/d_m;
+        tau_c_z = (tau_des_z - tau_k_z*e_m)/d_m;
     } else {
         tau_c_x = tau_des_x;
         tau_c_y = tau_des_y;

@@ -45,22 +45,22 @@ void flatctl_motor_aware_configure(flatctl_motor_aware_config_t *cfg, flatctl_re
 void flatctl_motor_aware_initial_memory(flatctl_motor_aware_memory_t *memory);
 
 /**
- * Motor-aware command: the wrench through the inverse of the rotor lag: Under the lag model
- * dw/dt = (w_c - w)/tau_m of the wrench w = (p, tau), the command w_c held over one control
- * period carries the delivered wrench w_k to the wrapped controller's w_des exactly: w_c =
- * (w_des - w_k e_m)/(1 - e_m), e_m = exp(-Delta t/tau_m).  The caller skips it on the first
- * command (the rotors start at it) and on a zero command (a status).  Rewrites command->p and
- * command->tau; the rotor speeds are not reallocated.
+ * Motor-aware command: the wrench through the inverse of the rotor lag: under the lag model
+ * dw/dt = (w_c - w)/tau_m of the wrench w = (p, tau), replaces the wrapped controller's
+ * command->p, command->tau (w_des) by the command w_c = (w_des - w_k e_m)/(1 - e_m) that the
+ * lag carries from the delivered w_k to w_des in one period (the torque only with
+ * lead_torque).  Leaves the command unchanged on the first period (memory->started == 0: the
+ * rotors start at it) and when command->status is not FLATCTL_OK.  The rotor speeds are not
+ * reallocated.
  */
 void flatctl_motor_aware_lead(const flatctl_motor_aware_config_t *cfg, const flatctl_motor_aware_memory_t *memory,
                               flatctl_command_t *command);
 
 /**
- * Motor-aware lag model: the delivered wrench after one control period: The lag model advanced
- * exactly over one control period with the wrench the rotors were commanded after allocation,
- * w_a (the allocator's, which differs from w_c when the rotors saturate): w_k+1 = w_a + (w_k -
- * w_a) e_m.  On the first period the caller holds it at w_a.  Reads command->p_realized and
- * command->tau_realized.  memory_next may point to memory.
+ * Motor-aware lag model: the delivered wrench after one control period: advances the lag model
+ * exactly over one period under the wrench the rotors were commanded after allocation, w_a =
+ * (command->p_realized, command->tau_realized): w_k+1 = w_a + (w_k - w_a) e_m; on the first
+ * period (memory->started == 0) it starts at w_a.  memory_next may point to memory.
  */
 void flatctl_motor_aware_advance(const flatctl_motor_aware_config_t *cfg,
                                  const flatctl_motor_aware_memory_t *memory, const flatctl_command_t *command,
