@@ -1,4 +1,4 @@
-"""Shared fixtures: seeded generators, Table I parameters."""
+"""Shared fixtures: seeded generators, Table I parameters, a private cache for C builds."""
 
 from __future__ import annotations
 
@@ -16,6 +16,15 @@ def rng() -> np.random.Generator:
 @pytest.fixture
 def params() -> QuadParams:
     return QuadParams()
+
+
+@pytest.fixture(scope="module")
+def private_c_cache(tmp_path_factory):
+    """The compiled C libraries of a module's tests in a fresh cache folder (``FLATCTL_CACHE_DIR``)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("FLATCTL_CACHE_DIR", str(tmp_path_factory.mktemp("flatctl-cache")))
+    yield
+    mp.undo()
 
 
 def pytest_addoption(parser):

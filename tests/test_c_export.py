@@ -37,12 +37,8 @@ P = QuadParams()
 N = 1000
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _private_cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("FLATCTL_CACHE_DIR", str(tmp_path_factory.mktemp("flatctl-cache")))
-    yield
-    mp.undo()
+#: The C builds of this module go to a private cache (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("private_c_cache")
 
 
 # ----------------------------------------------------------------------------- export

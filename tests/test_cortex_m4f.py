@@ -66,12 +66,8 @@ N = 300
 LIBM = {"sqrtf", "atan2f", "cosf", "sinf", "floorf", "fabsf", "sincosf"}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _private_cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("FLATCTL_CACHE_DIR", str(tmp_path_factory.mktemp("flatctl-cache")))
-    yield
-    mp.undo()
+#: The C builds of this module go to a private cache (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("private_c_cache")
 
 
 @pytest.fixture(scope="module")

@@ -51,12 +51,8 @@ def compiler():
         pytest.skip(f"no C compiler: {exc}")
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _private_cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("FLATCTL_CACHE_DIR", str(tmp_path_factory.mktemp("flatctl-cache")))
-    yield
-    mp.undo()
+#: The C builds of this module go to a private cache (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("private_c_cache")
 
 
 # ----------------------------------------------------------------------------- the generated laws

@@ -44,7 +44,7 @@ from ..controllers import (
 from ..controllers.base import check_rows
 from ..vehicle.params import ParamArrays, QuadParams
 from .compiler import build_shared_library
-from .sources import source_dir, sources_of
+from .sources import WRAPPER_FILES, source_dir, sources_of
 
 __all__ = [
     "PRECISIONS",
@@ -287,23 +287,33 @@ long flatctl_{kind}_struct_size(int which)
 """
 
 
-@cache
-def _library(kind: str, precision: str) -> ctypes.CDLL:
+def _checked_library(
+    name: str, sources: Sequence[str], shim: str, precision: str, prefix: str, structs: Sequence[str]
+) -> ctypes.CDLL:
+    """Build (cached) and load the generated ``sources`` with the backend's ``shim`` in ``precision``,
+    and check the C ``sizeof`` of each of ``structs`` (``<prefix>_struct_size(i)``) against the
+    generated layout."""
     src = source_dir()
-    sources = {n: (src / n).read_text(encoding="utf-8") for n in sources_of((kind,)) if not n.endswith(".md")}
-    sources["flatctl_backend.c"] = _shim(kind)
+    files = {n: (src / n).read_text(encoding="utf-8") for n in sources if not n.endswith(".md")}
+    files[f"{name}_backend.c"] = shim
     flags = ["-O2"] + (["-DFLATCTL_USE_FLOAT"] if precision == "float" else [])
-    path = build_shared_library(
-        sources, [f"flatctl_{kind}.c", "flatctl_backend.c"], flags, f"flatctl_{kind}_{precision}"
-    )
+    compiled = [n for n in files if n.endswith(".c") and n != f"{name}_backend.c"] + [f"{name}_backend.c"]
+    path = build_shared_library(files, compiled, flags, f"{name}_{precision}")
     lib = ctypes.CDLL(str(path))
-    size = getattr(lib, f"flatctl_{kind}_struct_size")
+    size = getattr(lib, f"{prefix}_struct_size")
     size.argtypes = [ctypes.c_int]
     size.restype = ctypes.c_long
-    for i, name in enumerate(_structs_of(kind)):
-        got, want = size(i), struct_dtype(name, precision).itemsize
+    for i, struct in enumerate(structs):
+        got, want = size(i), struct_dtype(struct, precision).itemsize
         if got != want:
-            raise RuntimeError(f"{name}: sizeof {got} in C, {want} in the generated layout (regenerate the kernels)")
+            raise RuntimeError(f"{struct}: sizeof {got} in C, {want} in the generated layout (regenerate the kernels)")
+    return lib
+
+
+@cache
+def _library(kind: str, precision: str) -> ctypes.CDLL:
+    sources = [n for n in sources_of((kind,)) if n not in WRAPPER_FILES]
+    lib = _checked_library(f"flatctl_{kind}", sources, _shim(kind), precision, f"flatctl_{kind}", _structs_of(kind))
     step = getattr(lib, f"flatctl_{kind}_step_many")
     n_ptr = 5 if kind == "snap" else 3  # state, reference, [memory], command, [memory_next]
     step.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * n_ptr
@@ -554,21 +564,9 @@ long flatctl_motor_aware_struct_size(int which)
 
 @cache
 def _motor_library(precision: str) -> ctypes.CDLL:
-    src = source_dir()
-    names = ("flatctl_common.h", "flatctl_motor_aware.h", "flatctl_motor_aware.c")
-    sources = {n: (src / n).read_text(encoding="utf-8") for n in names}
-    sources["flatctl_motor_backend.c"] = _MOTOR_SHIM
-    flags = ["-O2"] + (["-DFLATCTL_USE_FLOAT"] if precision == "float" else [])
-    path = build_shared_library(
-        sources, ["flatctl_motor_aware.c", "flatctl_motor_backend.c"], flags, f"flatctl_motor_aware_{precision}"
-    )
-    lib = ctypes.CDLL(str(path))
-    lib.flatctl_motor_aware_struct_size.argtypes = [ctypes.c_int]
-    lib.flatctl_motor_aware_struct_size.restype = ctypes.c_long
-    for i, name in enumerate(_MOTOR_STRUCTS):
-        got, want = lib.flatctl_motor_aware_struct_size(i), struct_dtype(name, precision).itemsize
-        if got != want:
-            raise RuntimeError(f"{name}: sizeof {got} in C, {want} in the generated layout (regenerate the kernels)")
+    sources = ("flatctl_common.h", *WRAPPER_FILES)
+    prefix = "flatctl_motor_aware"
+    lib = _checked_library("flatctl_motor", sources, _MOTOR_SHIM, precision, prefix, _MOTOR_STRUCTS)
     lib.flatctl_motor_aware_lead_many.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 3
     lib.flatctl_motor_aware_lead_many.restype = None
     lib.flatctl_motor_aware_advance_many.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 4
